@@ -1,0 +1,183 @@
+//! The fixed-size samples of DESIGN §2.
+//!
+//! Every sample is `#[repr(C)]`, holds only u64/u32/f64 fields, and is laid out so
+//! that each f64 sits on an 8-byte boundary with no implicit padding: the bytes are
+//! then also valid little-endian CDR (after a 4-byte encapsulation header), which lets
+//! the logger write them to MCAP as ROS 2 messages without per-field serialisation.
+//! The explicit `reserved` word after each `status` keeps that true.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Common header of every sample.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+pub struct Header {
+    /// Tick index k (the plant's tick the sample belongs to).
+    pub seq: u64,
+    /// The sample's tick time t_k = k·dt, in ns since the start of the run.
+    pub stamp_ns: u64,
+    /// CLOCK_MONOTONIC at publish, in ns (0 in the single-process simulator).
+    pub pub_mono_ns: u64,
+}
+
+impl Header {
+    pub fn at_tick(seq: u64, dt_ns: u64) -> Self {
+        Self { seq, stamp_ns: seq * dt_ns, pub_mono_ns: 0 }
+    }
+    pub fn t_s(&self) -> f64 {
+        self.stamp_ns as f64 * 1e-9
+    }
+}
+
+/// Bits of the `status` word every sample carries (DESIGN §5 shapes them).
+pub mod status {
+    /// The sample holds fresh, valid data.
+    pub const VALID: u32 = 1 << 0;
+    /// At least one motor command hit its limit in the mixer.
+    pub const SATURATED: u32 = 1 << 1;
+    /// An input was stale and the previous value was held.
+    pub const HELD: u32 = 1 << 2;
+    /// The producer is flying (or commanding) its failsafe.
+    pub const FAILSAFE: u32 = 1 << 3;
+    /// An input sample was rejected (non-finite or out of range).
+    pub const REJECTED_INPUT: u32 = 1 << 4;
+    /// The vehicle is resting on the ground (plant only).
+    pub const ON_GROUND: u32 = 1 << 5;
+    /// The rig's ±limit on roll/pitch is active (plant only).
+    pub const RIG_LIMIT: u32 = 1 << 6;
+}
+
+/// Attitude and rates as the rig senses them (plant → rig driver), topic `rig/state`.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct RigState {
+    pub header: Header,
+    pub status: u32,
+    pub reserved: u32,
+    /// η = (φ, θ, ψ), rad.
+    pub eta_rad: [f64; 3],
+    /// η̇, Euler-angle rates of the paper's model (1), rad/s.
+    pub eta_rate_rad_s: [f64; 3],
+}
+
+/// Position and velocity (plant → position controller), topic `nav/position`.
+/// In flight a GNSS or motion-capture driver takes the plant's role.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct NavPosition {
+    pub header: Header,
+    pub status: u32,
+    pub reserved: u32,
+    /// ξ = (x, y, z), m, z up.
+    pub pos_m: [f64; 3],
+    /// ξ̇, m/s.
+    pub vel_m_s: [f64; 3],
+}
+
+/// The emulator's full truth, topic `plant/truth` (for logs and metrics only: no
+/// controller subscribes to it).
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct PlantTruth {
+    pub header: Header,
+    pub status: u32,
+    pub reserved: u32,
+    pub pos_m: [f64; 3],
+    pub vel_m_s: [f64; 3],
+    pub eta_rad: [f64; 3],
+    pub eta_rate_rad_s: [f64; 3],
+    /// Rotor lift actually produced (after lag and saturation), N.
+    pub motor_force_n: [f64; 4],
+    /// d(t) of eq. (1), N·m.
+    pub disturbance_nm: [f64; 3],
+    /// External "hand bump" force on each motor (Case 3), N.
+    pub bump_force_n: [f64; 4],
+}
+
+/// One IMU reading (rig driver → attitude controller), topic `imu/sample`.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct ImuSample {
+    pub header: Header,
+    pub status: u32,
+    pub reserved: u32,
+    pub eta_rad: [f64; 3],
+    pub eta_rate_rad_s: [f64; 3],
+}
+
+/// The outer loop's output (position → attitude), topic `ctrl/attitude_setpoint`.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct AttitudeSetpoint {
+    pub header: Header,
+    pub status: u32,
+    pub reserved: u32,
+    /// u_t of eq. (9), N.
+    pub thrust_n: f64,
+    /// (φ_d, θ_d, ψ_d) of eq. (9), rad, before the attitude loop's command filter.
+    pub eta_d_rad: [f64; 3],
+    /// The reference ξ_d, ξ̇_d, ξ̈_d.
+    pub xi_d_m: [f64; 3],
+    pub xi_d_dot_m_s: [f64; 3],
+    pub xi_d_ddot_m_s2: [f64; 3],
+    /// The virtual control v of eq. (28) (or the PD law), m/s².
+    pub v_m_s2: [f64; 3],
+    /// The I&I estimate ŝ of s = (K1, K2, K3) (zero for PD), N·s/m.
+    pub s_hat: [f64; 3],
+    /// β of eq. (29) (or the exact variant), N·s/m.
+    pub beta: [f64; 3],
+}
+
+/// The inner loop's output (attitude → plant), topic `ctrl/actuator`.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct ActuatorCommand {
+    pub header: Header,
+    pub status: u32,
+    pub reserved: u32,
+    /// u_t and τ = (τ1, τ2, τ3) of eq. (2) after the mixer's saturation, N.
+    pub thrust_n: f64,
+    pub tau_n: [f64; 3],
+    /// Commanded rotor lift f1..f4, N.
+    pub motor_force_n: [f64; 4],
+    /// Rotor speeds from f_i = k_f ω_i², rad/s.
+    pub motor_speed_rad_s: [f64; 4],
+    /// η_d and η̇_d after the command filter: what the inner loop tracked, rad, rad/s.
+    pub eta_d_rad: [f64; 3],
+    pub eta_d_rate_rad_s: [f64; 3],
+}
+
+/// Anything with a header.
+pub trait Stamped {
+    fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! stamped {
+    ($($t:ty),*) => {$(
+        impl Stamped for $t {
+            fn header(&self) -> &Header { &self.header }
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
+    )*};
+}
+stamped!(RigState, NavPosition, PlantTruth, ImuSample, AttitudeSetpoint, ActuatorCommand);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::{align_of, size_of};
+
+    #[test]
+    fn samples_have_no_implicit_padding() {
+        // Header 24 + status/reserved 8 + the f64 payload: any padding would show here.
+        assert_eq!(size_of::<Header>(), 24);
+        assert_eq!(size_of::<RigState>(), 32 + 6 * 8);
+        assert_eq!(size_of::<NavPosition>(), 32 + 6 * 8);
+        assert_eq!(size_of::<PlantTruth>(), 32 + (3 * 5 + 8) * 8);
+        assert_eq!(size_of::<ImuSample>(), 32 + 6 * 8);
+        assert_eq!(size_of::<AttitudeSetpoint>(), 32 + (1 + 3 * 7) * 8);
+        assert_eq!(size_of::<ActuatorCommand>(), 32 + (1 + 3 + 4 + 4 + 3 + 3) * 8);
+        assert_eq!(align_of::<ActuatorCommand>(), 8);
+    }
+}
