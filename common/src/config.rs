@@ -461,8 +461,13 @@ pub struct PdResolved {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Bounds {
-    pub pos_err_max_m: [f64; 3],
-    pub att_err_max_deg: [f64; 3],
+    pub pos_err_max_m: Option<[f64; 3]>,
+    pub att_err_max_deg: Option<[f64; 3]>,
+    /// Case 3 bounds (need a [case3] table).
+    pub rise_time_max_s: Option<f64>,
+    pub overshoot_max_pct: Option<f64>,
+    pub hover_band_max_m: Option<f64>,
+    pub recovery_max_s: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -700,8 +705,19 @@ impl Config {
             }
         }
         if let Some(b) = &self.bounds {
-            v.pos_arr("bounds.pos_err_max_m", &b.pos_err_max_m);
-            v.pos_arr("bounds.att_err_max_deg", &b.att_err_max_deg);
+            if let Some(x) = &b.pos_err_max_m {
+                v.pos_arr("bounds.pos_err_max_m", x);
+            }
+            if let Some(x) = &b.att_err_max_deg {
+                v.pos_arr("bounds.att_err_max_deg", x);
+            }
+            for (name, x) in [("bounds.rise_time_max_s", b.rise_time_max_s), ("bounds.overshoot_max_pct", b.overshoot_max_pct),
+                ("bounds.hover_band_max_m", b.hover_band_max_m), ("bounds.recovery_max_s", b.recovery_max_s)] {
+                if let Some(x) = x {
+                    v.nonneg(name, x);
+                    v.check(name, self.case3.is_some(), "case-3 bounds need a [case3] table");
+                }
+            }
         }
         if let Some(c) = &self.case3 {
             v.pos("case3.band_m", c.band_m);

@@ -1,1 +1,67 @@
-//! placeholder
+//! The attitude controller: command filter, RISE (or Case 2's PD) and the mixer,
+//! composed into one pure step imu/sample[k] + setpoint[k] → ctrl/actuator[k].
+
+pub mod command_filter;
+pub mod mixer;
+pub mod rise;
+
+use command_filter::CommandFilter;
+use kestrel_common::config::{Config, ControllerKind};
+use kestrel_common::math::{arr3, v3};
+use kestrel_common::samples::{status, ActuatorCommand, AttitudeSetpoint, ImuSample};
+use mixer::Mixer;
+use rise::{PdAttitudeController, RiseAttitudeController};
+
+#[derive(Debug, Clone)]
+enum InnerLaw {
+    Rise(RiseAttitudeController),
+    Pd(PdAttitudeController),
+}
+
+#[derive(Debug, Clone)]
+pub struct AttitudeLoop {
+    filter: CommandFilter,
+    law: InnerLaw,
+    mixer: Mixer,
+    dt_s: f64,
+}
+
+impl AttitudeLoop {
+    pub fn from_config(cfg: &Config) -> Self {
+        let law = match cfg.controller {
+            ControllerKind::RiseIi => InnerLaw::Rise(RiseAttitudeController::new(&cfg.attitude)),
+            ControllerKind::Pd => {
+                let g = cfg.pd_resolved();
+                InnerLaw::Pd(PdAttitudeController::new(g.k_p_eta, g.k_d_eta))
+            }
+        };
+        Self {
+            filter: CommandFilter::new(cfg.attitude.filter_omega_rad_s, cfg.attitude.filter_zeta),
+            law,
+            mixer: Mixer::new(cfg.vehicle.f_min_n, cfg.vehicle.f_max_n, cfg.vehicle.k_f),
+            dt_s: cfg.run.dt_s,
+        }
+    }
+
+    pub fn step(&mut self, imu: &ImuSample, sp: &AttitudeSetpoint) -> ActuatorCommand {
+        let dt = self.dt_s;
+        let (eta_d, eta_d_rate) = self.filter.step(&v3(sp.eta_d_rad), dt);
+        let (eta, rate) = (v3(imu.eta_rad), v3(imu.eta_rate_rad_s));
+        let tau = match &mut self.law {
+            InnerLaw::Rise(c) => c.step(&eta, &rate, &eta_d, &eta_d_rate, dt),
+            InnerLaw::Pd(c) => c.step(&eta, &rate, &eta_d, &eta_d_rate),
+        };
+        let m = self.mixer.mix(sp.thrust_n, &[tau.x, tau.y, tau.z]);
+        ActuatorCommand {
+            header: imu.header,
+            status: status::VALID | if m.saturated { status::SATURATED } else { 0 },
+            reserved: 0,
+            thrust_n: m.wrench[0],
+            tau_n: [m.wrench[1], m.wrench[2], m.wrench[3]],
+            motor_force_n: m.motor_force_n,
+            motor_speed_rad_s: m.motor_speed_rad_s,
+            eta_d_rad: arr3(&eta_d),
+            eta_d_rate_rad_s: arr3(&eta_d_rate),
+        }
+    }
+}

@@ -1,0 +1,210 @@
+//! The I&I adaptive position law (Section III-A): eqs. (11), (12), (27)–(29).
+//! Pure and allocation-free; knows m and g of the vehicle and nothing else.
+
+use crate::reference::RefPoint;
+use kestrel_common::config::{BetaForm, IiGains};
+use kestrel_common::math::Vec3;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OuterOutput {
+    /// Virtual control v, m/s².
+    pub v: Vec3,
+    /// ŝ used in this tick's v.
+    pub s_hat: Vec3,
+    pub beta: Vec3,
+}
+
+#[derive(Debug, Clone)]
+pub struct IiPositionController {
+    alpha: Vec3,
+    k_chi: Vec3,
+    eps: Vec3,
+    gamma: Vec3,
+    mass_kg: f64,
+    beta_form: BetaForm,
+    s_hat: Vec3,
+}
+
+impl IiPositionController {
+    pub fn new(g: &IiGains, mass_kg: f64) -> Self {
+        Self {
+            alpha: g.alpha.into(),
+            k_chi: g.k_chi.into(),
+            eps: g.epsilon.into(),
+            gamma: g.gamma.into(),
+            mass_kg,
+            beta_form: g.beta,
+            s_hat: g.s_hat0.into(),
+        }
+    }
+
+    pub fn s_hat(&self) -> Vec3 {
+        self.s_hat
+    }
+
+    /// One tick: v from eq. (28), then ŝ advanced over dt by eq. (27) (explicit
+    /// Euler, the discretisation a 500 Hz controller runs).
+    pub fn step(&mut self, pos: &Vec3, vel: &Vec3, r: &RefPoint, dt_s: f64) -> OuterOutput {
+        let m = self.mass_kg;
+        let mut v = Vec3::zeros();
+        let mut beta = Vec3::zeros();
+        let mut s_dot = Vec3::zeros();
+        for i in 0..3 {
+            let chi1 = pos[i] - r.pos[i]; // (11)
+            let chi1_dot = vel[i] - r.vel[i];
+            let chi2 = chi1_dot + self.alpha[i] * chi1; // (11)
+            let phi = -vel[i] / m; // φ of (12)
+            let rho = self.alpha[i] * chi1_dot - r.acc[i]; // ρ of (12)
+            let g = self.gamma[i];
+            let s = self.s_hat[i];
+            match self.beta_form {
+                BetaForm::Paper => {
+                    // Which one runs: eq. (29), the paper's practical β = γ φ χ2.
+                    beta[i] = g * phi * chi2;
+                    v[i] = -self.k_chi[i] * chi2 - self.eps[i] * chi1 - phi * (s + beta[i]) - rho; // (28)
+                    s_dot[i] = -g * phi * (v[i] + phi * (s + beta[i]) + rho); // (27)
+                }
+                BetaForm::Exact => {
+                    // The exact integral of ∂β/∂ξ̇ = γφ: β = −γ ξ̇²/(2m); its update has
+                    // no ρ term, and gives ζ̇ = −γ φ² ζ when v is realised (DESIGN §1).
+                    beta[i] = -g * vel[i] * vel[i] / (2.0 * m);
+                    v[i] = -self.k_chi[i] * chi2 - self.eps[i] * chi1 - phi * (s + beta[i]) - rho;
+                    s_dot[i] = -g * phi * (v[i] + phi * (s + beta[i]));
+                }
+            }
+        }
+        let out = OuterOutput { v, s_hat: self.s_hat, beta };
+        self.s_hat += s_dot * dt_s;
+        out
+    }
+}
+
+/// Case 2's PD outer law: v = −k_p χ1 − k_d χ̇1, no adaptation, no feed-forward.
+#[derive(Debug, Clone)]
+pub struct PdPositionController {
+    k_p: Vec3,
+    k_d: Vec3,
+}
+
+impl PdPositionController {
+    pub fn new(k_p: [f64; 3], k_d: [f64; 3]) -> Self {
+        Self { k_p: k_p.into(), k_d: k_d.into() }
+    }
+
+    pub fn step(&mut self, pos: &Vec3, vel: &Vec3, r: &RefPoint) -> OuterOutput {
+        let chi1 = pos - r.pos;
+        let chi1_dot = vel - r.vel;
+        let v = -self.k_p.component_mul(&chi1) - self.k_d.component_mul(&chi1_dot);
+        OuterOutput { v, s_hat: Vec3::zeros(), beta: Vec3::zeros() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gains(beta: BetaForm) -> IiGains {
+        IiGains {
+            alpha: [0.75; 3],
+            k_chi: [0.8, 0.8, 0.6],
+            epsilon: [0.5; 3],
+            gamma: [2.0, 2.0, 8.0],
+            s_hat0: [0.0; 3],
+            beta,
+        }
+    }
+
+    /// The outer-loop subsystem (10), ξ̈ = v + φ s, integrated exactly over a tick with
+    /// v held, under a moving reference; returns V_ζ(t) = ζᵀγ⁻¹ζ at every tick.
+    fn run_exact_beta(s_true: Vec3, dt: f64, steps: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let m = 1.0;
+        let g = gains(BetaForm::Exact);
+        let mut c = IiPositionController::new(&g, m);
+        let mut pos = Vec3::new(0.3, -0.2, 0.1);
+        let mut vel = Vec3::new(1.0, -0.5, 0.4);
+        let gamma: Vec3 = g.gamma.into();
+        let (mut vz, mut zeta_pred, mut times) = (Vec::new(), Vec::new(), Vec::new());
+        let mut zeta_model: Option<Vec3> = None;
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let w = 0.5;
+            let r = RefPoint {
+                pos: Vec3::new((w * t).sin(), (w * t).cos(), 0.5 * t),
+                vel: Vec3::new(w * (w * t).cos(), -w * (w * t).sin(), 0.5),
+                acc: Vec3::new(-w * w * (w * t).sin(), -w * w * (w * t).cos(), 0.0),
+                yaw_rad: 0.0,
+            };
+            let out = c.step(&pos, &vel, &r, dt);
+            let zeta = out.s_hat - s_true + out.beta;
+            vz.push(zeta.component_div(&gamma).dot(&zeta));
+            // ζ̇ = −γ φ² ζ integrated alongside (φ = −ξ̇/m at the tick).
+            let zm = zeta_model.unwrap_or(zeta);
+            zeta_pred.push((zm - zeta).norm());
+            let phi = -vel / m;
+            zeta_model = Some(Vec3::from_fn(|i, _| zm[i] * (-gamma[i] * phi[i] * phi[i] * dt).exp()));
+            times.push(t);
+            // Exact step of ẍ = v − (s/m) ẋ with v held.
+            for i in 0..3 {
+                let a = s_true[i] / m;
+                let e = (-a * dt).exp();
+                let v_inf = out.v[i] / a;
+                let vel1 = v_inf + (vel[i] - v_inf) * e;
+                pos[i] += v_inf * dt + (vel[i] - v_inf) * (1.0 - e) / a;
+                vel[i] = vel1;
+            }
+        }
+        (vz, zeta_pred, times)
+    }
+
+    #[test]
+    fn exact_beta_estimation_error_obeys_zeta_dot() {
+        let s_true = Vec3::new(0.3, 0.2, 0.4);
+        let (vz, dev, _) = run_exact_beta(s_true, 1e-4, 100_000);
+        // V_ζ never increases (to the O(dt²) of the tick discretisation) ...
+        for k in 1..vz.len() {
+            assert!(vz[k] <= vz[k - 1] * (1.0 + 1e-6) + 1e-12, "V_ζ rose at tick {k}: {} → {}", vz[k - 1], vz[k]);
+        }
+        // ... decays substantially over 10 s ...
+        assert!(vz[vz.len() - 1] < 0.5 * vz[0], "{} vs {}", vz[vz.len() - 1], vz[0]);
+        // ... and follows ζ̇ = −γφ²ζ along the trajectory.
+        let worst = dev.iter().cloned().fold(0.0, f64::max);
+        assert!(worst < 1e-3, "ζ departs from ζ̇ = −γφ²ζ by {worst}");
+    }
+
+    #[test]
+    fn paper_beta_tracks_a_moving_reference_with_drag() {
+        // Eq. (29) is not the exact integral, but the closed loop still converges.
+        let m = 1.0;
+        let mut c = IiPositionController::new(&gains(BetaForm::Paper), m);
+        let s_true = Vec3::new(0.05, 0.05, 0.05);
+        let (mut pos, mut vel) = (Vec3::new(1.0, -1.0, 0.0), Vec3::zeros());
+        let dt = 0.002;
+        let mut err = 0.0;
+        for k in 0..40_000 {
+            let t = k as f64 * dt;
+            let w = 0.3;
+            let r = RefPoint {
+                pos: Vec3::new(2.0 * (w * t).sin(), 0.0, 1.0),
+                vel: Vec3::new(2.0 * w * (w * t).cos(), 0.0, 0.0),
+                acc: Vec3::new(-2.0 * w * w * (w * t).sin(), 0.0, 0.0),
+                yaw_rad: 0.0,
+            };
+            let out = c.step(&pos, &vel, &r, dt);
+            let acc = out.v - s_true.component_mul(&vel) / m;
+            vel += acc * dt;
+            pos += vel * dt;
+            if t > 60.0 {
+                err = f64::max(err, (pos - r.pos).norm());
+            }
+        }
+        assert!(err < 5e-3, "tracking error {err}");
+    }
+
+    #[test]
+    fn pd_law_is_plain_pd() {
+        let mut c = PdPositionController::new([1.1; 3], [1.55; 3]);
+        let r = RefPoint { pos: Vec3::zeros(), vel: Vec3::zeros(), acc: Vec3::new(5.0, 5.0, 5.0), yaw_rad: 0.0 };
+        let out = c.step(&Vec3::new(1.0, 0.0, 0.0), &Vec3::new(0.0, 2.0, 0.0), &r);
+        assert_eq!(out.v, Vec3::new(-1.1, -3.1, 0.0));
+    }
+}

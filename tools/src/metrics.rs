@@ -1,0 +1,194 @@
+//! The run metrics of DESIGN §4, accumulated online (allocation-free) from the
+//! samples of each tick, so the simulator, the launcher and `kestrel report` compute
+//! them the same way from the same samples.
+//!
+//! Position error: truth ξ − ξ_d. Attitude error: truth η − η_d, where η_d is the
+//! command-filtered attitude the inner loop tracks (published in ctrl/actuator), the
+//! yaw error wrapped to (−π, π].
+
+use kestrel_common::config::Config;
+use kestrel_common::math::wrap_pi;
+use kestrel_common::samples::{ActuatorCommand, AttitudeSetpoint, PlantTruth};
+use serde::Serialize;
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Case3Metrics {
+    /// Horizontal 10 %→90 % rise time toward the goal, s (None: never got there).
+    pub rise_time_s: Option<f64>,
+    /// Overshoot past the goal along the initial direction, % of the start distance.
+    pub overshoot_pct: f64,
+    /// Largest per-axis distance from the goal while hovering before the first bump, m.
+    pub hover_band_m: f64,
+    /// Time after the last bump until the vehicle stays within the band, s
+    /// (None: still outside at the end, or the run ended before the last bump).
+    pub recovery_s: Option<f64>,
+}
+
+#[derive(Debug, Clone)]
+struct Case3Tracker {
+    goal: [f64; 3],
+    band_m: f64,
+    start_xy: Option<[f64; 2]>,
+    d0: f64,
+    t10: Option<f64>,
+    t90: Option<f64>,
+    overshoot: f64,
+    hover_band: f64,
+    first_bump_s: f64,
+    last_bump_end_s: f64,
+    last_outside_after_bumps: Option<f64>,
+    outside_at_end: bool,
+    seen_after_bumps: bool,
+    window_start_s: f64,
+}
+
+impl Case3Tracker {
+    fn update(&mut self, t: f64, pos: &[f64; 3]) {
+        let start = *self.start_xy.get_or_insert([pos[0], pos[1]]);
+        if self.d0 == 0.0 {
+            self.d0 = ((start[0] - self.goal[0]).powi(2) + (start[1] - self.goal[1]).powi(2)).sqrt();
+        }
+        let dx = pos[0] - self.goal[0];
+        let dy = pos[1] - self.goal[1];
+        if self.d0 > 0.0 && t < self.first_bump_s {
+            let d = (dx * dx + dy * dy).sqrt();
+            if self.t10.is_none() && d <= 0.9 * self.d0 {
+                self.t10 = Some(t);
+            }
+            if self.t90.is_none() && d <= 0.1 * self.d0 {
+                self.t90 = Some(t);
+            }
+            // Progress along the start → goal line; beyond 1 is overshoot.
+            let ux = (self.goal[0] - start[0]) / self.d0;
+            let uy = (self.goal[1] - start[1]) / self.d0;
+            let p = ((pos[0] - start[0]) * ux + (pos[1] - start[1]) * uy) / self.d0;
+            self.overshoot = self.overshoot.max((p - 1.0) * 100.0);
+        }
+        let e = dx.abs().max(dy.abs()).max((pos[2] - self.goal[2]).abs());
+        if t >= self.window_start_s && t < self.first_bump_s {
+            self.hover_band = self.hover_band.max(e);
+        }
+        if t >= self.last_bump_end_s {
+            self.seen_after_bumps = true;
+            self.outside_at_end = e > self.band_m;
+            if self.outside_at_end {
+                self.last_outside_after_bumps = Some(t);
+            }
+        }
+    }
+
+    fn result(&self) -> Case3Metrics {
+        Case3Metrics {
+            rise_time_s: match (self.t10, self.t90) {
+                (Some(a), Some(b)) => Some(b - a),
+                _ => None,
+            },
+            overshoot_pct: self.overshoot.max(0.0),
+            hover_band_m: self.hover_band,
+            recovery_s: if self.outside_at_end || !self.seen_after_bumps {
+                None
+            } else {
+                Some(self.last_outside_after_bumps.map_or(0.0, |t| t - self.last_bump_end_s))
+            },
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Metrics {
+    window_start_s: f64,
+    n: u64,
+    pos_max: [f64; 3],
+    pos_sq: [f64; 3],
+    att_max: [f64; 3],
+    att_sq: [f64; 3],
+    finite: bool,
+    case3: Option<Case3Tracker>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ErrorSummary {
+    pub pos_err_max_m: [f64; 3],
+    pub pos_err_rms_m: [f64; 3],
+    pub att_err_max_deg: [f64; 3],
+    pub att_err_rms_deg: [f64; 3],
+}
+
+impl Metrics {
+    pub fn new(cfg: &Config) -> Self {
+        let case3 = cfg.case3.as_ref().map(|c| {
+            let hold = cfg.reference.hold_m.unwrap_or(cfg.reference.start_m);
+            let bumps = &cfg.plant.bump;
+            Case3Tracker {
+                goal: [hold[0], hold[1], cfg.reference.lift.to_m],
+                band_m: c.band_m,
+                start_xy: None,
+                d0: 0.0,
+                t10: None,
+                t90: None,
+                overshoot: 0.0,
+                hover_band: 0.0,
+                first_bump_s: bumps.iter().map(|b| b.start_s).fold(f64::INFINITY, f64::min),
+                last_bump_end_s: bumps.iter().map(|b| b.start_s + b.duration_s).fold(0.0, f64::max),
+                last_outside_after_bumps: None,
+                outside_at_end: false,
+                seen_after_bumps: false,
+                window_start_s: cfg.run.window_start_s,
+            }
+        });
+        Self {
+            window_start_s: cfg.run.window_start_s,
+            n: 0,
+            pos_max: [0.0; 3],
+            pos_sq: [0.0; 3],
+            att_max: [0.0; 3],
+            att_sq: [0.0; 3],
+            finite: true,
+            case3,
+        }
+    }
+
+    pub fn update(&mut self, truth: &PlantTruth, sp: &AttitudeSetpoint, act: &ActuatorCommand) {
+        let t = truth.header.t_s();
+        self.finite &= truth.pos_m.iter().chain(truth.eta_rad.iter()).all(|x| x.is_finite());
+        if let Some(c) = &mut self.case3 {
+            c.update(t, &truth.pos_m);
+        }
+        if t < self.window_start_s {
+            return;
+        }
+        self.n += 1;
+        for i in 0..3 {
+            let e = truth.pos_m[i] - sp.xi_d_m[i];
+            self.pos_max[i] = self.pos_max[i].max(e.abs());
+            self.pos_sq[i] += e * e;
+            let mut a = truth.eta_rad[i] - act.eta_d_rad[i];
+            if i == 2 {
+                a = wrap_pi(a);
+            }
+            let a = a.to_degrees();
+            self.att_max[i] = self.att_max[i].max(a.abs());
+            self.att_sq[i] += a * a;
+        }
+    }
+
+    /// False once any state went non-finite (the run diverged).
+    pub fn finite(&self) -> bool {
+        self.finite
+    }
+
+    pub fn errors(&self) -> ErrorSummary {
+        let n = self.n.max(1) as f64;
+        let rms = |s: [f64; 3]| [(s[0] / n).sqrt(), (s[1] / n).sqrt(), (s[2] / n).sqrt()];
+        ErrorSummary {
+            pos_err_max_m: self.pos_max,
+            pos_err_rms_m: rms(self.pos_sq),
+            att_err_max_deg: self.att_max,
+            att_err_rms_deg: rms(self.att_sq),
+        }
+    }
+
+    pub fn case3(&self) -> Option<Case3Metrics> {
+        self.case3.as_ref().map(Case3Tracker::result)
+    }
+}

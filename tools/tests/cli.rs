@@ -1,0 +1,116 @@
+//! The `kestrel` command line: exit codes, error messages, the run JSON.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn kestrel() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_kestrel"))
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kestrel-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn sim_with(name: &str, edit: impl Fn(String) -> String) -> (Output, PathBuf) {
+    let src = std::fs::read_to_string(root().join("config/case1.toml")).unwrap();
+    let d = tmpdir(name);
+    let p = d.join("bad.toml");
+    std::fs::write(&p, edit(src)).unwrap();
+    let out = kestrel().arg("sim").arg(&p).args(["--duration", "31"]).output().unwrap();
+    (out, p)
+}
+
+fn line_of(path: &Path, needle: &str) -> usize {
+    std::fs::read_to_string(path).unwrap().lines().position(|l| l.contains(needle)).unwrap() + 1
+}
+
+fn assert_bad(out: &Output, file: &Path, line: usize, field: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    let want = format!("{}:{line}: field `{field}`", file.display());
+    assert!(err.contains(&want), "want `{want}` in: {err}");
+    assert!(out.stdout.is_empty(), "nothing should run: {}", String::from_utf8_lossy(&out.stdout));
+}
+
+#[test]
+fn wrong_type_exits_2_naming_file_line_field() {
+    let (out, p) = sim_with("type", |s| s.replace("radius_m = 10.0", "radius_m = \"ten\""));
+    assert_bad(&out, &p, line_of(&p, "radius_m"), "reference.circle.radius_m");
+}
+
+#[test]
+fn unknown_key_exits_2_naming_file_line_field() {
+    let (out, p) = sim_with("unknown", |s| s.replace("k_r = [6.0, 6.0, 4.0]", "k_r = [6.0, 6.0, 4.0]\nkr = 3.0"));
+    assert_bad(&out, &p, line_of(&p, "kr = 3.0"), "attitude.kr");
+}
+
+#[test]
+fn negative_gain_exits_2_naming_file_line_field() {
+    let (out, p) = sim_with("negative", |s| s.replace("gamma = [2.0, 2.0, 8.0]", "gamma = [2.0, -2.0, 8.0]"));
+    assert_bad(&out, &p, line_of(&p, "gamma = [2.0, -2.0"), "position.gamma[1]");
+}
+
+#[test]
+fn missing_file_exits_2_naming_it() {
+    let out = kestrel().args(["sim", "/nonexistent/kestrel.toml"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/kestrel.toml") && err.contains("cannot read"), "{err}");
+}
+
+#[test]
+fn bad_duration_argument_exits_2() {
+    let out = kestrel().arg("sim").arg(root().join("config/case1.toml")).args(["--duration", "10"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--duration"));
+}
+
+#[test]
+fn sim_writes_the_design_json_and_is_deterministic() {
+    let d = tmpdir("json");
+    let run = |j: &Path| {
+        let out = kestrel()
+            .arg("sim")
+            .arg(root().join("config/case3.toml"))
+            .args(["--duration", "40", "--json"])
+            .arg(j)
+            .output()
+            .unwrap();
+        // Case 3's bumps come after 40 s, so no recovery is observed and its bound
+        // counts as broken: exit 1, and the JSON is still written.
+        assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(j).unwrap()).unwrap();
+        v
+    };
+    let a = run(&d.join("a.json"));
+    let b = run(&d.join("b.json"));
+    for k in [
+        "scenario", "controller", "mode", "sim_time_s", "steps", "window_start_s", "pos_err_max_m", "pos_err_rms_m",
+        "att_err_max_deg", "att_err_rms_deg", "state_hash", "case3",
+    ] {
+        assert!(a.get(k).is_some(), "missing key {k}");
+    }
+    assert_eq!(a["controller"], "rise_ii");
+    assert_eq!(a["mode"], "sim");
+    assert_eq!(a["steps"], 20_000);
+    assert_eq!(a["pos_err_max_m"].as_array().unwrap().len(), 3);
+    for k in ["rise_time_s", "overshoot_pct", "hover_band_m", "recovery_s"] {
+        assert!(a["case3"].get(k).is_some(), "missing case3.{k}");
+    }
+    assert_eq!(a["state_hash"], b["state_hash"]);
+    assert_eq!(a["state_hash"].as_str().unwrap().len(), 64);
+}
+
+#[test]
+fn case1_passes_its_bounds_with_exit_0() {
+    let out = kestrel().arg("sim").arg(root().join("config/case1.toml")).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("within ±0.1 m") && text.contains("state_hash"), "{text}");
+}
