@@ -136,7 +136,100 @@ pub struct Config {
     pub bounds: Option<Bounds>,
     /// Present for a regulation-with-bumps scenario: computes the `case3` metrics.
     pub case3: Option<Case3Config>,
+    /// Per-service CPU, priority and memory locking for `kestrel up`.
+    #[serde(default)]
+    pub sched: SchedConfig,
 }
+
+/// A CPU: an index, or "auto" (see `kestrel_common::rt::auto_cpu`).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(untagged)]
+pub enum CpuSel {
+    Index(usize),
+    Name(String),
+}
+
+impl Default for CpuSel {
+    fn default() -> Self {
+        CpuSel::Name("auto".into())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceSched {
+    #[serde(default)]
+    pub cpu: CpuSel,
+    /// SCHED_FIFO priority 1..=99; absent: SCHED_OTHER.
+    pub priority: Option<i32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SchedConfig {
+    /// Make an OS refusal of a scheduling setting fatal (a flight computer wants this;
+    /// CI containers cannot grant SCHED_FIFO and want it off).
+    #[serde(default)]
+    pub require_rt: bool,
+    #[serde(default = "d_true")]
+    pub mlockall: bool,
+    #[serde(default = "d_prefault")]
+    pub prefault_stack_kib: usize,
+    /// Apply SCHED_FIFO in lockstep mode too. Off by default: lockstep is a
+    /// simulation that never sleeps, and a busy FIFO chain on a 2-core machine would
+    /// starve everything else.
+    #[serde(default)]
+    pub fifo_in_lockstep: bool,
+    #[serde(default = "d_sched_plant")]
+    pub plant: ServiceSched,
+    #[serde(default = "d_sched_rig")]
+    pub rig: ServiceSched,
+    #[serde(default = "d_sched_position")]
+    pub position: ServiceSched,
+    #[serde(default = "d_sched_attitude")]
+    pub attitude: ServiceSched,
+    #[serde(default = "d_sched_logger")]
+    pub logger: ServiceSched,
+}
+
+impl Default for SchedConfig {
+    fn default() -> Self {
+        Self {
+            require_rt: false,
+            mlockall: true,
+            prefault_stack_kib: d_prefault(),
+            fifo_in_lockstep: false,
+            plant: d_sched_plant(),
+            rig: d_sched_rig(),
+            position: d_sched_position(),
+            attitude: d_sched_attitude(),
+            logger: d_sched_logger(),
+        }
+    }
+}
+
+impl SchedConfig {
+    pub fn of(&self, service: &str) -> &ServiceSched {
+        match service {
+            "plant" => &self.plant,
+            "rig" => &self.rig,
+            "position" => &self.position,
+            "attitude" => &self.attitude,
+            _ => &self.logger,
+        }
+    }
+}
+
+fn d_true() -> bool { true }
+fn d_prefault() -> usize { 256 }
+fn rt(p: i32) -> ServiceSched { ServiceSched { cpu: CpuSel::default(), priority: Some(p) } }
+// The plant is the time master; the chain below it runs in tick order.
+fn d_sched_plant() -> ServiceSched { rt(80) }
+fn d_sched_attitude() -> ServiceSched { rt(78) }
+fn d_sched_rig() -> ServiceSched { rt(76) }
+fn d_sched_position() -> ServiceSched { rt(76) }
+// The logger is not real-time: it drains deep buffers at normal priority.
+fn d_sched_logger() -> ServiceSched { ServiceSched { cpu: CpuSel::default(), priority: None } }
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -719,6 +812,16 @@ impl Config {
                 }
             }
         }
+        for name in ["plant", "rig", "position", "attitude", "logger"] {
+            let ss = self.sched.of(name);
+            if let CpuSel::Name(n) = &ss.cpu {
+                v.check(&format!("sched.{name}.cpu"), n == "auto", "must be a CPU index or \"auto\"");
+            }
+            if let Some(p) = ss.priority {
+                v.check(&format!("sched.{name}.priority"), (1..=99).contains(&p), "must be a SCHED_FIFO priority in 1..=99");
+            }
+        }
+        v.check("sched.prefault_stack_kib", self.sched.prefault_stack_kib <= 512, "must be ≤ 512");
         if let Some(c) = &self.case3 {
             v.pos("case3.band_m", c.band_m);
             v.check("case3", rf.kind == ReferenceKind::Hold, "case-3 metrics need reference.kind = \"hold\"");

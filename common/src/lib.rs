@@ -5,9 +5,13 @@
 
 pub mod config;
 pub mod hash;
+pub mod ipc;
 pub mod math;
+pub mod metrics;
 pub mod rotor;
+pub mod rt;
 pub mod samples;
+pub mod service;
 pub mod topics;
 
 pub use config::{Config, ConfigError};

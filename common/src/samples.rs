@@ -147,6 +147,124 @@ pub struct ActuatorCommand {
     pub eta_d_rate_rad_s: [f64; 3],
 }
 
+/// The services of a topology, numbered once (timing and status samples carry it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum ServiceKind {
+    Plant = 0,
+    Rig = 1,
+    Position = 2,
+    Attitude = 3,
+    Logger = 4,
+}
+
+impl ServiceKind {
+    pub const ALL: [ServiceKind; 5] =
+        [ServiceKind::Plant, ServiceKind::Rig, ServiceKind::Position, ServiceKind::Attitude, ServiceKind::Logger];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            ServiceKind::Plant => "plant",
+            ServiceKind::Rig => "rig",
+            ServiceKind::Position => "position",
+            ServiceKind::Attitude => "attitude",
+            ServiceKind::Logger => "logger",
+        }
+    }
+
+    pub fn from_id(id: u32) -> Option<Self> {
+        Self::ALL.get(id as usize).copied()
+    }
+
+    /// A critical service's death ends the run; the logger is not critical.
+    pub fn critical(&self) -> bool {
+        !matches!(self, ServiceKind::Logger)
+    }
+}
+
+/// One loop cycle of one service, topic `diag/timing/<service>` (DESIGN §2).
+/// All times are CLOCK_MONOTONIC ns.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct TimingSample {
+    pub header: Header,
+    /// `ServiceKind as u32`.
+    pub service_id: u32,
+    pub status: u32,
+    /// When the cycle was meant to start: the plant's absolute tick deadline in
+    /// realtime mode; the input's publish time for event-driven services.
+    pub intended_ns: u64,
+    /// When the loop thread woke for this cycle.
+    pub wake_ns: u64,
+    /// Time spent in `step` (control math or integration), ns.
+    pub compute_ns: u64,
+    /// When the cycle's output was published.
+    pub publish_ns: u64,
+    /// Plant only: state[k] published → actuator[k] received, ns (0 elsewhere or on a miss).
+    pub e2e_ns: u64,
+}
+
+/// Bits of `TimingSample::status`.
+pub mod timing {
+    /// The actuator of this tick missed its deadline and the previous one was held.
+    pub const DEADLINE_MISS: u32 = 1 << 0;
+}
+
+/// What a service reports about itself, topic `diag/status/<service>`.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct ServiceStatus {
+    pub header: Header,
+    pub service_id: u32,
+    /// `ServiceState as u32`.
+    pub state: u32,
+    /// The scheduling really in effect on the loop thread: libc SCHED_* policy, its
+    /// priority, and the CPU it is pinned to (u32::MAX: not pinned to one CPU).
+    pub policy: u32,
+    pub priority: u32,
+    pub cpu: u32,
+    /// 1 when mlockall succeeded.
+    pub memory_locked: u32,
+    /// OS refusals while applying the config's scheduling (count; details on stderr).
+    pub sched_problems: u32,
+    /// The loop thread's Linux tid, so that a tester can read /proc for it.
+    pub tid: u32,
+    pub cycles: u64,
+    pub deadline_misses: u64,
+    pub samples_lost: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ServiceState {
+    Starting = 0,
+    /// Ports open, waiting for the launcher's start.
+    Ready = 1,
+    Running = 2,
+    /// The run is over (the plant flew every tick).
+    Done = 3,
+    Failed = 4,
+}
+
+/// The launcher's word to the topology, topic `launcher/control`.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct RunControl {
+    pub header: Header,
+    /// `RunCommand as u32`.
+    pub command: u32,
+    pub reserved: u32,
+    /// CLOCK_MONOTONIC ns of tick 0 in realtime mode (a little in the future).
+    pub t0_mono_ns: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum RunCommand {
+    Start = 1,
+    Stop = 2,
+}
+
 /// Anything with a header.
 pub trait Stamped {
     fn header(&self) -> &Header;
@@ -161,7 +279,7 @@ macro_rules! stamped {
         }
     )*};
 }
-stamped!(RigState, NavPosition, PlantTruth, ImuSample, AttitudeSetpoint, ActuatorCommand);
+stamped!(RigState, NavPosition, PlantTruth, ImuSample, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl);
 
 #[cfg(test)]
 mod tests {
@@ -179,5 +297,8 @@ mod tests {
         assert_eq!(size_of::<AttitudeSetpoint>(), 32 + (1 + 3 * 7) * 8);
         assert_eq!(size_of::<ActuatorCommand>(), 32 + (1 + 3 + 4 + 4 + 3 + 3) * 8);
         assert_eq!(align_of::<ActuatorCommand>(), 8);
+        assert_eq!(size_of::<TimingSample>(), 32 + 5 * 8);
+        assert_eq!(size_of::<ServiceStatus>(), 24 + 8 * 4 + 3 * 8);
+        assert_eq!(size_of::<RunControl>(), 32 + 8);
     }
 }

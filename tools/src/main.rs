@@ -2,7 +2,9 @@
 
 use clap::{Parser, Subcommand};
 use kestrel_common::config::Config;
+use kestrel_tools::launcher::{self, UpError, UpOptions};
 use kestrel_tools::sim::Simulation;
+use kestrel_tools::summary::RunSummary;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -26,12 +28,28 @@ enum Cmd {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Fly a scenario as five processes over iceoryx2 (plant, rig, position,
+    /// attitude, logger), supervised.
+    Up {
+        config: PathBuf,
+        /// lockstep (as fast as the chain, bit-exact) or realtime (500 Hz deadlines).
+        #[arg(long, value_parser = kestrel_common::service::parse_mode)]
+        mode: Option<kestrel_common::config::Mode>,
+        #[arg(long)]
+        duration: Option<f64>,
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Topology instance name: keeps two topologies on one machine apart.
+        #[arg(long)]
+        instance: Option<String>,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Sim { config, duration, json } => sim(&config, duration, json.as_deref()),
+        Cmd::Up { config, mode, duration, json, instance } => up(config, mode, duration, json, instance),
     }
 }
 
@@ -54,21 +72,19 @@ fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Config, ExitCod
     Ok(cfg)
 }
 
-fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::Path>) -> ExitCode {
-    let cfg = match load(path, duration) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
-    let summary = Simulation::run(&cfg, cfg.steps());
-    print!("{}", summary.human(&cfg));
-    if let Some(j) = json {
-        let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
+fn write_json(j: Option<&std::path::Path>, summary: &RunSummary) -> Result<(), ExitCode> {
+    if let Some(j) = j {
+        let text = serde_json::to_string_pretty(summary).expect("summary serialises");
         if let Err(e) = std::fs::write(j, text + "\n") {
             eprintln!("error: cannot write {}: {e}", j.display());
-            return ExitCode::from(2);
+            return Err(ExitCode::from(2));
         }
     }
-    let broken = summary.violations(&cfg);
+    Ok(())
+}
+
+fn verdict(cfg: &Config, summary: &RunSummary) -> ExitCode {
+    let broken = summary.violations(cfg);
     if broken.is_empty() {
         ExitCode::SUCCESS
     } else {
@@ -77,4 +93,55 @@ fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::P
         }
         ExitCode::from(1)
     }
+}
+
+fn up(
+    config: PathBuf,
+    mode: Option<kestrel_common::config::Mode>,
+    duration: Option<f64>,
+    json: Option<PathBuf>,
+    instance: Option<String>,
+) -> ExitCode {
+    let mut cfg = match load(&config, duration) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    if let Some(m) = mode {
+        cfg.run.mode = m;
+    }
+    let opts = UpOptions { config, mode, duration, instance, ready_timeout: std::time::Duration::from_secs(20) };
+    match launcher::up(&opts, &cfg) {
+        Ok(summary) => {
+            print!("{}", summary.human(&cfg));
+            if let Err(c) = write_json(json.as_deref(), &summary) {
+                return c;
+            }
+            verdict(&cfg, &summary)
+        }
+        Err(UpError::Input(msg)) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(2)
+        }
+        Err(UpError::Failed(msg, summary)) => {
+            if let Some(s) = summary {
+                print!("{}", s.human(&cfg));
+                let _ = write_json(json.as_deref(), &s);
+            }
+            eprintln!("run failed: {msg}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::Path>) -> ExitCode {
+    let cfg = match load(path, duration) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let summary = Simulation::run(&cfg, cfg.steps());
+    print!("{}", summary.human(&cfg));
+    if let Err(c) = write_json(json, &summary) {
+        return c;
+    }
+    verdict(&cfg, &summary)
 }

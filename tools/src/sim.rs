@@ -3,7 +3,7 @@
 //! state[k] out → IMU and both controllers → actuator[k] → plant integrates
 //! [t_k, t_k+1] with it.
 
-use crate::metrics::Metrics;
+use kestrel_common::metrics::Metrics;
 use crate::summary::RunSummary;
 use kestrel_attitude::AttitudeLoop;
 use kestrel_common::config::Config;

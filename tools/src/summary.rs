@@ -1,7 +1,7 @@
 //! The run JSON of DESIGN §4 and the human summary beside the paper's figures.
 
-use crate::metrics::{Case3Metrics, Metrics};
 use crate::sim::TickSamples;
+use kestrel_common::metrics::{Case3Metrics, ErrorSummary, Metrics};
 use kestrel_common::config::{Config, ControllerKind, Profile};
 use serde::Serialize;
 
@@ -27,6 +27,31 @@ pub struct RunSummary {
     pub finite: bool,
     pub wall_s: f64,
     pub realtime_factor: f64,
+    /// `kestrel up` only: the IPC figures of DESIGN §4.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ipc: Option<IpcSummary>,
+    /// `kestrel up` only: per service, the scheduling it asked for, what it reported
+    /// and what /proc says.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub services: Option<serde_json::Value>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LatencyUs {
+    pub p50: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct IpcSummary {
+    pub deadline_misses: u64,
+    pub samples_lost: u64,
+    /// state[k] published → actuator[k] received by the plant.
+    pub e2e_latency_us: LatencyUs,
+    pub wall_s: f64,
+    pub realtime_factor: f64,
 }
 
 impl RunSummary {
@@ -39,7 +64,21 @@ impl RunSummary {
         wall_s: f64,
         last: &TickSamples,
     ) -> Self {
-        let e = m.errors();
+        Self::from_parts(cfg, mode, steps, m.errors(), m.case3(), m.finite(), state_hash, wall_s, last.setpoint.s_hat)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_parts(
+        cfg: &Config,
+        mode: &'static str,
+        steps: u64,
+        e: ErrorSummary,
+        case3: Option<Case3Metrics>,
+        finite: bool,
+        state_hash: String,
+        wall_s: f64,
+        s_hat_final: [f64; 3],
+    ) -> Self {
         let sim_time_s = steps as f64 * cfg.run.dt_s;
         Self {
             scenario: cfg.scenario.clone(),
@@ -57,11 +96,13 @@ impl RunSummary {
             att_err_max_deg: e.att_err_max_deg,
             att_err_rms_deg: e.att_err_rms_deg,
             state_hash,
-            case3: m.case3(),
-            s_hat_final: last.setpoint.s_hat,
-            finite: m.finite(),
+            case3,
+            s_hat_final,
+            finite,
             wall_s,
             realtime_factor: if wall_s > 0.0 { sim_time_s / wall_s } else { f64::INFINITY },
+            ipc: None,
+            services: None,
         }
     }
 
@@ -155,6 +196,14 @@ impl RunSummary {
                 "        hover band ±{:.3} m before the bumps (paper ±0.05 m), back in the band {} after the last bump",
                 c.hover_band_m,
                 f(c.recovery_s)
+            );
+        }
+        if let Some(i) = &self.ipc {
+            let l = &i.e2e_latency_us;
+            let _ = writeln!(
+                s,
+                "ipc: {} deadline misses, {} samples lost; state→actuator latency p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+                i.deadline_misses, i.samples_lost, l.p50, l.p99, l.p999, l.max
             );
         }
         let _ = writeln!(s, "state_hash {}", self.state_hash);

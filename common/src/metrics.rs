@@ -6,12 +6,12 @@
 //! command-filtered attitude the inner loop tracks (published in ctrl/actuator), the
 //! yaw error wrapped to (−π, π].
 
-use kestrel_common::config::Config;
-use kestrel_common::math::wrap_pi;
-use kestrel_common::samples::{ActuatorCommand, AttitudeSetpoint, PlantTruth};
-use serde::Serialize;
+use crate::config::Config;
+use crate::math::wrap_pi;
+use crate::samples::{ActuatorCommand, AttitudeSetpoint, PlantTruth};
+use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Case3Metrics {
     /// Horizontal 10 %→90 % rise time toward the goal, s (None: never got there).
     pub rise_time_s: Option<f64>,
@@ -106,7 +106,7 @@ pub struct Metrics {
     case3: Option<Case3Tracker>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ErrorSummary {
     pub pos_err_max_m: [f64; 3],
     pub pos_err_rms_m: [f64; 3],

@@ -1,0 +1,257 @@
+//! The IPC layer over iceoryx2: one instance per topology, the topics' QoS defined
+//! once, and event-driven inboxes.
+//!
+//! * An **instance** name gives every iceoryx2 file of a topology its own prefix
+//!   (`kst_<instance>_`), so two topologies (or parallel tests) on one machine never
+//!   see each other.
+//! * Every topic is a publish-subscribe service with the QoS of [`qos`]: lossless
+//!   backpressure in lockstep, safe overflow (never block a real-time publisher) in
+//!   realtime.
+//! * Every consumer owns an **inbox**: an event service `inbox/<service>`. A
+//!   publisher notifies the inboxes of the topic's consumers ([`crate::topics`]), so
+//!   each service blocks on exactly one listener with a bounded timeout (the
+//!   watchdog's hook) — no polling sleeps.
+
+use crate::config::Mode;
+use crate::samples::Stamped;
+use core::fmt::Debug;
+use core::time::Duration;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+pub type Svc = ipc::Service;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct IpcError(pub String);
+
+impl core::fmt::Display for IpcError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for IpcError {}
+
+fn err<E: Debug>(what: &str) -> impl FnOnce(E) -> IpcError + '_ {
+    move |e| IpcError(format!("{what}: {e:?}"))
+}
+
+/// The file prefix of an instance. Instance names are short ASCII words.
+pub fn prefix_of(instance: &str) -> String {
+    format!("kst_{instance}_")
+}
+
+pub fn valid_instance(instance: &str) -> bool {
+    !instance.is_empty()
+        && instance.len() <= 32
+        && instance.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+/// The iceoryx2 config of an instance.
+pub fn iox_config(instance: &str) -> Result<Config, IpcError> {
+    let mut c = Config::default();
+    c.global.prefix = FileName::new(prefix_of(instance).as_bytes()).map_err(err("instance prefix"))?;
+    Ok(c)
+}
+
+/// Topic QoS, one place. `recorder_depth` is the logger's buffer: deep enough that in
+/// realtime it rides out a slow disk for seconds (500 Hz × 8 s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Qos {
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+    pub recorder_depth: usize,
+    pub consumer_depth: usize,
+    pub history: usize,
+    /// Realtime: a full buffer drops its oldest sample instead of blocking.
+    pub safe_overflow: bool,
+}
+
+pub fn qos(mode: Mode) -> Qos {
+    Qos {
+        max_publishers: 2,
+        // consumer + logger + launcher + `kestrel echo`/`topics`, with room.
+        max_subscribers: 8,
+        recorder_depth: 4096,
+        consumer_depth: 4,
+        history: 1,
+        safe_overflow: mode == Mode::Realtime,
+    }
+}
+
+/// One process's connection to an instance.
+pub struct Bus {
+    node: Node<Svc>,
+    mode: Mode,
+    qos: Qos,
+}
+
+impl Bus {
+    pub fn open(instance: &str, node_name: &str, mode: Mode) -> Result<Self, IpcError> {
+        if !valid_instance(instance) {
+            return Err(IpcError(format!("instance name `{instance}`: use 1..32 of [A-Za-z0-9_-]")));
+        }
+        let cfg = iox_config(instance)?;
+        let name = NodeName::new(node_name).map_err(err("node name"))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&cfg)
+            // Our own handler (crate::rt) decides what a signal means for a loop.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(err("create node"))?;
+        Ok(Self { node, mode, qos: qos(mode) })
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    pub fn node(&self) -> &Node<Svc> {
+        &self.node
+    }
+
+    fn pubsub<T: ZeroCopySend + Debug + Copy + 'static>(
+        &self,
+        topic: &str,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
+        let name = ServiceName::new(topic).map_err(err("service name"))?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .max_publishers(self.qos.max_publishers)
+            .max_subscribers(self.qos.max_subscribers)
+            .subscriber_max_buffer_size(self.qos.recorder_depth)
+            .history_size(self.qos.history)
+            .enable_safe_overflow(self.qos.safe_overflow)
+            .open_or_create()
+            .map_err(|e| IpcError(format!("topic {topic}: {e:?}")))
+    }
+
+    fn inbox(&self, service: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
+        let name = ServiceName::new(&format!("inbox/{service}")).map_err(err("inbox name"))?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(16)
+            .max_listeners(2)
+            .open_or_create()
+            .map_err(|e| IpcError(format!("inbox/{service}: {e:?}")))
+    }
+
+    /// A publisher on `topic` that wakes the given consumers' inboxes.
+    pub fn publisher<T: ZeroCopySend + Debug + Copy + Stamped + 'static>(
+        &self,
+        topic: &str,
+        wakes: &[&str],
+    ) -> Result<Pub<T>, IpcError> {
+        let svc = self.pubsub::<T>(topic)?;
+        let strategy = match self.mode {
+            Mode::Lockstep => BackpressureStrategy::RetryUntilDelivered,
+            Mode::Realtime => BackpressureStrategy::DiscardData,
+        };
+        let publisher = svc
+            .publisher_builder()
+            .backpressure_strategy(strategy)
+            .create()
+            .map_err(|e| IpcError(format!("publisher {topic}: {e:?}")))?;
+        let mut notifiers = Vec::with_capacity(wakes.len());
+        for w in wakes {
+            notifiers.push(
+                self.inbox(w)?.notifier_builder().create().map_err(|e| IpcError(format!("notifier inbox/{w}: {e:?}")))?,
+            );
+        }
+        Ok(Pub { publisher, notifiers })
+    }
+
+    /// A subscriber on `topic`; `recorder` asks for the deep logger buffer.
+    pub fn subscriber<T: ZeroCopySend + Debug + Copy + 'static>(
+        &self,
+        topic: &str,
+        recorder: bool,
+    ) -> Result<Sub<T>, IpcError> {
+        let svc = self.pubsub::<T>(topic)?;
+        let depth = if recorder { self.qos.recorder_depth } else { self.qos.consumer_depth };
+        let subscriber = svc
+            .subscriber_builder()
+            .buffer_size(depth)
+            .create()
+            .map_err(|e| IpcError(format!("subscriber {topic}: {e:?}")))?;
+        Ok(Sub { subscriber })
+    }
+
+    /// This service's inbox listener.
+    pub fn inbox_listener(&self, service: &str) -> Result<Inbox, IpcError> {
+        let listener =
+            self.inbox(service)?.listener_builder().create().map_err(|e| IpcError(format!("listener inbox/{service}: {e:?}")))?;
+        Ok(Inbox { listener })
+    }
+
+    /// Remove what SIGKILLed processes of this instance left behind.
+    pub fn cleanup_dead_nodes(instance: &str) -> Result<usize, IpcError> {
+        let cfg = iox_config(instance)?;
+        let mut dead = Vec::new();
+        Node::<Svc>::list(&cfg, |state| {
+            if let NodeState::Dead(view) = state {
+                dead.push(view);
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(err("list nodes"))?;
+        let n = dead.len();
+        for d in dead {
+            let _ = d.try_remove_stale_resources();
+        }
+        Ok(n)
+    }
+}
+
+pub struct Pub<T: ZeroCopySend + Debug + Copy + 'static> {
+    publisher: Publisher<Svc, T, ()>,
+    notifiers: Vec<Notifier<Svc>>,
+}
+
+impl<T: ZeroCopySend + Debug + Copy + Stamped + 'static> Pub<T> {
+    /// Stamp pub_mono_ns, send, wake the consumers. Returns the publish time.
+    pub fn send(&self, mut v: T) -> Result<u64, IpcError> {
+        let now = crate::rt::mono_now_ns();
+        v.header_mut().pub_mono_ns = now;
+        let sample = self.publisher.loan_uninit().map_err(err("loan"))?;
+        sample.write_payload(v).send().map_err(err("send"))?;
+        for n in &self.notifiers {
+            n.notify().map_err(err("notify"))?;
+        }
+        Ok(now)
+    }
+}
+
+pub struct Sub<T: ZeroCopySend + Debug + Copy + 'static> {
+    subscriber: Subscriber<Svc, T, ()>,
+}
+
+impl<T: ZeroCopySend + Debug + Copy + 'static> Sub<T> {
+    /// The next buffered sample, copied out of shared memory.
+    pub fn try_recv(&self) -> Result<Option<T>, IpcError> {
+        Ok(self.subscriber.receive().map_err(err("receive"))?.map(|s| *s))
+    }
+}
+
+pub struct Inbox {
+    listener: Listener<Svc>,
+}
+
+impl Inbox {
+    /// Block until woken or `timeout`; true when woken.
+    pub fn wait(&self, timeout: Duration) -> Result<bool, IpcError> {
+        let n = self.listener.timed_wait(|_| {}, timeout).map_err(err("wait"))?;
+        Ok(n > 0)
+    }
+
+    /// Consume pending wake-ups without blocking.
+    pub fn drain(&self) -> Result<(), IpcError> {
+        self.listener.try_wait(|_| {}).map_err(err("try_wait"))?;
+        Ok(())
+    }
+}

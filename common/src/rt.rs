@@ -1,0 +1,557 @@
+//! Real-time scheduling helpers for a service's loop thread (Linux only).
+//!
+//! A service calls [`apply`] once, from the thread that runs its loop, to pin
+//! it to a CPU, raise it to `SCHED_FIFO`, lock memory and pre-fault the stack.
+//! The OS may refuse any of these (no `CAP_SYS_NICE`, `RLIMIT_MEMLOCK`, a CPU
+//! that does not exist); a refusal is recorded in [`SchedReport::problems`]
+//! rather than aborting, so the service still runs — only with weaker timing —
+//! and the launcher can say why. The report always describes what is really in
+//! effect afterwards, read back from the kernel, never what was asked for.
+
+use std::io;
+use std::mem;
+use std::ptr;
+
+/// What a service asks of the OS for its loop thread.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SchedRequest {
+    /// Pin the calling thread to this CPU only.
+    pub cpu: Option<usize>,
+    /// Switch the calling thread to `SCHED_FIFO` with this priority (1..=99).
+    pub fifo_priority: Option<i32>,
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)`: no page faults to disk in the loop.
+    /// Process-wide, not per thread.
+    pub mlockall: bool,
+    /// Touch this many bytes of stack now so the loop never faults on it.
+    /// Capped at [`PREFAULT_STACK_CAP`].
+    pub prefault_stack_bytes: usize,
+}
+
+/// The scheduling state actually in effect for a thread, plus any refusals.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SchedReport {
+    /// The `libc::SCHED_*` policy in effect.
+    pub policy: i32,
+    /// The real-time priority (0 for the non-real-time policies).
+    pub priority: i32,
+    /// The CPU the thread is pinned to, if its affinity mask has exactly one CPU.
+    pub cpu: Option<usize>,
+    /// Whether the process has locked memory (`VmLck` > 0 in `/proc/self/status`).
+    pub locked: bool,
+    /// Each refusal, human readable, e.g.
+    /// `"SCHED_FIFO priority 80 refused: Operation not permitted (EPERM)"`.
+    pub problems: Vec<String>,
+}
+
+impl SchedReport {
+    /// The name of [`SchedReport::policy`], for logs.
+    pub fn policy_name(&self) -> &'static str {
+        policy_name(self.policy)
+    }
+}
+
+fn policy_name(policy: i32) -> &'static str {
+    match policy {
+        libc::SCHED_OTHER => "SCHED_OTHER",
+        libc::SCHED_FIFO => "SCHED_FIFO",
+        libc::SCHED_RR => "SCHED_RR",
+        libc::SCHED_BATCH => "SCHED_BATCH",
+        libc::SCHED_IDLE => "SCHED_IDLE",
+        _ => "other",
+    }
+}
+
+/// The most stack [`apply`] will pre-fault. A spawned Rust thread gets 2 MiB
+/// by default and the main thread 8 MiB; 512 KiB leaves ample headroom in both
+/// so pre-faulting can never be what overflows the stack.
+pub const PREFAULT_STACK_CAP: usize = 512 * 1024;
+
+/// Stack bytes touched per recursion level of [`prefault_stack`].
+const PREFAULT_CHUNK: usize = 32 * 1024;
+
+/// Applies `req` to the CALLING thread, then returns what is really in effect.
+///
+/// Order: pin first (so the thread is already on its CPU when it becomes
+/// FIFO), then FIFO, then `mlockall`, then pre-fault the stack (after
+/// `mlockall` so the touched pages are locked too). Never panics on an OS
+/// refusal; each one is appended to the report's `problems`.
+pub fn apply(req: &SchedRequest) -> SchedReport {
+    let mut problems = Vec::new();
+
+    if let Some(cpu) = req.cpu {
+        if let Err(p) = pin_current(cpu) {
+            problems.push(p);
+        }
+    }
+
+    if let Some(prio) = req.fifo_priority {
+        let param = libc::sched_param {
+            sched_priority: prio,
+        };
+        // SAFETY: pthread_self() is always a valid handle for the calling
+        // thread and `param` outlives the call.
+        let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+        if rc != 0 {
+            problems.push(format!("SCHED_FIFO priority {prio} refused: {}", describe_errno(rc)));
+        }
+    }
+
+    if req.mlockall {
+        // SAFETY: plain syscall wrapper, no pointers.
+        let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+        if rc != 0 {
+            problems.push(format!("mlockall refused: {}", describe_errno(last_errno())));
+        }
+    }
+
+    if req.prefault_stack_bytes > 0 {
+        let bytes = req.prefault_stack_bytes.min(PREFAULT_STACK_CAP);
+        if bytes < req.prefault_stack_bytes {
+            problems.push(format!(
+                "stack prefault of {} bytes capped at {PREFAULT_STACK_CAP}",
+                req.prefault_stack_bytes
+            ));
+        }
+        prefault_stack(bytes);
+    }
+
+    let mut report = read_back();
+    problems.append(&mut report.problems);
+    report.problems = problems;
+    report
+}
+
+/// Pins the calling thread to `cpu`, or says why not.
+fn pin_current(cpu: usize) -> Result<(), String> {
+    // SAFETY: sysconf has no preconditions.
+    let configured = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_CONF) };
+    let have = usize::try_from(configured).unwrap_or(0);
+    // Checked before core_affinity: libc's CPU_SET indexes a fixed-size array
+    // and would panic on an id at or beyond CPU_SETSIZE.
+    if cpu >= have || cpu >= libc::CPU_SETSIZE as usize {
+        return Err(format!("no CPU {cpu} on this machine (have {have})"));
+    }
+    if core_affinity::set_for_current(core_affinity::CoreId { id: cpu }) {
+        Ok(())
+    } else {
+        // core_affinity's Linux path is one sched_setaffinity call, so errno
+        // is still that call's.
+        Err(format!("pinning to CPU {cpu} refused: {}", describe_errno(last_errno())))
+    }
+}
+
+/// Touches `bytes` of stack below the caller, one 32 KiB frame per level, so
+/// the pages are mapped (and, after `mlockall`, locked) before the loop runs.
+/// Recursion rather than one big array keeps each frame small; `black_box`
+/// after the recursive call keeps each frame alive and un-elided.
+#[inline(never)]
+fn prefault_stack(bytes: usize) {
+    let mut buf = [0u8; PREFAULT_CHUNK];
+    let touched = bytes.min(PREFAULT_CHUNK);
+    for i in (0..touched).step_by(4096) {
+        // SAFETY: i < PREFAULT_CHUNK, so the pointer is inside `buf`.
+        unsafe { ptr::write_volatile(buf.as_mut_ptr().add(i), 1) };
+    }
+    if bytes > PREFAULT_CHUNK {
+        prefault_stack(bytes - PREFAULT_CHUNK);
+    }
+    std::hint::black_box(&buf);
+}
+
+/// Reads the calling thread's policy, priority and affinity from the kernel,
+/// and whether the process has locked memory.
+pub fn read_back() -> SchedReport {
+    let mut report = SchedReport::default();
+
+    let mut policy: libc::c_int = 0;
+    // SAFETY: sched_param is plain data; zero is a valid value.
+    let mut param: libc::sched_param = unsafe { mem::zeroed() };
+    // SAFETY: valid thread handle and out-pointers to live locals.
+    let rc = unsafe { libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut param) };
+    if rc == 0 {
+        report.policy = policy & !libc::SCHED_RESET_ON_FORK;
+        report.priority = param.sched_priority;
+    } else {
+        report.problems.push(format!("pthread_getschedparam failed: {}", describe_errno(rc)));
+    }
+
+    // SAFETY: cpu_set_t is plain data; all-zero is the empty set.
+    let mut set: libc::cpu_set_t = unsafe { mem::zeroed() };
+    // SAFETY: pid 0 is the calling thread; the size matches `set`.
+    let rc = unsafe { libc::sched_getaffinity(0, mem::size_of::<libc::cpu_set_t>(), &mut set) };
+    if rc == 0 {
+        let mut only = None;
+        let mut count = 0usize;
+        for i in 0..libc::CPU_SETSIZE as usize {
+            // SAFETY: i < CPU_SETSIZE.
+            if unsafe { libc::CPU_ISSET(i, &set) } {
+                count += 1;
+                only = Some(i);
+            }
+        }
+        report.cpu = if count == 1 { only } else { None };
+    } else {
+        report.problems.push(format!("sched_getaffinity failed: {}", describe_errno(last_errno())));
+    }
+
+    match std::fs::read_to_string("/proc/self/status") {
+        Ok(status) => report.locked = vm_lck_kb(&status).is_some_and(|kb| kb > 0),
+        Err(e) => report.problems.push(format!("reading /proc/self/status failed: {e}")),
+    }
+
+    report
+}
+
+/// `VmLck` in kB from a `/proc/*/status` text.
+fn vm_lck_kb(status: &str) -> Option<u64> {
+    let line = status.lines().find_map(|l| l.strip_prefix("VmLck:"))?;
+    line.split_whitespace().next()?.parse().ok()
+}
+
+/// Reads `(policy, rt_priority, cpu if pinned to exactly one)` of another
+/// process or thread from `/proc`, so a test can check a child from outside.
+///
+/// With `tid` the thread's `/proc/<pid>/task/<tid>/{stat,status}` are read;
+/// without, the process's `/proc/<pid>/{stat,status}` (its main thread).
+pub fn read_proc_sched(pid: i32, tid: Option<i32>) -> io::Result<(i32, i32, Option<usize>)> {
+    let dir = match tid {
+        Some(tid) => format!("/proc/{pid}/task/{tid}"),
+        None => format!("/proc/{pid}"),
+    };
+    let stat = std::fs::read_to_string(format!("{dir}/stat"))?;
+    let (policy, prio) = parse_stat_sched(&stat)?;
+    let status = std::fs::read_to_string(format!("{dir}/status"))?;
+    let list = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .ok_or_else(|| invalid("no Cpus_allowed_list in status"))?;
+    let cpus = parse_cpu_list(list.trim())?;
+    let cpu = if cpus.len() == 1 { Some(cpus[0]) } else { None };
+    Ok((policy, prio, cpu))
+}
+
+/// `(policy, rt_priority)` = fields 41 and 40 (1-based) of a `stat` line.
+/// The comm field (2) is parenthesised and may hold spaces or `)`, so fields
+/// are counted after the LAST `)`; the first field after it is field 3.
+fn parse_stat_sched(stat: &str) -> io::Result<(i32, i32)> {
+    let close = stat.rfind(')').ok_or_else(|| invalid("no ')' in stat"))?;
+    let fields: Vec<&str> = stat[close + 1..].split_whitespace().collect();
+    let field = |n: usize| -> io::Result<i32> {
+        fields
+            .get(n - 3)
+            .ok_or_else(|| invalid("stat too short"))?
+            .parse()
+            .map_err(|_| invalid("stat field not a number"))
+    };
+    Ok((field(41)?, field(40)?))
+}
+
+/// Parses a kernel CPU list such as `"0-1"`, `"1"` or `"0,2-3"`.
+fn parse_cpu_list(list: &str) -> io::Result<Vec<usize>> {
+    let mut cpus = Vec::new();
+    for part in list.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let num = |s: &str| s.trim().parse::<usize>().map_err(|_| invalid("bad CPU list"));
+        match part.split_once('-') {
+            Some((a, b)) => cpus.extend(num(a)?..=num(b)?),
+            None => cpus.push(num(part)?),
+        }
+    }
+    Ok(cpus)
+}
+
+fn invalid(msg: &str) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidData, msg.to_string())
+}
+
+/// The "auto" CPU for service `index` of `n_services`, for machines with few
+/// cores. With N = `available_parallelism()`:
+///
+/// - N == 1: everything on CPU 0 — there is no choice.
+/// - N == 2: everything on CPU 1, leaving CPU 0 to the OS and launcher; the
+///   services share one core rather than compete with housekeeping.
+/// - N >= 3: CPU 0 stays with the OS and launcher; services go round-robin
+///   over CPUs 1..N (`1 + index % (N - 1)`), each on its own core when
+///   `n_services <= N - 1`.
+///
+/// Call it from the launcher before anything is pinned: `available_parallelism`
+/// honours the caller's affinity mask, so a pinned caller sees N == 1.
+pub fn auto_cpu(index: usize, n_services: usize) -> usize {
+    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+    auto_cpu_for(index, n_services, n)
+}
+
+/// [`auto_cpu`] with N given, so the rule can be tested on any machine.
+fn auto_cpu_for(index: usize, n_services: usize, n_cpus: usize) -> usize {
+    debug_assert!(index < n_services.max(1), "service index {index} of {n_services}");
+    match n_cpus {
+        0 | 1 => 0,
+        2 => 1,
+        n => 1 + index % (n - 1),
+    }
+}
+
+/// Sleeps until `deadline_mono_ns` on `CLOCK_MONOTONIC` (absolute, so a loop
+/// does not drift by its own work time), resuming after signals.
+pub fn sleep_until_ns(deadline_mono_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_mono_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_mono_ns % 1_000_000_000) as libc::c_long,
+    };
+    loop {
+        // SAFETY: `ts` is a valid timespec; the remainder pointer may be null
+        // with TIMER_ABSTIME.
+        let rc = unsafe {
+            libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, ptr::null_mut())
+        };
+        // clock_nanosleep returns the error number rather than setting errno.
+        if rc != libc::EINTR {
+            return;
+        }
+    }
+}
+
+/// Now on `CLOCK_MONOTONIC`, in nanoseconds — the clock [`sleep_until_ns`] uses.
+pub fn mono_now_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid out-pointer. CLOCK_MONOTONIC cannot fail on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    debug_assert_eq!(rc, 0, "clock_gettime(CLOCK_MONOTONIC) failed");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+fn last_errno() -> i32 {
+    io::Error::last_os_error().raw_os_error().unwrap_or(0)
+}
+
+/// `"Operation not permitted (EPERM)"`: the OS message plus the symbolic name,
+/// which is what one searches for when a deployment is refused.
+fn describe_errno(code: i32) -> String {
+    let msg = io::Error::from_raw_os_error(code).to_string();
+    let msg = msg.strip_suffix(&format!(" (os error {code})")).unwrap_or(&msg).to_string();
+    let name = match code {
+        libc::EPERM => "EPERM",
+        libc::EINVAL => "EINVAL",
+        libc::ESRCH => "ESRCH",
+        libc::ENOMEM => "ENOMEM",
+        libc::EAGAIN => "EAGAIN",
+        libc::EACCES => "EACCES",
+        libc::ENOTSUP => "ENOTSUP",
+        libc::EFAULT => "EFAULT",
+        _ => return format!("{msg} (errno {code})"),
+    };
+    format!("{msg} ({name})")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs `f` on a fresh thread so scheduling changes never touch the test
+    /// harness's threads.
+    fn on_thread<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T {
+        std::thread::spawn(f).join().unwrap()
+    }
+
+    #[test]
+    fn mono_now_is_monotone() {
+        let mut prev = mono_now_ns();
+        for _ in 0..1000 {
+            let now = mono_now_ns();
+            assert!(now >= prev);
+            prev = now;
+        }
+        assert!(prev > 0);
+    }
+
+    #[test]
+    fn sleep_until_reaches_deadline() {
+        for delay_ns in [0u64, 1_000_000, 5_000_000] {
+            let deadline = mono_now_ns() + delay_ns;
+            sleep_until_ns(deadline);
+            assert!(mono_now_ns() >= deadline);
+        }
+        // A deadline in the past returns at once rather than hanging.
+        sleep_until_ns(1);
+    }
+
+    #[test]
+    fn pin_to_cpu0_without_fifo() {
+        let r = on_thread(|| {
+            apply(&SchedRequest {
+                cpu: Some(0),
+                prefault_stack_bytes: 256 * 1024,
+                ..Default::default()
+            })
+        });
+        assert_eq!(r.cpu, Some(0), "{r:?}");
+        assert_eq!(r.policy, libc::SCHED_OTHER);
+        assert_eq!(r.policy_name(), "SCHED_OTHER");
+        assert_eq!(r.priority, 0);
+        assert!(r.problems.is_empty(), "{:?}", r.problems);
+    }
+
+    #[test]
+    fn missing_cpu_is_a_problem_not_a_panic() {
+        let r = on_thread(|| {
+            apply(&SchedRequest {
+                cpu: Some(10_000),
+                ..Default::default()
+            })
+        });
+        assert_eq!(r.problems.len(), 1, "{:?}", r.problems);
+        assert!(r.problems[0].starts_with("no CPU 10000 on this machine (have "), "{:?}", r.problems);
+        assert_ne!(r.cpu, Some(10_000));
+    }
+
+    #[test]
+    fn oversized_prefault_is_capped() {
+        let r = on_thread(|| {
+            apply(&SchedRequest {
+                prefault_stack_bytes: 64 * 1024 * 1024,
+                ..Default::default()
+            })
+        });
+        assert_eq!(r.problems.len(), 1, "{:?}", r.problems);
+        assert!(r.problems[0].contains("capped"));
+    }
+
+    #[test]
+    fn proc_agrees_with_read_back() {
+        let (proc_, back) = on_thread(|| {
+            let back = apply(&SchedRequest {
+                cpu: Some(0),
+                ..Default::default()
+            });
+            // SAFETY: no preconditions.
+            let (pid, tid) = unsafe { (libc::getpid(), libc::gettid()) };
+            (read_proc_sched(pid, Some(tid)).unwrap(), back)
+        });
+        assert_eq!(proc_, (back.policy, back.priority, back.cpu));
+        assert_eq!(proc_.2, Some(0));
+
+        // The whole-process form parses too.
+        // SAFETY: no preconditions.
+        let pid = unsafe { libc::getpid() };
+        let (policy, _, _) = read_proc_sched(pid, None).unwrap();
+        assert_eq!(policy, libc::SCHED_OTHER);
+    }
+
+    #[test]
+    fn fifo_granted_or_problem_recorded() {
+        // The FIFO thread only reads back and exits: on a 2-core machine a
+        // spinning FIFO thread could starve everything else.
+        let r = on_thread(|| {
+            apply(&SchedRequest {
+                fifo_priority: Some(10),
+                ..Default::default()
+            })
+        });
+        if r.problems.is_empty() {
+            assert_eq!(r.policy, libc::SCHED_FIFO);
+            assert_eq!(r.policy_name(), "SCHED_FIFO");
+            assert_eq!(r.priority, 10);
+        } else {
+            // SAFETY: no preconditions.
+            let root = unsafe { libc::geteuid() } == 0;
+            eprintln!("SCHED_FIFO refused (euid 0: {root}): {:?}", r.problems);
+            assert!(r.problems[0].starts_with("SCHED_FIFO priority 10 refused: "), "{:?}", r.problems);
+            assert_eq!(r.policy, libc::SCHED_OTHER);
+        }
+    }
+
+    #[test]
+    fn bad_fifo_priority_is_a_problem() {
+        let r = on_thread(|| {
+            apply(&SchedRequest {
+                fifo_priority: Some(1000),
+                ..Default::default()
+            })
+        });
+        assert_eq!(r.problems.len(), 1);
+        assert!(r.problems[0].starts_with("SCHED_FIFO priority 1000 refused: "), "{:?}", r.problems);
+        assert!(r.problems[0].ends_with(")"));
+        assert_eq!(r.policy, libc::SCHED_OTHER);
+    }
+
+    #[test]
+    fn auto_cpu_rule() {
+        assert_eq!(auto_cpu_for(0, 4, 1), 0);
+        assert_eq!(auto_cpu_for(3, 4, 1), 0);
+        assert_eq!((0..4).map(|i| auto_cpu_for(i, 4, 2)).collect::<Vec<_>>(), [1, 1, 1, 1]);
+        assert_eq!((0..4).map(|i| auto_cpu_for(i, 4, 3)).collect::<Vec<_>>(), [1, 2, 1, 2]);
+        assert_eq!((0..4).map(|i| auto_cpu_for(i, 4, 8)).collect::<Vec<_>>(), [1, 2, 3, 4]);
+        assert_eq!((0..5).map(|i| auto_cpu_for(i, 5, 4)).collect::<Vec<_>>(), [1, 2, 3, 1, 2]);
+
+        let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+        for i in 0..5 {
+            let c = auto_cpu(i, 5);
+            assert!(c < n.max(1));
+            assert_eq!(c == 0, n == 1);
+        }
+    }
+
+    #[test]
+    fn parsers() {
+        // comm with spaces and a ')' inside; fields 3.. are 3,4,5,... so
+        // field 40 reads 40 and field 41 reads 41.
+        let tail: Vec<String> = (3..=52).map(|n| n.to_string()).collect();
+        let stat = format!("1234 (a b) c) {}\n", tail.join(" "));
+        assert_eq!(parse_stat_sched(&stat).unwrap(), (41, 40));
+        assert!(parse_stat_sched("1 (x) R 1 2").is_err());
+
+        assert_eq!(parse_cpu_list("1").unwrap(), [1]);
+        assert_eq!(parse_cpu_list("0-1").unwrap(), [0, 1]);
+        assert_eq!(parse_cpu_list("0,2-3").unwrap(), [0, 2, 3]);
+        assert!(parse_cpu_list("x").is_err());
+
+        assert_eq!(vm_lck_kb("Name:\tx\nVmLck:\t       0 kB\n"), Some(0));
+        assert_eq!(vm_lck_kb("VmLck:\t  12 kB\n"), Some(12));
+        assert_eq!(describe_errno(libc::EPERM), "Operation not permitted (EPERM)");
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Termination requests
+// ---------------------------------------------------------------------------
+
+static STOP: core::sync::atomic::AtomicBool = core::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_termination(_: libc::c_int) {
+    // Async-signal-safe: one atomic store.
+    STOP.store(true, core::sync::atomic::Ordering::SeqCst);
+}
+
+/// Route SIGTERM and SIGINT to a flag the loops check after every bounded wait.
+pub fn install_termination_handler() {
+    // SAFETY: installing a handler that only stores to an atomic.
+    unsafe {
+        let mut sa: libc::sigaction = core::mem::zeroed();
+        sa.sa_sigaction = on_termination as *const () as usize;
+        libc::sigemptyset(&mut sa.sa_mask);
+        sa.sa_flags = 0;
+        libc::sigaction(libc::SIGTERM, &sa, core::ptr::null_mut());
+        libc::sigaction(libc::SIGINT, &sa, core::ptr::null_mut());
+    }
+}
+
+pub fn termination_requested() -> bool {
+    STOP.load(core::sync::atomic::Ordering::SeqCst)
+}
+
+/// Ask the kernel to send SIGTERM to this process when its parent dies, so a
+/// SIGKILLed launcher never leaves a topology flying on its own.
+pub fn die_with_parent() {
+    // SAFETY: plain prctl.
+    unsafe {
+        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+    }
+}
+
+/// The calling thread's Linux tid.
+pub fn gettid() -> i32 {
+    // SAFETY: gettid has no preconditions.
+    unsafe { libc::gettid() }
+}

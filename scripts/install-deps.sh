@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Installs what Kestrel needs beyond the Rust toolchain. Idempotent; safe to re-run.
+set -euo pipefail
+need=()
+command -v cc >/dev/null 2>&1 || need+=(gcc)
+if [ ${#need[@]} -gt 0 ]; then
+  if [ "$(id -u)" -eq 0 ]; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}"
+  else
+    echo "install-deps: please install: ${need[*]}" >&2
+    exit 1
+  fi
+fi
+echo "install-deps: ok"

@@ -1,0 +1,422 @@
+//! `kestrel up`: start the five services of a topology as child processes, wait until
+//! every one is connected, start tick 0, supervise, stop cleanly, report.
+//!
+//! Guarantees: a child that exits or dies ends the run (exit 1) with a report naming
+//! it; SIGINT/SIGTERM stop everything cleanly; every child is ended by its pid and
+//! reaped; and the instance's iceoryx2 resources are cleaned up, including those a
+//! SIGKILLed process of an earlier run left behind.
+
+use crate::summary::{IpcSummary, LatencyUs, RunSummary};
+use kestrel_common::config::{Config, Mode};
+use kestrel_common::ipc::{prefix_of, Bus, Sub};
+use kestrel_common::rt;
+use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus};
+use kestrel_common::topics;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+pub struct UpOptions {
+    pub config: PathBuf,
+    pub mode: Option<Mode>,
+    pub duration: Option<f64>,
+    pub instance: Option<String>,
+    /// How long the services may take to connect.
+    pub ready_timeout: Duration,
+}
+
+/// What went wrong, for the exit code.
+pub enum UpError {
+    /// Bad input: exit 2.
+    Input(String),
+    /// The run failed: exit 1.
+    Failed(String, Option<Box<RunSummary>>),
+}
+
+struct Running {
+    kind: ServiceKind,
+    child: Child,
+    exited: Option<std::process::ExitStatus>,
+}
+
+/// Directory of the `kestrel` binary: the service binaries sit beside it.
+fn service_binary(kind: ServiceKind) -> Result<PathBuf, String> {
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find my own binary: {e}"))?;
+    let dir = exe.parent().ok_or("binary has no directory")?;
+    let p = dir.join(format!("kestrel-{}", kind.name()));
+    if p.exists() {
+        Ok(p)
+    } else {
+        Err(format!("service binary {} not found (build the workspace: cargo build --release)", p.display()))
+    }
+}
+
+fn describe(status: &std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exited with code {c}"),
+        (None, Some(s)) => format!("was killed by signal {s}"),
+        _ => "ended".into(),
+    }
+}
+
+pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
+    let instance = opts.instance.clone().unwrap_or_else(|| format!("k{}", std::process::id()));
+    if !kestrel_common::ipc::valid_instance(&instance) {
+        return Err(UpError::Input(format!("argument `--instance {instance}`: use 1..32 of [A-Za-z0-9_-]")));
+    }
+    let mode = cfg.run.mode;
+    let mut binaries = Vec::new();
+    for k in ServiceKind::ALL {
+        binaries.push(service_binary(k).map_err(UpError::Input)?);
+    }
+    // Whatever a SIGKILLed earlier run of this instance left behind goes first; a
+    // live topology of the same name is refused.
+    let _ = Bus::cleanup_dead_nodes(&instance);
+    if instance_alive(&instance) {
+        return Err(UpError::Failed(format!("instance `{instance}` is already running; pick another --instance"), None));
+    }
+    rt::install_termination_handler();
+
+    let bus = Bus::open(&instance, "launcher", mode).map_err(|e| UpError::Failed(e.to_string(), None))?;
+    let control = bus
+        .publisher::<RunControl>(topics::LAUNCHER_CONTROL, topics::wakes(topics::LAUNCHER_CONTROL))
+        .map_err(|e| UpError::Failed(e.to_string(), None))?;
+    let mut status_subs: Vec<Sub<ServiceStatus>> = Vec::new();
+    for k in ServiceKind::ALL {
+        status_subs.push(
+            bus.subscriber::<ServiceStatus>(&topics::status_topic(k.name()), false)
+                .map_err(|e| UpError::Failed(e.to_string(), None))?,
+        );
+    }
+
+    let results = std::env::temp_dir().join(format!("kestrel-{instance}-{}", std::process::id()));
+    std::fs::create_dir_all(&results).map_err(|e| UpError::Failed(format!("{}: {e}", results.display()), None))?;
+    let result_of = |k: ServiceKind| results.join(format!("{}.json", k.name()));
+
+    let mut children: Vec<Running> = Vec::new();
+    let mode_s = match mode {
+        Mode::Lockstep => "lockstep",
+        Mode::Realtime => "realtime",
+    };
+    for (k, bin) in ServiceKind::ALL.iter().zip(&binaries) {
+        let mut cmd = Command::new(bin);
+        cmd.arg("--config")
+            .arg(&opts.config)
+            .args(["--instance", &instance, "--mode", mode_s, "--duration"])
+            .arg(cfg.run.duration_s.to_string())
+            .arg("--result")
+            .arg(result_of(*k))
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit());
+        match cmd.spawn() {
+            Ok(child) => children.push(Running { kind: *k, child, exited: None }),
+            Err(e) => {
+                stop_all(&control, &mut children);
+                return Err(UpError::Failed(format!("cannot start {}: {e}", bin.display()), None));
+            }
+        }
+    }
+
+    let outcome = supervise(opts, cfg, &control, &status_subs, &mut children);
+    // Whatever happened, every child is ended by its pid and reaped.
+    stop_all(&control, &mut children);
+    let statuses = latest_statuses(&status_subs);
+    drop(status_subs);
+    drop(control);
+    drop(bus);
+    let _ = Bus::cleanup_dead_nodes(&instance);
+    // iceoryx2 keeps a small per-prefix management segment; with no node of this
+    // instance alive any more it is ours to remove, so nothing is left behind.
+    if !instance_alive(&instance) {
+        for f in leftover_files(&instance) {
+            let _ = std::fs::remove_file(f);
+        }
+    }
+
+    let (wall_s, ready_info) = match outcome {
+        Ok(v) => v,
+        Err(msg) => {
+            let _ = std::fs::remove_dir_all(&results);
+            return Err(UpError::Failed(msg, None));
+        }
+    };
+    let read = |k: ServiceKind| -> Result<Value, String> {
+        let p = result_of(k);
+        let text = std::fs::read_to_string(&p).map_err(|e| format!("{} left no result ({}): {e}", k.name(), p.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: bad result: {e}", k.name()))
+    };
+    let plant = read(ServiceKind::Plant);
+    let logger = read(ServiceKind::Logger);
+    let _ = std::fs::remove_dir_all(&results);
+    let (plant, logger) = match (plant, logger) {
+        (Ok(p), Ok(l)) => (p, l),
+        (Err(e), _) | (_, Err(e)) => return Err(UpError::Failed(e, None)),
+    };
+    let summary = assemble(cfg, mode, &plant, &logger, wall_s, ready_info, &statuses).map_err(|e| UpError::Failed(e, None))?;
+    if children.iter().any(|c| c.exited.is_some_and(|s| !s.success())) {
+        let who: Vec<String> = children
+            .iter()
+            .filter_map(|c| c.exited.filter(|s| !s.success()).map(|s| format!("{} {}", c.kind.name(), describe(&s))))
+            .collect();
+        return Err(UpError::Failed(who.join("; "), Some(Box::new(summary))));
+    }
+    Ok(summary)
+}
+
+fn instance_alive(instance: &str) -> bool {
+    let Ok(cfg) = kestrel_common::ipc::iox_config(instance) else { return false };
+    let mut alive = false;
+    let _ = iceoryx2::prelude::Node::<kestrel_common::ipc::Svc>::list(&cfg, |s| {
+        if let iceoryx2::prelude::NodeState::Alive(_) = s {
+            alive = true;
+        }
+        iceoryx2::prelude::CallbackProgression::Continue
+    });
+    alive
+}
+
+fn send_control(control: &kestrel_common::ipc::Pub<RunControl>, cmd: RunCommand) {
+    let _ = control.send(RunControl {
+        header: Header::default(),
+        command: cmd as u32,
+        reserved: 0,
+        t0_mono_ns: 0,
+    });
+}
+
+fn latest_statuses(subs: &[Sub<ServiceStatus>]) -> Vec<Option<ServiceStatus>> {
+    subs.iter()
+        .map(|s| {
+            let mut last = None;
+            while let Ok(Some(v)) = s.try_recv() {
+                last = Some(v);
+            }
+            last
+        })
+        .collect()
+}
+
+/// Wait for Ready, start, watch. Returns the run's wall time and, per service, its
+/// status and /proc view at start.
+fn supervise(
+    opts: &UpOptions,
+    cfg: &Config,
+    control: &kestrel_common::ipc::Pub<RunControl>,
+    subs: &[Sub<ServiceStatus>],
+    children: &mut [Running],
+) -> Result<(f64, Value), String> {
+    let n = ServiceKind::ALL.len();
+    let mut last: Vec<Option<ServiceStatus>> = vec![None; n];
+    let poll = Duration::from_millis(5);
+    let check_children = |children: &mut [Running]| -> Result<(), String> {
+        for c in children.iter_mut() {
+            if c.exited.is_none() {
+                if let Ok(Some(s)) = c.child.try_wait() {
+                    c.exited = Some(s);
+                    if c.kind != ServiceKind::Plant || !s.success() {
+                        return Err(format!("{} {} (pid {})", c.kind.name(), describe(&s), c.child.id()));
+                    }
+                }
+            }
+        }
+        Ok(())
+    };
+    let refresh = |last: &mut Vec<Option<ServiceStatus>>| {
+        for (i, s) in subs.iter().enumerate() {
+            while let Ok(Some(v)) = s.try_recv() {
+                last[i] = Some(v);
+            }
+        }
+    };
+
+    // 1. Every service connected (ports open) before tick 0.
+    let t_ready = Instant::now();
+    loop {
+        refresh(&mut last);
+        if let Some(i) = last.iter().position(|s| s.is_some_and(|s| s.state == ServiceState::Failed as u32)) {
+            return Err(format!("{} failed to start", ServiceKind::ALL[i].name()));
+        }
+        if last.iter().all(|s| s.is_some_and(|s| s.state >= ServiceState::Ready as u32)) {
+            break;
+        }
+        check_children(children)?;
+        if rt::termination_requested() {
+            return Err("interrupted before start".into());
+        }
+        if t_ready.elapsed() > opts.ready_timeout {
+            let missing: Vec<&str> = last
+                .iter()
+                .zip(ServiceKind::ALL)
+                .filter(|(s, _)| s.is_none())
+                .map(|(_, k)| k.name())
+                .collect();
+            return Err(format!("services not ready after {:?}: {}", opts.ready_timeout, missing.join(", ")));
+        }
+        std::thread::sleep(poll);
+    }
+    let ready_info = sched_view(cfg, &last, children);
+
+    // 2. Tick 0.
+    send_control(control, RunCommand::Start);
+    let t0 = Instant::now();
+
+    // 3. Until the plant has flown every tick.
+    loop {
+        check_children(children)?;
+        let plant = &children[ServiceKind::Plant as usize];
+        if plant.exited.is_some() {
+            break;
+        }
+        if rt::termination_requested() {
+            return Err("stopped by a termination signal".into());
+        }
+        std::thread::sleep(poll);
+    }
+    let wall_s = t0.elapsed().as_secs_f64();
+    // The others finish on Stop; their exit codes are checked in `up`.
+    send_control(control, RunCommand::Stop);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while children.iter().any(|c| c.exited.is_none()) && Instant::now() < deadline {
+        for c in children.iter_mut().filter(|c| c.exited.is_none()) {
+            if let Ok(Some(s)) = c.child.try_wait() {
+                c.exited = Some(s);
+            }
+        }
+        std::thread::sleep(poll);
+    }
+    if let Some(c) = children.iter().find(|c| c.exited.is_none()) {
+        return Err(format!("{} did not stop within 10 s of the stop command", c.kind.name()));
+    }
+    Ok((wall_s, ready_info))
+}
+
+/// Per service: the config's request, the service's own report, and /proc.
+fn sched_view(cfg: &Config, last: &[Option<ServiceStatus>], children: &[Running]) -> Value {
+    let mut m = serde_json::Map::new();
+    for (i, k) in ServiceKind::ALL.iter().enumerate() {
+        let pid = children[i].child.id() as i32;
+        let st = last[i].unwrap_or_default();
+        let proc_view = rt::read_proc_sched(pid, Some(st.tid as i32)).ok();
+        let want = cfg.sched.of(k.name());
+        m.insert(
+            k.name().into(),
+            json!({
+                "pid": pid,
+                "tid": st.tid,
+                "config": {
+                    "cpu": match &want.cpu {
+                        kestrel_common::config::CpuSel::Index(c) => json!(c),
+                        kestrel_common::config::CpuSel::Name(n) => json!(n),
+                    },
+                    "priority": want.priority,
+                },
+                "status": {
+                    "policy": st.policy,
+                    "priority": st.priority,
+                    "cpu": if st.cpu == u32::MAX { Value::Null } else { json!(st.cpu) },
+                    "memory_locked": st.memory_locked == 1,
+                    "sched_problems": st.sched_problems,
+                },
+                "proc": proc_view.map(|(pol, prio, cpu)| json!({"policy": pol, "priority": prio, "cpu": cpu})),
+            }),
+        );
+    }
+    Value::Object(m)
+}
+
+/// SIGTERM every live child by its pid, then SIGKILL what is left after 3 s; reap all.
+fn stop_all(control: &kestrel_common::ipc::Pub<RunControl>, children: &mut [Running]) {
+    send_control(control, RunCommand::Stop);
+    for c in children.iter_mut().filter(|c| c.exited.is_none()) {
+        if let Ok(Some(s)) = c.child.try_wait() {
+            c.exited = Some(s);
+            continue;
+        }
+        // SAFETY: signalling our own child by pid.
+        unsafe {
+            libc::kill(c.child.id() as i32, libc::SIGTERM);
+        }
+    }
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while children.iter().any(|c| c.exited.is_none()) && Instant::now() < deadline {
+        for c in children.iter_mut().filter(|c| c.exited.is_none()) {
+            if let Ok(Some(s)) = c.child.try_wait() {
+                c.exited = Some(s);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for c in children.iter_mut().filter(|c| c.exited.is_none()) {
+        let _ = c.child.kill();
+        c.exited = c.child.wait().ok();
+    }
+}
+
+fn assemble(
+    cfg: &Config,
+    mode: Mode,
+    plant: &Value,
+    logger: &Value,
+    wall_s: f64,
+    services: Value,
+    _statuses: &[Option<ServiceStatus>],
+) -> Result<RunSummary, String> {
+    let errors = serde_json::from_value(logger["errors"].clone()).map_err(|e| format!("logger errors: {e}"))?;
+    let case3 = serde_json::from_value(logger["case3"].clone()).map_err(|e| format!("logger case3: {e}"))?;
+    let s_hat: [f64; 3] = serde_json::from_value(logger["s_hat_final"].clone()).unwrap_or([0.0; 3]);
+    let steps = plant["steps"].as_u64().unwrap_or(0);
+    let mut s = RunSummary::from_parts(
+        cfg,
+        match mode {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        },
+        steps,
+        errors,
+        case3,
+        logger["finite"].as_bool().unwrap_or(false),
+        plant["state_hash"].as_str().unwrap_or_default().to_string(),
+        wall_s,
+        s_hat,
+    );
+    let l = &plant["e2e_latency_us"];
+    let f = |v: &Value| v.as_f64().unwrap_or(0.0);
+    s.ipc = Some(IpcSummary {
+        deadline_misses: plant["deadline_misses"].as_u64().unwrap_or(0),
+        samples_lost: logger["samples_lost"].as_u64().unwrap_or(0),
+        e2e_latency_us: LatencyUs { p50: f(&l["p50"]), p99: f(&l["p99"]), p999: f(&l["p999"]), max: f(&l["max"]) },
+        wall_s,
+        realtime_factor: s.realtime_factor,
+    });
+    let mut services = services;
+    if let Value::Object(m) = &mut services {
+        m.insert("logger_topics".into(), logger["topics"].clone());
+    }
+    s.services = Some(services);
+    Ok(s)
+}
+
+/// Files of an instance still in /dev/shm (for tests and `kestrel up`'s final check).
+pub fn leftover_files(instance: &str) -> Vec<PathBuf> {
+    let prefix = prefix_of(instance);
+    let mut out = Vec::new();
+    for dir in [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")] {
+        collect(dir, &prefix, &mut out);
+    }
+    out
+}
+
+fn collect(dir: &Path, prefix: &str, out: &mut Vec<PathBuf>) {
+    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    for e in rd.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            collect(&p, prefix, out);
+        } else if e.file_name().to_string_lossy().starts_with(prefix) {
+            out.push(p);
+        }
+    }
+}
