@@ -4,9 +4,10 @@
 //! * An **instance** name gives every iceoryx2 file of a topology its own prefix
 //!   (`kst_<instance>_`), so two topologies (or parallel tests) on one machine never
 //!   see each other.
-//! * Every topic is a publish-subscribe service with the QoS of [`qos`]: lossless
-//!   backpressure in lockstep, safe overflow (never block a real-time publisher) in
-//!   realtime.
+//! * Every topic is a publish-subscribe service with the QoS of [`qos`]: the data
+//!   topics are lossless in lockstep (backpressure); everything else — the data
+//!   topics in realtime, and the diag and control topics always — overflows rather
+//!   than block a publisher.
 //! * Every consumer owns an **inbox**: an event service `inbox/<service>`. A
 //!   publisher notifies the inboxes of the topic's consumers ([`crate::topics`]), so
 //!   each service blocks on exactly one listener with a bounded timeout (the
@@ -56,6 +57,10 @@ pub fn iox_config(instance: &str) -> Result<Config, IpcError> {
     Ok(c)
 }
 
+/// How long a lossless publisher waits for a full subscriber before it gives up on
+/// that subscriber for this sample (a SIGKILLed logger must not hang the chain).
+pub const BACKPRESSURE_TIMEOUT: Duration = Duration::from_secs(2);
+
 /// Topic QoS, one place. `recorder_depth` is the logger's buffer: deep enough that in
 /// realtime it rides out a slow disk for seconds (500 Hz × 8 s).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -69,7 +74,8 @@ pub struct Qos {
     pub safe_overflow: bool,
 }
 
-pub fn qos(mode: Mode) -> Qos {
+pub fn qos(mode: Mode, topic: &str) -> Qos {
+    let lossless = mode == Mode::Lockstep && crate::topics::DATA_TOPICS.contains(&topic);
     Qos {
         max_publishers: 2,
         // consumer + logger + launcher + `kestrel echo`/`topics`, with room.
@@ -77,7 +83,7 @@ pub fn qos(mode: Mode) -> Qos {
         recorder_depth: 4096,
         consumer_depth: 4,
         history: 1,
-        safe_overflow: mode == Mode::Realtime,
+        safe_overflow: !lossless,
     }
 }
 
@@ -85,7 +91,6 @@ pub fn qos(mode: Mode) -> Qos {
 pub struct Bus {
     node: Node<Svc>,
     mode: Mode,
-    qos: Qos,
 }
 
 impl Bus {
@@ -102,7 +107,7 @@ impl Bus {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
             .map_err(err("create node"))?;
-        Ok(Self { node, mode, qos: qos(mode) })
+        Ok(Self { node, mode })
     }
 
     pub fn mode(&self) -> Mode {
@@ -118,14 +123,15 @@ impl Bus {
         topic: &str,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
         let name = ServiceName::new(topic).map_err(err("service name"))?;
+        let q = qos(self.mode, topic);
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()
-            .max_publishers(self.qos.max_publishers)
-            .max_subscribers(self.qos.max_subscribers)
-            .subscriber_max_buffer_size(self.qos.recorder_depth)
-            .history_size(self.qos.history)
-            .enable_safe_overflow(self.qos.safe_overflow)
+            .max_publishers(q.max_publishers)
+            .max_subscribers(q.max_subscribers)
+            .subscriber_max_buffer_size(q.recorder_depth)
+            .history_size(q.history)
+            .enable_safe_overflow(q.safe_overflow)
             .open_or_create()
             .map_err(|e| IpcError(format!("topic {topic}: {e:?}")))
     }
@@ -148,13 +154,23 @@ impl Bus {
         wakes: &[&str],
     ) -> Result<Pub<T>, IpcError> {
         let svc = self.pubsub::<T>(topic)?;
-        let strategy = match self.mode {
-            Mode::Lockstep => BackpressureStrategy::RetryUntilDelivered,
-            Mode::Realtime => BackpressureStrategy::DiscardData,
+        let strategy = if qos(self.mode, topic).safe_overflow {
+            BackpressureStrategy::DiscardData
+        } else {
+            BackpressureStrategy::RetryUntilDelivered
         };
         let publisher = svc
             .publisher_builder()
             .backpressure_strategy(strategy)
+            // iceoryx2 waits adaptively (spin, yield, sleep) between retries; give up
+            // on a subscriber that stays full, or when we are asked to stop.
+            .set_backpressure_handler(|info: &iceoryx2::port::BackpressureInfo| {
+                if info.elapsed_time > BACKPRESSURE_TIMEOUT || crate::rt::termination_requested() {
+                    iceoryx2::port::BackpressureAction::DiscardData
+                } else {
+                    iceoryx2::port::BackpressureAction::FollowBackpressureyStrategy
+                }
+            })
             .create()
             .map_err(|e| IpcError(format!("publisher {topic}: {e:?}")))?;
         let mut notifiers = Vec::with_capacity(wakes.len());
@@ -173,7 +189,8 @@ impl Bus {
         recorder: bool,
     ) -> Result<Sub<T>, IpcError> {
         let svc = self.pubsub::<T>(topic)?;
-        let depth = if recorder { self.qos.recorder_depth } else { self.qos.consumer_depth };
+        let q = qos(self.mode, topic);
+        let depth = if recorder { q.recorder_depth } else { q.consumer_depth };
         let subscriber = svc
             .subscriber_builder()
             .buffer_size(depth)
@@ -213,11 +230,21 @@ pub struct Pub<T: ZeroCopySend + Debug + Copy + 'static> {
     notifiers: Vec<Notifier<Svc>>,
 }
 
+static LOANS: core::sync::atomic::AtomicU64 = core::sync::atomic::AtomicU64::new(0);
+
+/// Samples this process has loaned from iceoryx2. iceoryx2 0.10 heap-allocates one
+/// 48-byte Arc per loan (`ChunkMutSharedState`, sample_mut_uninit.rs:327); counting
+/// loans lets a service tell that allocation apart from any of its own.
+pub fn loans() -> u64 {
+    LOANS.load(core::sync::atomic::Ordering::Relaxed)
+}
+
 impl<T: ZeroCopySend + Debug + Copy + Stamped + 'static> Pub<T> {
     /// Stamp pub_mono_ns, send, wake the consumers. Returns the publish time.
     pub fn send(&self, mut v: T) -> Result<u64, IpcError> {
         let now = crate::rt::mono_now_ns();
         v.header_mut().pub_mono_ns = now;
+        LOANS.fetch_add(1, core::sync::atomic::Ordering::Relaxed);
         let sample = self.publisher.loan_uninit().map_err(err("loan"))?;
         sample.write_payload(v).send().map_err(err("send"))?;
         for n in &self.notifiers {

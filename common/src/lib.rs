@@ -3,6 +3,7 @@
 //!
 //! Nothing here does control math or IO beyond reading a config file.
 
+pub mod alloc_count;
 pub mod config;
 pub mod hash;
 pub mod ipc;

@@ -56,6 +56,8 @@ pub struct ServiceRuntime {
     pub cycles: u64,
     pub deadline_misses: u64,
     pub samples_lost: u64,
+    /// Allocations of the steady-state loop (the binary installs the counter).
+    pub steady_allocs: crate::alloc_count::SteadyStateAllocs,
     state: ServiceState,
     stop_seen: bool,
     last_status_ns: u64,
@@ -76,7 +78,8 @@ impl From<IpcError> for Interrupt {
 }
 
 impl ServiceRuntime {
-    /// Parse args, load the config, join the bus, apply scheduling, report Ready.
+    /// Parse args, load the config, join the bus, apply scheduling. Ready is reported
+    /// by [`Self::wait_start`], once the service has opened all its ports.
     /// On failure prints why and returns the exit code (2: bad input, 1: failure).
     pub fn start(kind: ServiceKind) -> Result<Self, ExitCode> {
         use clap::Parser;
@@ -121,6 +124,7 @@ impl ServiceRuntime {
             cycles: 0,
             deadline_misses: 0,
             samples_lost: 0,
+            steady_allocs: Default::default(),
             state: ServiceState::Starting,
             stop_seen: false,
             last_status_ns: 0,
@@ -130,7 +134,7 @@ impl ServiceRuntime {
             me.set_state(ServiceState::Failed);
             return Err(ExitCode::from(1));
         }
-        me.set_state(ServiceState::Ready);
+        me.set_state(ServiceState::Starting);
         Ok(me)
     }
 
@@ -168,9 +172,10 @@ impl ServiceRuntime {
         }
     }
 
-    /// Refresh the status about once a second (cheap; call every cycle).
+    /// Per-cycle bookkeeping: the status about once a second, the allocation count.
     #[inline]
     pub fn tick_status(&mut self, now_ns: u64) {
+        self.steady_allocs.on_cycle(self.cycles);
         if now_ns.saturating_sub(self.last_status_ns) > 1_000_000_000 {
             self.publish_status();
         }
@@ -187,12 +192,14 @@ impl ServiceRuntime {
     /// termination signal arrived.
     pub fn check_stop(&mut self) -> Result<Option<RunControl>, Interrupt> {
         if rt::termination_requested() || self.stop_seen {
+            self.steady_allocs.freeze(self.cycles);
             return Err(Interrupt::Stop);
         }
         let mut last = None;
         while let Some(c) = self.control.try_recv()? {
             if c.command == RunCommand::Stop as u32 {
                 self.stop_seen = true;
+                self.steady_allocs.freeze(self.cycles);
                 return Err(Interrupt::Stop);
             }
             last = Some(c);
@@ -200,8 +207,10 @@ impl ServiceRuntime {
         Ok(last)
     }
 
-    /// Wait for the launcher's start.
+    /// Report Ready — call it after every port of the service exists, so that no
+    /// sample of tick 0 can go out before its subscriber — and wait for the start.
     pub fn wait_start(&mut self) -> Result<RunControl, Interrupt> {
+        self.set_state(ServiceState::Ready);
         loop {
             if let Some(c) = self.check_stop()? {
                 if c.command == RunCommand::Start as u32 {
@@ -213,11 +222,24 @@ impl ServiceRuntime {
         }
     }
 
-    /// Write this service's results, if the launcher asked for them.
-    pub fn write_result(&self, v: &serde_json::Value) {
+    /// Write this service's results, if the launcher asked for them. Every result
+    /// carries the steady-state allocation count.
+    pub fn write_result(&mut self, v: &serde_json::Value) {
+        self.steady_allocs.freeze(self.cycles);
+        let mut v = v.clone();
+        if let serde_json::Value::Object(m) = &mut v {
+            let ss = match self.steady_allocs.report(self.cycles) {
+                Some(r) => serde_json::json!({
+                    "cycles": r.cycles, "allocations": r.allocations,
+                    "iceoryx2_loans": r.iceoryx2_loans, "own_allocations": r.own(),
+                }),
+                None => serde_json::json!({"cycles": 0}),
+            };
+            m.insert("steady_state".into(), ss);
+        }
         if let Some(p) = &self.args.result {
             let tmp = p.with_extension("tmp");
-            let text = serde_json::to_string_pretty(v).unwrap_or_default();
+            let text = serde_json::to_string_pretty(&v).unwrap_or_default();
             // Write then rename: a reader never sees half a file.
             if std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, p)).is_err() {
                 eprintln!("{}: cannot write {}", self.name(), p.display());
@@ -225,8 +247,15 @@ impl ServiceRuntime {
         }
     }
 
-    /// End the run: final status, exit code.
+    /// End the run: final status, exit code. A service that wrote no result of its
+    /// own gets the common one (cycles, allocations).
     pub fn finish(mut self, outcome: Result<(), Interrupt>) -> ExitCode {
+        self.steady_allocs.freeze(self.cycles);
+        if let Some(p) = &self.args.result {
+            if !p.exists() {
+                self.write_result(&serde_json::json!({"cycles": self.cycles}));
+            }
+        }
         match outcome {
             Ok(()) | Err(Interrupt::Stop) => {
                 self.set_state(ServiceState::Done);

@@ -150,6 +150,12 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     };
     let plant = read(ServiceKind::Plant);
     let logger = read(ServiceKind::Logger);
+    let mut ready_info = ready_info;
+    for k in ServiceKind::ALL {
+        if let (Ok(r), Some(m)) = (read(k), ready_info.get_mut(k.name())) {
+            m["steady_state"] = r["steady_state"].clone();
+        }
+    }
     let _ = std::fs::remove_dir_all(&results);
     let (plant, logger) = match (plant, logger) {
         (Ok(p), Ok(l)) => (p, l),

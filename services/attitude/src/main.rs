@@ -9,6 +9,9 @@ use kestrel_common::service::{Interrupt, ServiceRuntime, WAIT_SLICE};
 use kestrel_common::topics::{self, wakes};
 use std::process::ExitCode;
 
+#[global_allocator]
+static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
+
 fn main() -> ExitCode {
     let mut rt = match ServiceRuntime::start(ServiceKind::Attitude) {
         Ok(r) => r,

@@ -11,6 +11,9 @@ use kestrel_common::service::{Interrupt, ServiceRuntime};
 use kestrel_common::topics;
 use kestrel_logger::SeqTracker;
 use std::process::ExitCode;
+
+#[global_allocator]
+static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
 use std::time::Duration;
 
 const DRAIN_PERIOD: Duration = Duration::from_millis(5);
@@ -140,10 +143,11 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
 
     let outcome = loop {
         let r = rt.inbox.wait(DRAIN_PERIOD).map_err(Interrupt::from).and_then(|_| drain(&mut rec));
-        if let Err(e) = r {
-            break Err(e);
+        match r {
+            // The logger's cycle is a recorded sample.
+            Ok(n) => rt.cycles += n,
+            Err(e) => break Err(e),
         }
-        rt.cycles += 1;
         rt.tick_status(kestrel_common::rt::mono_now_ns());
         if let Err(e) = rt.check_stop() {
             break Err(e);

@@ -13,6 +13,9 @@ use kestrel_common::topics::{self, wakes};
 use kestrel_plant::PlantEmulator;
 use std::process::ExitCode;
 
+#[global_allocator]
+static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
+
 /// Lockstep: how long the chain may stay silent before the plant gives up on it.
 const LOCKSTEP_SILENCE_NS: u64 = 5_000_000_000;
 /// Realtime: tick 0 is this far after the start command, so every service is asleep
@@ -93,6 +96,7 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         });
         rt.tick_status(c1);
     }
+    rt.steady_allocs.freeze(rt.cycles);
     let wall_s = (mono_now_ns() - wall0) as f64 * 1e-9;
     let q = |p: f64| if e2e.is_empty() { 0.0 } else { e2e.value_at_quantile(p) as f64 * 1e-3 };
     rt.write_result(&serde_json::json!({

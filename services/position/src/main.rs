@@ -8,6 +8,9 @@ use kestrel_common::topics::{self, wakes};
 use kestrel_position::PositionLoop;
 use std::process::ExitCode;
 
+#[global_allocator]
+static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
+
 fn main() -> ExitCode {
     let mut rt = match ServiceRuntime::start(ServiceKind::Position) {
         Ok(r) => r,

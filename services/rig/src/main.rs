@@ -7,6 +7,9 @@ use kestrel_common::topics::{self, wakes};
 use kestrel_rig::EmulatedImu;
 use std::process::ExitCode;
 
+#[global_allocator]
+static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
+
 fn main() -> ExitCode {
     let mut rt = match ServiceRuntime::start(ServiceKind::Rig) {
         Ok(r) => r,
