@@ -26,6 +26,14 @@ fn sim_with(name: &str, edit: impl Fn(String) -> String) -> (Output, PathBuf) {
     (out, p)
 }
 
+/// Removes a test's scratch directory when dropped.
+struct Scratch(PathBuf);
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 fn line_of(path: &Path, needle: &str) -> usize {
     std::fs::read_to_string(path).unwrap().lines().position(|l| l.contains(needle)).unwrap() + 1
 }
@@ -40,18 +48,21 @@ fn assert_bad(out: &Output, file: &Path, line: usize, field: &str) {
 
 #[test]
 fn wrong_type_exits_2_naming_file_line_field() {
+    let _g = Scratch(tmpdir("type"));
     let (out, p) = sim_with("type", |s| s.replace("radius_m = 10.0", "radius_m = \"ten\""));
     assert_bad(&out, &p, line_of(&p, "radius_m"), "reference.circle.radius_m");
 }
 
 #[test]
 fn unknown_key_exits_2_naming_file_line_field() {
+    let _g = Scratch(tmpdir("unknown"));
     let (out, p) = sim_with("unknown", |s| s.replace("k_r = [6.0, 6.0, 4.0]", "k_r = [6.0, 6.0, 4.0]\nkr = 3.0"));
     assert_bad(&out, &p, line_of(&p, "kr = 3.0"), "attitude.kr");
 }
 
 #[test]
 fn negative_gain_exits_2_naming_file_line_field() {
+    let _g = Scratch(tmpdir("negative"));
     let (out, p) = sim_with("negative", |s| s.replace("gamma = [2.0, 2.0, 8.0]", "gamma = [2.0, -2.0, 8.0]"));
     assert_bad(&out, &p, line_of(&p, "gamma = [2.0, -2.0"), "position.gamma[1]");
 }
@@ -74,6 +85,7 @@ fn bad_duration_argument_exits_2() {
 #[test]
 fn sim_writes_the_design_json_and_is_deterministic() {
     let d = tmpdir("json");
+    let _g = Scratch(d.clone());
     let run = |j: &Path| {
         let out = kestrel()
             .arg("sim")

@@ -1,0 +1,340 @@
+//! The emulated-plant topology: five processes over iceoryx2, started by `kestrel up`.
+//! Every test runs its own instance (its own iceoryx2 prefix), ends every child by
+//! its pid, and checks that nothing is left behind.
+
+use kestrel_common::config::Config;
+use kestrel_tools::sim::Simulation;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn instance(tag: &str) -> String {
+    format!("t{tag}{}", std::process::id())
+}
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kestrel-topo-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A copy of a shipped config with some lines replaced.
+fn config_with(tag: &str, name: &str, edits: &[(&str, &str)]) -> PathBuf {
+    let mut s = std::fs::read_to_string(root().join("config").join(format!("{name}.toml"))).unwrap();
+    for (a, b) in edits {
+        assert!(s.contains(a), "{a} not in {name}");
+        s = s.replace(a, b);
+    }
+    let p = tmp(tag).join(format!("{name}.toml"));
+    std::fs::write(&p, s).unwrap();
+    p
+}
+
+fn up(cfg: &Path, inst: &str, extra: &[&str]) -> (Output, Value) {
+    let json = tmp(inst).join("run.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .arg("up")
+        .arg(cfg)
+        .args(["--instance", inst, "--json"])
+        .arg(&json)
+        .args(extra)
+        .output()
+        .unwrap();
+    println!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let v = std::fs::read_to_string(&json).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or(Value::Null);
+    let _ = std::fs::remove_dir_all(tmp(inst));
+    assert_clean(inst);
+    (out, v)
+}
+
+fn sim_hash(cfg: &Path, duration: Option<f64>) -> String {
+    let mut c = Config::load(cfg).unwrap();
+    if let Some(d) = duration {
+        c.run.duration_s = d;
+    }
+    Simulation::run(&c, c.steps()).state_hash
+}
+
+/// Pids whose command line names this instance.
+fn processes_of(inst: &str) -> Vec<i32> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        if let Ok(c) = std::fs::read(e.path().join("cmdline")) {
+            let c = String::from_utf8_lossy(&c).replace('\0', " ");
+            if c.contains(&format!("--instance {inst} ")) && !c.contains("kestrel up") && pid != std::process::id() as i32
+            {
+                v.push(pid);
+            }
+        }
+    }
+    v
+}
+
+fn shm_files_of(inst: &str) -> Vec<String> {
+    let prefix = kestrel_common::ipc::prefix_of(inst);
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with(&prefix))
+        .collect()
+}
+
+fn assert_clean(inst: &str) {
+    let procs = processes_of(inst);
+    assert!(procs.is_empty(), "processes left behind: {procs:?}");
+    let files = shm_files_of(inst);
+    assert!(files.is_empty(), "shared memory left behind: {files:?}");
+}
+
+fn topic_counts(v: &Value) -> Vec<(String, u64, u64)> {
+    v["services"]["logger_topics"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(k, t)| (k.clone(), t["received"].as_u64().unwrap(), t["lost"].as_u64().unwrap()))
+        .collect()
+}
+
+#[test]
+fn lockstep_case1_flies_in_five_processes_like_sim() {
+    let inst = instance("c1");
+    let cfg = root().join("config/case1.toml");
+    let (out, v) = up(&cfg, &inst, &["--mode", "lockstep"]);
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(v["mode"], "lockstep");
+    assert_eq!(v["steps"], 70_000);
+    assert_eq!(v["state_hash"].as_str().unwrap(), sim_hash(&cfg, None), "lockstep ≠ sim");
+    for i in 0..3 {
+        assert!(v["pos_err_max_m"][i].as_f64().unwrap() <= 0.1);
+        assert!(v["att_err_max_deg"][i].as_f64().unwrap() <= 0.5);
+    }
+    assert_eq!(v["ipc"]["deadline_misses"], 0);
+    assert_eq!(v["ipc"]["samples_lost"], 0);
+    // Lossless logging: every data topic holds every tick.
+    for (topic, received, lost) in topic_counts(&v) {
+        if !topic.starts_with("diag/") {
+            assert_eq!((received, lost), (70_000, 0), "{topic}");
+        }
+    }
+    // No allocation of ours in any service's steady-state loop (iceoryx2 0.10's
+    // one Arc per loan is counted apart, see kestrel_common::ipc::loans).
+    for s in ["plant", "rig", "position", "attitude", "logger"] {
+        let ss = &v["services"][s]["steady_state"];
+        assert!(ss["cycles"].as_u64().unwrap() >= 10_000, "{s}: {ss}");
+        assert_eq!(ss["own_allocations"], 0, "{s} allocates in its loop: {ss}");
+    }
+}
+
+#[test]
+fn lockstep_case3_matches_sim() {
+    let inst = instance("c3");
+    let cfg = root().join("config/case3.toml");
+    let (out, v) = up(&cfg, &inst, &[]);
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(v["state_hash"].as_str().unwrap(), sim_hash(&cfg, None));
+    assert!(v["case3"]["overshoot_pct"].as_f64().unwrap() <= 20.0);
+}
+
+#[test]
+fn realtime_run_matches_lockstep_unless_it_missed_a_deadline() {
+    let cfg = config_with("rt20", "case1", &[("window_start_s = 30.0", "window_start_s = 5.0")]);
+    let (out_l, l) = up(&cfg, &instance("rtl"), &["--mode", "lockstep", "--duration", "20"]);
+    assert_eq!(out_l.status.code(), Some(0));
+    let (out_r, r) = up(&cfg, &instance("rtr"), &["--mode", "realtime", "--duration", "20"]);
+    assert_eq!(out_r.status.code(), Some(0));
+    assert_eq!(r["mode"], "realtime");
+    assert_eq!(r["steps"], 10_000);
+    let misses = r["ipc"]["deadline_misses"].as_u64().unwrap();
+    let wall = r["ipc"]["wall_s"].as_f64().unwrap();
+    assert!(wall >= 19.9, "a realtime run of 20 s took {wall} s");
+    let _ = std::fs::remove_dir_all(tmp("rt20"));
+    if misses == 0 {
+        println!("realtime: no deadline miss — the hash must equal lockstep's");
+        assert_eq!(r["state_hash"], l["state_hash"]);
+    } else {
+        println!("realtime: {misses} deadline misses (commands held) — the trajectories may differ");
+        assert_ne!(r["state_hash"], l["state_hash"], "a held command should change the trajectory");
+    }
+}
+
+#[test]
+fn realtime_reports_latency_and_applies_the_configured_scheduling() {
+    let cfg = config_with("rt10", "case1", &[("window_start_s = 30.0", "window_start_s = 2.0")]);
+    let (out, v) = up(&cfg, &instance("sch"), &["--mode", "realtime", "--duration", "10"]);
+    assert_eq!(out.status.code(), Some(0));
+    let ipc = &v["ipc"];
+    println!("ipc: {ipc}");
+    for k in ["deadline_misses", "samples_lost", "wall_s", "realtime_factor"] {
+        assert!(ipc.get(k).is_some(), "ipc.{k}");
+    }
+    let e2e = &ipc["e2e_latency_us"];
+    let (p50, p99, max) = (e2e["p50"].as_f64().unwrap(), e2e["p99"].as_f64().unwrap(), e2e["max"].as_f64().unwrap());
+    assert!(p50 > 0.0 && p50 <= p99 && p99 <= max, "{e2e}");
+    let rf = ipc["realtime_factor"].as_f64().unwrap();
+    assert!((0.9..1.05).contains(&rf), "realtime factor {rf}");
+
+    let c = Config::load(&cfg).unwrap();
+    let _ = std::fs::remove_dir_all(tmp("rt10"));
+    let root_user = unsafe { libc::geteuid() } == 0;
+    for s in ["plant", "rig", "position", "attitude", "logger"] {
+        let sv = &v["services"][s];
+        let (st, pr) = (&sv["status"], &sv["proc"]);
+        println!("{s}: {sv}");
+        // The service's own report and /proc (read by the launcher from outside)
+        // agree ...
+        assert_eq!(st["policy"], pr["policy"], "{s}");
+        assert_eq!(st["priority"], pr["priority"], "{s}");
+        assert_eq!(st["cpu"], pr["cpu"], "{s}");
+        // ... and match the config where the OS granted it.
+        let want = c.sched.of(s);
+        match want.priority {
+            Some(p) if st["sched_problems"] == 0 => {
+                assert_eq!(st["policy"], libc::SCHED_FIFO, "{s}");
+                assert_eq!(st["priority"], p, "{s}");
+                let cpu = kestrel_common::rt::auto_cpu(0, 4);
+                assert_eq!(st["cpu"], cpu, "{s}: auto CPU");
+            }
+            Some(_) => assert!(!root_user, "{s}: root was refused SCHED_FIFO"),
+            None => {
+                assert_eq!(st["policy"], libc::SCHED_OTHER, "{s}");
+                assert!(st["cpu"].is_null(), "{s}: a normal-priority auto service is not pinned");
+            }
+        }
+    }
+}
+
+fn spawn_up(cfg: &Path, inst: &str) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .arg("up")
+        .arg(cfg)
+        .args(["--instance", inst])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Wait until the five services of `inst` run; their pids by name.
+fn wait_services(inst: &str) -> Vec<(String, i32)> {
+    let t = Instant::now();
+    loop {
+        let procs: Vec<(String, i32)> = processes_of(inst)
+            .into_iter()
+            .filter_map(|p| {
+                let c = std::fs::read(format!("/proc/{p}/cmdline")).ok()?;
+                let exe = String::from_utf8_lossy(&c).split('\0').next()?.rsplit('/').next()?.to_string();
+                Some((exe, p))
+            })
+            .collect();
+        if procs.len() == 5 {
+            // Give them time to connect and start flying.
+            std::thread::sleep(Duration::from_millis(500));
+            return procs;
+        }
+        assert!(t.elapsed() < Duration::from_secs(20), "services of {inst} never all ran: {procs:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn wait_exit(child: &mut Child, within: Duration) -> (Option<i32>, String) {
+    let t = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            use std::io::Read;
+            child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+            return (s.code(), err);
+        }
+        if t.elapsed() > within {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("kestrel up did not end within {within:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_dead_service_ends_the_run_with_a_report_naming_it() {
+    let inst = instance("die");
+    let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
+    let procs = wait_services(&inst);
+    let (_, pid) = procs.iter().find(|(n, _)| n == "kestrel-attitude").unwrap();
+    unsafe { libc::kill(*pid, libc::SIGKILL) };
+    let (code, err) = wait_exit(&mut up, Duration::from_secs(30));
+    println!("{err}");
+    assert_eq!(code, Some(1));
+    assert!(err.contains("attitude") && err.contains("signal 9"), "{err}");
+    assert_clean(&inst);
+}
+
+#[test]
+fn sigterm_stops_everything_cleanly() {
+    let inst = instance("term");
+    let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
+    wait_services(&inst);
+    unsafe { libc::kill(up.id() as i32, libc::SIGTERM) };
+    let (code, err) = wait_exit(&mut up, Duration::from_secs(30));
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("stopped"), "{err}");
+    assert_clean(&inst);
+}
+
+#[test]
+fn a_sigkilled_topology_does_not_stop_the_next_start() {
+    let inst = instance("kill");
+    let cfg = root().join("config/case1.toml");
+    let mut up1 = spawn_up(&cfg, &inst);
+    let procs = wait_services(&inst);
+    // Kill everything at once, launcher first: nothing gets to clean up.
+    unsafe { libc::kill(up1.id() as i32, libc::SIGKILL) };
+    for (_, p) in &procs {
+        unsafe { libc::kill(*p, libc::SIGKILL) };
+    }
+    let _ = up1.wait();
+    let t = Instant::now();
+    while !processes_of(&inst).is_empty() && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(!shm_files_of(&inst).is_empty(), "the kill should have left shared memory behind");
+    // The next start of the same instance cleans up and flies.
+    let (out, v) = up(&cfg, &inst, &["--duration", "31"]);
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(v["steps"], 15_500);
+}
+
+#[test]
+fn two_instances_fly_side_by_side() {
+    let cfg = root().join("config/case2_pd.toml");
+    let (a, b) = (instance("sa"), instance("sb"));
+    let ja = tmp(&a).join("run.json");
+    let jb = tmp(&b).join("run.json");
+    let run = |inst: &str, j: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_kestrel"))
+            .arg("up")
+            .arg(&cfg)
+            .args(["--instance", inst, "--duration", "31", "--json"])
+            .arg(j)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let (mut pa, mut pb) = (run(&a, &ja), run(&b, &jb));
+    assert!(pa.wait().unwrap().success());
+    assert!(pb.wait().unwrap().success());
+    let va: Value = serde_json::from_str(&std::fs::read_to_string(&ja).unwrap()).unwrap();
+    let vb: Value = serde_json::from_str(&std::fs::read_to_string(&jb).unwrap()).unwrap();
+    let _ = std::fs::remove_dir_all(tmp(&a));
+    let _ = std::fs::remove_dir_all(tmp(&b));
+    assert_eq!(va["state_hash"], vb["state_hash"]);
+    assert_eq!(va["ipc"]["samples_lost"], 0);
+    assert_clean(&a);
+    assert_clean(&b);
+}
