@@ -91,6 +91,15 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         );
     }
 
+    // Result directories of SIGKILLed launchers of this instance are stale now.
+    if let Ok(rd) = std::fs::read_dir(std::env::temp_dir()) {
+        let stale = format!("kestrel-{instance}-");
+        for e in rd.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&stale) {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
     let results = std::env::temp_dir().join(format!("kestrel-{instance}-{}", std::process::id()));
     std::fs::create_dir_all(&results).map_err(|e| UpError::Failed(format!("{}: {e}", results.display()), None))?;
     let result_of = |k: ServiceKind| results.join(format!("{}.json", k.name()));

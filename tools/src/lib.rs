@@ -3,4 +3,5 @@
 
 pub mod sim;
 pub mod summary;
+pub mod bench;
 pub mod launcher;

@@ -43,6 +43,30 @@ enum Cmd {
         #[arg(long)]
         instance: Option<String>,
     },
+    /// Measure side by side: the lockstep topology against `kestrel sim`, and the
+    /// realtime state→actuator latency against a raw iceoryx2 ping-pong.
+    Bench {
+        #[arg(default_value = "config/case1.toml")]
+        config: PathBuf,
+        /// Simulated seconds of the lockstep comparison.
+        #[arg(long, default_value_t = 140.0)]
+        lockstep_s: f64,
+        /// Seconds of the realtime run (and of the ping-pong).
+        #[arg(long, default_value_t = 10.0)]
+        realtime_s: f64,
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// (internal) the echo side of `kestrel bench`'s ping-pong.
+    #[command(name = "__pingpong-echo", hide = true)]
+    PingpongEcho {
+        #[arg(long)]
+        instance: String,
+        #[arg(long)]
+        cpu: Option<usize>,
+        #[arg(long)]
+        priority: Option<i32>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -50,6 +74,39 @@ fn main() -> ExitCode {
     match cli.cmd {
         Cmd::Sim { config, duration, json } => sim(&config, duration, json.as_deref()),
         Cmd::Up { config, mode, duration, json, instance } => up(config, mode, duration, json, instance),
+        Cmd::Bench { config, lockstep_s, realtime_s, json } => {
+            let cfg = match load(&config, None) {
+                Ok(c) => c,
+                Err(code) => return code,
+            };
+            if !(lockstep_s > 0.0 && realtime_s > 0.0) {
+                eprintln!("error: --lockstep-s and --realtime-s must be > 0");
+                return ExitCode::from(2);
+            }
+            match kestrel_tools::bench::bench(&config, &cfg, lockstep_s, realtime_s) {
+                Ok(v) => {
+                    print!("{}", kestrel_tools::bench::human(&v));
+                    if let Some(j) = json {
+                        if let Err(e) = std::fs::write(&j, serde_json::to_string_pretty(&v).unwrap_or_default()) {
+                            eprintln!("error: cannot write {}: {e}", j.display());
+                            return ExitCode::from(2);
+                        }
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("bench failed: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Cmd::PingpongEcho { instance, cpu, priority } => match kestrel_tools::bench::pingpong_echo(&instance, cpu, priority) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("echo: {e}");
+                ExitCode::from(1)
+            }
+        },
     }
 }
 

@@ -1,0 +1,196 @@
+//! `kestrel bench`: the topology's figures measured side by side in one run, on the
+//! same machine and CPUs — the lockstep topology against the single-process
+//! simulator, and realtime end-to-end latency against a raw iceoryx2 ping-pong with
+//! the same scheduling (ratios, not bare times: these machines are shared and noisy).
+
+use crate::launcher::{up, UpError, UpOptions};
+use crate::sim::Simulation;
+use hdrhistogram::Histogram;
+use kestrel_common::config::{Config, Mode};
+use kestrel_common::ipc::Bus;
+use kestrel_common::rt::{self, mono_now_ns, SchedRequest};
+use kestrel_common::samples::RigState;
+use serde_json::json;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+const PING: &str = "bench/ping";
+const PONG: &str = "bench/pong";
+
+/// The echo side of the ping-pong (a hidden subcommand, run as a child process):
+/// pinned and prioritised like the attitude service.
+pub fn pingpong_echo(instance: &str, cpu: Option<usize>, priority: Option<i32>) -> Result<(), String> {
+    rt::install_termination_handler();
+    rt::die_with_parent();
+    let bus = Bus::open(instance, "echo", Mode::Realtime).map_err(|e| e.to_string())?;
+    let ping = bus.subscriber::<RigState>(PING, false).map_err(|e| e.to_string())?;
+    let pong = bus.publisher::<RigState>(PONG, &["bench_parent"]).map_err(|e| e.to_string())?;
+    let inbox = bus.inbox_listener("bench_echo").map_err(|e| e.to_string())?;
+    let r = rt::apply(&SchedRequest { cpu, fifo_priority: priority, mlockall: true, prefault_stack_bytes: 64 * 1024 });
+    for p in &r.problems {
+        eprintln!("echo: scheduling: {p}");
+    }
+    while !rt::termination_requested() {
+        inbox.wait(Duration::from_millis(100)).map_err(|e| e.to_string())?;
+        while let Some(s) = ping.try_recv().map_err(|e| e.to_string())? {
+            if s.header.seq == u64::MAX {
+                return Ok(());
+            }
+            pong.send(s).map_err(|e| e.to_string())?;
+        }
+    }
+    Ok(())
+}
+
+/// One-hop latency distribution (round trip / 2) of `n` pings at the tick rate.
+fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
+    let instance = format!("b{}", std::process::id());
+    let _ = Bus::cleanup_dead_nodes(&instance);
+    let cpu = Some(rt::auto_cpu(0, 4));
+    let (p_prio, e_prio) = (cfg.sched.plant.priority, cfg.sched.attitude.priority);
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let mut cmd = Command::new(exe);
+    cmd.args(["__pingpong-echo", "--instance", &instance]);
+    if let Some(c) = cpu {
+        cmd.args(["--cpu", &c.to_string()]);
+    }
+    if let Some(p) = e_prio {
+        cmd.args(["--priority", &p.to_string()]);
+    }
+    let mut child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).spawn().map_err(|e| e.to_string())?;
+    // Apply our scheduling on a thread of its own, so the caller's thread keeps its.
+    let dt = cfg.dt_ns();
+    // iceoryx2 ports stay on the thread that made them: the whole parent side lives
+    // on this thread.
+    let inst = instance.clone();
+    let h = std::thread::scope(|s| {
+        s.spawn(move || -> Result<Histogram<u64>, String> {
+            let bus = Bus::open(&inst, "parent", Mode::Realtime).map_err(|e| e.to_string())?;
+            let ping = bus.publisher::<RigState>(PING, &["bench_echo"]).map_err(|e| e.to_string())?;
+            let pong = bus.subscriber::<RigState>(PONG, false).map_err(|e| e.to_string())?;
+            let inbox = bus.inbox_listener("bench_parent").map_err(|e| e.to_string())?;
+            let r = rt::apply(&SchedRequest { cpu, fifo_priority: p_prio, mlockall: true, prefault_stack_bytes: 64 * 1024 });
+            for p in &r.problems {
+                eprintln!("bench: scheduling: {p}");
+            }
+            let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3).map_err(|e| e.to_string())?;
+            std::thread::sleep(Duration::from_millis(200)); // the echo connects
+            let t0 = mono_now_ns() + 10_000_000;
+            let mut k = 0;
+            let mut lost = 0;
+            while k < n {
+                rt::sleep_until_ns(t0 + k * dt);
+                let sent = ping
+                    .send(RigState { header: kestrel_common::samples::Header { seq: k, ..Default::default() }, ..Default::default() })
+                    .map_err(|e| e.to_string())?;
+                let deadline = sent + dt;
+                let mut got = false;
+                while !got && mono_now_ns() < deadline {
+                    inbox.wait(Duration::from_nanos(deadline.saturating_sub(mono_now_ns()))).map_err(|e| e.to_string())?;
+                    while let Some(s) = pong.try_recv().map_err(|e| e.to_string())? {
+                        if s.header.seq == k {
+                            let _ = h.record(((mono_now_ns() - sent) / 2).max(1));
+                            got = true;
+                        }
+                    }
+                }
+                lost += !got as u64;
+                k += 1;
+            }
+            if lost > 0 {
+                eprintln!("bench: {lost} of {n} pings got no answer within a tick");
+            }
+            let _ = ping.send(RigState {
+                header: kestrel_common::samples::Header { seq: u64::MAX, ..Default::default() },
+                ..Default::default()
+            });
+            Ok(h)
+        })
+        .join()
+        .unwrap_or_else(|_| Err("ping thread panicked".into()))
+    });
+    if h.is_err() {
+        let _ = child.kill();
+    }
+    let _ = child.wait();
+    let _ = Bus::cleanup_dead_nodes(&instance);
+    for f in crate::launcher::leftover_files(&instance) {
+        let _ = std::fs::remove_file(f);
+    }
+    h
+}
+
+fn lat(h: &Histogram<u64>, scale: f64) -> serde_json::Value {
+    let q = |p: f64| h.value_at_quantile(p) as f64 * 1e-3 * scale;
+    json!({"p50": q(0.5), "p99": q(0.99), "p999": q(0.999), "max": h.max() as f64 * 1e-3 * scale})
+}
+
+pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<serde_json::Value, String> {
+    let mut c = cfg.clone();
+    c.run.duration_s = lockstep_s;
+    c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
+    let sim = Simulation::run(&c, c.steps());
+    let failed = |e: UpError| match e {
+        UpError::Input(m) | UpError::Failed(m, _) => m,
+    };
+    let opts = |mode, d| UpOptions {
+        config: config.to_path_buf(),
+        mode: Some(mode),
+        duration: Some(d),
+        instance: None,
+        ready_timeout: Duration::from_secs(20),
+    };
+    let mut cl = c.clone();
+    cl.run.mode = Mode::Lockstep;
+    let lock = up(&opts(Mode::Lockstep, lockstep_s), &cl).map_err(failed)?;
+    let mut cr = cfg.clone();
+    cr.run.mode = Mode::Realtime;
+    cr.run.duration_s = realtime_s;
+    cr.run.window_start_s = cr.run.window_start_s.min(realtime_s * 0.5);
+    let real = up(&opts(Mode::Realtime, realtime_s), &cr).map_err(failed)?;
+    let hop = pingpong(cfg, (realtime_s / cfg.run.dt_s) as u64)?;
+    let e2e = &real.ipc.as_ref().ok_or("no ipc block")?.e2e_latency_us;
+    let three_hops_p50 = hop.value_at_quantile(0.5) as f64 * 1e-3 * 3.0;
+    Ok(json!({
+        "lockstep": {
+            "sim_time_s": lockstep_s,
+            "sim_realtime_factor": sim.realtime_factor,
+            "topology_realtime_factor": lock.realtime_factor,
+            "topology_over_sim": lock.realtime_factor / sim.realtime_factor,
+            "same_state_hash": lock.state_hash == sim.state_hash,
+        },
+        "realtime": {
+            "sim_time_s": realtime_s,
+            "deadline_misses": real.ipc.as_ref().map(|i| i.deadline_misses),
+            "samples_lost": real.ipc.as_ref().map(|i| i.samples_lost),
+            "e2e_latency_us": {"p50": e2e.p50, "p99": e2e.p99, "p999": e2e.p999, "max": e2e.max},
+            "raw_hop_latency_us": lat(&hop, 1.0),
+            "raw_three_hops_us": lat(&hop, 3.0),
+            "e2e_p50_over_three_raw_hops": e2e.p50 / three_hops_p50,
+        },
+    }))
+}
+
+pub fn human(v: &serde_json::Value) -> String {
+    let l = &v["lockstep"];
+    let r = &v["realtime"];
+    let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
+    let row = |name: &str, x: &serde_json::Value| {
+        format!("  {name:<34}{:>9.1}{:>9.1}{:>9.1}{:>9.1}\n", f(&x["p50"]), f(&x["p99"]), f(&x["p999"]), f(&x["max"]))
+    };
+    let mut s = String::new();
+    s += &format!(
+        "lockstep, {} s simulated: single-process sim {:.0}× real time, five-process topology {:.0}× real time\n  topology / sim = {:.3} (same state_hash: {})\n",
+        l["sim_time_s"], f(&l["sim_realtime_factor"]), f(&l["topology_realtime_factor"]), f(&l["topology_over_sim"]), l["same_state_hash"]
+    );
+    s += &format!(
+        "realtime, {} s at 500 Hz: {} deadline misses, {} samples lost\n  latency [µs]                           p50      p99    p99.9      max\n",
+        r["sim_time_s"], r["deadline_misses"], r["samples_lost"]
+    );
+    s += &row("state → actuator (topology)", &r["e2e_latency_us"]);
+    s += &row("raw iceoryx2 hop (ping-pong / 2)", &r["raw_hop_latency_us"]);
+    s += &row("three raw hops", &r["raw_three_hops_us"]);
+    s += &format!("  topology p50 / three raw hops p50 = {:.2}\n", f(&r["e2e_p50_over_three_raw_hops"]));
+    s
+}
