@@ -293,3 +293,43 @@ fn apply_sched(kind: ServiceKind, cfg: &Config) -> SchedReport {
         prefault_stack_bytes: s.prefault_stack_kib * 1024,
     })
 }
+
+/// The loop of a one-input, one-output service (the rig driver, the position
+/// controller): wait on the inbox, step every buffered input, publish its output with
+/// a timing sample, until stopped.
+pub fn run_pipe<I, O>(
+    rt: &mut ServiceRuntime,
+    input_topic: &str,
+    output_topic: &str,
+    mut step: impl FnMut(&I) -> O,
+) -> Result<(), Interrupt>
+where
+    I: iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + Copy + crate::samples::Stamped + 'static,
+    O: iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + Copy + crate::samples::Stamped + 'static,
+{
+    let sub = rt.bus.subscriber::<I>(input_topic, false)?;
+    let out = rt.bus.publisher::<O>(output_topic, topics::wakes(output_topic))?;
+    rt.wait_start()?;
+    loop {
+        rt.inbox.wait(WAIT_SLICE)?;
+        let wake = rt::mono_now_ns();
+        while let Some(s) = sub.try_recv()? {
+            let c0 = rt::mono_now_ns();
+            let o = step(&s);
+            let c1 = rt::mono_now_ns();
+            let t_pub = out.send(o)?;
+            rt.cycles += 1;
+            let h = *s.header();
+            rt.publish_timing(TimingSample {
+                header: h,
+                intended_ns: h.pub_mono_ns,
+                wake_ns: wake,
+                compute_ns: c1 - c0,
+                publish_ns: t_pub,
+                ..Default::default()
+            });
+        }
+        rt.tick_status(wake);
+        rt.check_stop()?;
+    }
+}
