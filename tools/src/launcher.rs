@@ -48,7 +48,10 @@ fn service_binary(kind: ServiceKind) -> Result<PathBuf, String> {
     if p.exists() {
         Ok(p)
     } else {
-        Err(format!("service binary {} not found (build the workspace: cargo build --release)", p.display()))
+        Err(format!(
+            "service binary {} not found: build every binary of the workspace (`cargo build --release` at its root)",
+            p.display()
+        ))
     }
 }
 

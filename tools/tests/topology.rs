@@ -183,7 +183,7 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
     let c = Config::load(&cfg).unwrap();
     let _ = std::fs::remove_dir_all(tmp("rt10"));
     let root_user = unsafe { libc::geteuid() } == 0;
-    for s in ["plant", "rig", "position", "attitude", "logger"] {
+    for (index, s) in ["plant", "rig", "position", "attitude", "logger"].into_iter().enumerate() {
         let sv = &v["services"][s];
         let (st, pr) = (&sv["status"], &sv["proc"]);
         println!("{s}: {sv}");
@@ -198,7 +198,7 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
             Some(p) if st["sched_problems"] == 0 => {
                 assert_eq!(st["policy"], libc::SCHED_FIFO, "{s}");
                 assert_eq!(st["priority"], p, "{s}");
-                let cpu = kestrel_common::rt::auto_cpu(0, 4);
+                let cpu = kestrel_common::rt::auto_cpu(index, 4);
                 assert_eq!(st["cpu"], cpu, "{s}: auto CPU");
             }
             Some(_) => assert!(!root_user, "{s}: root was refused SCHED_FIFO"),
