@@ -9,6 +9,18 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+/// One topology at a time: on a 2-core machine parallel topologies would steal each
+/// other's CPU and turn realtime runs into deadline-miss storms.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The paper's bounds of case 1, removed where a test measures something else (a
+/// realtime run on a shared machine may miss deadlines, hold commands and break them).
+const CASE1_BOUNDS: &str = "pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]";
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }
@@ -104,6 +116,7 @@ fn topic_counts(v: &Value) -> Vec<(String, u64, u64)> {
 
 #[test]
 fn lockstep_case1_flies_in_five_processes_like_sim() {
+    let _one = serial();
     let inst = instance("c1");
     let cfg = root().join("config/case1.toml");
     let (out, v) = up(&cfg, &inst, &["--mode", "lockstep"]);
@@ -134,6 +147,7 @@ fn lockstep_case1_flies_in_five_processes_like_sim() {
 
 #[test]
 fn lockstep_case3_matches_sim() {
+    let _one = serial();
     let inst = instance("c3");
     let cfg = root().join("config/case3.toml");
     let (out, v) = up(&cfg, &inst, &[]);
@@ -144,7 +158,8 @@ fn lockstep_case3_matches_sim() {
 
 #[test]
 fn realtime_run_matches_lockstep_unless_it_missed_a_deadline() {
-    let cfg = config_with("rt20", "case1", &[("window_start_s = 30.0", "window_start_s = 5.0")]);
+    let _one = serial();
+    let cfg = config_with("rt20", "case1", &[("window_start_s = 30.0", "window_start_s = 5.0"), (CASE1_BOUNDS, "")]);
     let (out_l, l) = up(&cfg, &instance("rtl"), &["--mode", "lockstep", "--duration", "20"]);
     assert_eq!(out_l.status.code(), Some(0));
     let (out_r, r) = up(&cfg, &instance("rtr"), &["--mode", "realtime", "--duration", "20"]);
@@ -166,7 +181,8 @@ fn realtime_run_matches_lockstep_unless_it_missed_a_deadline() {
 
 #[test]
 fn realtime_reports_latency_and_applies_the_configured_scheduling() {
-    let cfg = config_with("rt10", "case1", &[("window_start_s = 30.0", "window_start_s = 2.0")]);
+    let _one = serial();
+    let cfg = config_with("rt10", "case1", &[("window_start_s = 30.0", "window_start_s = 2.0"), (CASE1_BOUNDS, "")]);
     let (out, v) = up(&cfg, &instance("sch"), &["--mode", "realtime", "--duration", "10"]);
     assert_eq!(out.status.code(), Some(0));
     let ipc = &v["ipc"];
@@ -263,6 +279,7 @@ fn wait_exit(child: &mut Child, within: Duration) -> (Option<i32>, String) {
 
 #[test]
 fn a_dead_service_ends_the_run_with_a_report_naming_it() {
+    let _one = serial();
     let inst = instance("die");
     let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
     let procs = wait_services(&inst);
@@ -277,6 +294,7 @@ fn a_dead_service_ends_the_run_with_a_report_naming_it() {
 
 #[test]
 fn sigterm_stops_everything_cleanly() {
+    let _one = serial();
     let inst = instance("term");
     let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
     wait_services(&inst);
@@ -289,6 +307,7 @@ fn sigterm_stops_everything_cleanly() {
 
 #[test]
 fn a_sigkilled_topology_does_not_stop_the_next_start() {
+    let _one = serial();
     let inst = instance("kill");
     let cfg = root().join("config/case1.toml");
     let mut up1 = spawn_up(&cfg, &inst);
@@ -312,6 +331,7 @@ fn a_sigkilled_topology_does_not_stop_the_next_start() {
 
 #[test]
 fn two_instances_fly_side_by_side() {
+    let _one = serial();
     let cfg = root().join("config/case2_pd.toml");
     let (a, b) = (instance("sa"), instance("sb"));
     let ja = tmp(&a).join("run.json");
