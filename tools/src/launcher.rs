@@ -412,6 +412,7 @@ fn assemble(
     let mut services = services;
     if let Value::Object(m) = &mut services {
         m.insert("logger_topics".into(), logger["topics"].clone());
+        m.insert("logger_ticks_matched".into(), logger["ticks_matched"].clone());
     }
     s.services = Some(services);
     Ok(s)

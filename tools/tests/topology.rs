@@ -64,12 +64,13 @@ fn up(cfg: &Path, inst: &str, extra: &[&str]) -> (Output, Value) {
     (out, v)
 }
 
-fn sim_hash(cfg: &Path, duration: Option<f64>) -> String {
-    let mut c = Config::load(cfg).unwrap();
-    if let Some(d) = duration {
-        c.run.duration_s = d;
-    }
-    Simulation::run(&c, c.steps()).state_hash
+fn sim_run(cfg: &Path) -> kestrel_tools::summary::RunSummary {
+    let c = Config::load(cfg).unwrap();
+    Simulation::run(&c, c.steps())
+}
+
+fn sim_hash(cfg: &Path, _duration: Option<f64>) -> String {
+    sim_run(cfg).state_hash
 }
 
 /// Pids whose command line names this instance.
@@ -123,7 +124,14 @@ fn lockstep_case1_flies_in_five_processes_like_sim() {
     assert_eq!(out.status.code(), Some(0));
     assert_eq!(v["mode"], "lockstep");
     assert_eq!(v["steps"], 70_000);
-    assert_eq!(v["state_hash"].as_str().unwrap(), sim_hash(&cfg, None), "lockstep ≠ sim");
+    let sim = sim_run(&cfg);
+    assert_eq!(v["state_hash"].as_str().unwrap(), sim.state_hash, "lockstep ≠ sim");
+    // The logger, from the samples alone, computes the simulator's metrics exactly.
+    for i in 0..3 {
+        assert_eq!(v["pos_err_max_m"][i].as_f64().unwrap(), sim.pos_err_max_m[i]);
+        assert_eq!(v["att_err_max_deg"][i].as_f64().unwrap(), sim.att_err_max_deg[i]);
+        assert_eq!(v["att_err_rms_deg"][i].as_f64().unwrap(), sim.att_err_rms_deg[i]);
+    }
     for i in 0..3 {
         assert!(v["pos_err_max_m"][i].as_f64().unwrap() <= 0.1);
         assert!(v["att_err_max_deg"][i].as_f64().unwrap() <= 0.5);

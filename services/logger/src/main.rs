@@ -19,6 +19,8 @@ use std::time::Duration;
 const DRAIN_PERIOD: Duration = Duration::from_millis(5);
 /// Ticks in flight between the three samples a metric needs.
 const SLOTS: usize = 256;
+/// Samples taken from one topic per drain round (well under SLOTS).
+const BATCH: usize = 32;
 
 fn main() -> ExitCode {
     let mut rt = match ServiceRuntime::start(ServiceKind::Logger) {
@@ -100,45 +102,60 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     };
     rt.wait_start()?;
 
+    // Drain round-robin, a bounded batch per topic per round, so the three samples of
+    // a tick reach the matching ring together however deep the buffers got.
     let drain = |rec: &mut Recorder| -> Result<u64, Interrupt> {
-        let mut n = 0;
-        while let Some(s) = rig.try_recv()? {
-            rec.see(0, s.header.seq);
-            n += 1;
-        }
-        while let Some(s) = nav.try_recv()? {
-            rec.see(1, s.header.seq);
-            n += 1;
-        }
-        while let Some(s) = truth.try_recv()? {
-            rec.see(2, s.header.seq);
-            rec.slot(s.header.seq).truth = Some(s);
-            rec.try_match(s.header.seq);
-            n += 1;
-        }
-        while let Some(s) = imu.try_recv()? {
-            rec.see(3, s.header.seq);
-            n += 1;
-        }
-        while let Some(s) = sp.try_recv()? {
-            rec.see(4, s.header.seq);
-            rec.slot(s.header.seq).sp = Some(s);
-            rec.try_match(s.header.seq);
-            n += 1;
-        }
-        while let Some(s) = act.try_recv()? {
-            rec.see(5, s.header.seq);
-            rec.slot(s.header.seq).act = Some(s);
-            rec.try_match(s.header.seq);
-            n += 1;
-        }
-        for (i, t) in timing.iter().enumerate() {
-            while let Some(s) = t.try_recv()? {
-                rec.see(6 + i, s.header.seq);
+        let mut total = 0;
+        loop {
+            let mut n = 0;
+            for _ in 0..BATCH {
+                let Some(s) = rig.try_recv()? else { break };
+                rec.see(0, s.header.seq);
                 n += 1;
             }
+            for _ in 0..BATCH {
+                let Some(s) = nav.try_recv()? else { break };
+                rec.see(1, s.header.seq);
+                n += 1;
+            }
+            for _ in 0..BATCH {
+                let Some(s) = truth.try_recv()? else { break };
+                rec.see(2, s.header.seq);
+                rec.slot(s.header.seq).truth = Some(s);
+                rec.try_match(s.header.seq);
+                n += 1;
+            }
+            for _ in 0..BATCH {
+                let Some(s) = imu.try_recv()? else { break };
+                rec.see(3, s.header.seq);
+                n += 1;
+            }
+            for _ in 0..BATCH {
+                let Some(s) = sp.try_recv()? else { break };
+                rec.see(4, s.header.seq);
+                rec.slot(s.header.seq).sp = Some(s);
+                rec.try_match(s.header.seq);
+                n += 1;
+            }
+            for _ in 0..BATCH {
+                let Some(s) = act.try_recv()? else { break };
+                rec.see(5, s.header.seq);
+                rec.slot(s.header.seq).act = Some(s);
+                rec.try_match(s.header.seq);
+                n += 1;
+            }
+            for (i, t) in timing.iter().enumerate() {
+                for _ in 0..BATCH {
+                    let Some(s) = t.try_recv()? else { break };
+                    rec.see(6 + i, s.header.seq);
+                    n += 1;
+                }
+            }
+            total += n;
+            if n == 0 {
+                return Ok(total);
+            }
         }
-        Ok(n)
     };
 
     let outcome = loop {
