@@ -25,6 +25,9 @@ use iceoryx2::prelude::*;
 
 pub type Svc = ipc::Service;
 
+/// The marker every sample type carries (re-exported so services need not name iceoryx2).
+pub use iceoryx2::prelude::ZeroCopySend;
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct IpcError(pub String);
 

@@ -265,6 +265,85 @@ pub enum RunCommand {
     Stop = 2,
 }
 
+/// A sample the logger records: its ROS 2 message name and `ros2msg` definition.
+/// The definition lists the struct's fields in order with their CDR types, so that
+/// the `#[repr(C)]` bytes behind a little-endian CDR encapsulation header *are* the
+/// CDR serialisation (checked by `schemas_match_the_layout`).
+pub trait LogSample: Stamped + Copy + 'static {
+    /// `kestrel_msgs/msg/<Type>`
+    const SCHEMA_NAME: &'static str;
+    /// The `ros2msg` text, with `kestrel_msgs/Header` appended as a dependency.
+    fn schema() -> String {
+        format!("{}\n{}\nMSG: kestrel_msgs/Header\n{}", Self::FIELDS, SCHEMA_SEPARATOR, HEADER_FIELDS)
+    }
+    /// The message's own field list.
+    const FIELDS: &'static str;
+}
+
+/// The separator ROS 2 tooling puts between a message and its dependencies.
+pub const SCHEMA_SEPARATOR: &str =
+    "================================================================================";
+
+pub const HEADER_FIELDS: &str = "uint64 seq\nuint64 stamp_ns\nuint64 pub_mono_ns\n";
+
+macro_rules! log_sample {
+    ($t:ty, $name:literal, $fields:expr) => {
+        impl LogSample for $t {
+            const SCHEMA_NAME: &'static str = concat!("kestrel_msgs/msg/", $name);
+            const FIELDS: &'static str = $fields;
+        }
+    };
+}
+
+log_sample!(RigState, "RigState", concat!(
+    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
+    "float64[3] eta_rad\nfloat64[3] eta_rate_rad_s\n"));
+log_sample!(NavPosition, "NavPosition", concat!(
+    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
+    "float64[3] pos_m\nfloat64[3] vel_m_s\n"));
+log_sample!(PlantTruth, "PlantTruth", concat!(
+    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
+    "float64[3] pos_m\nfloat64[3] vel_m_s\nfloat64[3] eta_rad\nfloat64[3] eta_rate_rad_s\n",
+    "float64[4] motor_force_n\nfloat64[3] disturbance_nm\nfloat64[4] bump_force_n\n"));
+log_sample!(ImuSample, "ImuSample", concat!(
+    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
+    "float64[3] eta_rad\nfloat64[3] eta_rate_rad_s\n"));
+log_sample!(AttitudeSetpoint, "AttitudeSetpoint", concat!(
+    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
+    "float64 thrust_n\nfloat64[3] eta_d_rad\nfloat64[3] xi_d_m\nfloat64[3] xi_d_dot_m_s\n",
+    "float64[3] xi_d_ddot_m_s2\nfloat64[3] v_m_s2\nfloat64[3] s_hat\nfloat64[3] beta\n"));
+log_sample!(ActuatorCommand, "ActuatorCommand", concat!(
+    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
+    "float64 thrust_n\nfloat64[3] tau_n\nfloat64[4] motor_force_n\nfloat64[4] motor_speed_rad_s\n",
+    "float64[3] eta_d_rad\nfloat64[3] eta_d_rate_rad_s\n"));
+log_sample!(TimingSample, "TimingSample", concat!(
+    "kestrel_msgs/Header header\nuint32 service_id\nuint32 status\n",
+    "uint64 intended_ns\nuint64 wake_ns\nuint64 compute_ns\nuint64 publish_ns\nuint64 e2e_ns\n"));
+
+/// The 4-byte CDR encapsulation header of a little-endian plain CDR payload.
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// The CDR bytes of a sample: the encapsulation header, then its `#[repr(C)]` bytes.
+pub fn to_cdr<T: LogSample>(s: &T, out: &mut Vec<u8>) {
+    const { assert!(cfg!(target_endian = "little"), "the CDR_LE view needs a little-endian host") };
+    out.clear();
+    out.extend_from_slice(&CDR_LE_HEADER);
+    // SAFETY: T is #[repr(C)] of u64/u32/f64 only with no padding (samples tests),
+    // so every byte is initialised.
+    let bytes = unsafe { core::slice::from_raw_parts(s as *const T as *const u8, core::mem::size_of::<T>()) };
+    out.extend_from_slice(bytes);
+}
+
+/// A sample back from its CDR bytes; None if the header or the length is wrong.
+pub fn from_cdr<T: LogSample>(data: &[u8]) -> Option<T> {
+    if data.len() != 4 + core::mem::size_of::<T>() || data[..4] != CDR_LE_HEADER {
+        return None;
+    }
+    // SAFETY: length checked; every bit pattern is a valid u64/u32/f64, and
+    // read_unaligned copes with the 4-byte offset.
+    Some(unsafe { core::ptr::read_unaligned(data[4..].as_ptr() as *const T) })
+}
+
 /// Anything with a header.
 pub trait Stamped {
     fn header(&self) -> &Header;
@@ -300,5 +379,55 @@ mod tests {
         assert_eq!(size_of::<TimingSample>(), 32 + 5 * 8);
         assert_eq!(size_of::<ServiceStatus>(), 24 + 8 * 4 + 3 * 8);
         assert_eq!(size_of::<RunControl>(), 32 + 8);
+    }
+
+    /// Bytes a ros2msg field list describes, checking CDR alignment field by field.
+    fn cdr_size(fields: &str) -> usize {
+        let mut off = 0usize;
+        for line in fields.lines().filter(|l| !l.trim().is_empty()) {
+            let ty = line.split_whitespace().next().unwrap();
+            let (base, n) = match ty.split_once('[') {
+                Some((b, rest)) => (b, rest.trim_end_matches(']').parse::<usize>().unwrap()),
+                None => (ty, 1),
+            };
+            let size = match base {
+                "uint64" | "float64" => 8,
+                "uint32" => 4,
+                "kestrel_msgs/Header" => {
+                    off += cdr_size(HEADER_FIELDS);
+                    continue;
+                }
+                other => panic!("unexpected type {other}"),
+            };
+            assert_eq!(off % size, 0, "{line}: CDR would pad here, repr(C) would not");
+            off += size * n;
+        }
+        off
+    }
+
+    #[test]
+    fn schemas_match_the_layout() {
+        fn check<T: LogSample>() {
+            assert_eq!(cdr_size(T::FIELDS), size_of::<T>(), "{}", T::SCHEMA_NAME);
+            assert!(T::schema().contains("MSG: kestrel_msgs/Header"));
+        }
+        check::<RigState>();
+        check::<NavPosition>();
+        check::<PlantTruth>();
+        check::<ImuSample>();
+        check::<AttitudeSetpoint>();
+        check::<ActuatorCommand>();
+        check::<TimingSample>();
+    }
+
+    #[test]
+    fn cdr_round_trips() {
+        let s = PlantTruth { header: Header { seq: 7, stamp_ns: 14, pub_mono_ns: 99 }, pos_m: [1.0, -2.0, 3.5], ..Default::default() };
+        let mut buf = Vec::new();
+        to_cdr(&s, &mut buf);
+        assert_eq!(&buf[..4], &CDR_LE_HEADER);
+        assert_eq!(&buf[4..12], &7u64.to_le_bytes());
+        assert_eq!(from_cdr::<PlantTruth>(&buf), Some(s));
+        assert_eq!(from_cdr::<RigState>(&buf), None);
     }
 }

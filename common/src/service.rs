@@ -29,6 +29,9 @@ pub struct ServiceArgs {
     /// Write this service's end-of-run results (JSON) here.
     #[arg(long)]
     pub result: Option<PathBuf>,
+    /// Logger only: record every topic to this MCAP file.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
 }
 
 pub fn parse_mode(s: &str) -> Result<Mode, String> {

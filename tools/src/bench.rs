@@ -139,6 +139,7 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         mode: Some(mode),
         duration: Some(d),
         instance: None,
+        log: None,
         ready_timeout: Duration::from_secs(20),
     };
     let mut cl = c.clone();

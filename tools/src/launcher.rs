@@ -22,6 +22,8 @@ pub struct UpOptions {
     pub mode: Option<Mode>,
     pub duration: Option<f64>,
     pub instance: Option<String>,
+    /// Record every topic to this MCAP file (the logger service writes it).
+    pub log: Option<PathBuf>,
     /// How long the services may take to connect.
     pub ready_timeout: Duration,
 }
@@ -70,6 +72,12 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         return Err(UpError::Input(format!("argument `--instance {instance}`: use 1..32 of [A-Za-z0-9_-]")));
     }
     let mode = cfg.run.mode;
+    if let Some(l) = &opts.log {
+        let dir = l.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if !dir.is_dir() {
+            return Err(UpError::Input(format!("argument `--log {}`: directory {} does not exist", l.display(), dir.display())));
+        }
+    }
     let mut binaries = Vec::new();
     for k in ServiceKind::ALL {
         binaries.push(service_binary(k).map_err(UpError::Input)?);
@@ -123,6 +131,9 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::inherit());
+        if let (ServiceKind::Logger, Some(l)) = (k, &opts.log) {
+            cmd.arg("--log").arg(l);
+        }
         match cmd.spawn() {
             Ok(child) => children.push(Running { kind: *k, child, exited: None }),
             Err(e) => {
@@ -413,6 +424,7 @@ fn assemble(
     if let Value::Object(m) = &mut services {
         m.insert("logger_topics".into(), logger["topics"].clone());
         m.insert("logger_ticks_matched".into(), logger["ticks_matched"].clone());
+        m.insert("log".into(), logger["log"].clone());
     }
     s.services = Some(services);
     Ok(s)

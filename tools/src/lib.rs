@@ -5,3 +5,4 @@ pub mod sim;
 pub mod summary;
 pub mod bench;
 pub mod launcher;
+pub mod report;

@@ -39,6 +39,9 @@ enum Cmd {
         duration: Option<f64>,
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Record every topic to this MCAP file (open it in Foxglove).
+        #[arg(long)]
+        log: Option<PathBuf>,
         /// Topology instance name: keeps two topologies on one machine apart.
         #[arg(long)]
         instance: Option<String>,
@@ -54,6 +57,12 @@ enum Cmd {
         /// Seconds of the realtime run (and of the ping-pong).
         #[arg(long, default_value_t = 10.0)]
         realtime_s: f64,
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// The run metrics (DESIGN §4) and state_hash from a log alone.
+    Report {
+        log: PathBuf,
         #[arg(long)]
         json: Option<PathBuf>,
     },
@@ -73,7 +82,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Sim { config, duration, json } => sim(&config, duration, json.as_deref()),
-        Cmd::Up { config, mode, duration, json, instance } => up(config, mode, duration, json, instance),
+        Cmd::Up { config, mode, duration, json, log, instance } => up(config, mode, duration, json, log, instance),
         Cmd::Bench { config, lockstep_s, realtime_s, json } => {
             let cfg = match load(&config, None) {
                 Ok(c) => c,
@@ -100,6 +109,23 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Cmd::Report { log, json } => match kestrel_tools::report::load(&log) {
+            Ok(c) => {
+                let s = kestrel_tools::report::summarize(&c);
+                print!("{}", s.human(&c.cfg));
+                if !c.complete {
+                    println!("note: the log was not finished by its writer (killed?); read up to its last whole chunk");
+                }
+                match write_json(json.as_deref(), &s) {
+                    Ok(()) => ExitCode::SUCCESS,
+                    Err(code) => code,
+                }
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Cmd::PingpongEcho { instance, cpu, priority } => match kestrel_tools::bench::pingpong_echo(&instance, cpu, priority) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
@@ -157,6 +183,7 @@ fn up(
     mode: Option<kestrel_common::config::Mode>,
     duration: Option<f64>,
     json: Option<PathBuf>,
+    log: Option<PathBuf>,
     instance: Option<String>,
 ) -> ExitCode {
     let mut cfg = match load(&config, duration) {
@@ -166,7 +193,7 @@ fn up(
     if let Some(m) = mode {
         cfg.run.mode = m;
     }
-    let opts = UpOptions { config, mode, duration, instance, ready_timeout: std::time::Duration::from_secs(20) };
+    let opts = UpOptions { config, mode, duration, instance, log, ready_timeout: std::time::Duration::from_secs(20) };
     match launcher::up(&opts, &cfg) {
         Ok(summary) => {
             print!("{}", summary.human(&cfg));

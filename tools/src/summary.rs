@@ -162,12 +162,20 @@ impl RunSummary {
     pub fn human(&self, cfg: &Config) -> String {
         use std::fmt::Write;
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "Kestrel {} — {} ({}, {} profile): {:.1} s simulated in {} ticks, {:.2} s wall ({:.0}× real time)",
-            self.mode, self.scenario, self.controller, self.profile, self.sim_time_s, self.steps, self.wall_s,
-            self.realtime_factor
-        );
+        if self.wall_s > 0.0 {
+            let _ = writeln!(
+                s,
+                "Kestrel {} — {} ({}, {} profile): {:.1} s simulated in {} ticks, {:.2} s wall ({:.0}× real time)",
+                self.mode, self.scenario, self.controller, self.profile, self.sim_time_s, self.steps, self.wall_s,
+                self.realtime_factor
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "Kestrel {} log — {} ({}, {} profile): {:.1} s simulated in {} ticks",
+                self.mode, self.scenario, self.controller, self.profile, self.sim_time_s, self.steps
+            );
+        }
         let (paper_pos, paper_att) = match cfg.controller {
             ControllerKind::RiseIi => ("within ±0.1 m", "within ±0.5°"),
             ControllerKind::Pd => ("horizontal beyond ±0.5 m", "beyond ±1.5°"),

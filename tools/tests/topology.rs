@@ -366,3 +366,102 @@ fn two_instances_fly_side_by_side() {
     assert_clean(&a);
     assert_clean(&b);
 }
+
+#[test]
+fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
+    let _one = serial();
+    let inst = instance("log");
+    let log = tmp("log").join("case1.mcap");
+    let cfg = root().join("config/case1.toml");
+    let (out, v) = up(&cfg, &inst, &["--duration", "40", "--log", log.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0));
+    let c = kestrel_tools::report::load(&log).unwrap();
+    assert!(c.complete, "the logger finished the file");
+    // Every data topic holds exactly `steps` messages, and the metadata says no gap.
+    for t in kestrel_common::topics::DATA_TOPICS {
+        assert_eq!(c.counts.get(t).copied(), Some(20_000), "{t}");
+        let line = &c.metadata["kestrel.sequence"][t];
+        assert_eq!(line, "received=20000 lost=0 gaps=0 out_of_order=0", "{t}");
+    }
+    assert_eq!(c.metadata["kestrel.sequence"]["samples_lost"], "0");
+    let r = kestrel_tools::report::summarize(&c);
+    assert_eq!(v["state_hash"].as_str().unwrap(), r.state_hash);
+    for k in ["pos_err_max_m", "pos_err_rms_m", "att_err_max_deg", "att_err_rms_deg"] {
+        let want: Vec<f64> = serde_json::from_value(v[k].clone()).unwrap();
+        let got: Vec<f64> = serde_json::from_value(serde_json::to_value(&r).unwrap()[k].clone()).unwrap();
+        assert_eq!(want, got, "{k}");
+    }
+    assert_eq!(v["steps"], r.steps);
+
+    // The mcap crate's own reader: every channel's schema, and its CDR decodes into
+    // the sample type.
+    let bytes = std::fs::read(&log).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a finished log has a summary");
+    let mut seen = std::collections::BTreeSet::new();
+    for ch in summary.channels.values() {
+        let schema = ch.schema.as_ref().expect("every channel has a schema");
+        assert_eq!(schema.encoding, "ros2msg");
+        assert_eq!(ch.message_encoding, "cdr");
+        assert!(schema.name.starts_with("kestrel_msgs/msg/"), "{}", schema.name);
+        let text = std::str::from_utf8(&schema.data).unwrap();
+        assert!(text.contains("kestrel_msgs/Header header") && text.contains("MSG: kestrel_msgs/Header"), "{text}");
+        seen.insert(ch.topic.clone());
+    }
+    assert_eq!(seen.len(), 10, "{seen:?}");
+    let mut decoded = std::collections::BTreeMap::<String, u64>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let name = m.channel.schema.as_ref().unwrap().name.clone();
+        use kestrel_common::samples::*;
+        let ok = match name.as_str() {
+            "kestrel_msgs/msg/RigState" => from_cdr::<RigState>(&m.data).map(|s| s.header.seq),
+            "kestrel_msgs/msg/NavPosition" => from_cdr::<NavPosition>(&m.data).map(|s| s.header.seq),
+            "kestrel_msgs/msg/PlantTruth" => from_cdr::<PlantTruth>(&m.data).map(|s| s.header.seq),
+            "kestrel_msgs/msg/ImuSample" => from_cdr::<ImuSample>(&m.data).map(|s| s.header.seq),
+            "kestrel_msgs/msg/AttitudeSetpoint" => from_cdr::<AttitudeSetpoint>(&m.data).map(|s| s.header.seq),
+            "kestrel_msgs/msg/ActuatorCommand" => from_cdr::<ActuatorCommand>(&m.data).map(|s| s.header.seq),
+            "kestrel_msgs/msg/TimingSample" => from_cdr::<TimingSample>(&m.data).map(|s| s.header.seq),
+            other => panic!("unknown schema {other}"),
+        };
+        let seq = ok.unwrap_or_else(|| panic!("{name} on {} did not decode", m.channel.topic));
+        assert_eq!(seq as u32, m.sequence, "MCAP sequence = seq");
+        *decoded.entry(m.channel.topic.clone()).or_insert(0) += 1;
+    }
+    assert_eq!(decoded["plant/truth"], 20_000);
+    let _ = std::fs::remove_dir_all(tmp("log"));
+}
+
+#[test]
+fn a_sigkilled_logger_leaves_a_readable_log() {
+    let _one = serial();
+    let inst = instance("klog");
+    let log = tmp("klog").join("killed.mcap");
+    // Realtime, so the run lasts long enough to kill the logger mid-way.
+    let cfg = config_with("klog", "case1", &[(CASE1_BOUNDS, "")]);
+    let mut upc = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .arg("up")
+        .arg(&cfg)
+        .args(["--instance", &inst, "--mode", "realtime", "--duration", "40", "--log"])
+        .arg(&log)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let procs = wait_services(&inst);
+    std::thread::sleep(Duration::from_secs(3));
+    let (_, logger) = procs.iter().find(|(n, _)| n == "kestrel-logger").unwrap();
+    let killed_at = Instant::now();
+    unsafe { libc::kill(*logger, libc::SIGKILL) };
+    let ran = killed_at.elapsed();
+    // The launcher ends the run when the logger dies (restarting it is DESIGN §5).
+    unsafe { libc::kill(upc.id() as i32, libc::SIGTERM) };
+    let _ = wait_exit(&mut upc, Duration::from_secs(30));
+    let c = kestrel_tools::report::load(&log).expect("the killed log opens");
+    assert!(!c.complete);
+    // About 3.5 s of flight were logged; at most about a second may be missing.
+    let ticks = c.truth.len() as f64;
+    println!("{ticks} ticks readable after the kill ({ran:?} after it)");
+    assert!(ticks >= 500.0 * 2.0, "only {ticks} ticks readable");
+    let _ = std::fs::remove_dir_all(tmp("klog"));
+    assert_clean(&inst);
+}

@@ -1,6 +1,9 @@
-//! The logger's pure part: per-topic sequence accounting. Every topic's samples carry
+//! The logger's pure parts: per-topic sequence accounting, and the MCAP recorder and
+//! reader. Every topic's samples carry
 //! seq = k; a gap in k is a lost sample (counted), a repeat or step back is counted
-//! apart. The MCAP writer comes with its own issue.
+//! apart.
+
+pub mod mcap_log;
 
 /// Sequence accounting for one topic.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

@@ -1,22 +1,29 @@
-//! The logger service (minimal, this issue): subscribes to every data and timing
-//! topic with deep buffers, checks each topic's sequence numbers, and computes the
-//! run metrics from the samples it saw. It drains its buffers every few ms (batching,
-//! as recorders do), so no real-time publisher is ever woken for it. Lockstep: the
-//! publishers' backpressure makes it lossless. Realtime: buffers overflow rather than
-//! block, and every lost sample shows as a sequence gap.
+//! The logger service: subscribes to every data and timing topic with deep buffers,
+//! checks each topic's sequence numbers, computes the run metrics from the samples it
+//! saw, and (with `--log`) records everything to one MCAP file. It drains its
+//! buffers every few ms (batching, as recorders do), so no real-time publisher is
+//! ever woken for it. Lockstep: the publishers' backpressure makes it lossless.
+//! Realtime: buffers overflow rather than block, and every lost sample shows as a
+//! sequence gap — in the run JSON and in the log's metadata.
 
+use kestrel_common::ipc::Sub;
 use kestrel_common::metrics::Metrics;
+use kestrel_common::rt::mono_now_ns;
 use kestrel_common::samples::*;
 use kestrel_common::service::{Interrupt, ServiceRuntime};
 use kestrel_common::topics;
+use kestrel_logger::mcap_log::McapRecorder;
 use kestrel_logger::SeqTracker;
+use std::collections::BTreeMap;
 use std::process::ExitCode;
+use std::time::Duration;
 
 #[global_allocator]
 static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
-use std::time::Duration;
 
 const DRAIN_PERIOD: Duration = Duration::from_millis(5);
+/// A chunk reaches the disk at least this often: a killed logger loses about this much.
+const FLUSH_PERIOD_NS: u64 = 1_000_000_000;
 /// Ticks in flight between the three samples a metric needs.
 const SLOTS: usize = 256;
 /// Samples taken from one topic per drain round (well under SLOTS).
@@ -47,6 +54,9 @@ struct Recorder {
     matched: u64,
     max_seq: Option<u64>,
     s_hat_final: [f64; 3],
+    log: Option<McapRecorder>,
+    channels: Vec<u16>,
+    log_error: Option<String>,
 }
 
 impl Recorder {
@@ -74,6 +84,34 @@ impl Recorder {
             *self.slot(seq) = Slot { seq: u64::MAX, ..Default::default() };
         }
     }
+
+    fn log<T: LogSample>(&mut self, topic: usize, s: &T) {
+        if let Some(l) = &mut self.log {
+            if let Err(e) = l.record(self.channels[topic], s, mono_now_ns()) {
+                // A full disk must not stop the run: stop logging, say why at the end.
+                self.log_error = Some(e.to_string());
+                self.log = None;
+            }
+        }
+    }
+}
+
+/// Up to BATCH samples of one topic: account, log, hand to `on`.
+fn take<T: LogSample + kestrel_common::ipc::ZeroCopySend + core::fmt::Debug>(
+    sub: &Sub<T>,
+    topic: usize,
+    rec: &mut Recorder,
+    mut on: impl FnMut(&mut Recorder, &T),
+) -> Result<u64, Interrupt> {
+    let mut n = 0;
+    while n < BATCH as u64 {
+        let Some(s) = sub.try_recv()? else { break };
+        rec.see(topic, s.header().seq);
+        rec.log(topic, &s);
+        on(rec, &s);
+        n += 1;
+    }
+    Ok(n)
 }
 
 fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
@@ -84,13 +122,47 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     let imu = bus.subscriber::<ImuSample>(topics::IMU_SAMPLE, true)?;
     let sp = bus.subscriber::<AttitudeSetpoint>(topics::ATTITUDE_SETPOINT, true)?;
     let act = bus.subscriber::<ActuatorCommand>(topics::ACTUATOR, true)?;
-    let timing_services = [ServiceKind::Plant, ServiceKind::Rig, ServiceKind::Position, ServiceKind::Attitude];
+    const TIMED: [ServiceKind; 4] = [ServiceKind::Plant, ServiceKind::Rig, ServiceKind::Position, ServiceKind::Attitude];
+    const TIMING_TOPICS: [&str; 4] = ["diag/timing/plant", "diag/timing/rig", "diag/timing/position", "diag/timing/attitude"];
     let mut timing = Vec::new();
-    for s in timing_services {
-        timing.push(bus.subscriber::<TimingSample>(&topics::timing_topic(s.name()), true)?);
+    for (s, t) in TIMED.iter().zip(TIMING_TOPICS) {
+        debug_assert_eq!(t, topics::timing_topic(s.name()));
+        timing.push(bus.subscriber::<TimingSample>(t, true)?);
     }
     let mut names: Vec<String> = topics::DATA_TOPICS.iter().map(|s| s.to_string()).collect();
-    names.extend(timing_services.iter().map(|s| topics::timing_topic(s.name())));
+    names.extend(TIMING_TOPICS.iter().map(|s| s.to_string()));
+
+    let mut log = None;
+    let mut channels = Vec::new();
+    if let Some(path) = rt.args.log.clone() {
+        let mut l = McapRecorder::create(&path).map_err(|e| Interrupt::Ipc(kestrel_common::ipc::IpcError(e.0)))?;
+        let err = |e: kestrel_logger::mcap_log::LogError| Interrupt::Ipc(kestrel_common::ipc::IpcError(e.0));
+        channels.push(l.channel::<RigState>(topics::RIG_STATE).map_err(err)?);
+        channels.push(l.channel::<NavPosition>(topics::NAV_POSITION).map_err(err)?);
+        channels.push(l.channel::<PlantTruth>(topics::PLANT_TRUTH).map_err(err)?);
+        channels.push(l.channel::<ImuSample>(topics::IMU_SAMPLE).map_err(err)?);
+        channels.push(l.channel::<AttitudeSetpoint>(topics::ATTITUDE_SETPOINT).map_err(err)?);
+        channels.push(l.channel::<ActuatorCommand>(topics::ACTUATOR).map_err(err)?);
+        for t in TIMING_TOPICS {
+            channels.push(l.channel::<TimingSample>(t).map_err(err)?);
+        }
+        let c = &rt.cfg;
+        let run_info: BTreeMap<String, String> = [
+            ("scenario", c.scenario.clone()),
+            ("controller", c.controller.as_str().to_string()),
+            ("mode", format!("{:?}", c.run.mode).to_lowercase()),
+            ("dt_ns", c.dt_ns().to_string()),
+            ("steps", c.steps().to_string()),
+            ("config", rt.args.config.display().to_string()),
+            ("config_toml", std::fs::read_to_string(&rt.args.config).unwrap_or_default()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        l.metadata("kestrel.run", run_info).map_err(err)?;
+        l.flush().map_err(err)?;
+        log = Some(l);
+    }
     let mut rec = Recorder {
         trackers: vec![SeqTracker::default(); names.len()],
         names,
@@ -99,6 +171,9 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         matched: 0,
         max_seq: None,
         s_hat_final: [0.0; 3],
+        log,
+        channels,
+        log_error: None,
     };
     rt.wait_start()?;
 
@@ -107,49 +182,23 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     let drain = |rec: &mut Recorder| -> Result<u64, Interrupt> {
         let mut total = 0;
         loop {
-            let mut n = 0;
-            for _ in 0..BATCH {
-                let Some(s) = rig.try_recv()? else { break };
-                rec.see(0, s.header.seq);
-                n += 1;
-            }
-            for _ in 0..BATCH {
-                let Some(s) = nav.try_recv()? else { break };
-                rec.see(1, s.header.seq);
-                n += 1;
-            }
-            for _ in 0..BATCH {
-                let Some(s) = truth.try_recv()? else { break };
-                rec.see(2, s.header.seq);
-                rec.slot(s.header.seq).truth = Some(s);
-                rec.try_match(s.header.seq);
-                n += 1;
-            }
-            for _ in 0..BATCH {
-                let Some(s) = imu.try_recv()? else { break };
-                rec.see(3, s.header.seq);
-                n += 1;
-            }
-            for _ in 0..BATCH {
-                let Some(s) = sp.try_recv()? else { break };
-                rec.see(4, s.header.seq);
-                rec.slot(s.header.seq).sp = Some(s);
-                rec.try_match(s.header.seq);
-                n += 1;
-            }
-            for _ in 0..BATCH {
-                let Some(s) = act.try_recv()? else { break };
-                rec.see(5, s.header.seq);
-                rec.slot(s.header.seq).act = Some(s);
-                rec.try_match(s.header.seq);
-                n += 1;
-            }
+            let mut n = take(&rig, 0, rec, |_, _| {})?;
+            n += take(&nav, 1, rec, |_, _| {})?;
+            n += take(&truth, 2, rec, |r, s| {
+                r.slot(s.header.seq).truth = Some(*s);
+                r.try_match(s.header.seq);
+            })?;
+            n += take(&imu, 3, rec, |_, _| {})?;
+            n += take(&sp, 4, rec, |r, s| {
+                r.slot(s.header.seq).sp = Some(*s);
+                r.try_match(s.header.seq);
+            })?;
+            n += take(&act, 5, rec, |r, s| {
+                r.slot(s.header.seq).act = Some(*s);
+                r.try_match(s.header.seq);
+            })?;
             for (i, t) in timing.iter().enumerate() {
-                for _ in 0..BATCH {
-                    let Some(s) = t.try_recv()? else { break };
-                    rec.see(6 + i, s.header.seq);
-                    n += 1;
-                }
+                n += take(t, 6 + i, rec, |_, _| {})?;
             }
             total += n;
             if n == 0 {
@@ -158,6 +207,7 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         }
     };
 
+    let mut last_flush = mono_now_ns();
     let outcome = loop {
         let r = rt.inbox.wait(DRAIN_PERIOD).map_err(Interrupt::from).and_then(|_| drain(&mut rec));
         match r {
@@ -165,14 +215,26 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
             Ok(n) => rt.cycles += n,
             Err(e) => break Err(e),
         }
-        rt.tick_status(kestrel_common::rt::mono_now_ns());
+        let now = mono_now_ns();
+        if now - last_flush >= FLUSH_PERIOD_NS {
+            if let Some(l) = &mut rec.log {
+                if let Err(e) = l.flush() {
+                    rec.log_error = Some(e.to_string());
+                    rec.log = None;
+                }
+            }
+            last_flush = now;
+        }
+        rt.tick_status(now);
         if let Err(e) = rt.check_stop() {
             break Err(e);
         }
     };
+    rt.steady_allocs.freeze(rt.cycles);
     // Stopped: take what is still buffered, then account for the tail.
     while matches!(drain(&mut rec), Ok(n) if n > 0) {}
     let mut topics_json = serde_json::Map::new();
+    let mut seq_meta = BTreeMap::new();
     let mut lost = 0;
     for (i, t) in rec.trackers.iter_mut().enumerate() {
         // A data topic that stopped short of the newest tick any topic reached lost
@@ -187,8 +249,25 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
             rec.names[i].clone(),
             serde_json::json!({"received": t.received, "lost": t.lost, "gaps": t.gaps, "out_of_order": t.out_of_order}),
         );
+        seq_meta.insert(
+            rec.names[i].clone(),
+            format!("received={} lost={} gaps={} out_of_order={}", t.received, t.lost, t.gaps, t.out_of_order),
+        );
     }
     rt.samples_lost = lost;
+    let mut log_json = serde_json::Value::Null;
+    if let Some(mut l) = rec.log.take() {
+        seq_meta.insert("samples_lost".into(), lost.to_string());
+        let messages = l.messages();
+        let done = l.metadata("kestrel.sequence", seq_meta).and_then(|_| l.finish());
+        log_json = serde_json::json!({
+            "path": rt.args.log.as_ref().map(|p| p.display().to_string()),
+            "messages": messages,
+            "error": done.err().map(|e| e.to_string()),
+        });
+    } else if let Some(e) = &rec.log_error {
+        log_json = serde_json::json!({"error": e});
+    }
     let e = rec.metrics.errors();
     rt.write_result(&serde_json::json!({
         "topics": topics_json,
@@ -199,6 +278,7 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         "finite": rec.metrics.finite(),
         "errors": e,
         "case3": rec.metrics.case3(),
+        "log": log_json,
     }));
     match outcome {
         Err(Interrupt::Stop) => Ok(()),
