@@ -202,6 +202,62 @@ impl Bus {
         Ok(Sub { subscriber })
     }
 
+    /// A tool's subscriber on an existing topic, whatever its QoS (`kestrel echo`,
+    /// `kestrel topics`), with the number of publishers it has. On a lossless
+    /// (lockstep) topic a slow observer slows the chain: drain it promptly.
+    pub fn observer<T: ZeroCopySend + Debug + Copy + 'static>(&self, topic: &str) -> Result<(Sub<T>, usize), IpcError> {
+        let name = ServiceName::new(topic).map_err(err("service name"))?;
+        let svc = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .open()
+            .map_err(|e| IpcError(format!("topic {topic}: {e:?}")))?;
+        let publishers = svc.dynamic_config().number_of_publishers();
+        let subscriber = svc
+            .subscriber_builder()
+            .buffer_size(256)
+            .create()
+            .map_err(|e| IpcError(format!("subscriber {topic}: {e:?}")))?;
+        Ok((Sub { subscriber }, publishers))
+    }
+
+    /// Names of the publish-subscribe services of an instance.
+    pub fn list_topics(instance: &str) -> Result<Vec<String>, IpcError> {
+        let cfg = iox_config(instance)?;
+        let mut out = Vec::new();
+        <Svc as iceoryx2::prelude::Service>::list(&cfg, |d| {
+            if matches!(
+                d.static_details.messaging_pattern(),
+                iceoryx2::service::static_config::messaging_pattern::MessagingPattern::PublishSubscribe(_)
+            ) {
+                out.push(d.static_details.name().to_string());
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(err("list services"))?;
+        out.sort();
+        Ok(out)
+    }
+
+    /// Instances with files in /dev/shm (live or stale).
+    pub fn instances() -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir("/dev/shm")
+            .map(|rd| {
+                rd.flatten()
+                    .filter_map(|e| {
+                        let n = e.file_name().to_string_lossy().to_string();
+                        let rest = n.strip_prefix("kst_")?;
+                        Some(rest.split('_').next()?.to_string())
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        v.sort();
+        v.dedup();
+        v
+    }
+
     /// This service's inbox listener.
     pub fn inbox_listener(&self, service: &str) -> Result<Inbox, IpcError> {
         let listener =

@@ -4,5 +4,8 @@
 pub mod sim;
 pub mod summary;
 pub mod bench;
+pub mod introspect;
+pub mod jitter;
 pub mod launcher;
 pub mod report;
+pub mod plot;

@@ -66,6 +66,32 @@ enum Cmd {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The topics of a running topology: type, publishers, rate (like `ros2 topic hz`).
+    Topics {
+        #[arg(long)]
+        instance: Option<String>,
+        /// Seconds to measure rates over.
+        #[arg(long, default_value_t = 1.0)]
+        window: f64,
+    },
+    /// Print a topic's samples (like `ros2 topic echo`).
+    Echo {
+        topic: String,
+        #[arg(long)]
+        instance: Option<String>,
+        /// Seconds to listen.
+        #[arg(long, default_value_t = 2.0)]
+        window: f64,
+        /// Print at most this many samples a second (0: every one).
+        #[arg(long, default_value_t = 2.0)]
+        hz: f64,
+    },
+    /// PNG figures like the paper's Figs. 4–17 from a log.
+    Plot {
+        log: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// (internal) the echo side of `kestrel bench`'s ping-pong.
     #[command(name = "__pingpong-echo", hide = true)]
     PingpongEcho {
@@ -120,6 +146,47 @@ fn main() -> ExitCode {
                     Ok(()) => ExitCode::SUCCESS,
                     Err(code) => code,
                 }
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
+        Cmd::Topics { instance, window } => {
+            let r = kestrel_tools::introspect::pick_instance(instance)
+                .and_then(|i| kestrel_tools::introspect::topics(&i, std::time::Duration::from_secs_f64(window.max(0.05))));
+            match r {
+                Ok(t) => {
+                    print!("{}", kestrel_tools::introspect::human_topics(&t));
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Cmd::Echo { topic, instance, window, hz } => {
+            let r = kestrel_tools::introspect::pick_instance(instance).and_then(|i| {
+                kestrel_tools::introspect::echo(&i, &topic, std::time::Duration::from_secs_f64(window.max(0.05)), hz)
+            });
+            match r {
+                Ok(t) => {
+                    eprintln!("{}: {} samples at {:.1} Hz from {} publisher(s)", t.topic, t.count, t.rate_hz, t.publishers);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(if e.starts_with("unknown topic") { 2 } else { 1 })
+                }
+            }
+        }
+        Cmd::Plot { log, out } => match kestrel_tools::plot::plot(&log, &out) {
+            Ok(files) => {
+                for f in files {
+                    println!("{}", f.display());
+                }
+                ExitCode::SUCCESS
             }
             Err(e) => {
                 eprintln!("error: {e}");

@@ -465,3 +465,50 @@ fn a_sigkilled_logger_leaves_a_readable_log() {
     let _ = std::fs::remove_dir_all(tmp("klog"));
     assert_clean(&inst);
 }
+
+#[test]
+fn topics_and_echo_see_a_live_topology() {
+    let _one = serial();
+    let inst = instance("intro");
+    let cfg = config_with("intro", "case1", &[(CASE1_BOUNDS, "")]);
+    let mut upc = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .arg("up")
+        .arg(&cfg)
+        .args(["--instance", &inst, "--mode", "realtime", "--duration", "40"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_services(&inst);
+    let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(["topics", "--instance", &inst, "--window", "1"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    println!("{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success());
+    for t in kestrel_common::topics::DATA_TOPICS {
+        let line = text.lines().find(|l| l.starts_with(&format!("{t} "))).unwrap_or_else(|| panic!("{t} missing"));
+        let rate: f64 = line.split_whitespace().last().unwrap().parse().unwrap();
+        let publishers: u32 = line.split_whitespace().nth(2).unwrap().parse().unwrap();
+        // The plant ticks on absolute deadlines: the samples' own stamps give 500 Hz.
+        assert!((450.0..550.0).contains(&rate), "{t}: {rate} Hz");
+        assert_eq!(publishers, 1, "{t}");
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(["echo", "ctrl/actuator", "--instance", &inst, "--window", "0.5"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    assert!(text.contains("ActuatorCommand {") && text.contains("motor_force_n"), "{text}");
+    let bad = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(["echo", "no/such/topic", "--instance", &inst, "--window", "0.1"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    unsafe { libc::kill(upc.id() as i32, libc::SIGTERM) };
+    let _ = wait_exit(&mut upc, Duration::from_secs(30));
+    let _ = std::fs::remove_dir_all(tmp("intro"));
+    assert_clean(&inst);
+}

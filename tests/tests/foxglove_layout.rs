@@ -1,0 +1,56 @@
+//! config/foxglove-layout.json only plots fields that the logged schemas have.
+
+use kestrel_common::samples::*;
+use kestrel_common::topics;
+
+fn fields_of(topic: &str) -> &'static str {
+    match topic {
+        topics::RIG_STATE => RigState::FIELDS,
+        topics::NAV_POSITION => NavPosition::FIELDS,
+        topics::PLANT_TRUTH => PlantTruth::FIELDS,
+        topics::IMU_SAMPLE => ImuSample::FIELDS,
+        topics::ATTITUDE_SETPOINT => AttitudeSetpoint::FIELDS,
+        topics::ACTUATOR => ActuatorCommand::FIELDS,
+        t if t.starts_with(topics::DIAG_TIMING_PREFIX) => TimingSample::FIELDS,
+        other => panic!("the layout names topic {other}, which the logger does not record"),
+    }
+}
+
+fn check_path(path: &str) {
+    let (topic, rest) = path.split_once('.').unwrap_or((path, ""));
+    let fields = fields_of(topic);
+    if rest.is_empty() {
+        return;
+    }
+    let name = rest.split('[').next().unwrap();
+    let line = fields
+        .lines()
+        .find(|l| l.split_whitespace().nth(1) == Some(name))
+        .unwrap_or_else(|| panic!("{path}: {topic} has no field {name}"));
+    if let Some(idx) = rest.split('[').nth(1) {
+        let i: usize = idx.trim_end_matches(']').parse().unwrap();
+        let ty = line.split_whitespace().next().unwrap();
+        let n: usize = ty.split('[').nth(1).expect("indexing a scalar").trim_end_matches(']').parse().unwrap();
+        assert!(i < n, "{path}: index {i} out of {n}");
+    }
+}
+
+#[test]
+fn every_plotted_path_exists_in_the_schemas() {
+    let text = std::fs::read_to_string(kestrel_tests::repo_root().join("config/foxglove-layout.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut n = 0;
+    for (id, panel) in v["configById"].as_object().unwrap() {
+        if let Some(paths) = panel["paths"].as_array() {
+            for p in paths {
+                check_path(p["value"].as_str().unwrap());
+                n += 1;
+            }
+        }
+        if let Some(t) = panel["topicPath"].as_str() {
+            check_path(t);
+        }
+        assert!(text.contains(&format!("\"{id}\"")));
+    }
+    assert!(n >= 20, "only {n} plotted paths");
+}

@@ -1,0 +1,475 @@
+//! `kestrel plot LOG.mcap OUT_DIR`: the paper's figures (Figs. 4–17 of Zhao et al.)
+//! drawn from a flight log as PNG files.
+//!
+//! Every figure is drawn by the pure-Rust bitmap backend of `plotters`; text uses the
+//! DejaVu Sans font embedded in the binary, so no system font library is needed.
+//! Each series is decimated to at most [`MAX_POINTS`] points by keeping the minimum
+//! and maximum of each bucket, so short spikes (Case 3's bumps) survive.
+
+use crate::report::{load, LogContents};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::error::Error;
+use std::path::{Path, PathBuf};
+
+/// Figure size, px.
+pub const WIDTH: u32 = 1000;
+pub const HEIGHT: u32 = 700;
+/// At most this many points are drawn per series.
+pub const MAX_POINTS: usize = 4000;
+
+/// The file names [`plot`] writes, in order.
+pub const FIGURES: [&str; 8] = [
+    "position.png",
+    "position_error.png",
+    "attitude.png",
+    "attitude_error.png",
+    "thrust_torque.png",
+    "rotor_forces.png",
+    "adaptive_estimates.png",
+    "trajectory_xy.png",
+];
+
+const FONT: &str = "sans-serif";
+const DESIRED: RGBColor = RGBColor(214, 39, 40);
+const ACTUAL: RGBColor = RGBColor(31, 119, 180);
+const PALETTE: [RGBColor; 4] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+
+type DynResult = Result<(), Box<dyn Error>>;
+type Pts = Vec<(f64, f64)>;
+
+/// One line of a panel.
+struct Series {
+    label: String,
+    color: RGBColor,
+    dashed: bool,
+    pts: Pts,
+}
+
+/// One stacked panel of a figure.
+struct Panel {
+    y_label: String,
+    series: Vec<Series>,
+}
+
+/// Draw the figures of the log at `log` into `out_dir` (created if missing) and return
+/// the paths written, in the order of [`FIGURES`]. A figure whose topic holds no
+/// sample is left out; a log without `plant/truth` samples is an error.
+pub fn plot(log: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
+    let c = load(log)?;
+    if c.truth.is_empty() {
+        return Err(format!("{}: no plant/truth samples to plot", log.display()));
+    }
+    std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    register_font()?;
+
+    let mut written = Vec::new();
+    let mut emit = |name: &str, title: String, panels: Option<Vec<Panel>>| -> Result<(), String> {
+        let Some(panels) = panels else { return Ok(()) };
+        let path = out_dir.join(name);
+        draw_stacked(&path, &title, &panels).map_err(|e| format!("{}: {e}", path.display()))?;
+        written.push(path);
+        Ok(())
+    };
+    let case = format!("{} ({})", c.cfg.scenario, c.cfg.controller.as_str());
+    emit(FIGURES[0], format!("Position — {case}"), position(&c))?;
+    emit(FIGURES[1], format!("Position error — {case}"), position_error(&c))?;
+    emit(FIGURES[2], format!("Attitude — {case}"), attitude(&c))?;
+    emit(FIGURES[3], format!("Attitude error — {case}"), attitude_error(&c))?;
+    emit(FIGURES[4], format!("Thrust and torques — {case}"), thrust_torque(&c))?;
+    emit(FIGURES[5], format!("Rotor forces — {case}"), rotor_forces(&c))?;
+    emit(FIGURES[6], format!("Adaptive estimates — {case}"), adaptive(&c))?;
+    if !c.setpoint.is_empty() {
+        let path = out_dir.join(FIGURES[7]);
+        draw_xy(&path, &format!("x–y trajectory — {case}"), &c).map_err(|e| format!("{}: {e}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+fn register_font() -> Result<(), String> {
+    static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *ONCE.get_or_init(|| plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err("plot: the embedded DejaVu Sans font failed to load".into())
+    }
+}
+
+// ---------------------------------------------------------------- the figures
+
+const XYZ: [&str; 3] = ["x", "y", "z"];
+const ANGLES: [&str; 3] = ["φ", "θ", "ψ"];
+
+fn position(c: &LogContents) -> Option<Vec<Panel>> {
+    let dt = c.cfg.run.dt_s;
+    Some(
+        (0..3)
+            .map(|i| Panel {
+                y_label: format!("{} [m]", XYZ[i]),
+                series: vec![
+                    desired(format!("{}_d", XYZ[i]), c.setpoint.iter().map(|(k, s)| (*k as f64 * dt, s.xi_d_m[i]))),
+                    actual(XYZ[i].to_string(), c.truth.iter().map(|(k, s)| (*k as f64 * dt, s.pos_m[i]))),
+                ],
+            })
+            .collect(),
+    )
+}
+
+fn position_error(c: &LogContents) -> Option<Vec<Panel>> {
+    if c.setpoint.is_empty() {
+        return None;
+    }
+    let dt = c.cfg.run.dt_s;
+    Some(
+        (0..3)
+            .map(|i| {
+                let pts = c.truth.iter().filter_map(|(k, s)| c.setpoint.get(k).map(|sp| (*k as f64 * dt, s.pos_m[i] - sp.xi_d_m[i])));
+                Panel { y_label: format!("e_{} [m]", XYZ[i]), series: vec![actual(format!("e_{}", XYZ[i]), pts)] }
+            })
+            .collect(),
+    )
+}
+
+fn attitude(c: &LogContents) -> Option<Vec<Panel>> {
+    let dt = c.cfg.run.dt_s;
+    Some(
+        (0..3)
+            .map(|i| Panel {
+                y_label: format!("{} [deg]", ANGLES[i]),
+                series: vec![
+                    desired(format!("{}_d", ANGLES[i]), c.actuator.iter().map(|(k, s)| (*k as f64 * dt, s.eta_d_rad[i].to_degrees()))),
+                    actual(ANGLES[i].to_string(), c.truth.iter().map(|(k, s)| (*k as f64 * dt, s.eta_rad[i].to_degrees()))),
+                ],
+            })
+            .collect(),
+    )
+}
+
+/// Wrap an angle in degrees to (-180, 180].
+fn wrap_deg(a: f64) -> f64 {
+    let w = (a + 180.0).rem_euclid(360.0) - 180.0;
+    if w == -180.0 {
+        180.0
+    } else {
+        w
+    }
+}
+
+fn attitude_error(c: &LogContents) -> Option<Vec<Panel>> {
+    if c.actuator.is_empty() {
+        return None;
+    }
+    let dt = c.cfg.run.dt_s;
+    Some(
+        (0..3)
+            .map(|i| {
+                let pts = c.truth.iter().filter_map(|(k, s)| {
+                    c.actuator.get(k).map(|a| {
+                        let e = (s.eta_rad[i] - a.eta_d_rad[i]).to_degrees();
+                        (*k as f64 * dt, if i == 2 { wrap_deg(e) } else { e })
+                    })
+                });
+                Panel { y_label: format!("e_{} [deg]", ANGLES[i]), series: vec![actual(format!("e_{}", ANGLES[i]), pts)] }
+            })
+            .collect(),
+    )
+}
+
+fn thrust_torque(c: &LogContents) -> Option<Vec<Panel>> {
+    if c.actuator.is_empty() {
+        return None;
+    }
+    let dt = c.cfg.run.dt_s;
+    let mut panels = vec![Panel {
+        y_label: "u_t [N]".into(),
+        series: vec![actual("u_t".into(), c.actuator.iter().map(|(k, a)| (*k as f64 * dt, a.thrust_n)))],
+    }];
+    for i in 0..3 {
+        panels.push(Panel {
+            y_label: format!("τ{} [N·m]", i + 1),
+            series: vec![actual(format!("τ{}", i + 1), c.actuator.iter().map(|(k, a)| (*k as f64 * dt, a.tau_n[i])))],
+        });
+    }
+    Some(panels)
+}
+
+fn rotor_forces(c: &LogContents) -> Option<Vec<Panel>> {
+    let dt = c.cfg.run.dt_s;
+    let series = (0..4)
+        .map(|i| Series {
+            label: format!("f{}", i + 1),
+            color: PALETTE[i],
+            dashed: false,
+            pts: decimate(c.truth.iter().map(|(k, s)| (*k as f64 * dt, s.motor_force_n[i])).collect()),
+        })
+        .collect();
+    Some(vec![Panel { y_label: "rotor force [N]".into(), series }])
+}
+
+fn adaptive(c: &LogContents) -> Option<Vec<Panel>> {
+    if c.setpoint.is_empty() {
+        return None;
+    }
+    let dt = c.cfg.run.dt_s;
+    Some(
+        (0..3)
+            .map(|i| Panel {
+                y_label: format!("ŝ{} [N·s/m]", i + 1),
+                series: vec![actual(format!("ŝ{}", i + 1), c.setpoint.iter().map(|(k, s)| (*k as f64 * dt, s.s_hat[i])))],
+            })
+            .collect(),
+    )
+}
+
+fn desired(label: String, pts: impl Iterator<Item = (f64, f64)>) -> Series {
+    Series { label, color: DESIRED, dashed: true, pts: decimate(pts.collect()) }
+}
+
+fn actual(label: String, pts: impl Iterator<Item = (f64, f64)>) -> Series {
+    Series { label, color: ACTUAL, dashed: false, pts: decimate(pts.collect()) }
+}
+
+// ---------------------------------------------------------------- drawing
+
+/// Keep at most [`MAX_POINTS`] points: the first, then per bucket its minimum and
+/// maximum in time order, then the last. Non-finite points are dropped.
+fn decimate(mut pts: Pts) -> Pts {
+    pts.retain(|(x, y)| x.is_finite() && y.is_finite());
+    decimate_to(pts, MAX_POINTS)
+}
+
+fn decimate_to(pts: Pts, max: usize) -> Pts {
+    if pts.len() <= max {
+        return pts;
+    }
+    let buckets = (max.saturating_sub(2) / 2).max(1);
+    let size = pts.len().div_ceil(buckets);
+    let mut out = Vec::with_capacity(max);
+    out.push(pts[0]);
+    for chunk in pts[1..pts.len() - 1].chunks(size) {
+        let (mut lo, mut hi) = (0, 0);
+        for (j, p) in chunk.iter().enumerate() {
+            if p.1 < chunk[lo].1 {
+                lo = j;
+            }
+            if p.1 > chunk[hi].1 {
+                hi = j;
+            }
+        }
+        let (a, b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+        out.push(chunk[a]);
+        if b != a {
+            out.push(chunk[b]);
+        }
+    }
+    out.push(pts[pts.len() - 1]);
+    out
+}
+
+/// The data range of some series, padded by 5 % (and widened when flat).
+fn range(series: &[Series], axis: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in series.iter().flat_map(|s| s.pts.iter()) {
+        lo = lo.min(axis(p));
+        hi = hi.max(axis(p));
+    }
+    if !lo.is_finite() || !hi.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let span = hi - lo;
+    if span <= 1e-12 * lo.abs().max(hi.abs()).max(1e-12) {
+        let pad = (lo.abs() * 0.1).max(1e-3);
+        return (lo - pad, hi + pad);
+    }
+    (lo - 0.05 * span, hi + 0.05 * span)
+}
+
+fn draw_stacked(path: &Path, title: &str, panels: &[Panel]) -> DynResult {
+    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, (FONT, 22))?;
+    let areas = root.split_evenly((panels.len(), 1));
+    let t_range = {
+        let all: Vec<&Series> = panels.iter().flat_map(|p| p.series.iter()).collect();
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in all.iter().flat_map(|s| s.pts.iter()) {
+            lo = lo.min(p.0);
+            hi = hi.max(p.0);
+        }
+        if lo.is_finite() && hi > lo {
+            (lo, hi)
+        } else {
+            (0.0, 1.0)
+        }
+    };
+    let last = panels.len() - 1;
+    for (n, (panel, area)) in panels.iter().zip(areas.iter()).enumerate() {
+        draw_panel(area, panel, t_range, n == last)?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, panel: &Panel, t: (f64, f64), bottom: bool) -> DynResult {
+    let y = range(&panel.series, |p| p.1);
+    let mut chart = ChartBuilder::on(area)
+        .margin_left(10)
+        .margin_right(20)
+        .margin_top(4)
+        .margin_bottom(4)
+        .x_label_area_size(if bottom { 40 } else { 20 })
+        .y_label_area_size(80)
+        .build_cartesian_2d(t.0..t.1, y.0..y.1)?;
+    let (fx, fy) = (|v: &f64| format_tick(*v, t.1 - t.0), |v: &f64| format_tick(*v, y.1 - y.0));
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(panel.y_label.as_str())
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(205, 205, 205))
+        .y_labels(5)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy);
+    if bottom {
+        mesh.x_desc("t [s]");
+    }
+    mesh.draw()?;
+    draw_series(&mut chart, &panel.series)?;
+    Ok(())
+}
+
+fn draw_series<'a>(
+    chart: &mut ChartContext<
+        'a,
+        BitMapBackend<'a>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    series: &[Series],
+) -> DynResult {
+    // Actual (solid) lines first, desired (dashed) on top, as in the paper's figures.
+    let mut order: Vec<&Series> = series.iter().collect();
+    order.sort_by_key(|s| s.dashed);
+    for s in order {
+        let color = s.color;
+        // One-pixel strokes: plotters' bitmap backend draws wider lines as polygons,
+        // which leave spikes and gaps on the steep segments of noisy signals.
+        let style = color.stroke_width(1);
+        let anno = if s.dashed {
+            chart.draw_series(DashedLineSeries::new(s.pts.iter().copied(), 8, 5, style))?
+        } else {
+            chart.draw_series(LineSeries::new(s.pts.iter().copied(), style))?
+        };
+        anno.label(s.label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(150, 150, 150))
+        .draw()?;
+    Ok(())
+}
+
+/// A compact tick label for an axis spanning `span`: values within a millionth of
+/// the span of zero are 0 (no "-1.39e-17"), a few significant digits, no float noise.
+fn format_tick(v: f64, span: f64) -> String {
+    let a = v.abs();
+    if a <= 1e-6 * span.abs() || a == 0.0 {
+        return "0".into();
+    }
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{v:.2e}");
+    }
+    // Enough decimals to tell ticks a tenth of the span apart.
+    let step = (span.abs() / 10.0).max(1e-12);
+    let digits = (1 - step.log10().floor() as i32).clamp(0, 8) as usize;
+    let s = format!("{v:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+fn draw_xy(path: &Path, title: &str, c: &LogContents) -> DynResult {
+    let des = desired("desired".into(), c.setpoint.values().map(|s| (s.xi_d_m[0], s.xi_d_m[1])));
+    let act = actual("actual".into(), c.truth.values().map(|s| (s.pos_m[0], s.pos_m[1])));
+    let series = vec![act, des];
+    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, (FONT, 22))?;
+    // Equal scales on both axes: widen the narrower range to the plot's aspect ratio.
+    let (mut x, mut y) = (range(&series, |p| p.0), range(&series, |p| p.1));
+    let (pw, ph) = (WIDTH as f64 - 130.0, HEIGHT as f64 - 110.0);
+    let (sx, sy) = ((x.1 - x.0) / pw, (y.1 - y.0) / ph);
+    if sx > sy {
+        let m = 0.5 * (y.0 + y.1);
+        let h = 0.5 * sx * ph;
+        y = (m - h, m + h);
+    } else {
+        let m = 0.5 * (x.0 + x.1);
+        let h = 0.5 * sy * pw;
+        x = (m - h, m + h);
+    }
+    let mut chart = ChartBuilder::on(&root)
+        .margin(10)
+        .margin_right(20)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(205, 205, 205))
+        .x_label_formatter(&|v| format_tick(*v, x.1 - x.0))
+        .y_label_formatter(&|v| format_tick(*v, y.1 - y.0))
+        .draw()?;
+    draw_series(&mut chart, &series)?;
+    root.present()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wraps_yaw_error() {
+        assert_eq!(wrap_deg(0.0), 0.0);
+        assert_eq!(wrap_deg(180.0), 180.0);
+        assert_eq!(wrap_deg(-180.0), 180.0);
+        assert!((wrap_deg(190.0) + 170.0).abs() < 1e-12);
+        assert!((wrap_deg(-190.0) - 170.0).abs() < 1e-12);
+        assert!((wrap_deg(720.5) - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn decimation_bounds_points_and_keeps_extremes() {
+        let pts: Pts = (0..70_000).map(|i| (i as f64, if i == 12_345 { 9.0 } else { (i as f64 * 0.01).sin() })).collect();
+        let d = decimate(pts);
+        assert!(d.len() <= MAX_POINTS, "{}", d.len());
+        assert!(d.iter().any(|p| p.1 == 9.0));
+        assert_eq!(d.first().unwrap().0, 0.0);
+        assert_eq!(d.last().unwrap().0, 69_999.0);
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0));
+        let short: Pts = vec![(0.0, 1.0), (1.0, f64::NAN), (2.0, 3.0)];
+        assert_eq!(decimate(short), vec![(0.0, 1.0), (2.0, 3.0)]);
+    }
+
+    #[test]
+    fn tick_labels_are_compact() {
+        assert_eq!(format_tick(0.0, 1.0), "0");
+        assert_eq!(format_tick(-1.39e-17, 0.1), "0");
+        assert_eq!(format_tick(0.1 + 0.2, 1.0), "0.3");
+        assert_eq!(format_tick(12.5, 10.0), "12.5");
+        assert_eq!(format_tick(20.0, 140.0), "20");
+        assert_eq!(format_tick(-0.0025, 0.01), "-0.0025");
+    }
+}
