@@ -137,3 +137,34 @@ pub fn echo(instance: &str, topic: &str, window: Duration, max_hz: f64) -> Resul
     let bus = Bus::open(instance, "kestrel-echo", Mode::Lockstep).map_err(|e| e.to_string())?;
     with_type!(topic, echo_of, &bus, topic, window, max_hz)
 }
+
+/// The four services' diag/timing samples of a live topology over `window`.
+pub fn collect_timing(instance: &str, window: Duration) -> Result<std::collections::HashMap<String, Vec<TimingSample>>, String> {
+    let bus = Bus::open(instance, "kestrel-jitter", Mode::Lockstep).map_err(|e| e.to_string())?;
+    let mut out = std::collections::HashMap::new();
+    let mut subs = Vec::new();
+    for s in ["plant", "rig", "position", "attitude"] {
+        let t = topics::timing_topic(s);
+        let (sub, _) = bus.observer::<TimingSample>(&t).map_err(|e| e.to_string())?;
+        subs.push((t, sub));
+    }
+    let t0 = Instant::now();
+    while t0.elapsed() < window {
+        for (t, sub) in &subs {
+            while let Some(s) = sub.try_recv().map_err(|e| e.to_string())? {
+                out.entry(t.clone()).or_insert_with(Vec::new).push(s);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    if out.values().all(|v| v.is_empty()) {
+        return Err(format!("no timing samples from instance `{instance}` in {window:?}: is it flying?"));
+    }
+    Ok(out)
+}
+
+/// The tick period from the plant's consecutive stamps (the smallest positive step).
+pub fn tick_period_ns(timing: &std::collections::HashMap<String, Vec<TimingSample>>) -> Option<u64> {
+    let p = timing.get("diag/timing/plant")?;
+    p.windows(2).filter_map(|w| w[1].header.stamp_ns.checked_sub(w[0].header.stamp_ns)).filter(|d| *d > 0).min()
+}

@@ -760,17 +760,4 @@ mod tests {
         let h = r.human();
         assert!(h.contains("kestrel plant (timer)") && h.contains("bare loop") && h.contains("cyclictest"), "{h}");
     }
-
-    /// `KESTREL_JITTER_LOG=/tmp/j.mcap cargo test -p kestrel-tools --lib jitter::tests::real_log -- --ignored --nocapture`
-    #[test]
-    #[ignore]
-    fn real_log() {
-        let Some(path) = std::env::var_os("KESTREL_JITTER_LOG") else { return };
-        let c = crate::report::load(Path::new(&path)).expect("log loads");
-        let j = analyze_timing(&c.timing, c.cfg.dt_ns());
-        println!("{}", j.human());
-        println!("{}", analyze_latency(&c.timing).human());
-        println!("{}", text_histogram(&c.timing, 10, 2000));
-        println!("{}", probe_side_by_side(Some(1), Some(80), c.cfg.dt_ns(), 2000, Some(&j)).human());
-    }
 }

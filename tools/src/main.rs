@@ -92,6 +92,31 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Wake-up latency, period jitter, compute time and slack to the deadline per
+    /// service, from a log or (without LOG) from a live topology's diag/timing/*.
+    Jitter {
+        log: Option<PathBuf>,
+        #[arg(long)]
+        instance: Option<String>,
+        /// Live: seconds to listen.
+        #[arg(long, default_value_t = 5.0)]
+        window: f64,
+        /// Also run a bare timer loop (and cyclictest, if installed) at the plant's CPU
+        /// and priority, side by side.
+        #[arg(long)]
+        probe: bool,
+        /// Probe length in seconds.
+        #[arg(long, default_value_t = 4.0)]
+        probe_s: f64,
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Per-hop and end-to-end latency distributions from a log.
+    Latency {
+        log: PathBuf,
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// (internal) the echo side of `kestrel bench`'s ping-pong.
     #[command(name = "__pingpong-echo", hide = true)]
     PingpongEcho {
@@ -193,6 +218,18 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
+        Cmd::Jitter { log, instance, window, probe, probe_s, json } => jitter(log, instance, window, probe, probe_s, json),
+        Cmd::Latency { log, json } => match kestrel_tools::report::load(&log) {
+            Ok(c) => {
+                let r = kestrel_tools::jitter::analyze_latency(&c.timing);
+                print!("{}", r.human());
+                write_value(json.as_deref(), &serde_json::to_value(&r).unwrap_or_default())
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Cmd::PingpongEcho { instance, cpu, priority } => match kestrel_tools::bench::pingpong_echo(&instance, cpu, priority) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
@@ -231,6 +268,72 @@ fn write_json(j: Option<&std::path::Path>, summary: &RunSummary) -> Result<(), E
         }
     }
     Ok(())
+}
+
+fn write_value(j: Option<&std::path::Path>, v: &serde_json::Value) -> ExitCode {
+    if let Some(j) = j {
+        if let Err(e) = std::fs::write(j, serde_json::to_string_pretty(v).unwrap_or_default() + "\n") {
+            eprintln!("error: cannot write {}: {e}", j.display());
+            return ExitCode::from(2);
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+fn jitter(
+    log: Option<PathBuf>,
+    instance: Option<String>,
+    window: f64,
+    probe: bool,
+    probe_s: f64,
+    json: Option<PathBuf>,
+) -> ExitCode {
+    use kestrel_tools::jitter;
+    let (timing, dt, plant_sched) = match &log {
+        Some(l) => match kestrel_tools::report::load(l) {
+            Ok(c) => {
+                if c.mode != "realtime" {
+                    println!("note: a {} log: nothing slept on a deadline, so wake-up and period figures describe the lockstep chain, not 500 Hz timing", c.mode);
+                }
+                (c.timing, c.cfg.dt_ns(), c.cfg.sched.plant.clone())
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        None => {
+            let r = kestrel_tools::introspect::pick_instance(instance)
+                .and_then(|i| kestrel_tools::introspect::collect_timing(&i, std::time::Duration::from_secs_f64(window.max(0.1))));
+            match r {
+                // Live: the tick period from the plant's own stamps; the default scheduling.
+                Ok(t) => {
+                    let dt = kestrel_tools::introspect::tick_period_ns(&t).unwrap_or(2_000_000);
+                    (t, dt, kestrel_common::config::SchedConfig::default().plant)
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            }
+        }
+    };
+    let report = jitter::analyze_timing(&timing, dt);
+    print!("{}", report.human());
+    println!("{}", jitter::text_histogram(&timing, 10, 2000));
+    let mut v = serde_json::json!({ "jitter": report });
+    if probe {
+        let s = &plant_sched;
+        let cpu = match &s.cpu {
+            kestrel_common::config::CpuSel::Index(c) => Some(*c),
+            kestrel_common::config::CpuSel::Name(_) => Some(kestrel_common::rt::auto_cpu(0, 4)),
+        };
+        let cycles = ((probe_s.clamp(0.1, 60.0) * 1e9) as u64 / dt).max(1);
+        let side = jitter::probe_side_by_side(cpu, s.priority, dt, cycles, Some(&report));
+        print!("{}", side.human());
+        v["probe"] = serde_json::to_value(&side).unwrap_or_default();
+    }
+    write_value(json.as_deref(), &v)
 }
 
 fn verdict(cfg: &Config, summary: &RunSummary) -> ExitCode {

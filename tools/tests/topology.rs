@@ -191,8 +191,10 @@ fn realtime_run_matches_lockstep_unless_it_missed_a_deadline() {
 fn realtime_reports_latency_and_applies_the_configured_scheduling() {
     let _one = serial();
     let cfg = config_with("rt10", "case1", &[("window_start_s = 30.0", "window_start_s = 2.0"), (CASE1_BOUNDS, "")]);
-    let (out, v) = up(&cfg, &instance("sch"), &["--mode", "realtime", "--duration", "10"]);
+    let log = tmp("rt10").join("rt.mcap");
+    let (out, v) = up(&cfg, &instance("sch"), &["--mode", "realtime", "--duration", "10", "--log", log.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0));
+    jitter_and_latency_from_the_log(&log, &v);
     let ipc = &v["ipc"];
     println!("ipc: {ipc}");
     for k in ["deadline_misses", "samples_lost", "wall_s", "realtime_factor"] {
@@ -232,6 +234,46 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
             }
         }
     }
+}
+
+/// `kestrel jitter --probe` and `kestrel latency` on a realtime log.
+fn jitter_and_latency_from_the_log(log: &Path, run: &Value) {
+    let j = log.with_extension("jitter.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .arg("jitter")
+        .arg(log)
+        .args(["--probe", "--probe-s", "1", "--json"])
+        .arg(&j)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    println!("{text}");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for s in ["plant", "rig", "position", "attitude"] {
+        assert!(text.contains(&format!("{s}: ")), "{s} missing");
+    }
+    assert!(text.contains("bare loop"), "no probe beside our loops");
+    assert!(text.contains("# Histogram"), "no text histogram");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&j).unwrap()).unwrap();
+    let plant = &v["jitter"]["services"][0];
+    assert_eq!(plant["service"], "plant");
+    assert_eq!(plant["cycles"], 5000);
+    assert_eq!(plant["deadline_misses"], run["ipc"]["deadline_misses"]);
+    assert_eq!(v["probe"]["probe"]["cycles"], 500);
+    for k in ["p50", "p99", "p999", "p9999", "max"] {
+        assert!(plant["wake_latency_us"][k].as_f64().is_some(), "{k}");
+    }
+    let l = log.with_extension("latency.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_kestrel")).arg("latency").arg(log).arg("--json").arg(&l).output().unwrap();
+    println!("{}", String::from_utf8_lossy(&out.stdout));
+    assert!(out.status.success());
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&l).unwrap()).unwrap();
+    let hops: Vec<&str> = v["hops"].as_array().unwrap().iter().map(|h| h["hop"].as_str().unwrap()).collect();
+    assert_eq!(hops, ["plant->rig", "plant->position", "rig->attitude", "position->attitude", "attitude->plant", "end-to-end"]);
+    // From the log's timing samples, the plant's own end-to-end figure.
+    let e2e = v["hops"][5]["latency_us"]["p50"].as_f64().unwrap();
+    let want = run["ipc"]["e2e_latency_us"]["p50"].as_f64().unwrap();
+    assert!((e2e - want).abs() <= 0.01 * want, "log e2e p50 {e2e} vs run {want}");
 }
 
 fn spawn_up(cfg: &Path, inst: &str) -> Child {
