@@ -3,6 +3,10 @@
 set -euo pipefail
 need=()
 command -v cc >/dev/null 2>&1 || need+=(gcc)
+# Optional: cyclictest, which `kestrel jitter --probe` runs beside its own bare loop.
+if [ "${KESTREL_INSTALL_CYCLICTEST:-0}" = 1 ]; then
+  command -v cyclictest >/dev/null 2>&1 || need+=(rt-tests)
+fi
 if [ ${#need[@]} -gt 0 ]; then
   if [ "$(id -u)" -eq 0 ]; then
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}"
