@@ -207,13 +207,12 @@ fn instance_alive(instance: &str) -> bool {
     alive
 }
 
+/// Tick 0 this far after the start command: every service is back asleep in its wait.
+const START_LEAD_NS: u64 = 20_000_000;
+
 fn send_control(control: &kestrel_common::ipc::Pub<RunControl>, cmd: RunCommand) {
-    let _ = control.send(RunControl {
-        header: Header::default(),
-        command: cmd as u32,
-        reserved: 0,
-        t0_mono_ns: 0,
-    });
+    let t0_mono_ns = if cmd == RunCommand::Start { rt::mono_now_ns() + START_LEAD_NS } else { 0 };
+    let _ = control.send(RunControl { header: Header::default(), command: cmd as u32, reserved: 0, t0_mono_ns });
 }
 
 fn latest_statuses(subs: &[Sub<ServiceStatus>]) -> Vec<Option<ServiceStatus>> {

@@ -44,9 +44,10 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     let dt_ns = cfg.dt_ns();
     let realtime = rt.mode() == Mode::Realtime;
 
-    rt.wait_start()?;
+    let start = rt.wait_start()?;
     let wall0 = mono_now_ns();
-    let t0 = wall0 + REALTIME_LEAD_NS;
+    // Tick 0 at the launcher's t0 when it gave one in the future, else a little ahead.
+    let t0 = if start.t0_mono_ns > wall0 { start.t0_mono_ns } else { wall0 + REALTIME_LEAD_NS };
     let mut held = ActuatorCommand::default();
     let mut result = Ok(());
     for k in 0..steps {
