@@ -223,9 +223,12 @@ impl SchedConfig {
 fn d_true() -> bool { true }
 fn d_prefault() -> usize { 256 }
 fn rt(p: i32) -> ServiceSched { ServiceSched { cpu: CpuSel::default(), priority: Some(p) } }
-// The plant is the time master; the chain below it runs in tick order.
+// The plant is the time master. The attitude loop sits *below* its two inputs: on a
+// shared CPU the rig driver and the position loop then both finish before it runs,
+// so it wakes once per tick with both samples there, not twice (measured: lockstep
+// with `fifo_in_lockstep` 55× → 76× real time on a 2-core VM).
 fn d_sched_plant() -> ServiceSched { rt(80) }
-fn d_sched_attitude() -> ServiceSched { rt(78) }
+fn d_sched_attitude() -> ServiceSched { rt(74) }
 fn d_sched_rig() -> ServiceSched { rt(76) }
 fn d_sched_position() -> ServiceSched { rt(76) }
 // The logger is not real-time: it drains deep buffers at normal priority.
