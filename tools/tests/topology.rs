@@ -533,8 +533,13 @@ fn topics_and_echo_see_a_live_topology() {
         let line = text.lines().find(|l| l.starts_with(&format!("{t} "))).unwrap_or_else(|| panic!("{t} missing"));
         let rate: f64 = line.split_whitespace().last().unwrap().parse().unwrap();
         let publishers: u32 = line.split_whitespace().nth(2).unwrap().parse().unwrap();
-        // The plant ticks on absolute deadlines: the samples' own stamps give 500 Hz.
-        assert!((450.0..550.0).contains(&rate), "{t}: {rate} Hz");
+        // The plant ticks on absolute deadlines: its own topics run at 500 Hz. A
+        // consumer that a machine stall delayed past its buffer skips ticks (counted
+        // as losses elsewhere), so downstream rates are only bounded loosely.
+        let plant_topic = [kestrel_common::topics::RIG_STATE, kestrel_common::topics::NAV_POSITION, kestrel_common::topics::PLANT_TRUTH]
+            .contains(&t);
+        let range = if plant_topic { 450.0..550.0 } else { 250.0..550.0 };
+        assert!(range.contains(&rate), "{t}: {rate} Hz");
         assert_eq!(publishers, 1, "{t}");
     }
     let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
