@@ -27,6 +27,8 @@ pub struct TopicStats {
     pub publishers: usize,
     pub count: u64,
     pub rate_hz: f64,
+    /// The newest sample's tick (seq) and its full text.
+    pub last_seq: Option<u64>,
     pub last: Option<String>,
 }
 
@@ -59,6 +61,7 @@ fn observe<T: ZeroCopySend + Debug + Copy + Stamped + 'static>(
         publishers,
         count,
         rate_hz: if count > 1 && span_s > 0.0 { (count - 1) as f64 / span_s } else { 0.0 },
+        last_seq: last.as_ref().map(|s| s.header().seq),
         last: last.map(|s| format!("{s:?}")),
     })
 }
@@ -106,10 +109,12 @@ pub fn topics(instance: &str, window: Duration) -> Result<Vec<TopicStats>, Strin
 }
 
 pub fn human_topics(stats: &[TopicStats]) -> String {
-    let mut s = format!("{:<26}{:<18}{:>11}{:>11}\n", "topic", "type", "publishers", "rate [Hz]");
+    let mut s = format!("{:<26}{:<18}{:>11}{:>11}{:>12}\n", "topic", "type", "publishers", "rate [Hz]", "last seq");
     for t in stats {
-        s += &format!("{:<26}{:<18}{:>11}{:>11.1}\n", t.topic, t.type_name, t.publishers, t.rate_hz);
+        let last = t.last_seq.map_or("-".to_string(), |q| q.to_string());
+        s += &format!("{:<26}{:<18}{:>11}{:>11.1}{:>12}\n", t.topic, t.type_name, t.publishers, t.rate_hz, last);
     }
+    s += "(`kestrel echo TOPIC` prints the samples themselves)\n";
     s
 }
 

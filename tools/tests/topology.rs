@@ -531,7 +531,10 @@ fn topics_and_echo_see_a_live_topology() {
     assert!(out.status.success());
     for t in kestrel_common::topics::DATA_TOPICS {
         let line = text.lines().find(|l| l.starts_with(&format!("{t} "))).unwrap_or_else(|| panic!("{t} missing"));
-        let rate: f64 = line.split_whitespace().last().unwrap().parse().unwrap();
+        let cols: Vec<&str> = line.split_whitespace().collect();
+        let rate: f64 = cols[3].parse().unwrap();
+        let last_seq: u64 = cols[4].parse().unwrap_or_else(|_| panic!("{t}: no last sample"));
+        assert!(last_seq > 0, "{t}");
         let publishers: u32 = line.split_whitespace().nth(2).unwrap().parse().unwrap();
         // The plant ticks on absolute deadlines: its own topics run at 500 Hz. A
         // consumer that a machine stall delayed past its buffer skips ticks (counted
