@@ -141,6 +141,16 @@ impl ServiceRuntime {
         Ok(me)
     }
 
+    /// A service's whole `main`: start, run its loop, finish with the exit code.
+    pub fn main(kind: ServiceKind, run: impl FnOnce(&mut ServiceRuntime) -> Result<(), Interrupt>) -> ExitCode {
+        let mut rt = match Self::start(kind) {
+            Ok(r) => r,
+            Err(code) => return code,
+        };
+        let outcome = run(&mut rt);
+        rt.finish(outcome)
+    }
+
     pub fn name(&self) -> &'static str {
         self.kind.name()
     }
@@ -334,5 +344,23 @@ where
         }
         rt.tick_status(wake);
         rt.check_stop()?;
+    }
+}
+
+/// The bad-input checks every service binary's tests run (exit 2, the file named,
+/// before any shared memory is touched).
+pub mod testing {
+    use std::process::Command;
+
+    pub fn assert_rejects_bad_input(binary: &str) {
+        let out = Command::new(binary)
+            .args(["--config", "/nonexistent/k.toml", "--instance", "badinput"])
+            .output()
+            .expect("the service binary runs");
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("/nonexistent/k.toml"), "{err}");
+        let out = Command::new(binary).arg("--bogus").output().expect("runs");
+        assert_eq!(out.status.code(), Some(2), "unknown argument");
     }
 }

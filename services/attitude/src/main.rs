@@ -13,12 +13,7 @@ use std::process::ExitCode;
 static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
-    let mut rt = match ServiceRuntime::start(ServiceKind::Attitude) {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
-    let outcome = run(&mut rt);
-    rt.finish(outcome)
+    ServiceRuntime::main(ServiceKind::Attitude, run)
 }
 
 fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {

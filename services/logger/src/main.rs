@@ -30,12 +30,7 @@ const SLOTS: usize = 256;
 const BATCH: usize = 32;
 
 fn main() -> ExitCode {
-    let mut rt = match ServiceRuntime::start(ServiceKind::Logger) {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
-    let outcome = run(&mut rt);
-    rt.finish(outcome)
+    ServiceRuntime::main(ServiceKind::Logger, run)
 }
 
 #[derive(Clone, Copy, Default)]

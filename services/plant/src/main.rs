@@ -23,12 +23,7 @@ const LOCKSTEP_SILENCE_NS: u64 = 5_000_000_000;
 const REALTIME_LEAD_NS: u64 = 20_000_000;
 
 fn main() -> ExitCode {
-    let mut rt = match ServiceRuntime::start(ServiceKind::Plant) {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
-    let outcome = run(&mut rt);
-    rt.finish(outcome)
+    ServiceRuntime::main(ServiceKind::Plant, run)
 }
 
 fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {

@@ -11,12 +11,8 @@ use std::process::ExitCode;
 static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
-    let mut rt = match ServiceRuntime::start(ServiceKind::Position) {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
-    let mut law = PositionLoop::from_config(&rt.cfg);
-    let outcome =
-        run_pipe(&mut rt, topics::NAV_POSITION, topics::ATTITUDE_SETPOINT, |n: &NavPosition| -> AttitudeSetpoint { law.step(n) });
-    rt.finish(outcome)
+    ServiceRuntime::main(ServiceKind::Position, |rt| {
+        let mut law = PositionLoop::from_config(&rt.cfg);
+        run_pipe(rt, topics::NAV_POSITION, topics::ATTITUDE_SETPOINT, |n: &NavPosition| -> AttitudeSetpoint { law.step(n) })
+    })
 }

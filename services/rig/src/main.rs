@@ -10,11 +10,8 @@ use std::process::ExitCode;
 static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
-    let mut rt = match ServiceRuntime::start(ServiceKind::Rig) {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
-    let mut imu = EmulatedImu::from_config(&rt.cfg);
-    let outcome = run_pipe(&mut rt, topics::RIG_STATE, topics::IMU_SAMPLE, |s: &RigState| -> ImuSample { imu.step(s) });
-    rt.finish(outcome)
+    ServiceRuntime::main(ServiceKind::Rig, |rt| {
+        let mut imu = EmulatedImu::from_config(&rt.cfg);
+        run_pipe(rt, topics::RIG_STATE, topics::IMU_SAMPLE, |s: &RigState| -> ImuSample { imu.step(s) })
+    })
 }
