@@ -3,16 +3,12 @@
 //!
 //! Nothing here does control math or IO beyond reading a config file.
 
-pub mod alloc_count;
 pub mod config;
 pub mod hash;
-pub mod ipc;
 pub mod math;
 pub mod metrics;
 pub mod rotor;
-pub mod rt;
 pub mod samples;
-pub mod service;
 pub mod topics;
 
 pub use config::{Config, ConfigError};

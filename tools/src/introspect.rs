@@ -2,7 +2,7 @@
 //! topology, in the manner of `ros2 topic hz` / `ros2 topic echo`.
 
 use kestrel_common::config::Mode;
-use kestrel_common::ipc::{Bus, ZeroCopySend};
+use kestrel_runtime::ipc::{Bus, ZeroCopySend};
 use kestrel_common::samples::*;
 use kestrel_common::topics;
 use std::fmt::Debug;

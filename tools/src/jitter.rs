@@ -6,7 +6,7 @@
 //! percentile is exact to 0.1 %; they are reported in µs.
 
 use hdrhistogram::Histogram;
-use kestrel_common::rt::{self, mono_now_ns, SchedRequest};
+use kestrel_runtime::rt::{self, mono_now_ns, SchedRequest};
 use kestrel_common::samples::{timing as timing_status, TimingSample};
 use kestrel_common::topics::DIAG_TIMING_PREFIX;
 use serde::Serialize;

@@ -8,8 +8,8 @@
 
 use crate::summary::{IpcSummary, LatencyUs, RunSummary};
 use kestrel_common::config::{Config, Mode};
-use kestrel_common::ipc::{prefix_of, Bus, Sub};
-use kestrel_common::rt;
+use kestrel_runtime::ipc::{prefix_of, Bus, Sub};
+use kestrel_runtime::rt;
 use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus};
 use kestrel_common::topics;
 use serde_json::{json, Value};
@@ -68,7 +68,7 @@ fn describe(status: &std::process::ExitStatus) -> String {
 
 pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     let instance = opts.instance.clone().unwrap_or_else(|| format!("k{}", std::process::id()));
-    if !kestrel_common::ipc::valid_instance(&instance) {
+    if !kestrel_runtime::ipc::valid_instance(&instance) {
         return Err(UpError::Input(format!("argument `--instance {instance}`: use 1..32 of [A-Za-z0-9_-]")));
     }
     let mode = cfg.run.mode;
@@ -196,9 +196,9 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
 }
 
 fn instance_alive(instance: &str) -> bool {
-    let Ok(cfg) = kestrel_common::ipc::iox_config(instance) else { return false };
+    let Ok(cfg) = kestrel_runtime::ipc::iox_config(instance) else { return false };
     let mut alive = false;
-    let _ = iceoryx2::prelude::Node::<kestrel_common::ipc::Svc>::list(&cfg, |s| {
+    let _ = iceoryx2::prelude::Node::<kestrel_runtime::ipc::Svc>::list(&cfg, |s| {
         if let iceoryx2::prelude::NodeState::Alive(_) = s {
             alive = true;
         }
@@ -210,7 +210,7 @@ fn instance_alive(instance: &str) -> bool {
 /// Tick 0 this far after the start command: every service is back asleep in its wait.
 const START_LEAD_NS: u64 = 20_000_000;
 
-fn send_control(control: &kestrel_common::ipc::Pub<RunControl>, cmd: RunCommand) {
+fn send_control(control: &kestrel_runtime::ipc::Pub<RunControl>, cmd: RunCommand) {
     let t0_mono_ns = if cmd == RunCommand::Start { rt::mono_now_ns() + START_LEAD_NS } else { 0 };
     let _ = control.send(RunControl { header: Header::default(), command: cmd as u32, reserved: 0, t0_mono_ns });
 }
@@ -232,7 +232,7 @@ fn latest_statuses(subs: &[Sub<ServiceStatus>]) -> Vec<Option<ServiceStatus>> {
 fn supervise(
     opts: &UpOptions,
     cfg: &Config,
-    control: &kestrel_common::ipc::Pub<RunControl>,
+    control: &kestrel_runtime::ipc::Pub<RunControl>,
     subs: &[Sub<ServiceStatus>],
     children: &mut [Running],
 ) -> Result<(f64, Value), String> {
@@ -356,7 +356,7 @@ fn sched_view(cfg: &Config, last: &[Option<ServiceStatus>], children: &[Running]
 }
 
 /// SIGTERM every live child by its pid, then SIGKILL what is left after 3 s; reap all.
-fn stop_all(control: &kestrel_common::ipc::Pub<RunControl>, children: &mut [Running]) {
+fn stop_all(control: &kestrel_runtime::ipc::Pub<RunControl>, children: &mut [Running]) {
     send_control(control, RunCommand::Stop);
     for c in children.iter_mut().filter(|c| c.exited.is_none()) {
         if let Ok(Some(s)) = c.child.try_wait() {

@@ -33,7 +33,7 @@ enum Cmd {
     Up {
         config: PathBuf,
         /// lockstep (as fast as the chain, bit-exact) or realtime (500 Hz deadlines).
-        #[arg(long, value_parser = kestrel_common::service::parse_mode)]
+        #[arg(long, value_parser = kestrel_runtime::service::parse_mode)]
         mode: Option<kestrel_common::config::Mode>,
         #[arg(long)]
         duration: Option<f64>,
@@ -326,7 +326,7 @@ fn jitter(
         let s = &plant_sched;
         let cpu = match &s.cpu {
             kestrel_common::config::CpuSel::Index(c) => Some(*c),
-            kestrel_common::config::CpuSel::Name(_) => Some(kestrel_common::rt::auto_cpu(0, 4)),
+            kestrel_common::config::CpuSel::Name(_) => Some(kestrel_runtime::rt::auto_cpu(0, 4)),
         };
         let cycles = ((probe_s.clamp(0.1, 60.0) * 1e9) as u64 / dt).max(1);
         let side = jitter::probe_side_by_side(cpu, s.priority, dt, cycles, Some(&report));

@@ -8,7 +8,7 @@ use kestrel_common::config::Config;
 use kestrel_common::hash::StateHasher;
 use kestrel_common::metrics::Metrics;
 use kestrel_common::samples::*;
-use kestrel_logger::mcap_log::{decode, read_log, read_metadata};
+use kestrel_flightlog::{decode, read_log, read_metadata};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 

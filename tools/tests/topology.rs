@@ -90,7 +90,7 @@ fn processes_of(inst: &str) -> Vec<i32> {
 }
 
 fn shm_files_of(inst: &str) -> Vec<String> {
-    let prefix = kestrel_common::ipc::prefix_of(inst);
+    let prefix = kestrel_runtime::ipc::prefix_of(inst);
     std::fs::read_dir("/dev/shm")
         .unwrap()
         .flatten()
@@ -145,7 +145,7 @@ fn lockstep_case1_flies_in_five_processes_like_sim() {
         }
     }
     // No allocation of ours in any service's steady-state loop (iceoryx2 0.10's
-    // one Arc per loan is counted apart, see kestrel_common::ipc::loans).
+    // one Arc per loan is counted apart, see kestrel_runtime::ipc::loans).
     for s in ["plant", "rig", "position", "attitude", "logger"] {
         let ss = &v["services"][s]["steady_state"];
         assert!(ss["cycles"].as_u64().unwrap() >= 10_000, "{s}: {ss}");
@@ -224,7 +224,7 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
             Some(p) if st["sched_problems"] == 0 => {
                 assert_eq!(st["policy"], libc::SCHED_FIFO, "{s}");
                 assert_eq!(st["priority"], p, "{s}");
-                let cpu = kestrel_common::rt::auto_cpu(index, 4);
+                let cpu = kestrel_runtime::rt::auto_cpu(index, 4);
                 assert_eq!(st["cpu"], cpu, "{s}: auto CPU");
             }
             Some(_) => assert!(!root_user, "{s}: root was refused SCHED_FIFO"),

@@ -3,14 +3,14 @@
 //! actuator is computed only from the IMU reading and the setpoint of the same k.
 
 use kestrel_attitude::AttitudeLoop;
-use kestrel_common::rt::mono_now_ns;
+use kestrel_runtime::rt::mono_now_ns;
 use kestrel_common::samples::{ActuatorCommand, AttitudeSetpoint, ImuSample, ServiceKind, TimingSample};
-use kestrel_common::service::{Interrupt, ServiceRuntime, WAIT_SLICE};
+use kestrel_runtime::service::{Interrupt, ServiceRuntime, WAIT_SLICE};
 use kestrel_common::topics::{self, wakes};
 use std::process::ExitCode;
 
 #[global_allocator]
-static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
+static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
     ServiceRuntime::main(ServiceKind::Attitude, run)

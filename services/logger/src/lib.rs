@@ -3,7 +3,7 @@
 //! seq = k; a gap in k is a lost sample (counted), a repeat or step back is counted
 //! apart.
 
-pub mod mcap_log;
+
 
 /// Sequence accounting for one topic.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

@@ -6,20 +6,20 @@
 //! Realtime: buffers overflow rather than block, and every lost sample shows as a
 //! sequence gap — in the run JSON and in the log's metadata.
 
-use kestrel_common::ipc::Sub;
+use kestrel_runtime::ipc::Sub;
 use kestrel_common::metrics::Metrics;
-use kestrel_common::rt::mono_now_ns;
+use kestrel_runtime::rt::mono_now_ns;
 use kestrel_common::samples::*;
-use kestrel_common::service::{Interrupt, ServiceRuntime};
+use kestrel_runtime::service::{Interrupt, ServiceRuntime};
 use kestrel_common::topics;
-use kestrel_logger::mcap_log::McapRecorder;
+use kestrel_flightlog::McapRecorder;
 use kestrel_logger::SeqTracker;
 use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Duration;
 
 #[global_allocator]
-static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
+static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
 const DRAIN_PERIOD: Duration = Duration::from_millis(5);
 /// A chunk reaches the disk at least this often: a killed logger loses about this much.
@@ -92,7 +92,7 @@ impl Recorder {
 }
 
 /// Up to BATCH samples of one topic: account, log, hand to `on`.
-fn take<T: LogSample + kestrel_common::ipc::ZeroCopySend + core::fmt::Debug>(
+fn take<T: LogSample + kestrel_runtime::ipc::ZeroCopySend + core::fmt::Debug>(
     sub: &Sub<T>,
     topic: usize,
     rec: &mut Recorder,
@@ -130,8 +130,8 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     let mut log = None;
     let mut channels = Vec::new();
     if let Some(path) = rt.args.log.clone() {
-        let mut l = McapRecorder::create(&path).map_err(|e| Interrupt::Ipc(kestrel_common::ipc::IpcError(e.0)))?;
-        let err = |e: kestrel_logger::mcap_log::LogError| Interrupt::Ipc(kestrel_common::ipc::IpcError(e.0));
+        let mut l = McapRecorder::create(&path).map_err(|e| Interrupt::Ipc(kestrel_runtime::ipc::IpcError(e.0)))?;
+        let err = |e: kestrel_flightlog::LogError| Interrupt::Ipc(kestrel_runtime::ipc::IpcError(e.0));
         channels.push(l.channel::<RigState>(topics::RIG_STATE).map_err(err)?);
         channels.push(l.channel::<NavPosition>(topics::NAV_POSITION).map_err(err)?);
         channels.push(l.channel::<PlantTruth>(topics::PLANT_TRUTH).map_err(err)?);

@@ -6,15 +6,15 @@
 
 use hdrhistogram::Histogram;
 use kestrel_common::config::Mode;
-use kestrel_common::rt::{mono_now_ns, sleep_until_ns};
+use kestrel_runtime::rt::{mono_now_ns, sleep_until_ns};
 use kestrel_common::samples::{timing, ActuatorCommand, Header, NavPosition, PlantTruth, RigState, ServiceKind, TimingSample};
-use kestrel_common::service::{Interrupt, ServiceRuntime, WAIT_SLICE};
+use kestrel_runtime::service::{Interrupt, ServiceRuntime, WAIT_SLICE};
 use kestrel_common::topics::{self, wakes};
 use kestrel_plant::PlantEmulator;
 use std::process::ExitCode;
 
 #[global_allocator]
-static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
+static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
 /// Lockstep: how long the chain may stay silent before the plant gives up on it.
 const LOCKSTEP_SILENCE_NS: u64 = 5_000_000_000;
@@ -113,7 +113,7 @@ fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
 /// actuator[k], with its receive time; None when the realtime deadline passed.
 fn wait_actuator(
     rt: &mut ServiceRuntime,
-    act: &kestrel_common::ipc::Sub<ActuatorCommand>,
+    act: &kestrel_runtime::ipc::Sub<ActuatorCommand>,
     k: u64,
     deadline: Option<u64>,
 ) -> Result<Option<(ActuatorCommand, u64)>, Interrupt> {
@@ -133,7 +133,7 @@ fn wait_actuator(
             }
             None => {
                 if now - since > LOCKSTEP_SILENCE_NS {
-                    return Err(Interrupt::Ipc(kestrel_common::ipc::IpcError(format!(
+                    return Err(Interrupt::Ipc(kestrel_runtime::ipc::IpcError(format!(
                         "no ctrl/actuator[{k}] for {} s: the control chain is not answering",
                         LOCKSTEP_SILENCE_NS / 1_000_000_000
                     ))));

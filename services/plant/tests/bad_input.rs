@@ -4,5 +4,5 @@
 
 #[test]
 fn bad_config_and_arguments_exit_2() {
-    kestrel_common::service::testing::assert_rejects_bad_input(env!("CARGO_BIN_EXE_kestrel-plant"));
+    kestrel_runtime::service::testing::assert_rejects_bad_input(env!("CARGO_BIN_EXE_kestrel-plant"));
 }

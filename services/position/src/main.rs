@@ -2,13 +2,13 @@
 //! ctrl/attitude_setpoint[k].
 
 use kestrel_common::samples::{AttitudeSetpoint, NavPosition, ServiceKind};
-use kestrel_common::service::{run_pipe, ServiceRuntime};
+use kestrel_runtime::service::{run_pipe, ServiceRuntime};
 use kestrel_common::topics;
 use kestrel_position::PositionLoop;
 use std::process::ExitCode;
 
 #[global_allocator]
-static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
+static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
     ServiceRuntime::main(ServiceKind::Position, |rt| {

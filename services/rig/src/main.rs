@@ -1,13 +1,13 @@
 //! The rig driver service, emulated backend: rig/state → sensor model → imu/sample.
 
 use kestrel_common::samples::{ImuSample, RigState, ServiceKind};
-use kestrel_common::service::{run_pipe, ServiceRuntime};
+use kestrel_runtime::service::{run_pipe, ServiceRuntime};
 use kestrel_common::topics;
 use kestrel_rig::EmulatedImu;
 use std::process::ExitCode;
 
 #[global_allocator]
-static ALLOC: kestrel_common::alloc_count::CountingAllocator = kestrel_common::alloc_count::CountingAllocator;
+static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
     ServiceRuntime::main(ServiceKind::Rig, |rt| {

@@ -13,8 +13,8 @@
 //!   each service blocks on exactly one listener with a bounded timeout (the
 //!   watchdog's hook) — no polling sleeps.
 
-use crate::config::Mode;
-use crate::samples::Stamped;
+use kestrel_common::config::Mode;
+use kestrel_common::samples::Stamped;
 use core::fmt::Debug;
 use core::time::Duration;
 use iceoryx2::port::listener::Listener;
@@ -78,7 +78,7 @@ pub struct Qos {
 }
 
 pub fn qos(mode: Mode, topic: &str) -> Qos {
-    let lossless = mode == Mode::Lockstep && crate::topics::DATA_TOPICS.contains(&topic);
+    let lossless = mode == Mode::Lockstep && kestrel_common::topics::DATA_TOPICS.contains(&topic);
     Qos {
         max_publishers: 2,
         // consumer + logger + launcher + `kestrel echo`/`topics`, with room.

@@ -2,11 +2,11 @@
 //! scheduling, the status and timing topics and the launcher's start/stop. The
 //! binaries themselves only wire their step type to their topics.
 
-use crate::config::{Config, CpuSel, Mode};
+use kestrel_common::config::{Config, CpuSel, Mode};
 use crate::ipc::{Bus, Inbox, IpcError, Pub, Sub};
 use crate::rt::{self, SchedReport, SchedRequest};
-use crate::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus, TimingSample};
-use crate::topics;
+use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus, TimingSample};
+use kestrel_common::topics;
 use core::time::Duration;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -317,8 +317,8 @@ pub fn run_pipe<I, O>(
     mut step: impl FnMut(&I) -> O,
 ) -> Result<(), Interrupt>
 where
-    I: iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + Copy + crate::samples::Stamped + 'static,
-    O: iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + Copy + crate::samples::Stamped + 'static,
+    I: iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + Copy + kestrel_common::samples::Stamped + 'static,
+    O: iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + Copy + kestrel_common::samples::Stamped + 'static,
 {
     let sub = rt.bus.subscriber::<I>(input_topic, false)?;
     let out = rt.bus.publisher::<O>(output_topic, topics::wakes(output_topic))?;

@@ -1,8 +1,8 @@
 //! Which IPC operations allocate (the service loops call them every cycle).
 
-use kestrel_common::alloc_count::{allocations, CountingAllocator};
+use kestrel_runtime::alloc_count::{allocations, CountingAllocator};
 use kestrel_common::config::Mode;
-use kestrel_common::ipc::Bus;
+use kestrel_runtime::ipc::Bus;
 use kestrel_common::samples::RigState;
 use std::time::Duration;
 
@@ -40,7 +40,7 @@ fn send_receive_notify_wait_allocate_nothing() {
     println!("allocations: send {a_send}, wait {a_wait}, recv {a_recv}, timed-out wait {a_idle}, empty recv {a_empty}");
     drop((p, s, inbox, bus));
     for f in std::fs::read_dir("/dev/shm").unwrap().flatten() {
-        if f.file_name().to_string_lossy().starts_with(&kestrel_common::ipc::prefix_of(&inst)) {
+        if f.file_name().to_string_lossy().starts_with(&kestrel_runtime::ipc::prefix_of(&inst)) {
             let _ = std::fs::remove_file(f.path());
         }
     }
