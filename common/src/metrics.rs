@@ -1,4 +1,4 @@
-//! The run metrics of DESIGN §4, accumulated online (allocation-free) from the
+//! The run metrics (the run JSON's errors and `case3`), accumulated online (allocation-free) from the
 //! samples of each tick, so the simulator, the launcher and `kestrel report` compute
 //! them the same way from the same samples.
 //!
@@ -6,7 +6,7 @@
 //! command-filtered attitude the inner loop tracks (published in ctrl/actuator), the
 //! yaw error wrapped to (−π, π].
 
-use crate::config::Config;
+use crate::config::{Config, ReferencePath};
 use crate::math::wrap_pi;
 use crate::samples::{ActuatorCommand, AttitudeSetpoint, PlantTruth};
 use serde::{Deserialize, Serialize};
@@ -116,8 +116,12 @@ pub struct ErrorSummary {
 
 impl Metrics {
     pub fn new(cfg: &Config) -> Self {
-        let case3 = cfg.case3.as_ref().map(|c| {
-            let hold = cfg.reference.hold_m.unwrap_or(cfg.reference.start_m);
+        // Validation gives [case3] to `kind = "hold"` only: its hold point is the goal.
+        let hold_m = match cfg.reference.path {
+            ReferencePath::Hold { hold_m } => Some(hold_m),
+            _ => None,
+        };
+        let case3 = cfg.case3.as_ref().zip(hold_m).map(|(c, hold)| {
             let bumps = &cfg.plant.bump;
             Case3Tracker {
                 goal: [hold[0], hold[1], cfg.reference.lift.to_m],

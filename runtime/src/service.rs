@@ -286,7 +286,7 @@ impl ServiceRuntime {
 /// The config's scheduling for this service, applied to the calling thread.
 fn apply_sched(kind: ServiceKind, cfg: &Config) -> SchedReport {
     let s = &cfg.sched;
-    let me = s.of(kind.name());
+    let me = s.of(kind);
     let fifo = match cfg.run.mode {
         Mode::Realtime => me.priority,
         Mode::Lockstep if s.fifo_in_lockstep => me.priority,

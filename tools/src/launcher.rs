@@ -328,7 +328,7 @@ fn sched_view(cfg: &Config, last: &[Option<ServiceStatus>], children: &[Running]
         let pid = children[i].child.id() as i32;
         let st = last[i].unwrap_or_default();
         let proc_view = rt::read_proc_sched(pid, Some(st.tid as i32)).ok();
-        let want = cfg.sched.of(k.name());
+        let want = cfg.sched.of(*k);
         m.insert(
             k.name().into(),
             json!({

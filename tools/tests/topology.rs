@@ -3,6 +3,7 @@
 //! its pid, and checks that nothing is left behind.
 
 use kestrel_common::config::Config;
+use kestrel_common::samples::ServiceKind;
 use kestrel_tools::sim::Simulation;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -209,7 +210,8 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
     let c = Config::load(&cfg).unwrap();
     let _ = std::fs::remove_dir_all(tmp("rt10"));
     let root_user = unsafe { libc::geteuid() } == 0;
-    for (index, s) in ["plant", "rig", "position", "attitude", "logger"].into_iter().enumerate() {
+    for (index, kind) in ServiceKind::ALL.into_iter().enumerate() {
+        let s = kind.name();
         let sv = &v["services"][s];
         let (st, pr) = (&sv["status"], &sv["proc"]);
         println!("{s}: {sv}");
@@ -219,7 +221,7 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
         assert_eq!(st["priority"], pr["priority"], "{s}");
         assert_eq!(st["cpu"], pr["cpu"], "{s}");
         // ... and match the config where the OS granted it.
-        let want = c.sched.of(s);
+        let want = c.sched.of(kind);
         match want.priority {
             Some(p) if st["sched_problems"] == 0 => {
                 assert_eq!(st["policy"], libc::SCHED_FIFO, "{s}");

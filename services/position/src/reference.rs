@@ -5,7 +5,7 @@
 //! The circle and the figure-eight start at the configured start point with their
 //! phase rate ramped smoothly from zero; the lift is a smooth step in z.
 
-use kestrel_common::config::{ReferenceConfig, ReferenceKind};
+use kestrel_common::config::{ReferenceConfig, ReferencePath};
 use kestrel_common::math::{SmoothStep, Vec3};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,29 +58,22 @@ pub struct ReferenceGenerator {
 
 impl ReferenceGenerator {
     pub fn from_config(r: &ReferenceConfig) -> Self {
-        let h = match r.kind {
-            ReferenceKind::Hold => Horizontal::Hold { p: r.hold_m.unwrap_or(r.start_m) },
-            ReferenceKind::Step => {
-                let st = r.step.as_ref().expect("validated: step table present");
+        let h = match &r.path {
+            ReferencePath::Hold { hold_m } => Horizontal::Hold { p: *hold_m },
+            ReferencePath::Step(st) => {
                 Horizontal::Step { from: r.start_m, to: st.to_m, start_s: st.start_s, duration_s: st.duration_s }
             }
-            ReferenceKind::Circle => {
-                let c = r.circle.as_ref().expect("validated: circle table present");
-                Horizontal::Circle {
-                    // The start point is the circle's θ = 0 point.
-                    center: [r.start_m[0] - c.radius_m, r.start_m[1]],
-                    radius_m: c.radius_m,
-                    phase: Phase { omega: 2.0 * core::f64::consts::PI / c.period_s, start_s: c.start_s, ramp_s: c.ramp_s },
-                }
-            }
-            ReferenceKind::Figure8 => {
-                let c = r.figure8.as_ref().expect("validated: figure8 table present");
-                Horizontal::Figure8 {
-                    start: r.start_m,
-                    size_m: c.size_m,
-                    phase: Phase { omega: 2.0 * core::f64::consts::PI / c.period_s, start_s: c.start_s, ramp_s: c.ramp_s },
-                }
-            }
+            ReferencePath::Circle(c) => Horizontal::Circle {
+                // The start point is the circle's θ = 0 point.
+                center: [r.start_m[0] - c.radius_m, r.start_m[1]],
+                radius_m: c.radius_m,
+                phase: Phase { omega: 2.0 * core::f64::consts::PI / c.period_s, start_s: c.start_s, ramp_s: c.ramp_s },
+            },
+            ReferencePath::Figure8(c) => Horizontal::Figure8 {
+                start: r.start_m,
+                size_m: c.size_m,
+                phase: Phase { omega: 2.0 * core::f64::consts::PI / c.period_s, start_s: c.start_s, ramp_s: c.ramp_s },
+            },
         };
         Self {
             s: SmoothStep::new(),
@@ -148,17 +141,26 @@ mod tests {
     use super::*;
     use kestrel_common::config::{CircleRef, Figure8Ref, LiftConfig, StepRef};
 
-    fn base(kind: ReferenceKind) -> ReferenceConfig {
+    fn base(path: ReferencePath) -> ReferenceConfig {
         ReferenceConfig {
-            kind,
             start_m: [0.5, -0.5],
             yaw_deg: 0.0,
             lift: LiftConfig { from_m: 0.0, to_m: 1.0, start_s: 0.0, duration_s: 5.0 },
-            hold_m: None,
-            step: Some(StepRef { to_m: [2.0, 1.0], start_s: 3.0, duration_s: 4.0 }),
-            circle: Some(CircleRef { radius_m: 10.0, period_s: 40.0, start_s: 10.0, ramp_s: 10.0 }),
-            figure8: Some(Figure8Ref { size_m: 3.0, period_s: 30.0, start_s: 2.0, ramp_s: 6.0 }),
+            path,
         }
+    }
+
+    fn hold() -> ReferencePath {
+        ReferencePath::Hold { hold_m: [0.5, -0.5] }
+    }
+    fn step() -> ReferencePath {
+        ReferencePath::Step(StepRef { to_m: [2.0, 1.0], start_s: 3.0, duration_s: 4.0 })
+    }
+    fn circle() -> ReferencePath {
+        ReferencePath::Circle(CircleRef { radius_m: 10.0, period_s: 40.0, start_s: 10.0, ramp_s: 10.0 })
+    }
+    fn figure8() -> ReferencePath {
+        ReferencePath::Figure8(Figure8Ref { size_m: 3.0, period_s: 30.0, start_s: 2.0, ramp_s: 6.0 })
     }
 
     fn check_fd(g: &ReferenceGenerator, t_end: f64) {
@@ -195,8 +197,8 @@ mod tests {
 
     #[test]
     fn every_reference_derivative_matches_finite_differences() {
-        for k in [ReferenceKind::Hold, ReferenceKind::Step, ReferenceKind::Circle, ReferenceKind::Figure8] {
-            let g = ReferenceGenerator::from_config(&base(k));
+        for path in [hold(), step(), circle(), figure8()] {
+            let g = ReferenceGenerator::from_config(&base(path));
             check_fd(&g, 40.0);
             check_continuous(&g, 25.0);
         }
@@ -204,7 +206,7 @@ mod tests {
 
     #[test]
     fn circle_starts_at_the_start_point_at_rest_and_reaches_full_speed() {
-        let g = ReferenceGenerator::from_config(&base(ReferenceKind::Circle));
+        let g = ReferenceGenerator::from_config(&base(circle()));
         let p0 = g.at(0.0);
         assert!((p0.pos.x - 0.5).abs() < 1e-12 && (p0.pos.y + 0.5).abs() < 1e-12);
         assert_eq!(p0.vel, Vec3::zeros());
@@ -218,11 +220,9 @@ mod tests {
 
     #[test]
     fn hold_and_step_end_where_they_say() {
-        let mut c = base(ReferenceKind::Hold);
-        c.hold_m = Some([0.0, 0.0]);
-        let g = ReferenceGenerator::from_config(&c);
+        let g = ReferenceGenerator::from_config(&base(ReferencePath::Hold { hold_m: [0.0, 0.0] }));
         assert_eq!(g.at(50.0).pos, Vec3::new(0.0, 0.0, 1.0));
-        let g = ReferenceGenerator::from_config(&base(ReferenceKind::Step));
+        let g = ReferenceGenerator::from_config(&base(step()));
         let p = g.at(7.5).pos;
         assert!((p.x - 2.0).abs() < 1e-12 && (p.y - 1.0).abs() < 1e-12);
     }

@@ -1,0 +1,200 @@
+//! The scenario config (TOML): one file describes the vehicle the controllers know,
+//! the plant's truth, the sensors, the reference, the gains and the run.
+//!
+//! Every table denies unknown keys, every range is validated, and every error names
+//! the file, the line and the field (`kestrel` exits 2 on such input). One module per
+//! section holds its structs, their defaults and their checks; `docs/config.md` lists
+//! every field, and a test keeps it complete.
+
+mod bounds;
+mod error;
+mod gains;
+mod imu;
+mod locate;
+mod plant;
+mod reference;
+mod run;
+mod sched;
+mod validate;
+mod vehicle;
+
+pub use bounds::{Bounds, Case3Config};
+pub use error::ConfigError;
+pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
+pub use imu::ImuConfig;
+pub use plant::{Axis, Bump, PlantConfig, Profile, RealisticConfig, Sinusoid};
+pub use reference::{CircleRef, Figure8Ref, LiftConfig, ReferenceConfig, ReferenceKind, ReferencePath, StepRef};
+pub use run::{Mode, RunConfig};
+pub use sched::{CpuSel, SchedConfig, ServiceSched};
+pub use vehicle::VehicleConfig;
+
+use locate::{backticked, line_of, Locator};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+use validate::Validator;
+
+/// Which control laws fly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerKind {
+    /// The paper: I&I adaptive outer loop, RISE inner loop.
+    RiseIi,
+    /// Case 2's PD baseline in both loops.
+    Pd,
+}
+
+impl ControllerKind {
+    /// The TOML spelling.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ControllerKind::RiseIi => "rise_ii",
+            ControllerKind::Pd => "pd",
+        }
+    }
+}
+
+impl fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One scenario: everything a run needs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// A name for reports, e.g. "case1" (required, not empty).
+    pub scenario: String,
+    /// Which control laws fly: `rise_ii` (the paper) or `pd` (required).
+    pub controller: ControllerKind,
+    /// The tick, the run's length, the error window, the timing mode.
+    pub run: RunConfig,
+    /// What the controllers know of the vehicle.
+    #[serde(default)]
+    pub vehicle: VehicleConfig,
+    /// The emulator's truth.
+    #[serde(default)]
+    pub plant: PlantConfig,
+    /// The emulated IMU.
+    #[serde(default)]
+    pub imu: ImuConfig,
+    /// The path to track (required).
+    pub reference: ReferenceConfig,
+    /// The I&I position-loop gains.
+    #[serde(default)]
+    pub position: IiGains,
+    /// The RISE attitude-loop gains and command filter.
+    #[serde(default)]
+    pub attitude: RiseGains,
+    /// Case 2's PD gains (used when controller = "pd").
+    #[serde(default)]
+    pub pd: PdGains,
+    /// Bounds the run must keep (exit 1 when broken); absent: report only.
+    pub bounds: Option<Bounds>,
+    /// Present for a regulation-with-bumps scenario: computes the Case 3 metrics.
+    pub case3: Option<Case3Config>,
+    /// Per-service CPU, priority and memory locking for `kestrel up`.
+    #[serde(default)]
+    pub sched: SchedConfig,
+}
+
+impl Config {
+    /// Read, parse and validate a config file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let src = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: path.to_path_buf(),
+            line: None,
+            field: None,
+            message: format!("cannot read the config: {e}"),
+        })?;
+        Self::parse(&src, path)
+    }
+
+    /// Parse and validate TOML text; `file` only names it in errors.
+    pub fn parse(src: &str, file: &Path) -> Result<Config, ConfigError> {
+        let locator = Locator::new(src);
+        let cfg: Config = toml::from_str(src).map_err(|e| deserialize_error(&e, src, file, &locator))?;
+        let mut v = Validator::new(file, &locator, src);
+        cfg.validate(&mut v);
+        v.finish()?;
+        Ok(cfg)
+    }
+
+    /// The tick, ns.
+    pub fn dt_ns(&self) -> u64 {
+        (self.run.dt_s * 1e9).round() as u64
+    }
+
+    /// Ticks in the run.
+    pub fn steps(&self) -> u64 {
+        (self.run.duration_s / self.run.dt_s).round() as u64
+    }
+
+    /// The PD gains in effect: each `[pd]` gain, or its default from the I&I and
+    /// RISE gains (the P and D parts of those laws).
+    pub fn pd_resolved(&self) -> PdResolved {
+        let (p, a) = (&self.position, &self.attitude);
+        let mut r = PdResolved { k_p: [0.0; 3], k_d: [0.0; 3], k_p_eta: [0.0; 3], k_d_eta: [0.0; 3] };
+        for i in 0..3 {
+            r.k_p[i] = p.k_chi[i] * p.alpha[i] + p.epsilon[i];
+            r.k_d[i] = p.k_chi[i] + p.alpha[i];
+            r.k_p_eta[i] = (a.k_r[i] + 1.0) * a.lambda[i];
+            r.k_d_eta[i] = a.k_r[i] + 1.0;
+        }
+        if let Some(k) = self.pd.k_p { r.k_p = k; }
+        if let Some(k) = self.pd.k_d { r.k_d = k; }
+        if let Some(k) = self.pd.k_p_eta { r.k_p_eta = k; }
+        if let Some(k) = self.pd.k_d_eta { r.k_d_eta = k; }
+        r
+    }
+
+    /// Section by section; the first failure is the one reported.
+    fn validate(&self, v: &mut Validator) {
+        self.run.validate(v);
+        v.check("scenario", !self.scenario.trim().is_empty(), "must not be empty");
+        self.vehicle.validate(v);
+        self.plant.validate(v, self.run.dt_s);
+        self.imu.validate(v);
+        self.reference.validate(v);
+        self.position.validate(v);
+        self.attitude.validate(v, self.run.dt_s);
+        self.pd.validate(v);
+        if let Some(b) = &self.bounds {
+            b.validate(v, self.case3.is_some());
+        }
+        self.sched.validate(v);
+        if let Some(c) = &self.case3 {
+            c.validate(v, &self.reference);
+        }
+    }
+}
+
+/// A serde error, located: its span gives the line and the innermost field there;
+/// a key that the message names completes the path.
+fn deserialize_error(e: &toml::de::Error, src: &str, file: &Path, locator: &Locator) -> ConfigError {
+    let span = e.span();
+    let mut line = span.as_ref().map(|s| line_of(src, s.start));
+    let mut field = span.as_ref().and_then(|s| locator.path_at(s.start));
+    let msg = e.message().trim().to_string();
+    if let Some(name) = backticked(&msg) {
+        // "missing field" (serde) and "unexpected field" (`ReferenceConfig`'s shape
+        // check) name a key of the table at the span; "unknown field" spans the key.
+        let key_of_span = msg.starts_with("missing field") || msg.starts_with("unexpected field");
+        if key_of_span || msg.starts_with("unknown field") {
+            field = Some(match field {
+                Some(p) if key_of_span && !p.ends_with(name) => format!("{p}.{name}"),
+                Some(p) if !key_of_span => p,
+                _ => name.to_string(),
+            });
+        }
+        // An unexpected key is in the file: its own line, not its table's.
+        if msg.starts_with("unexpected field") {
+            line = field.as_deref().and_then(|f| locator.line_of_path(f, src)).or(line);
+        }
+    }
+    ConfigError { file: file.to_path_buf(), line, field, message: msg }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,63 @@
+//! `[run]`: the tick, the length of the run and its error window, the timing mode.
+
+use super::validate::Validator;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// How `kestrel up` paces the five processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The plant waits for each tick's actuator command; nothing sleeps, and the run
+    /// is bit-for-bit reproducible.
+    Lockstep,
+    /// The plant ticks on absolute CLOCK_MONOTONIC deadlines; a late command is a
+    /// deadline miss and the previous one is held.
+    Realtime,
+}
+
+impl Mode {
+    /// The TOML spelling.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        }
+    }
+}
+
+impl fmt::Display for Mode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// The run: its tick, its length, where errors count, its timing.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Control period, s (default 0.002: the paper's 500 Hz); a whole number of ns.
+    #[serde(default = "d_dt")]
+    pub dt_s: f64,
+    /// Simulated length of the run, s (required).
+    pub duration_s: f64,
+    /// Errors and bounds are measured on t ≥ this, s, after the transient (required).
+    pub window_start_s: f64,
+    /// Timing mode of `kestrel up` (default lockstep; `--mode` overrides it).
+    #[serde(default = "d_mode")]
+    pub mode: Mode,
+}
+
+fn d_dt() -> f64 { 0.002 }
+fn d_mode() -> Mode { Mode::Lockstep }
+
+impl RunConfig {
+    pub(super) fn validate(&self, v: &mut Validator) {
+        v.pos("run.dt_s", self.dt_s);
+        let dt_ns = self.dt_s * 1e9;
+        v.check("run.dt_s", (dt_ns - dt_ns.round()).abs() < 1e-6, "must be a whole number of nanoseconds");
+        v.pos("run.duration_s", self.duration_s);
+        v.check("run.window_start_s", self.window_start_s >= 0.0 && self.window_start_s < self.duration_s,
+            &format!("must lie in [0, run.duration_s = {})", self.duration_s));
+    }
+}

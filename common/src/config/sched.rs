@@ -1,0 +1,131 @@
+//! `[sched]`: per-service CPU, priority and memory locking for `kestrel up`.
+
+use super::validate::Validator;
+use crate::samples::ServiceKind;
+use serde::{Deserialize, Serialize};
+
+/// A CPU: an index, or "auto" (the runtime's rule for few cores, which leaves CPU 0
+/// to the OS when there are two or more and spreads the services over the rest).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum CpuSel {
+    /// This CPU.
+    Index(usize),
+    /// "auto" (validation rejects any other name).
+    Name(String),
+}
+
+impl Default for CpuSel {
+    fn default() -> Self {
+        CpuSel::Name("auto".into())
+    }
+}
+
+/// One service's `[sched.<service>]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceSched {
+    /// The CPU to pin the loop thread to, or "auto": the rule's CPU for a SCHED_FIFO
+    /// service, the kernel's choice for a normal one (default "auto").
+    #[serde(default)]
+    pub cpu: CpuSel,
+    /// SCHED_FIFO priority 1..=99; absent: SCHED_OTHER (when the whole table is
+    /// absent: the service's default priority).
+    pub priority: Option<i32>,
+}
+
+/// Scheduling of the five services under `kestrel up`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SchedConfig {
+    /// Make an OS refusal of a scheduling setting fatal (default false): a flight
+    /// computer wants this; CI containers cannot grant SCHED_FIFO and want it off.
+    #[serde(default)]
+    pub require_rt: bool,
+    /// Lock every page in memory (mlockall) so no page fault stalls a tick (default true).
+    #[serde(default = "d_true")]
+    pub mlockall: bool,
+    /// Stack pre-touched at start so the loop never faults it in, KiB, ≤ 512 (default 256).
+    #[serde(default = "d_prefault")]
+    pub prefault_stack_kib: usize,
+    /// Apply SCHED_FIFO in lockstep mode too (default false): lockstep never sleeps,
+    /// and a busy FIFO chain on a 2-core machine would starve everything else.
+    #[serde(default)]
+    pub fifo_in_lockstep: bool,
+    /// The plant, the time master (default priority 80).
+    #[serde(default = "d_sched_plant")]
+    pub plant: ServiceSched,
+    /// The IMU/rig driver (default priority 76).
+    #[serde(default = "d_sched_rig")]
+    pub rig: ServiceSched,
+    /// The position loop (default priority 76).
+    #[serde(default = "d_sched_position")]
+    pub position: ServiceSched,
+    /// The attitude loop (default priority 74).
+    #[serde(default = "d_sched_attitude")]
+    pub attitude: ServiceSched,
+    /// The logger (default SCHED_OTHER).
+    #[serde(default = "d_sched_logger")]
+    pub logger: ServiceSched,
+}
+
+impl Default for SchedConfig {
+    fn default() -> Self {
+        Self {
+            require_rt: false,
+            mlockall: true,
+            prefault_stack_kib: d_prefault(),
+            fifo_in_lockstep: false,
+            plant: d_sched_plant(),
+            rig: d_sched_rig(),
+            position: d_sched_position(),
+            attitude: d_sched_attitude(),
+            logger: d_sched_logger(),
+        }
+    }
+}
+
+impl SchedConfig {
+    /// The settings of one service.
+    pub fn of(&self, kind: ServiceKind) -> &ServiceSched {
+        match kind {
+            ServiceKind::Plant => &self.plant,
+            ServiceKind::Rig => &self.rig,
+            ServiceKind::Position => &self.position,
+            ServiceKind::Attitude => &self.attitude,
+            ServiceKind::Logger => &self.logger,
+        }
+    }
+
+    pub(super) fn validate(&self, v: &mut Validator) {
+        for kind in ServiceKind::ALL {
+            self.of(kind).validate(v, &format!("sched.{}", kind.name()));
+        }
+        v.check("sched.prefault_stack_kib", self.prefault_stack_kib <= 512, "must be ≤ 512");
+    }
+}
+
+impl ServiceSched {
+    fn validate(&self, v: &mut Validator, at: &str) {
+        if let CpuSel::Name(n) = &self.cpu {
+            v.check(&format!("{at}.cpu"), n == "auto", "must be a CPU index or \"auto\"");
+        }
+        if let Some(p) = self.priority {
+            v.check(&format!("{at}.priority"), (1..=99).contains(&p), "must be a SCHED_FIFO priority in 1..=99");
+        }
+    }
+}
+
+fn d_true() -> bool { true }
+fn d_prefault() -> usize { 256 }
+fn rt(p: i32) -> ServiceSched { ServiceSched { cpu: CpuSel::default(), priority: Some(p) } }
+// The plant is the time master. The attitude loop sits *below* its two inputs: on a
+// shared CPU the rig driver and the position loop then both finish before it runs,
+// so it wakes once per tick with both samples there, not twice (measured: lockstep
+// with `fifo_in_lockstep` 55× → 76× real time on a 2-core VM).
+fn d_sched_plant() -> ServiceSched { rt(80) }
+fn d_sched_attitude() -> ServiceSched { rt(74) }
+fn d_sched_rig() -> ServiceSched { rt(76) }
+fn d_sched_position() -> ServiceSched { rt(76) }
+// The logger is not real-time: it drains deep buffers at normal priority.
+fn d_sched_logger() -> ServiceSched { ServiceSched { cpu: CpuSel::default(), priority: None } }

@@ -1,0 +1,162 @@
+//! Parsing, defaults and located errors, end to end through `Config::parse`.
+
+use super::*;
+use crate::samples::ServiceKind;
+
+const MIN: &str = r#"
+scenario = "t"
+controller = "rise_ii"
+[run]
+duration_s = 10.0
+window_start_s = 1.0
+[reference]
+kind = "hold"
+"#;
+
+fn err(src: &str) -> ConfigError {
+    Config::parse(src, Path::new("t.toml")).expect_err("should fail")
+}
+
+#[test]
+fn minimal_config_takes_design_defaults() {
+    let c = Config::parse(MIN, Path::new("t.toml")).unwrap();
+    assert_eq!(c.plant.inertia_kg_m2, [0.015, 0.015, 0.026]);
+    assert_eq!(c.attitude.k_r, [6.0, 6.0, 4.0]);
+    assert_eq!(c.position.gamma, [2.0, 2.0, 8.0]);
+    assert_eq!(c.steps(), 5000);
+    assert_eq!(c.dt_ns(), 2_000_000);
+    let pd = c.pd_resolved();
+    assert!((pd.k_p[0] - (0.8 * 0.75 + 0.5)).abs() < 1e-12);
+    assert!((pd.k_d_eta[2] - 5.0).abs() < 1e-12);
+}
+
+#[test]
+fn negative_gain_names_line_and_field() {
+    let src = format!("{MIN}[attitude]\nk_r = [6.0, -1.0, 4.0]\n");
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("attitude.k_r[1]"));
+    assert_eq!(e.line, Some(10));
+    assert!(e.to_string().starts_with("t.toml:10: field `attitude.k_r[1]`"), "{e}");
+}
+
+#[test]
+fn wrong_type_names_line_and_field() {
+    let src = MIN.replace("duration_s = 10.0", "duration_s = \"ten\"");
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("run.duration_s"), "{e}");
+    assert_eq!(e.line, Some(5));
+}
+
+#[test]
+fn unknown_key_names_line_and_field() {
+    let src = format!("{MIN}[plant]\nmass_kgg = 1.0\n");
+    let e = err(&src);
+    assert_eq!(e.line, Some(10), "{e}");
+    assert!(e.field.as_deref().unwrap().contains("mass_kgg"), "{e}");
+    assert!(e.message.contains("unknown field"), "{e}");
+}
+
+#[test]
+fn bad_enum_value_is_rejected() {
+    let src = MIN.replace("\"hold\"", "\"spiral\"");
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("reference.kind"), "{e}");
+    assert_eq!(e.line, Some(8));
+}
+
+#[test]
+fn missing_reference_table_is_rejected() {
+    let src = MIN.replace("\"hold\"", "\"circle\"");
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("reference.circle"), "{e}");
+}
+
+#[test]
+fn missing_required_field_is_named() {
+    let src = MIN.replace("window_start_s = 1.0\n", "");
+    let e = err(&src);
+    assert!(e.field.as_deref().unwrap().ends_with("window_start_s"), "{e}");
+}
+
+const CIRCLE: &str = "[reference.circle]\nradius_m = 1.0\nperiod_s = 10.0\nstart_s = 0.0\nramp_s = 2.0\n";
+
+fn line_of(src: &str, needle: &str) -> usize {
+    src.lines().position(|l| l.contains(needle)).expect("needle in source") + 1
+}
+
+#[test]
+fn another_kinds_table_is_rejected_at_its_line() {
+    let src = format!("{}{CIRCLE}[reference.step]\nto_m = [1.0, 2.0]\nstart_s = 1.0\nduration_s = 2.0\n",
+        MIN.replace("\"hold\"", "\"circle\""));
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("reference.step"), "{e}");
+    assert_eq!(e.line, Some(line_of(&src, "[reference.step]")), "{e}");
+}
+
+#[test]
+fn hold_point_with_another_kind_is_rejected_at_its_line() {
+    let src = format!("{}hold_m = [1.0, 2.0]\n{CIRCLE}", MIN.replace("\"hold\"", "\"circle\""));
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("reference.hold_m"), "{e}");
+    assert_eq!(e.line, Some(line_of(&src, "hold_m")), "{e}");
+}
+
+#[test]
+fn missing_reference_table_names_the_kind_line() {
+    let src = MIN.replace("\"hold\"", "\"figure8\"");
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("reference.figure8"), "{e}");
+    assert_eq!(e.line, Some(line_of(&src, "[reference]")), "{e}");
+    assert!(e.message.contains("needs a [reference.figure8] table"), "{e}");
+}
+
+#[test]
+fn each_kind_parses_into_its_own_path() {
+    let c = Config::parse(&MIN.replace("kind = \"hold\"", "kind = \"hold\"\nstart_m = [1.0, 2.0]"), Path::new("t.toml")).unwrap();
+    assert_eq!(c.reference.path, ReferencePath::Hold { hold_m: [1.0, 2.0] }, "hold_m defaults to start_m");
+    let c = Config::parse(&format!("{}{CIRCLE}", MIN.replace("\"hold\"", "\"circle\"")), Path::new("t.toml")).unwrap();
+    assert_eq!(c.reference.path, ReferencePath::Circle(CircleRef { radius_m: 1.0, period_s: 10.0, start_s: 0.0, ramp_s: 2.0 }));
+    assert_eq!(c.reference.path.kind(), ReferenceKind::Circle);
+}
+
+#[test]
+fn bad_value_inside_the_path_table_is_located() {
+    let src = format!("{}{}", MIN.replace("\"hold\"", "\"circle\""), CIRCLE.replace("ramp_s = 2.0", "ramp_s = 0.0"));
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("reference.circle.ramp_s"), "{e}");
+    assert_eq!(e.line, Some(line_of(&src, "ramp_s")), "{e}");
+}
+
+#[test]
+fn sched_of_names_each_service_its_own_table() {
+    let src = format!("{MIN}[sched.rig]\ncpu = 3\npriority = 50\n");
+    let c = Config::parse(&src, Path::new("t.toml")).unwrap();
+    assert_eq!(c.sched.of(ServiceKind::Rig), &ServiceSched { cpu: CpuSel::Index(3), priority: Some(50) });
+    assert_eq!(c.sched.of(ServiceKind::Plant).priority, Some(80));
+    assert_eq!(c.sched.of(ServiceKind::Logger).priority, None);
+}
+
+#[test]
+fn bad_sched_priority_names_the_service() {
+    let src = format!("{MIN}[sched.attitude]\npriority = 120\n");
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("sched.attitude.priority"), "{e}");
+    assert_eq!(e.line, Some(line_of(&src, "priority")), "{e}");
+}
+
+#[test]
+fn display_is_the_toml_spelling() {
+    let spelled = |v: serde_json::Value| v.as_str().map(str::to_string);
+    for m in [Mode::Lockstep, Mode::Realtime] {
+        assert_eq!(spelled(serde_json::to_value(m).unwrap()), Some(m.to_string()));
+    }
+    for p in [Profile::Ideal, Profile::Realistic] {
+        assert_eq!(spelled(serde_json::to_value(p).unwrap()), Some(p.to_string()));
+    }
+    for k in [ControllerKind::RiseIi, ControllerKind::Pd] {
+        assert_eq!(spelled(serde_json::to_value(k).unwrap()), Some(k.to_string()));
+    }
+    for k in [ReferenceKind::Hold, ReferenceKind::Step, ReferenceKind::Circle, ReferenceKind::Figure8] {
+        assert_eq!(spelled(serde_json::to_value(k).unwrap()).as_deref(), Some(k.as_str()));
+    }
+}
