@@ -1,4 +1,4 @@
-//! `state_hash` (DESIGN §4): a SHA-256 over the bits of the plant state at every
+//! `state_hash` (docs/design.md §4): a SHA-256 over the bits of the plant state at every
 //! tick. Equal runs give equal hashes; any difference in any bit at any tick changes
 //! it. Streaming and allocation-free, so the plant can feed it every tick.
 

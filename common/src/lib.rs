@@ -1,15 +1,20 @@
-//! Kestrel's shared vocabulary: the fixed-size samples the processes exchange,
-//! the topic names, the scenario config schema, and the state hash.
+//! Kestrel's shared vocabulary: the fixed-size samples the processes exchange, the
+//! topology table, the scenario config, the plant state layout, the run metrics,
+//! the tick joins, the typed end-of-run results and the state hash.
 //!
-//! Nothing here does control math or IO beyond reading a config file.
+//! Nothing here does IO beyond reading a config file; the bus and the service loop
+//! live in `kestrel-runtime`, the control laws in the service crates.
 
 pub mod config;
 pub mod hash;
+pub mod join;
 pub mod math;
 pub mod metrics;
+pub mod plant_state;
+pub mod results;
 pub mod rotor;
 pub mod samples;
-pub mod topics;
+pub mod topology;
 
 pub use config::{Config, ConfigError};
 pub use samples::*;

@@ -4,7 +4,7 @@ use nalgebra::Vector3;
 
 pub type Vec3 = Vector3<f64>;
 
-/// Wrap an angle to (−π, π] (DESIGN §1: the yaw error is wrapped).
+/// Wrap an angle to (−π, π] (docs/design.md §1: the yaw error is wrapped).
 #[inline]
 pub fn wrap_pi(a: f64) -> f64 {
     let two_pi = 2.0 * core::f64::consts::PI;

@@ -94,6 +94,19 @@ impl Case3Tracker {
     }
 }
 
+/// Position error ξ − ξ_d, m: truth against the reference of the same tick.
+pub fn position_error_m(truth: &PlantTruth, sp: &AttitudeSetpoint) -> [f64; 3] {
+    core::array::from_fn(|i| truth.pos_m[i] - sp.xi_d_m[i])
+}
+
+/// Attitude error η − η_d, rad, where η_d is the command-filtered attitude the inner
+/// loop tracked (published in ctrl/actuator); the yaw error wrapped to (−π, π].
+pub fn attitude_error_rad(truth: &PlantTruth, act: &ActuatorCommand) -> [f64; 3] {
+    let mut e: [f64; 3] = core::array::from_fn(|i| truth.eta_rad[i] - act.eta_d_rad[i]);
+    e[2] = wrap_pi(e[2]);
+    e
+}
+
 #[derive(Debug, Clone)]
 pub struct Metrics {
     window_start_s: f64,
@@ -162,15 +175,12 @@ impl Metrics {
             return;
         }
         self.n += 1;
+        let (ep, ea) = (position_error_m(truth, sp), attitude_error_rad(truth, act));
         for i in 0..3 {
-            let e = truth.pos_m[i] - sp.xi_d_m[i];
+            let e = ep[i];
             self.pos_max[i] = self.pos_max[i].max(e.abs());
             self.pos_sq[i] += e * e;
-            let mut a = truth.eta_rad[i] - act.eta_d_rad[i];
-            if i == 2 {
-                a = wrap_pi(a);
-            }
-            let a = a.to_degrees();
+            let a = ea[i].to_degrees();
             self.att_max[i] = self.att_max[i].max(a.abs());
             self.att_sq[i] += a * a;
         }
@@ -194,5 +204,20 @@ impl Metrics {
 
     pub fn case3(&self) -> Option<Case3Metrics> {
         self.case3.as_ref().map(Case3Tracker::result)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn yaw_error_is_wrapped_the_short_way() {
+        let truth = PlantTruth { eta_rad: [0.1, 0.0, 3.0], ..Default::default() };
+        let act = ActuatorCommand { eta_d_rad: [0.0, 0.0, -3.0], ..Default::default() };
+        let e = attitude_error_rad(&truth, &act);
+        assert!((e[0] - 0.1).abs() < 1e-15);
+        // 3 − (−3) = 6 rad is 6 − 2π ≈ −0.283 rad the short way round.
+        assert!((e[2] - (6.0 - 2.0 * core::f64::consts::PI)).abs() < 1e-12, "{e:?}");
     }
 }

@@ -1,4 +1,4 @@
-//! The fixed-size samples of DESIGN §2.
+//! The fixed-size samples of docs/design.md §2.
 //!
 //! Every sample is `#[repr(C)]`, holds only u64/u32/f64 fields, and is laid out so
 //! that each f64 sits on an 8-byte boundary with no implicit padding: the bytes are
@@ -29,7 +29,7 @@ impl Header {
     }
 }
 
-/// Bits of the `status` word every sample carries (DESIGN §5 shapes them).
+/// Bits of the `status` word every sample carries (docs/design.md §5 shapes them).
 pub mod status {
     /// The sample holds fresh, valid data.
     pub const VALID: u32 = 1 << 0;
@@ -162,6 +162,10 @@ impl ServiceKind {
     pub const ALL: [ServiceKind; 5] =
         [ServiceKind::Plant, ServiceKind::Rig, ServiceKind::Position, ServiceKind::Attitude, ServiceKind::Logger];
 
+    /// The services of the real-time chain (all but the logger).
+    pub const REALTIME: [ServiceKind; 4] =
+        [ServiceKind::Plant, ServiceKind::Rig, ServiceKind::Position, ServiceKind::Attitude];
+
     pub fn name(&self) -> &'static str {
         match self {
             ServiceKind::Plant => "plant",
@@ -182,7 +186,7 @@ impl ServiceKind {
     }
 }
 
-/// One loop cycle of one service, topic `diag/timing/<service>` (DESIGN §2).
+/// One loop cycle of one service, topic `diag/timing/<service>` (docs/design.md §3).
 /// All times are CLOCK_MONOTONIC ns.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
@@ -319,6 +323,12 @@ log_sample!(ActuatorCommand, "ActuatorCommand", concat!(
 log_sample!(TimingSample, "TimingSample", concat!(
     "kestrel_msgs/Header header\nuint32 service_id\nuint32 status\n",
     "uint64 intended_ns\nuint64 wake_ns\nuint64 compute_ns\nuint64 publish_ns\nuint64 e2e_ns\n"));
+log_sample!(ServiceStatus, "ServiceStatus", concat!(
+    "kestrel_msgs/Header header\nuint32 service_id\nuint32 state\nuint32 policy\nuint32 priority\n",
+    "uint32 cpu\nuint32 memory_locked\nuint32 sched_problems\nuint32 tid\n",
+    "uint64 cycles\nuint64 deadline_misses\nuint64 samples_lost\n"));
+log_sample!(RunControl, "RunControl", concat!(
+    "kestrel_msgs/Header header\nuint32 command\nuint32 reserved\nuint64 t0_mono_ns\n"));
 
 /// The 4-byte CDR encapsulation header of a little-endian plain CDR payload.
 pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
@@ -418,6 +428,8 @@ mod tests {
         check::<AttitudeSetpoint>();
         check::<ActuatorCommand>();
         check::<TimingSample>();
+        check::<ServiceStatus>();
+        check::<RunControl>();
     }
 
     #[test]

@@ -1,10 +1,14 @@
 //! The MCAP flight recorder: one channel per topic, `ros2msg` schemas named
 //! `kestrel_msgs/msg/<Type>`, `cdr` messages (the `#[repr(C)]` bytes behind a CDR
-//! header, no per-field serialisation), log_time = receive time, publish_time = the
+//! header, no per-field serialisation), log_time as the writer gives it (the logger:
+//! simulated tick time in lockstep, receive time in realtime), publish_time = the
 //! sample's pub_mono_ns, sequence = seq; zstd chunks, one at least every second.
 //! And the reader the tools use, which also reads a file whose writer was killed.
 
-use kestrel_common::samples::{from_cdr, to_cdr, LogSample};
+use kestrel_common::config::Config;
+use kestrel_common::join::{JoinedTick, TickJoin};
+use kestrel_common::samples::{from_cdr, to_cdr, ActuatorCommand, AttitudeSetpoint, LogSample, PlantTruth, TimingSample};
+use kestrel_common::topology;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::BufWriter;
@@ -20,6 +24,8 @@ pub struct McapRecorder {
 
 #[derive(Debug)]
 pub struct LogError(pub String);
+
+impl std::error::Error for LogError {}
 
 impl std::fmt::Display for LogError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -168,4 +174,87 @@ pub fn read_metadata(bytes: &[u8]) -> Result<BTreeMap<String, BTreeMap<String, S
         }
     }
     Ok(out)
+}
+
+/// A log, decoded.
+pub struct LogContents {
+    pub cfg: Config,
+    pub mode: String,
+    pub truth: BTreeMap<u64, PlantTruth>,
+    pub setpoint: BTreeMap<u64, AttitudeSetpoint>,
+    pub actuator: BTreeMap<u64, ActuatorCommand>,
+    /// The ticks whose truth, setpoint and actuator are all in the log, joined as the
+    /// logger joins them live, in tick order.
+    pub ticks: Vec<JoinedTick>,
+    /// diag/timing/<service> → samples in file order.
+    pub timing: HashMap<String, Vec<TimingSample>>,
+    /// Messages per topic.
+    pub counts: BTreeMap<String, u64>,
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// False when the writer did not finish the file (killed).
+    pub complete: bool,
+}
+
+impl LogContents {
+    /// Read a log written by the logger service; a torn tail (a killed writer) is
+    /// read up to its last whole chunk and `complete` says so.
+    pub fn load(path: &Path) -> Result<LogContents, String> {
+        let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let metadata = read_metadata(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        let run = metadata.get("kestrel.run").ok_or_else(|| format!("{}: no kestrel.run metadata", path.display()))?;
+        let toml = run.get("config_toml").ok_or_else(|| format!("{}: the log holds no config", path.display()))?;
+        let mut cfg = Config::parse(toml, Path::new(&format!("{} (embedded config)", path.display()))).map_err(|e| e.to_string())?;
+        if let Some(steps) = run.get("steps").and_then(|s| s.parse::<u64>().ok()) {
+            cfg.run.duration_s = steps as f64 * cfg.run.dt_s;
+        }
+        let mut c = LogContents {
+            cfg,
+            mode: run.get("mode").cloned().unwrap_or_default(),
+            truth: BTreeMap::new(),
+            setpoint: BTreeMap::new(),
+            actuator: BTreeMap::new(),
+            ticks: Vec::new(),
+            timing: HashMap::new(),
+            counts: BTreeMap::new(),
+            metadata: BTreeMap::new(),
+            complete: false,
+        };
+        let mut join = TickJoin::new();
+        let (_, complete) = read_log(&bytes, |m| {
+            *c.counts.entry(m.topic.to_string()).or_insert(0) += 1;
+            match m.topic {
+                t if t == topology::PLANT_TRUTH.name => {
+                    if let Some(s) = decode::<PlantTruth>(m) {
+                        c.truth.insert(s.header.seq, s);
+                        c.ticks.extend(join.offer_truth(&s));
+                    }
+                }
+                t if t == topology::ATTITUDE_SETPOINT.name => {
+                    if let Some(s) = decode::<AttitudeSetpoint>(m) {
+                        c.setpoint.insert(s.header.seq, s);
+                        c.ticks.extend(join.offer_setpoint(&s));
+                    }
+                }
+                t if t == topology::ACTUATOR.name => {
+                    if let Some(s) = decode::<ActuatorCommand>(m) {
+                        c.actuator.insert(s.header.seq, s);
+                        c.ticks.extend(join.offer_actuator(&s));
+                    }
+                }
+                t if m.schema_name == TimingSample::SCHEMA_NAME => {
+                    if let Some(s) = decode::<TimingSample>(m) {
+                        c.timing.entry(t.to_string()).or_default().push(s);
+                    }
+                }
+                _ => {}
+            }
+        })
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+        // The metrics sum in tick order, as the simulator does (float sums are
+        // order-sensitive); the log's order is the logger's receive order.
+        c.ticks.sort_by_key(|j| j.truth.header.seq);
+        c.complete = complete;
+        c.metadata = metadata;
+        Ok(c)
+    }
 }

@@ -1,6 +1,6 @@
 //! A counting global allocator for the service binaries: counts the heap allocations
 //! a process makes, so a service can report how many its steady-state loop made
-//! (DESIGN §2: none). One relaxed atomic increment per allocation.
+//! (docs/design.md §3: none). One relaxed atomic increment per allocation.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};

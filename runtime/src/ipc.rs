@@ -4,17 +4,19 @@
 //! * An **instance** name gives every iceoryx2 file of a topology its own prefix
 //!   (`kst_<instance>_`), so two topologies (or parallel tests) on one machine never
 //!   see each other.
-//! * Every topic is a publish-subscribe service with the QoS of [`qos`]: the data
-//!   topics are lossless in lockstep (backpressure); everything else — the data
-//!   topics in realtime, and the diag and control topics always — overflows rather
-//!   than block a publisher.
+//! * Every topic is a publish-subscribe service opened from its entry in the
+//!   topology table (`kestrel_common::topology`), with the QoS of its class
+//!   ([`qos`]): the data topics are lossless in lockstep (backpressure); everything
+//!   else — the data topics in realtime, and the diag and control topics always —
+//!   overflows rather than block a publisher.
 //! * Every consumer owns an **inbox**: an event service `inbox/<service>`. A
-//!   publisher notifies the inboxes of the topic's consumers ([`crate::topics`]), so
-//!   each service blocks on exactly one listener with a bounded timeout (the
-//!   watchdog's hook) — no polling sleeps.
+//!   publisher notifies the inboxes of the services its topic wakes, so each service
+//!   blocks on exactly one listener with a bounded timeout (the watchdog's hook) —
+//!   no polling sleeps.
 
 use kestrel_common::config::Mode;
-use kestrel_common::samples::Stamped;
+use kestrel_common::samples::ServiceKind;
+use kestrel_common::topology::{Sample, Topic, TopicClass};
 use core::fmt::Debug;
 use core::time::Duration;
 use iceoryx2::port::listener::Listener;
@@ -28,18 +30,43 @@ pub type Svc = ipc::Service;
 /// The marker every sample type carries (re-exported so services need not name iceoryx2).
 pub use iceoryx2::prelude::ZeroCopySend;
 
+/// What went wrong on the bus. iceoryx2's own error (each call has its own type) is
+/// kept as its text in `cause`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct IpcError(pub String);
+pub enum IpcError {
+    /// The instance name cannot be an iceoryx2 prefix.
+    InvalidInstance(String),
+    /// A port (publisher, subscriber, notifier, listener, node) could not be opened.
+    Open { what: &'static str, name: String, cause: String },
+    /// An operation on an open port failed.
+    Io { op: &'static str, cause: String },
+}
+
+impl IpcError {
+    /// True when the topic or service does not exist (a tool asked for something
+    /// that is not flying).
+    pub fn is_missing(&self) -> bool {
+        matches!(self, IpcError::Open { cause, .. } if cause.contains("DoesNotExist"))
+    }
+}
 
 impl core::fmt::Display for IpcError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(&self.0)
+        match self {
+            IpcError::InvalidInstance(i) => write!(f, "instance name `{i}`: use 1..32 of [A-Za-z0-9_-]"),
+            IpcError::Open { what, name, cause } => write!(f, "{what} {name}: {cause}"),
+            IpcError::Io { op, cause } => write!(f, "{op}: {cause}"),
+        }
     }
 }
 impl std::error::Error for IpcError {}
 
-fn err<E: Debug>(what: &str) -> impl FnOnce(E) -> IpcError + '_ {
-    move |e| IpcError(format!("{what}: {e:?}"))
+fn open_err<'a, E: Debug>(what: &'static str, name: &'a str) -> impl FnOnce(E) -> IpcError + 'a {
+    move |e| IpcError::Open { what, name: name.to_string(), cause: format!("{e:?}") }
+}
+
+fn io_err<E: Debug>(op: &'static str) -> impl FnOnce(E) -> IpcError {
+    move |e| IpcError::Io { op, cause: format!("{e:?}") }
 }
 
 /// The file prefix of an instance. Instance names are short ASCII words.
@@ -55,8 +82,11 @@ pub fn valid_instance(instance: &str) -> bool {
 
 /// The iceoryx2 config of an instance.
 pub fn iox_config(instance: &str) -> Result<Config, IpcError> {
+    if !valid_instance(instance) {
+        return Err(IpcError::InvalidInstance(instance.to_string()));
+    }
     let mut c = Config::default();
-    c.global.prefix = FileName::new(prefix_of(instance).as_bytes()).map_err(err("instance prefix"))?;
+    c.global.prefix = FileName::new(prefix_of(instance).as_bytes()).map_err(open_err("prefix", instance))?;
     Ok(c)
 }
 
@@ -73,12 +103,12 @@ pub struct Qos {
     pub recorder_depth: usize,
     pub consumer_depth: usize,
     pub history: usize,
-    /// Realtime: a full buffer drops its oldest sample instead of blocking.
+    /// A full buffer drops its oldest sample instead of blocking the publisher.
     pub safe_overflow: bool,
 }
 
-pub fn qos(mode: Mode, topic: &str) -> Qos {
-    let lossless = mode == Mode::Lockstep && kestrel_common::topics::DATA_TOPICS.contains(&topic);
+pub fn qos(mode: Mode, class: TopicClass) -> Qos {
+    let lossless = mode == Mode::Lockstep && class == TopicClass::Data;
     Qos {
         max_publishers: 2,
         // consumer + logger + launcher + `kestrel echo`/`topics`, with room.
@@ -90,6 +120,15 @@ pub fn qos(mode: Mode, topic: &str) -> Qos {
     }
 }
 
+/// Which buffer a subscriber asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Depth {
+    /// A real-time consumer: a few samples (it keeps up, or the newest matters).
+    Consumer,
+    /// The logger: deep enough to ride out a slow disk.
+    Recorder,
+}
+
 /// One process's connection to an instance.
 pub struct Bus {
     node: Node<Svc>,
@@ -98,18 +137,15 @@ pub struct Bus {
 
 impl Bus {
     pub fn open(instance: &str, node_name: &str, mode: Mode) -> Result<Self, IpcError> {
-        if !valid_instance(instance) {
-            return Err(IpcError(format!("instance name `{instance}`: use 1..32 of [A-Za-z0-9_-]")));
-        }
         let cfg = iox_config(instance)?;
-        let name = NodeName::new(node_name).map_err(err("node name"))?;
+        let name = NodeName::new(node_name).map_err(open_err("node name", node_name))?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&cfg)
             // Our own handler (crate::rt) decides what a signal means for a loop.
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
-            .map_err(err("create node"))?;
+            .map_err(open_err("node", node_name))?;
         Ok(Self { node, mode })
     }
 
@@ -121,14 +157,15 @@ impl Bus {
         &self.node
     }
 
-    fn pubsub<T: ZeroCopySend + Debug + Copy + 'static>(
+    fn pubsub<T: Sample>(
         &self,
-        topic: &str,
+        name: &'static str,
+        class: TopicClass,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
-        let name = ServiceName::new(topic).map_err(err("service name"))?;
-        let q = qos(self.mode, topic);
+        let svc_name = ServiceName::new(name).map_err(open_err("topic name", name))?;
+        let q = qos(self.mode, class);
         self.node
-            .service_builder(&name)
+            .service_builder(&svc_name)
             .publish_subscribe::<T>()
             .max_publishers(q.max_publishers)
             .max_subscribers(q.max_subscribers)
@@ -136,28 +173,25 @@ impl Bus {
             .history_size(q.history)
             .enable_safe_overflow(q.safe_overflow)
             .open_or_create()
-            .map_err(|e| IpcError(format!("topic {topic}: {e:?}")))
+            .map_err(open_err("topic", name))
     }
 
-    fn inbox(&self, service: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
-        let name = ServiceName::new(&format!("inbox/{service}")).map_err(err("inbox name"))?;
+    fn inbox(&self, service: ServiceKind) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
+        let name = format!("inbox/{}", service.name());
+        let svc_name = ServiceName::new(&name).map_err(open_err("inbox name", &name))?;
         self.node
-            .service_builder(&name)
+            .service_builder(&svc_name)
             .event()
             .max_notifiers(16)
             .max_listeners(2)
             .open_or_create()
-            .map_err(|e| IpcError(format!("inbox/{service}: {e:?}")))
+            .map_err(open_err("inbox", &name))
     }
 
-    /// A publisher on `topic` that wakes the given consumers' inboxes.
-    pub fn publisher<T: ZeroCopySend + Debug + Copy + Stamped + 'static>(
-        &self,
-        topic: &str,
-        wakes: &[&str],
-    ) -> Result<Pub<T>, IpcError> {
-        let svc = self.pubsub::<T>(topic)?;
-        let strategy = if qos(self.mode, topic).safe_overflow {
+    /// A publisher on `topic` that wakes the services the table says it wakes.
+    pub fn publisher<T: Sample>(&self, topic: Topic<T>) -> Result<Pub<T>, IpcError> {
+        let svc = self.pubsub::<T>(topic.name, topic.class)?;
+        let strategy = if qos(self.mode, topic.class).safe_overflow {
             BackpressureStrategy::DiscardData
         } else {
             BackpressureStrategy::RetryUntilDelivered
@@ -175,50 +209,39 @@ impl Bus {
                 }
             })
             .create()
-            .map_err(|e| IpcError(format!("publisher {topic}: {e:?}")))?;
-        let mut notifiers = Vec::with_capacity(wakes.len());
-        for w in wakes {
-            notifiers.push(
-                self.inbox(w)?.notifier_builder().create().map_err(|e| IpcError(format!("notifier inbox/{w}: {e:?}")))?,
-            );
+            .map_err(open_err("publisher", topic.name))?;
+        let mut notifiers = Vec::with_capacity(topic.wakes.len());
+        for w in topic.wakes {
+            notifiers.push(self.inbox(*w)?.notifier_builder().create().map_err(open_err("notifier", w.name()))?);
         }
         Ok(Pub { publisher, notifiers })
     }
 
-    /// A subscriber on `topic`; `recorder` asks for the deep logger buffer.
-    pub fn subscriber<T: ZeroCopySend + Debug + Copy + 'static>(
-        &self,
-        topic: &str,
-        recorder: bool,
-    ) -> Result<Sub<T>, IpcError> {
-        let svc = self.pubsub::<T>(topic)?;
-        let q = qos(self.mode, topic);
-        let depth = if recorder { q.recorder_depth } else { q.consumer_depth };
-        let subscriber = svc
-            .subscriber_builder()
-            .buffer_size(depth)
-            .create()
-            .map_err(|e| IpcError(format!("subscriber {topic}: {e:?}")))?;
+    /// A subscriber on `topic` with the buffer `depth` asks for.
+    pub fn subscriber<T: Sample>(&self, topic: Topic<T>, depth: Depth) -> Result<Sub<T>, IpcError> {
+        let svc = self.pubsub::<T>(topic.name, topic.class)?;
+        let q = qos(self.mode, topic.class);
+        let n = match depth {
+            Depth::Consumer => q.consumer_depth,
+            Depth::Recorder => q.recorder_depth,
+        };
+        let subscriber = svc.subscriber_builder().buffer_size(n).create().map_err(open_err("subscriber", topic.name))?;
         Ok(Sub { subscriber })
     }
 
     /// A tool's subscriber on an existing topic, whatever its QoS (`kestrel echo`,
     /// `kestrel topics`), with the number of publishers it has. On a lossless
     /// (lockstep) topic a slow observer slows the chain: drain it promptly.
-    pub fn observer<T: ZeroCopySend + Debug + Copy + 'static>(&self, topic: &str) -> Result<(Sub<T>, usize), IpcError> {
-        let name = ServiceName::new(topic).map_err(err("service name"))?;
+    pub fn observer<T: Sample>(&self, topic: Topic<T>) -> Result<(Sub<T>, usize), IpcError> {
+        let name = ServiceName::new(topic.name).map_err(open_err("topic name", topic.name))?;
         let svc = self
             .node
             .service_builder(&name)
             .publish_subscribe::<T>()
             .open()
-            .map_err(|e| IpcError(format!("topic {topic}: {e:?}")))?;
+            .map_err(open_err("topic", topic.name))?;
         let publishers = svc.dynamic_config().number_of_publishers();
-        let subscriber = svc
-            .subscriber_builder()
-            .buffer_size(256)
-            .create()
-            .map_err(|e| IpcError(format!("subscriber {topic}: {e:?}")))?;
+        let subscriber = svc.subscriber_builder().buffer_size(256).create().map_err(open_err("subscriber", topic.name))?;
         Ok((Sub { subscriber }, publishers))
     }
 
@@ -235,7 +258,7 @@ impl Bus {
             }
             CallbackProgression::Continue
         })
-        .map_err(err("list services"))?;
+        .map_err(io_err("list services"))?;
         out.sort();
         Ok(out)
     }
@@ -259,9 +282,8 @@ impl Bus {
     }
 
     /// This service's inbox listener.
-    pub fn inbox_listener(&self, service: &str) -> Result<Inbox, IpcError> {
-        let listener =
-            self.inbox(service)?.listener_builder().create().map_err(|e| IpcError(format!("listener inbox/{service}: {e:?}")))?;
+    pub fn inbox_listener(&self, service: ServiceKind) -> Result<Inbox, IpcError> {
+        let listener = self.inbox(service)?.listener_builder().create().map_err(open_err("listener", service.name()))?;
         Ok(Inbox { listener })
     }
 
@@ -275,7 +297,7 @@ impl Bus {
             }
             CallbackProgression::Continue
         })
-        .map_err(err("list nodes"))?;
+        .map_err(io_err("list nodes"))?;
         let n = dead.len();
         for d in dead {
             let _ = d.try_remove_stale_resources();
@@ -284,7 +306,7 @@ impl Bus {
     }
 }
 
-pub struct Pub<T: ZeroCopySend + Debug + Copy + 'static> {
+pub struct Pub<T: Sample> {
     publisher: Publisher<Svc, T, ()>,
     notifiers: Vec<Notifier<Svc>>,
 }
@@ -298,29 +320,29 @@ pub fn loans() -> u64 {
     LOANS.load(core::sync::atomic::Ordering::Relaxed)
 }
 
-impl<T: ZeroCopySend + Debug + Copy + Stamped + 'static> Pub<T> {
+impl<T: Sample> Pub<T> {
     /// Stamp pub_mono_ns, send, wake the consumers. Returns the publish time.
     pub fn send(&self, mut v: T) -> Result<u64, IpcError> {
         let now = crate::rt::mono_now_ns();
         v.header_mut().pub_mono_ns = now;
         LOANS.fetch_add(1, core::sync::atomic::Ordering::Relaxed);
-        let sample = self.publisher.loan_uninit().map_err(err("loan"))?;
-        sample.write_payload(v).send().map_err(err("send"))?;
+        let sample = self.publisher.loan_uninit().map_err(io_err("loan"))?;
+        sample.write_payload(v).send().map_err(io_err("send"))?;
         for n in &self.notifiers {
-            n.notify().map_err(err("notify"))?;
+            n.notify().map_err(io_err("notify"))?;
         }
         Ok(now)
     }
 }
 
-pub struct Sub<T: ZeroCopySend + Debug + Copy + 'static> {
+pub struct Sub<T: Sample> {
     subscriber: Subscriber<Svc, T, ()>,
 }
 
-impl<T: ZeroCopySend + Debug + Copy + 'static> Sub<T> {
+impl<T: Sample> Sub<T> {
     /// The next buffered sample, copied out of shared memory.
     pub fn try_recv(&self) -> Result<Option<T>, IpcError> {
-        Ok(self.subscriber.receive().map_err(err("receive"))?.map(|s| *s))
+        Ok(self.subscriber.receive().map_err(io_err("receive"))?.map(|s| *s))
     }
 }
 
@@ -329,15 +351,24 @@ pub struct Inbox {
 }
 
 impl Inbox {
-    /// Block until woken or `timeout`; true when woken.
+    /// Block until woken or `timeout`; true when woken. A signal that interrupts the
+    /// wait (EINTR: a SIGSTOP/SIGCONT, a debugger, a profiler) is an early return
+    /// with nothing to do, never an error: the caller's loop checks its inputs and
+    /// deadlines and waits again.
     pub fn wait(&self, timeout: Duration) -> Result<bool, IpcError> {
-        let n = self.listener.timed_wait(|_| {}, timeout).map_err(err("wait"))?;
-        Ok(n > 0)
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(n) => Ok(n > 0),
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(io_err("wait")(e)),
+        }
     }
 
     /// Consume pending wake-ups without blocking.
     pub fn drain(&self) -> Result<(), IpcError> {
-        self.listener.try_wait(|_| {}).map_err(err("try_wait"))?;
+        match self.listener.try_wait(|_| {}) {
+            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(io_err("try_wait")(e)),
+        }
         Ok(())
     }
 }

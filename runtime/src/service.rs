@@ -1,12 +1,13 @@
 //! What every service binary shares: its command line, config loading, the bus,
-//! scheduling, the status and timing topics and the launcher's start/stop. The
-//! binaries themselves only wire their step type to their topics.
+//! scheduling, the status and timing topics, the launcher's start/stop, the waiting
+//! and the typed end-of-run result. The binaries only hand their task to it.
 
+use crate::ipc::{Bus, Depth, Inbox, IpcError, Pub, Sub};
+use crate::rt::{self, mono_now_ns, SchedReport, SchedRequest};
 use kestrel_common::config::{Config, CpuSel, Mode};
-use crate::ipc::{Bus, Inbox, IpcError, Pub, Sub};
-use crate::rt::{self, SchedReport, SchedRequest};
-use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus, TimingSample};
-use kestrel_common::topics;
+use kestrel_common::results::{LoggerResult, PlantResult, ServiceResult, SteadyState};
+use kestrel_common::samples::{timing, Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus, TimingSample};
+use kestrel_common::topology::{self, Sample};
 use core::time::Duration;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -42,9 +43,51 @@ pub fn parse_mode(s: &str) -> Result<Mode, String> {
     }
 }
 
-/// A bounded wait: every loop wakes at least this often to check for stop and
-/// (DESIGN §5) to let a watchdog fire.
+/// A bounded wait: every loop wakes at least this often to check for stop and to
+/// let a watchdog fire.
 pub const WAIT_SLICE: Duration = Duration::from_millis(100);
+
+/// Tick 0 is this far after the launcher's start command, so that every service is
+/// back asleep in its wait when the first state goes out.
+pub const START_LEAD_NS: u64 = 20_000_000;
+
+/// The launcher's start, as a service sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunStart {
+    /// CLOCK_MONOTONIC ns of tick 0 (realtime mode schedules from it).
+    pub t0_mono_ns: u64,
+}
+
+/// Why a loop ended early.
+#[derive(Debug)]
+pub enum Interrupt {
+    /// The launcher said stop, or SIGTERM/SIGINT arrived.
+    Stop,
+    Ipc(IpcError),
+    /// Lockstep: the control chain sent nothing for this long (a service hangs).
+    ChainSilent { tick: u64, silent_s: u64 },
+    /// A service's own failure (e.g. the logger's file).
+    Service(Box<dyn std::error::Error + Send + Sync>),
+}
+
+impl core::fmt::Display for Interrupt {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Interrupt::Stop => f.write_str("stopped"),
+            Interrupt::Ipc(e) => write!(f, "{e}"),
+            Interrupt::ChainSilent { tick, silent_s } => {
+                write!(f, "no ctrl/actuator[{tick}] for {silent_s} s: the control chain is not answering")
+            }
+            Interrupt::Service(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl From<IpcError> for Interrupt {
+    fn from(e: IpcError) -> Self {
+        Interrupt::Ipc(e)
+    }
+}
 
 pub struct ServiceRuntime {
     pub kind: ServiceKind,
@@ -64,20 +107,9 @@ pub struct ServiceRuntime {
     state: ServiceState,
     stop_seen: bool,
     last_status_ns: u64,
-}
-
-/// Why a loop ended early.
-#[derive(Debug)]
-pub enum Interrupt {
-    /// The launcher said stop, or SIGTERM/SIGINT arrived.
-    Stop,
-    Ipc(IpcError),
-}
-
-impl From<IpcError> for Interrupt {
-    fn from(e: IpcError) -> Self {
-        Interrupt::Ipc(e)
-    }
+    start: Option<RunStart>,
+    plant_result: Option<PlantResult>,
+    logger_result: Option<LoggerResult>,
 }
 
 impl ServiceRuntime {
@@ -105,10 +137,10 @@ impl ServiceRuntime {
             ExitCode::from(1)
         };
         let bus = Bus::open(&args.instance, name, cfg.run.mode).map_err(fail)?;
-        let status = bus.publisher::<ServiceStatus>(&topics::status_topic(name), &[]).map_err(fail)?;
-        let timing = bus.publisher::<TimingSample>(&topics::timing_topic(name), &[]).map_err(fail)?;
-        let control = bus.subscriber::<RunControl>(topics::LAUNCHER_CONTROL, false).map_err(fail)?;
-        let inbox = bus.inbox_listener(name).map_err(fail)?;
+        let status = bus.publisher(topology::status(kind)).map_err(fail)?;
+        let timing = bus.publisher(topology::timing(kind)).map_err(fail)?;
+        let control = bus.subscriber(topology::LAUNCHER_CONTROL, Depth::Consumer).map_err(fail)?;
+        let inbox = bus.inbox_listener(kind).map_err(fail)?;
 
         let sched = apply_sched(kind, &cfg);
         for p in &sched.problems {
@@ -131,6 +163,9 @@ impl ServiceRuntime {
             state: ServiceState::Starting,
             stop_seen: false,
             last_status_ns: 0,
+            start: None,
+            plant_result: None,
+            logger_result: None,
         };
         if !me.sched.problems.is_empty() && me.cfg.sched.require_rt {
             eprintln!("{name}: error: sched.require_rt = true and the OS refused a setting");
@@ -201,6 +236,58 @@ impl ServiceRuntime {
         let _ = self.timing.send(t);
     }
 
+    /// Publish one output of a cycle with its timing sample. In realtime an output of
+    /// tick k published after t_k+1 is a deadline miss for this service, counted the
+    /// same way the plant counts a late actuator.
+    pub fn publish_output<O: Sample>(
+        &mut self,
+        out: &Pub<O>,
+        o: O,
+        intended_ns: u64,
+        wake_ns: u64,
+        compute_start_ns: u64,
+    ) -> Result<(), Interrupt> {
+        let c1 = mono_now_ns();
+        let t_pub = out.send(o)?;
+        self.cycles += 1;
+        let h = *o.header();
+        let mut status = 0;
+        if self.deadline_ns(h.seq).is_some_and(|d| t_pub > d) {
+            self.deadline_misses += 1;
+            status = timing::DEADLINE_MISS;
+        }
+        self.publish_timing(TimingSample {
+            header: h,
+            status,
+            intended_ns,
+            wake_ns,
+            compute_ns: c1 - compute_start_ns,
+            publish_ns: t_pub,
+            ..Default::default()
+        });
+        Ok(())
+    }
+
+    /// Realtime: the deadline of tick k's outputs, t_k+1 on CLOCK_MONOTONIC. None in
+    /// lockstep (nothing is late) and before the start.
+    pub fn deadline_ns(&self, k: u64) -> Option<u64> {
+        match (self.mode(), self.start) {
+            (Mode::Realtime, Some(s)) => Some(s.t0_mono_ns + (k + 1) * self.cfg.dt_ns()),
+            _ => None,
+        }
+    }
+
+    /// Block on the inbox until woken, until `until_ns` (CLOCK_MONOTONIC), or for
+    /// [`WAIT_SLICE`] at most; true when woken. A signal that cuts the wait short is
+    /// not an error.
+    pub fn wait_until(&self, until_ns: Option<u64>) -> Result<bool, Interrupt> {
+        let slice = match until_ns {
+            Some(t) => Duration::from_nanos(t.saturating_sub(mono_now_ns())).min(WAIT_SLICE),
+            None => WAIT_SLICE,
+        };
+        Ok(self.inbox.wait(slice)?)
+    }
+
     /// Non-blocking look at the launcher's word; Err(Stop) once stop was said or a
     /// termination signal arrived.
     pub fn check_stop(&mut self) -> Result<Option<RunControl>, Interrupt> {
@@ -222,64 +309,97 @@ impl ServiceRuntime {
 
     /// Report Ready — call it after every port of the service exists, so that no
     /// sample of tick 0 can go out before its subscriber — and wait for the start.
-    pub fn wait_start(&mut self) -> Result<RunControl, Interrupt> {
+    pub fn wait_start(&mut self) -> Result<RunStart, Interrupt> {
         self.set_state(ServiceState::Ready);
         loop {
             if let Some(c) = self.check_stop()? {
                 if c.command == RunCommand::Start as u32 {
+                    let now = mono_now_ns();
+                    // Tick 0 at the launcher's t0 when it is still ahead, else a lead from now.
+                    let t0_mono_ns = if c.t0_mono_ns > now { c.t0_mono_ns } else { now + START_LEAD_NS };
+                    let s = RunStart { t0_mono_ns };
+                    self.start = Some(s);
                     self.set_state(ServiceState::Running);
-                    return Ok(c);
+                    return Ok(s);
                 }
             }
-            self.inbox.wait(WAIT_SLICE)?;
+            self.wait_until(None)?;
         }
     }
 
-    /// Write this service's results, if the launcher asked for them. Every result
-    /// carries the steady-state allocation count.
-    pub fn write_result(&mut self, v: &serde_json::Value) {
+    /// The plant's own end-of-run figures, written with the result.
+    pub fn set_plant_result(&mut self, r: PlantResult) {
+        self.plant_result = Some(r);
+    }
+
+    /// The logger's own end-of-run figures, written with the result.
+    pub fn set_logger_result(&mut self, r: LoggerResult) {
+        self.logger_result = Some(r);
+    }
+
+    /// This service's typed result, with the steady-state allocation count.
+    fn result(&mut self) -> ServiceResult {
         self.steady_allocs.freeze(self.cycles);
-        let mut v = v.clone();
-        if let serde_json::Value::Object(m) = &mut v {
-            let ss = match self.steady_allocs.report(self.cycles) {
-                Some(r) => serde_json::json!({
-                    "cycles": r.cycles, "allocations": r.allocations,
-                    "iceoryx2_loans": r.iceoryx2_loans, "own_allocations": r.own(),
-                }),
-                None => serde_json::json!({"cycles": 0}),
-            };
-            m.insert("steady_state".into(), ss);
-        }
-        if let Some(p) = &self.args.result {
-            let tmp = p.with_extension("tmp");
-            let text = serde_json::to_string_pretty(&v).unwrap_or_default();
-            // Write then rename: a reader never sees half a file.
-            if std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, p)).is_err() {
-                eprintln!("{}: cannot write {}", self.name(), p.display());
-            }
+        ServiceResult {
+            service: self.name().to_string(),
+            cycles: self.cycles,
+            deadline_misses: self.deadline_misses,
+            steady_state: self.steady_allocs.report(self.cycles).map(|r| SteadyState {
+                cycles: r.cycles,
+                allocations: r.allocations,
+                iceoryx2_loans: r.iceoryx2_loans,
+                own_allocations: r.own(),
+            }),
+            plant: self.plant_result.take(),
+            logger: self.logger_result.take(),
         }
     }
 
-    /// End the run: final status, exit code. A service that wrote no result of its
-    /// own gets the common one (cycles, allocations).
+    /// Write the result where the launcher asked for it: write then rename, so a
+    /// reader never sees half a file.
+    fn write_result(&mut self) {
+        let r = self.result();
+        let Some(p) = &self.args.result else { return };
+        let tmp = p.with_extension("tmp");
+        let written = serde_json::to_string_pretty(&r)
+            .map_err(|e| e.to_string())
+            .and_then(|text| std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, p)).map_err(|e| e.to_string()));
+        if let Err(e) = written {
+            eprintln!("{}: cannot write {}: {e}", self.name(), p.display());
+        }
+    }
+
+    /// End the run: the result, the final status, the exit code.
     pub fn finish(mut self, outcome: Result<(), Interrupt>) -> ExitCode {
-        self.steady_allocs.freeze(self.cycles);
-        if let Some(p) = &self.args.result {
-            if !p.exists() {
-                self.write_result(&serde_json::json!({"cycles": self.cycles}));
-            }
-        }
+        self.write_result();
         match outcome {
             Ok(()) | Err(Interrupt::Stop) => {
                 self.set_state(ServiceState::Done);
                 ExitCode::SUCCESS
             }
-            Err(Interrupt::Ipc(e)) => {
+            Err(e) => {
                 eprintln!("{}: error: {e}", self.name());
                 self.set_state(ServiceState::Failed);
                 ExitCode::from(1)
             }
         }
+    }
+}
+
+/// The CPU "auto" gives a real-time service: the real-time services share the CPUs
+/// the rule of [`rt::auto_cpu`] gives them.
+pub fn auto_cpu_of(kind: ServiceKind) -> usize {
+    rt::auto_cpu(kind as usize, ServiceKind::REALTIME.len())
+}
+
+/// The CPU a service's config asks for, with "auto" resolved; None: a
+/// normal-priority service on "auto" is left to the kernel's balancing.
+pub fn cpu_of(kind: ServiceKind, cfg: &Config) -> Option<usize> {
+    let me = cfg.sched.of(kind);
+    match &me.cpu {
+        CpuSel::Index(i) => Some(*i),
+        CpuSel::Name(_) if me.priority.is_some() => Some(auto_cpu_of(kind)),
+        CpuSel::Name(_) => None,
     }
 }
 
@@ -292,59 +412,12 @@ fn apply_sched(kind: ServiceKind, cfg: &Config) -> SchedReport {
         Mode::Lockstep if s.fifo_in_lockstep => me.priority,
         Mode::Lockstep => None,
     };
-    let cpu = match &me.cpu {
-        CpuSel::Index(i) => Some(*i),
-        // "auto": real-time services share the CPUs the rule gives them; a
-        // normal-priority service is left to the kernel's balancing.
-        CpuSel::Name(_) if me.priority.is_some() => Some(rt::auto_cpu(kind as usize, 4)),
-        CpuSel::Name(_) => None,
-    };
     rt::apply(&SchedRequest {
-        cpu,
+        cpu: cpu_of(kind, cfg),
         fifo_priority: fifo,
         mlockall: s.mlockall,
         prefault_stack_bytes: s.prefault_stack_kib * 1024,
     })
-}
-
-/// The loop of a one-input, one-output service (the rig driver, the position
-/// controller): wait on the inbox, step every buffered input, publish its output with
-/// a timing sample, until stopped.
-pub fn run_pipe<I, O>(
-    rt: &mut ServiceRuntime,
-    input_topic: &str,
-    output_topic: &str,
-    mut step: impl FnMut(&I) -> O,
-) -> Result<(), Interrupt>
-where
-    I: iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + Copy + kestrel_common::samples::Stamped + 'static,
-    O: iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + Copy + kestrel_common::samples::Stamped + 'static,
-{
-    let sub = rt.bus.subscriber::<I>(input_topic, false)?;
-    let out = rt.bus.publisher::<O>(output_topic, topics::wakes(output_topic))?;
-    rt.wait_start()?;
-    loop {
-        rt.inbox.wait(WAIT_SLICE)?;
-        let wake = rt::mono_now_ns();
-        while let Some(s) = sub.try_recv()? {
-            let c0 = rt::mono_now_ns();
-            let o = step(&s);
-            let c1 = rt::mono_now_ns();
-            let t_pub = out.send(o)?;
-            rt.cycles += 1;
-            let h = *s.header();
-            rt.publish_timing(TimingSample {
-                header: h,
-                intended_ns: h.pub_mono_ns,
-                wake_ns: wake,
-                compute_ns: c1 - c0,
-                publish_ns: t_pub,
-                ..Default::default()
-            });
-        }
-        rt.tick_status(wake);
-        rt.check_stop()?;
-    }
 }
 
 /// The bad-input checks every service binary's tests run (exit 2, the file named,

@@ -2,8 +2,9 @@
 
 use kestrel_runtime::alloc_count::{allocations, CountingAllocator};
 use kestrel_common::config::Mode;
-use kestrel_runtime::ipc::Bus;
-use kestrel_common::samples::RigState;
+use kestrel_common::samples::{RigState, ServiceKind};
+use kestrel_common::topology::{self, Producer, Topic, TopicClass};
+use kestrel_runtime::ipc::{Bus, Depth};
 use std::time::Duration;
 
 #[global_allocator]
@@ -19,16 +20,18 @@ fn count<R>(f: impl FnOnce() -> R) -> (u64, R) {
 fn send_receive_notify_wait_allocate_nothing() {
     let inst = format!("alloc{}", std::process::id());
     let bus = Bus::open(&inst, "t", Mode::Lockstep).unwrap();
-    let p = bus.publisher::<RigState>("rig/state", &["rig"]).unwrap();
-    let s = bus.subscriber::<RigState>("rig/state", false).unwrap();
-    let inbox = bus.inbox_listener("rig").unwrap();
+    let p = bus.publisher(topology::RIG_STATE).unwrap();
+    let s = bus.subscriber(topology::RIG_STATE, Depth::Consumer).unwrap();
+    let inbox = bus.inbox_listener(ServiceKind::Rig).unwrap();
     for _ in 0..100 {
         p.send(RigState::default()).unwrap();
         inbox.wait(Duration::from_millis(10)).unwrap();
         s.try_recv().unwrap();
     }
-    let p2 = bus.publisher::<RigState>("x/quiet", &[]).unwrap();
-    let _s2 = bus.subscriber::<RigState>("x/quiet", false).unwrap();
+    // A topic that wakes no one: a send without a notify.
+    const QUIET: Topic<RigState> = Topic::new("x/quiet", Producer::Service(ServiceKind::Plant), &[], TopicClass::Data, false);
+    let p2 = bus.publisher(QUIET).unwrap();
+    let _s2 = bus.subscriber(QUIET, Depth::Consumer).unwrap();
     for _ in 0..10 { p2.send(RigState::default()).unwrap(); _s2.try_recv().unwrap(); }
     let (a_quiet, _) = count(|| p2.send(RigState::default()).unwrap());
     println!("send without notify: {a_quiet}");

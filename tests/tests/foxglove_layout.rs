@@ -1,18 +1,20 @@
 //! config/foxglove-layout.json only plots fields that the logged schemas have.
 
-use kestrel_common::samples::*;
-use kestrel_common::topics;
+use kestrel_common::topology::{self, Sample, Topic, TopicVisitor};
 
+/// The field list of a logged topic's schema, from the topology table.
 fn fields_of(topic: &str) -> &'static str {
-    match topic {
-        topics::RIG_STATE => RigState::FIELDS,
-        topics::NAV_POSITION => NavPosition::FIELDS,
-        topics::PLANT_TRUTH => PlantTruth::FIELDS,
-        topics::IMU_SAMPLE => ImuSample::FIELDS,
-        topics::ATTITUDE_SETPOINT => AttitudeSetpoint::FIELDS,
-        topics::ACTUATOR => ActuatorCommand::FIELDS,
-        t if t.starts_with(topics::DIAG_TIMING_PREFIX) => TimingSample::FIELDS,
-        other => panic!("the layout names topic {other}, which the logger does not record"),
+    struct Fields(Option<(&'static str, bool)>);
+    impl TopicVisitor for Fields {
+        fn visit<T: Sample>(&mut self, t: Topic<T>) {
+            self.0 = Some((T::FIELDS, t.logged));
+        }
+    }
+    let mut f = Fields(None);
+    topology::visit_named(topic, &mut f);
+    match f.0 {
+        Some((fields, true)) => fields,
+        _ => panic!("the layout names topic {topic}, which the logger does not record"),
     }
 }
 

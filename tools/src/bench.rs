@@ -9,14 +9,18 @@ use hdrhistogram::Histogram;
 use kestrel_common::config::{Config, Mode};
 use kestrel_runtime::ipc::Bus;
 use kestrel_runtime::rt::{self, mono_now_ns, SchedRequest};
-use kestrel_common::samples::RigState;
+use kestrel_common::samples::{RigState, ServiceKind};
+use kestrel_common::topology::{Producer, Topic, TopicClass};
+use kestrel_runtime::ipc::Depth;
 use serde_json::json;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-const PING: &str = "bench/ping";
-const PONG: &str = "bench/pong";
+// The ping-pong's own topics, in an instance of their own: the parent plays the
+// plant (the time master), the echo the attitude service.
+const PING: Topic<RigState> = Topic::new("bench/ping", Producer::Service(ServiceKind::Plant), &[ServiceKind::Attitude], TopicClass::Data, false);
+const PONG: Topic<RigState> = Topic::new("bench/pong", Producer::Service(ServiceKind::Attitude), &[ServiceKind::Plant], TopicClass::Data, false);
 
 /// The echo side of the ping-pong (a hidden subcommand, run as a child process):
 /// pinned and prioritised like the attitude service.
@@ -24,9 +28,9 @@ pub fn pingpong_echo(instance: &str, cpu: Option<usize>, priority: Option<i32>) 
     rt::install_termination_handler();
     rt::die_with_parent();
     let bus = Bus::open(instance, "echo", Mode::Realtime).map_err(|e| e.to_string())?;
-    let ping = bus.subscriber::<RigState>(PING, false).map_err(|e| e.to_string())?;
-    let pong = bus.publisher::<RigState>(PONG, &["bench_parent"]).map_err(|e| e.to_string())?;
-    let inbox = bus.inbox_listener("bench_echo").map_err(|e| e.to_string())?;
+    let ping = bus.subscriber(PING, Depth::Consumer).map_err(|e| e.to_string())?;
+    let pong = bus.publisher(PONG).map_err(|e| e.to_string())?;
+    let inbox = bus.inbox_listener(ServiceKind::Attitude).map_err(|e| e.to_string())?;
     let r = rt::apply(&SchedRequest { cpu, fifo_priority: priority, mlockall: true, prefault_stack_bytes: 64 * 1024 });
     for p in &r.problems {
         eprintln!("echo: scheduling: {p}");
@@ -47,7 +51,7 @@ pub fn pingpong_echo(instance: &str, cpu: Option<usize>, priority: Option<i32>) 
 fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
     let instance = format!("b{}", std::process::id());
     let _ = Bus::cleanup_dead_nodes(&instance);
-    let cpu = Some(rt::auto_cpu(0, 4));
+    let cpu = Some(kestrel_runtime::service::auto_cpu_of(ServiceKind::Plant));
     let (p_prio, e_prio) = (cfg.sched.plant.priority, cfg.sched.attitude.priority);
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let mut cmd = Command::new(exe);
@@ -67,14 +71,14 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
     let h = std::thread::scope(|s| {
         s.spawn(move || -> Result<Histogram<u64>, String> {
             let bus = Bus::open(&inst, "parent", Mode::Realtime).map_err(|e| e.to_string())?;
-            let ping = bus.publisher::<RigState>(PING, &["bench_echo"]).map_err(|e| e.to_string())?;
-            let pong = bus.subscriber::<RigState>(PONG, false).map_err(|e| e.to_string())?;
-            let inbox = bus.inbox_listener("bench_parent").map_err(|e| e.to_string())?;
+            let ping = bus.publisher(PING).map_err(|e| e.to_string())?;
+            let pong = bus.subscriber(PONG, Depth::Consumer).map_err(|e| e.to_string())?;
+            let inbox = bus.inbox_listener(ServiceKind::Plant).map_err(|e| e.to_string())?;
             let r = rt::apply(&SchedRequest { cpu, fifo_priority: p_prio, mlockall: true, prefault_stack_bytes: 64 * 1024 });
             for p in &r.problems {
                 eprintln!("bench: scheduling: {p}");
             }
-            let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3).map_err(|e| e.to_string())?;
+            let mut h = kestrel_runtime::latency_histogram();
             std::thread::sleep(Duration::from_millis(200)); // the echo connects
             let t0 = mono_now_ns() + 10_000_000;
             let mut k = 0;

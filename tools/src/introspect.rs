@@ -2,22 +2,22 @@
 //! topology, in the manner of `ros2 topic hz` / `ros2 topic echo`.
 
 use kestrel_common::config::Mode;
-use kestrel_runtime::ipc::{Bus, ZeroCopySend};
 use kestrel_common::samples::*;
-use kestrel_common::topics;
-use std::fmt::Debug;
+use kestrel_common::topology::{self, Sample, Topic, TopicVisitor};
+use crate::CliError;
+use kestrel_runtime::ipc::Bus;
 use std::time::{Duration, Instant};
 
 /// The instance to look at: the one given, or the only one on this machine.
-pub fn pick_instance(given: Option<String>) -> Result<String, String> {
+pub fn pick_instance(given: Option<String>) -> Result<String, CliError> {
     if let Some(i) = given {
         return Ok(i);
     }
     let all = Bus::instances();
     match all.as_slice() {
         [one] => Ok(one.clone()),
-        [] => Err("no Kestrel topology is running (no kst_* files in /dev/shm)".into()),
-        many => Err(format!("several instances exist ({}); pick one with --instance", many.join(", "))),
+        [] => Err(CliError::Failed("no Kestrel topology is running (no kst_* files in /dev/shm)".into())),
+        many => Err(CliError::Failed(format!("several instances exist ({}); pick one with --instance", many.join(", ")))),
     }
 }
 
@@ -32,18 +32,17 @@ pub struct TopicStats {
     pub last: Option<String>,
 }
 
-fn observe<T: ZeroCopySend + Debug + Copy + Stamped + 'static>(
+fn observe<T: Sample>(
     bus: &Bus,
-    topic: &str,
-    type_name: &'static str,
+    topic: Topic<T>,
     window: Duration,
     mut each: impl FnMut(&T),
-) -> Result<TopicStats, String> {
-    let (sub, publishers) = bus.observer::<T>(topic).map_err(|e| e.to_string())?;
+) -> Result<TopicStats, CliError> {
+    let (sub, publishers) = bus.observer(topic)?;
     let t0 = Instant::now();
     let (mut count, mut first_ns, mut last_ns, mut last) = (0u64, None, 0u64, None);
     while t0.elapsed() < window {
-        while let Some(s) = sub.try_recv().map_err(|e| e.to_string())? {
+        while let Some(s) = sub.try_recv()? {
             let t = s.header().pub_mono_ns;
             first_ns.get_or_insert(t);
             last_ns = t;
@@ -56,8 +55,8 @@ fn observe<T: ZeroCopySend + Debug + Copy + Stamped + 'static>(
     }
     let span_s = first_ns.map_or(0.0, |f| (last_ns.saturating_sub(f)) as f64 * 1e-9);
     Ok(TopicStats {
-        topic: topic.to_string(),
-        type_name,
+        topic: topic.name.to_string(),
+        type_name: topology::type_name(T::SCHEMA_NAME),
         publishers,
         count,
         rate_hz: if count > 1 && span_s > 0.0 { (count - 1) as f64 / span_s } else { 0.0 },
@@ -66,44 +65,68 @@ fn observe<T: ZeroCopySend + Debug + Copy + Stamped + 'static>(
     })
 }
 
-/// Run `f` with the sample type of `topic`.
-macro_rules! with_type {
-    ($topic:expr, $f:ident, $($arg:expr),*) => {{
-        let t: &str = $topic;
-        match t {
-            topics::RIG_STATE => $f::<RigState>($($arg,)* "RigState"),
-            topics::NAV_POSITION => $f::<NavPosition>($($arg,)* "NavPosition"),
-            topics::PLANT_TRUTH => $f::<PlantTruth>($($arg,)* "PlantTruth"),
-            topics::IMU_SAMPLE => $f::<ImuSample>($($arg,)* "ImuSample"),
-            topics::ATTITUDE_SETPOINT => $f::<AttitudeSetpoint>($($arg,)* "AttitudeSetpoint"),
-            topics::ACTUATOR => $f::<ActuatorCommand>($($arg,)* "ActuatorCommand"),
-            topics::LAUNCHER_CONTROL => $f::<RunControl>($($arg,)* "RunControl"),
-            t if t.starts_with(topics::DIAG_TIMING_PREFIX) => $f::<TimingSample>($($arg,)* "TimingSample"),
-            t if t.starts_with("diag/status/") => $f::<ServiceStatus>($($arg,)* "ServiceStatus"),
-            other => Err(format!("unknown topic `{other}` (see `kestrel topics`)")),
-        }
-    }};
+/// The error for a topic the table does not have, listing the ones it has.
+fn unknown_topic(name: &str) -> CliError {
+    let known: Vec<&str> = topology::topic_infos().iter().map(|t| t.name).collect();
+    CliError::Input(format!("unknown topic `{name}`; the topics are: {}", known.join(", ")))
 }
 
-fn stats_of<T: ZeroCopySend + Debug + Copy + Stamped + 'static>(
-    bus: &Bus,
-    topic: &str,
+/// Ok when the topology table has a topic of that name; else the list of those it has.
+pub fn known_topic(name: &str) -> Result<(), CliError> {
+    if topology::topic_infos().iter().any(|t| t.name == name) {
+        Ok(())
+    } else {
+        Err(unknown_topic(name))
+    }
+}
+
+/// Watches one topic (whatever its type) for a window, optionally printing samples.
+struct Watch<'a> {
+    bus: &'a Bus,
     window: Duration,
-    type_name: &'static str,
-) -> Result<TopicStats, String> {
-    observe::<T>(bus, topic, type_name, window, |_| {})
+    /// Print at most this many samples a second (None: print nothing).
+    print_hz: Option<f64>,
+    out: Option<Result<TopicStats, CliError>>,
+}
+
+impl TopicVisitor for Watch<'_> {
+    fn visit<T: Sample>(&mut self, topic: Topic<T>) {
+        let Some(max_hz) = self.print_hz else {
+            self.out = Some(observe(self.bus, topic, self.window, |_| {}));
+            return;
+        };
+        let min_gap = if max_hz > 0.0 { Duration::from_secs_f64(1.0 / max_hz) } else { Duration::ZERO };
+        let mut last_print: Option<Instant> = None;
+        self.out = Some(observe(self.bus, topic, self.window, |s: &T| {
+            if last_print.is_none_or(|t| t.elapsed() >= min_gap) {
+                use std::io::Write;
+                // A closed pipe (`| head`) just ends the printing.
+                let _ = writeln!(std::io::stdout().lock(), "{s:#?}\n---");
+                last_print = Some(Instant::now());
+            }
+        }));
+    }
+}
+
+fn watch(bus: &Bus, topic: &str, window: Duration, print_hz: Option<f64>) -> Result<TopicStats, CliError> {
+    let mut w = Watch { bus, window, print_hz, out: None };
+    if !topology::visit_named(topic, &mut w) {
+        return Err(unknown_topic(topic));
+    }
+    w.out.unwrap_or_else(|| Err(unknown_topic(topic)))
 }
 
 /// Every topic of the instance, with its rate over `window`.
-pub fn topics(instance: &str, window: Duration) -> Result<Vec<TopicStats>, String> {
-    let names = Bus::list_topics(instance).map_err(|e| e.to_string())?;
+pub fn topics(instance: &str, window: Duration) -> Result<Vec<TopicStats>, CliError> {
+    let names = Bus::list_topics(instance)?;
     if names.is_empty() {
-        return Err(format!("instance `{instance}` has no topics"));
+        return Err(CliError::Failed(format!("instance `{instance}` has no topics")));
     }
-    let bus = Bus::open(instance, "kestrel-topics", Mode::Lockstep).map_err(|e| e.to_string())?;
+    let bus = Bus::open(instance, "kestrel-topics", Mode::Lockstep)?;
     let mut out = Vec::new();
-    for n in names.iter().filter(|n| !n.starts_with("bench/")) {
-        out.push(with_type!(n.as_str(), stats_of, &bus, n, window)?);
+    // Only the table's topics: anything else (a bench's ping-pong) has no known type.
+    for n in names.iter().filter(|n| topology::topic_infos().iter().any(|t| t.name == n.as_str())) {
+        out.push(watch(&bus, n, window, None)?);
     }
     Ok(out)
 }
@@ -118,58 +141,40 @@ pub fn human_topics(stats: &[TopicStats]) -> String {
     s
 }
 
-fn echo_of<T: ZeroCopySend + Debug + Copy + Stamped + 'static>(
-    bus: &Bus,
-    topic: &str,
-    window: Duration,
-    max_hz: f64,
-    type_name: &'static str,
-) -> Result<TopicStats, String> {
-    let min_gap = if max_hz > 0.0 { Duration::from_secs_f64(1.0 / max_hz) } else { Duration::ZERO };
-    let mut last_print: Option<Instant> = None;
-    observe::<T>(bus, topic, type_name, window, |s| {
-        if last_print.is_none_or(|t| t.elapsed() >= min_gap) {
-            use std::io::Write;
-            // A closed pipe (`| head`) just ends the printing.
-            let _ = writeln!(std::io::stdout().lock(), "{s:#?}\n---");
-            last_print = Some(Instant::now());
-        }
-    })
-}
-
 /// Print the samples of `topic` (at most `max_hz` a second) for `window`.
-pub fn echo(instance: &str, topic: &str, window: Duration, max_hz: f64) -> Result<TopicStats, String> {
-    let bus = Bus::open(instance, "kestrel-echo", Mode::Lockstep).map_err(|e| e.to_string())?;
-    with_type!(topic, echo_of, &bus, topic, window, max_hz)
+pub fn echo(instance: &str, topic: &str, window: Duration, max_hz: f64) -> Result<TopicStats, CliError> {
+    known_topic(topic)?;
+    let bus = Bus::open(instance, "kestrel-echo", Mode::Lockstep)?;
+    watch(&bus, topic, window, Some(max_hz))
 }
 
 /// The four services' diag/timing samples of a live topology over `window`.
-pub fn collect_timing(instance: &str, window: Duration) -> Result<std::collections::HashMap<String, Vec<TimingSample>>, String> {
-    let bus = Bus::open(instance, "kestrel-jitter", Mode::Lockstep).map_err(|e| e.to_string())?;
+pub fn collect_timing(instance: &str, window: Duration) -> Result<std::collections::HashMap<String, Vec<TimingSample>>, CliError> {
+    let bus = Bus::open(instance, "kestrel-jitter", Mode::Lockstep)?;
     let mut out = std::collections::HashMap::new();
     let mut subs = Vec::new();
-    for s in ["plant", "rig", "position", "attitude"] {
-        let t = topics::timing_topic(s);
-        let (sub, _) = bus.observer::<TimingSample>(&t).map_err(|e| e.to_string())?;
-        subs.push((t, sub));
+    for k in ServiceKind::REALTIME {
+        let t = topology::timing(k);
+        let (sub, _) = bus.observer(t)?;
+        subs.push((t.name.to_string(), sub));
     }
     let t0 = Instant::now();
     while t0.elapsed() < window {
         for (t, sub) in &subs {
-            while let Some(s) = sub.try_recv().map_err(|e| e.to_string())? {
+            while let Some(s) = sub.try_recv()? {
                 out.entry(t.clone()).or_insert_with(Vec::new).push(s);
             }
         }
         std::thread::sleep(Duration::from_millis(2));
     }
     if out.values().all(|v| v.is_empty()) {
-        return Err(format!("no timing samples from instance `{instance}` in {window:?}: is it flying?"));
+        return Err(CliError::Failed(format!("no timing samples from instance `{instance}` in {window:?}: is it flying?")));
     }
     Ok(out)
 }
 
 /// The tick period from the plant's consecutive stamps (the smallest positive step).
 pub fn tick_period_ns(timing: &std::collections::HashMap<String, Vec<TimingSample>>) -> Option<u64> {
-    let p = timing.get("diag/timing/plant")?;
+    let p = timing.get(topology::timing(ServiceKind::Plant).name)?;
     p.windows(2).filter_map(|w| w[1].header.stamp_ns.checked_sub(w[0].header.stamp_ns)).filter(|d| *d > 0).min()
 }

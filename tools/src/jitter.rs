@@ -8,7 +8,8 @@
 use hdrhistogram::Histogram;
 use kestrel_runtime::rt::{self, mono_now_ns, SchedRequest};
 use kestrel_common::samples::{timing as timing_status, TimingSample};
-use kestrel_common::topics::DIAG_TIMING_PREFIX;
+use kestrel_common::samples::ServiceKind;
+use kestrel_common::topology;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::fmt::Write as _;
@@ -17,8 +18,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The services of the topology in chain order; any other timing stream comes after.
-const SERVICE_ORDER: [&str; 4] = ["plant", "rig", "position", "attitude"];
 
 /// The probe never sleeps less than this per cycle: below it a `SCHED_FIFO` thread
 /// whose deadlines are always already past would effectively spin.
@@ -27,7 +26,7 @@ pub const PROBE_MIN_PERIOD_NS: u64 = 100_000;
 pub const PROBE_MAX_NS: u64 = 60_000_000_000;
 
 fn new_hist() -> Histogram<u64> {
-    Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid histogram bounds")
+    kestrel_runtime::latency_histogram()
 }
 
 fn us(ns: f64) -> f64 {
@@ -110,13 +109,15 @@ pub struct JitterReport {
     pub services: Vec<ServiceJitter>,
 }
 
+/// The service whose diag/timing topic this is (the topic itself if none).
 fn service_name(topic: &str) -> &str {
-    topic.strip_prefix(DIAG_TIMING_PREFIX).unwrap_or(topic)
+    ServiceKind::ALL.iter().find(|k| topology::timing(**k).name == topic).map_or(topic, |k| k.name())
 }
 
 /// The timing streams keyed by service name, each sorted by tick, in chain order.
 fn ordered(timing: &HashMap<String, Vec<TimingSample>>) -> Vec<(&str, Vec<TimingSample>)> {
-    let rank = |n: &str| SERVICE_ORDER.iter().position(|s| *s == n).unwrap_or(SERVICE_ORDER.len());
+    // The services in chain order (the table's); any other timing stream comes after.
+    let rank = |n: &str| ServiceKind::ALL.iter().position(|s| s.name() == n).unwrap_or(ServiceKind::ALL.len());
     let mut v: Vec<(&str, Vec<TimingSample>)> = timing
         .iter()
         .map(|(t, s)| {
@@ -622,7 +623,7 @@ mod tests {
     }
 
     fn timing(streams: Vec<(&str, Vec<TimingSample>)>) -> HashMap<String, Vec<TimingSample>> {
-        streams.into_iter().map(|(n, s)| (format!("{DIAG_TIMING_PREFIX}{n}"), s)).collect()
+        streams.into_iter().map(|(n, s)| (format!("diag/timing/{n}"), s)).collect()
     }
 
     #[test]

@@ -6,12 +6,13 @@
 //! reaped; and the instance's iceoryx2 resources are cleaned up, including those a
 //! SIGKILLed process of an earlier run left behind.
 
-use crate::summary::{IpcSummary, LatencyUs, RunSummary};
+use crate::summary::{IpcSummary, RunSummary};
 use kestrel_common::config::{Config, Mode};
-use kestrel_runtime::ipc::{prefix_of, Bus, Sub};
-use kestrel_runtime::rt;
+use kestrel_common::results::ServiceResult;
 use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus};
-use kestrel_common::topics;
+use kestrel_common::topology;
+use kestrel_runtime::ipc::{prefix_of, Bus, Depth, Sub};
+use kestrel_runtime::rt;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -89,16 +90,17 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         return Err(UpError::Failed(format!("instance `{instance}` is already running; pick another --instance"), None));
     }
     rt::install_termination_handler();
+    eprintln!(
+        "kestrel up: instance `{instance}`, {} mode (watch it live: kestrel topics --instance {instance})",
+        mode.as_str()
+    );
 
     let bus = Bus::open(&instance, "launcher", mode).map_err(|e| UpError::Failed(e.to_string(), None))?;
-    let control = bus
-        .publisher::<RunControl>(topics::LAUNCHER_CONTROL, topics::wakes(topics::LAUNCHER_CONTROL))
-        .map_err(|e| UpError::Failed(e.to_string(), None))?;
+    let control = bus.publisher(topology::LAUNCHER_CONTROL).map_err(|e| UpError::Failed(e.to_string(), None))?;
     let mut status_subs: Vec<Sub<ServiceStatus>> = Vec::new();
     for k in ServiceKind::ALL {
         status_subs.push(
-            bus.subscriber::<ServiceStatus>(&topics::status_topic(k.name()), false)
-                .map_err(|e| UpError::Failed(e.to_string(), None))?,
+            bus.subscriber(topology::status(k), Depth::Consumer).map_err(|e| UpError::Failed(e.to_string(), None))?,
         );
     }
 
@@ -111,15 +113,12 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             }
         }
     }
-    let results = std::env::temp_dir().join(format!("kestrel-{instance}-{}", std::process::id()));
-    std::fs::create_dir_all(&results).map_err(|e| UpError::Failed(format!("{}: {e}", results.display()), None))?;
-    let result_of = |k: ServiceKind| results.join(format!("{}.json", k.name()));
+    let results_dir = std::env::temp_dir().join(format!("kestrel-{instance}-{}", std::process::id()));
+    std::fs::create_dir_all(&results_dir).map_err(|e| UpError::Failed(format!("{}: {e}", results_dir.display()), None))?;
+    let result_of = |k: ServiceKind| results_dir.join(format!("{}.json", k.name()));
 
     let mut children: Vec<Running> = Vec::new();
-    let mode_s = match mode {
-        Mode::Lockstep => "lockstep",
-        Mode::Realtime => "realtime",
-    };
+    let mode_s = mode.as_str();
     for (k, bin) in ServiceKind::ALL.iter().zip(&binaries) {
         let mut cmd = Command::new(bin);
         cmd.arg("--config")
@@ -146,7 +145,6 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     let outcome = supervise(opts, cfg, &control, &status_subs, &mut children);
     // Whatever happened, every child is ended by its pid and reaped.
     stop_all(&control, &mut children);
-    let statuses = latest_statuses(&status_subs);
     drop(status_subs);
     drop(control);
     drop(bus);
@@ -162,29 +160,26 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     let (wall_s, ready_info) = match outcome {
         Ok(v) => v,
         Err(msg) => {
-            let _ = std::fs::remove_dir_all(&results);
+            let _ = std::fs::remove_dir_all(&results_dir);
             return Err(UpError::Failed(msg, None));
         }
     };
-    let read = |k: ServiceKind| -> Result<Value, String> {
+    let read = |k: ServiceKind| -> Result<ServiceResult, String> {
         let p = result_of(k);
         let text = std::fs::read_to_string(&p).map_err(|e| format!("{} left no result ({}): {e}", k.name(), p.display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{}: bad result: {e}", k.name()))
+        serde_json::from_str(&text).map_err(|e| format!("{}'s result {}: {e}", k.name(), p.display()))
     };
-    let plant = read(ServiceKind::Plant);
-    let logger = read(ServiceKind::Logger);
+    let results: Result<Vec<ServiceResult>, String> = ServiceKind::ALL.iter().map(|k| read(*k)).collect();
+    let _ = std::fs::remove_dir_all(&results_dir);
+    let results = results.map_err(|e| UpError::Failed(e, None))?;
     let mut ready_info = ready_info;
-    for k in ServiceKind::ALL {
-        if let (Ok(r), Some(m)) = (read(k), ready_info.get_mut(k.name())) {
-            m["steady_state"] = r["steady_state"].clone();
+    for (k, r) in ServiceKind::ALL.iter().zip(&results) {
+        if let Some(m) = ready_info.get_mut(k.name()) {
+            m["steady_state"] = json!(r.steady_state);
+            m["deadline_misses"] = json!(r.deadline_misses);
         }
     }
-    let _ = std::fs::remove_dir_all(&results);
-    let (plant, logger) = match (plant, logger) {
-        (Ok(p), Ok(l)) => (p, l),
-        (Err(e), _) | (_, Err(e)) => return Err(UpError::Failed(e, None)),
-    };
-    let summary = assemble(cfg, mode, &plant, &logger, wall_s, ready_info, &statuses).map_err(|e| UpError::Failed(e, None))?;
+    let summary = assemble(cfg, &results, wall_s, ready_info).map_err(|e| UpError::Failed(e, None))?;
     if children.iter().any(|c| c.exited.is_some_and(|s| !s.success())) {
         let who: Vec<String> = children
             .iter()
@@ -207,24 +202,9 @@ fn instance_alive(instance: &str) -> bool {
     alive
 }
 
-/// Tick 0 this far after the start command: every service is back asleep in its wait.
-const START_LEAD_NS: u64 = 20_000_000;
-
 fn send_control(control: &kestrel_runtime::ipc::Pub<RunControl>, cmd: RunCommand) {
-    let t0_mono_ns = if cmd == RunCommand::Start { rt::mono_now_ns() + START_LEAD_NS } else { 0 };
+    let t0_mono_ns = if cmd == RunCommand::Start { rt::mono_now_ns() + kestrel_runtime::service::START_LEAD_NS } else { 0 };
     let _ = control.send(RunControl { header: Header::default(), command: cmd as u32, reserved: 0, t0_mono_ns });
-}
-
-fn latest_statuses(subs: &[Sub<ServiceStatus>]) -> Vec<Option<ServiceStatus>> {
-    subs.iter()
-        .map(|s| {
-            let mut last = None;
-            while let Ok(Some(v)) = s.try_recv() {
-                last = Some(v);
-            }
-            last
-        })
-        .collect()
 }
 
 /// Wait for Ready, start, watch. Returns the run's wall time and, per service, its
@@ -383,49 +363,34 @@ fn stop_all(control: &kestrel_runtime::ipc::Pub<RunControl>, children: &mut [Run
     }
 }
 
-fn assemble(
-    cfg: &Config,
-    mode: Mode,
-    plant: &Value,
-    logger: &Value,
-    wall_s: f64,
-    services: Value,
-    _statuses: &[Option<ServiceStatus>],
-) -> Result<RunSummary, String> {
-    let errors = serde_json::from_value(logger["errors"].clone()).map_err(|e| format!("logger errors: {e}"))?;
-    let case3 = serde_json::from_value(logger["case3"].clone()).map_err(|e| format!("logger case3: {e}"))?;
-    let s_hat: [f64; 3] = serde_json::from_value(logger["s_hat_final"].clone()).unwrap_or([0.0; 3]);
-    let steps = plant["steps"].as_u64().unwrap_or(0);
+/// The run summary from the services' typed results.
+fn assemble(cfg: &Config, results: &[ServiceResult], wall_s: f64, mut services: Value) -> Result<RunSummary, String> {
+    let plant = results[ServiceKind::Plant as usize].plant.as_ref().ok_or("the plant wrote no plant figures")?;
+    let logger = results[ServiceKind::Logger as usize].logger.as_ref().ok_or("the logger wrote no logger figures")?;
     let mut s = RunSummary::from_parts(
         cfg,
-        match mode {
-            Mode::Lockstep => "lockstep",
-            Mode::Realtime => "realtime",
-        },
-        steps,
-        errors,
-        case3,
-        logger["finite"].as_bool().unwrap_or(false),
-        plant["state_hash"].as_str().unwrap_or_default().to_string(),
+        cfg.run.mode.as_str(),
+        plant.steps,
+        logger.errors,
+        logger.case3,
+        logger.finite,
+        plant.state_hash.clone(),
         wall_s,
-        s_hat,
+        logger.s_hat_final,
     );
-    let l = &plant["e2e_latency_us"];
-    let f = |v: &Value| v.as_f64().unwrap_or(0.0);
     s.ipc = Some(IpcSummary {
-        deadline_misses: plant["deadline_misses"].as_u64().unwrap_or(0),
-        samples_lost: logger["samples_lost"].as_u64().unwrap_or(0),
-        e2e_latency_us: LatencyUs { p50: f(&l["p50"]), p99: f(&l["p99"]), p999: f(&l["p999"]), max: f(&l["max"]) },
+        deadline_misses: results[ServiceKind::Plant as usize].deadline_misses,
+        samples_lost: logger.samples_lost,
+        e2e_latency_us: plant.e2e_latency_us,
         wall_s,
         realtime_factor: s.realtime_factor,
     });
-    let mut services = services;
     if let Value::Object(m) = &mut services {
-        m.insert("logger_topics".into(), logger["topics"].clone());
-        m.insert("logger_ticks_matched".into(), logger["ticks_matched"].clone());
-        m.insert("log".into(), logger["log"].clone());
+        m.insert("logger_topics".into(), json!(logger.topics));
+        m.insert("logger_ticks_matched".into(), json!(logger.ticks_matched));
     }
     s.services = Some(services);
+    s.log = logger.log.clone();
     Ok(s)
 }
 

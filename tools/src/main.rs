@@ -1,4 +1,5 @@
-//! `kestrel`: the command line of DESIGN §4.
+//! `kestrel`: the command line (docs/design.md §4 is its contract: subcommands, exit
+//! codes 0 / 1 / 2, the `--json` run object).
 
 use clap::{Parser, Subcommand};
 use kestrel_common::config::Config;
@@ -9,77 +10,95 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "kestrel", version, about = "Kestrel: the quadrotor flight-control stack of Zhao et al. (IEEE TIE 2015)")]
+#[command(
+    name = "kestrel",
+    version,
+    about = "Kestrel: the quadrotor flight-control stack of Zhao et al. (IEEE TIE 2015)",
+    after_help = "Exit codes: 0 success; 1 the run failed (a process died, a bound was broken); \
+                  2 bad input (config or arguments), with the file, line and field named."
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
 }
 
+/// Help shared by the scenario arguments.
+const CONFIG_HELP: &str = "Scenario config (TOML), e.g. config/case1.toml; docs/config.md lists every field";
+const DURATION_HELP: &str =
+    "Simulated seconds [default: the config's run.duration_s]; must exceed its run.window_start_s";
+const JSON_HELP: &str = "Write the run object (docs/design.md §4) to this file";
+const INSTANCE_HELP: &str = "Topology instance name (1..32 of A-Z a-z 0-9 _ -) [default: the one running]";
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Fly a scenario in one process, deterministically.
     Sim {
-        /// Scenario config (TOML), e.g. config/case1.toml.
+        #[arg(help = CONFIG_HELP)]
         config: PathBuf,
-        /// Simulated seconds (overrides run.duration_s).
-        #[arg(long)]
+        #[arg(long, help = DURATION_HELP)]
         duration: Option<f64>,
-        /// Write the run JSON (DESIGN §4) here.
-        #[arg(long)]
+        #[arg(long, help = JSON_HELP)]
         json: Option<PathBuf>,
     },
     /// Fly a scenario as five processes over iceoryx2 (plant, rig, position,
     /// attitude, logger), supervised.
     Up {
+        #[arg(help = CONFIG_HELP)]
         config: PathBuf,
-        /// lockstep (as fast as the chain, bit-exact) or realtime (500 Hz deadlines).
+        /// lockstep (as fast as the chain, bit-exact with `sim`) or realtime (500 Hz
+        /// deadlines) [default: the config's run.mode, lockstep if unset].
         #[arg(long, value_parser = kestrel_runtime::service::parse_mode)]
         mode: Option<kestrel_common::config::Mode>,
-        #[arg(long)]
+        #[arg(long, help = DURATION_HELP)]
         duration: Option<f64>,
-        #[arg(long)]
+        #[arg(long, help = JSON_HELP)]
         json: Option<PathBuf>,
-        /// Record every topic to this MCAP file (open it in Foxglove).
+        /// Record every topic to this MCAP file (open it in Foxglove); about 25 MB per
+        /// simulated minute.
         #[arg(long)]
         log: Option<PathBuf>,
-        /// Topology instance name: keeps two topologies on one machine apart.
+        /// Topology instance name (1..32 of A-Z a-z 0-9 _ -): keeps two topologies on
+        /// one machine apart [default: k<pid>, printed at start].
         #[arg(long)]
         instance: Option<String>,
     },
     /// Measure side by side: the lockstep topology against `kestrel sim`, and the
     /// realtime state→actuator latency against a raw iceoryx2 ping-pong.
     Bench {
-        #[arg(default_value = "config/case1.toml")]
+        #[arg(default_value = "config/case1.toml", help = CONFIG_HELP)]
         config: PathBuf,
-        /// Simulated seconds of the lockstep comparison.
+        /// Simulated seconds of the lockstep comparison (> 0).
         #[arg(long, default_value_t = 140.0)]
         lockstep_s: f64,
-        /// Seconds of the realtime run (and of the ping-pong).
+        /// Seconds of the realtime run, and of the ping-pong after it (> 0).
         #[arg(long, default_value_t = 10.0)]
         realtime_s: f64,
+        /// Write the figures as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
     },
-    /// The run metrics (DESIGN §4) and state_hash from a log alone.
+    /// The run metrics and state_hash from a log alone (the log embeds its scenario).
     Report {
+        /// An MCAP log written by `kestrel up --log`.
         log: PathBuf,
-        #[arg(long)]
+        #[arg(long, help = JSON_HELP)]
         json: Option<PathBuf>,
     },
     /// The topics of a running topology: type, publishers, rate (like `ros2 topic hz`).
     Topics {
-        #[arg(long)]
+        #[arg(long, help = INSTANCE_HELP)]
         instance: Option<String>,
-        /// Seconds to measure rates over.
+        /// Seconds to measure rates over (≥ 0.05).
         #[arg(long, default_value_t = 1.0)]
         window: f64,
     },
     /// Print a topic's samples (like `ros2 topic echo`).
     Echo {
+        /// A topic name, e.g. ctrl/actuator (`kestrel topics` lists them).
         topic: String,
-        #[arg(long)]
+        #[arg(long, help = INSTANCE_HELP)]
         instance: Option<String>,
-        /// Seconds to listen.
+        /// Seconds to listen (≥ 0.05).
         #[arg(long, default_value_t = 2.0)]
         window: f64,
         /// Print at most this many samples a second (0: every one).
@@ -88,32 +107,38 @@ enum Cmd {
     },
     /// PNG figures like the paper's Figs. 4–17 from a log.
     Plot {
+        /// An MCAP log written by `kestrel up --log`.
         log: PathBuf,
+        /// Directory for the figures (created if missing).
         #[arg(long)]
         out: PathBuf,
     },
     /// Wake-up latency, period jitter, compute time and slack to the deadline per
     /// service, from a log or (without LOG) from a live topology's diag/timing/*.
     Jitter {
+        /// An MCAP log written by `kestrel up --log` [default: listen to the running topology].
         log: Option<PathBuf>,
-        #[arg(long)]
+        #[arg(long, help = INSTANCE_HELP)]
         instance: Option<String>,
-        /// Live: seconds to listen.
+        /// Live: seconds to listen (≥ 0.1).
         #[arg(long, default_value_t = 5.0)]
         window: f64,
         /// Also run a bare timer loop (and cyclictest, if installed) at the plant's CPU
         /// and priority, side by side.
         #[arg(long)]
         probe: bool,
-        /// Probe length in seconds.
+        /// Probe length in seconds (0.1 to 60).
         #[arg(long, default_value_t = 4.0)]
         probe_s: f64,
+        /// Write the report as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
     },
     /// Per-hop and end-to-end latency distributions from a log.
     Latency {
+        /// An MCAP log written by `kestrel up --log` (realtime logs say the most).
         log: PathBuf,
+        /// Write the distributions as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
     },
@@ -160,7 +185,7 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Cmd::Report { log, json } => match kestrel_tools::report::load(&log) {
+        Cmd::Report { log, json } => match kestrel_flightlog::LogContents::load(&log) {
             Ok(c) => {
                 let s = kestrel_tools::report::summarize(&c);
                 print!("{}", s.human(&c.cfg));
@@ -187,12 +212,13 @@ fn main() -> ExitCode {
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
-                    ExitCode::from(1)
+                    e.exit_code()
                 }
             }
         }
         Cmd::Echo { topic, instance, window, hz } => {
-            let r = kestrel_tools::introspect::pick_instance(instance).and_then(|i| {
+            // A wrong topic is bad input whether or not anything is flying.
+            let r = kestrel_tools::introspect::known_topic(&topic).and_then(|_| kestrel_tools::introspect::pick_instance(instance)).and_then(|i| {
                 kestrel_tools::introspect::echo(&i, &topic, std::time::Duration::from_secs_f64(window.max(0.05)), hz)
             });
             match r {
@@ -202,7 +228,7 @@ fn main() -> ExitCode {
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
-                    ExitCode::from(if e.starts_with("unknown topic") { 2 } else { 1 })
+                    e.exit_code()
                 }
             }
         }
@@ -219,7 +245,7 @@ fn main() -> ExitCode {
             }
         },
         Cmd::Jitter { log, instance, window, probe, probe_s, json } => jitter(log, instance, window, probe, probe_s, json),
-        Cmd::Latency { log, json } => match kestrel_tools::report::load(&log) {
+        Cmd::Latency { log, json } => match kestrel_flightlog::LogContents::load(&log) {
             Ok(c) => {
                 let r = kestrel_tools::jitter::analyze_latency(&c.timing);
                 print!("{}", r.human());
@@ -289,13 +315,15 @@ fn jitter(
     json: Option<PathBuf>,
 ) -> ExitCode {
     use kestrel_tools::jitter;
-    let (timing, dt, plant_sched) = match &log {
-        Some(l) => match kestrel_tools::report::load(l) {
+    // The timing streams, the tick period and the plant's scheduling; None: nothing
+    // to report on (only the probe runs).
+    let source = match &log {
+        Some(l) => match kestrel_flightlog::LogContents::load(l) {
             Ok(c) => {
-                if c.mode != "realtime" {
+                if c.mode != kestrel_common::config::Mode::Realtime.as_str() {
                     println!("note: a {} log: nothing slept on a deadline, so wake-up and period figures describe the lockstep chain, not 500 Hz timing", c.mode);
                 }
-                (c.timing, c.cfg.dt_ns(), c.cfg.sched.plant.clone())
+                Some((c.timing, c.cfg.dt_ns(), c.cfg.sched.plant.clone()))
             }
             Err(e) => {
                 eprintln!("error: {e}");
@@ -303,33 +331,45 @@ fn jitter(
             }
         },
         None => {
-            let r = kestrel_tools::introspect::pick_instance(instance)
+            let r = kestrel_tools::introspect::pick_instance(instance.clone())
                 .and_then(|i| kestrel_tools::introspect::collect_timing(&i, std::time::Duration::from_secs_f64(window.max(0.1))));
             match r {
                 // Live: the tick period from the plant's own stamps; the default scheduling.
                 Ok(t) => {
                     let dt = kestrel_tools::introspect::tick_period_ns(&t).unwrap_or(2_000_000);
-                    (t, dt, kestrel_common::config::SchedConfig::default().plant)
+                    Some((t, dt, kestrel_common::config::SchedConfig::default().plant))
+                }
+                // `--probe` alone measures the machine's floor: no topology needed.
+                Err(_) if probe && instance.is_none() => {
+                    println!("no topology is running: the probe alone measures this machine's floor");
+                    None
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return ExitCode::from(1);
+                    return e.exit_code();
                 }
             }
         }
     };
-    let report = jitter::analyze_timing(&timing, dt);
-    print!("{}", report.human());
-    println!("{}", jitter::text_histogram(&timing, 10, 2000));
-    let mut v = serde_json::json!({ "jitter": report });
+    let mut v = serde_json::json!({});
+    let (dt, plant_sched, report) = match source {
+        Some((timing, dt, sched)) => {
+            let report = jitter::analyze_timing(&timing, dt);
+            print!("{}", report.human());
+            println!("{}", jitter::text_histogram(&timing, 10, 2000));
+            v["jitter"] = serde_json::to_value(&report).unwrap_or_default();
+            (dt, sched, Some(report))
+        }
+        None => (2_000_000, kestrel_common::config::SchedConfig::default().plant, None),
+    };
     if probe {
         let s = &plant_sched;
         let cpu = match &s.cpu {
             kestrel_common::config::CpuSel::Index(c) => Some(*c),
-            kestrel_common::config::CpuSel::Name(_) => Some(kestrel_runtime::rt::auto_cpu(0, 4)),
+            kestrel_common::config::CpuSel::Name(_) => Some(kestrel_runtime::service::auto_cpu_of(kestrel_common::samples::ServiceKind::Plant)),
         };
         let cycles = ((probe_s.clamp(0.1, 60.0) * 1e9) as u64 / dt).max(1);
-        let side = jitter::probe_side_by_side(cpu, s.priority, dt, cycles, Some(&report));
+        let side = jitter::probe_side_by_side(cpu, s.priority, dt, cycles, report.as_ref());
         print!("{}", side.human());
         v["probe"] = serde_json::to_value(&side).unwrap_or_default();
     }
@@ -345,6 +385,16 @@ fn verdict(cfg: &Config, summary: &RunSummary) -> ExitCode {
             eprintln!("bound broken: {b}");
         }
         ExitCode::from(1)
+    }
+}
+
+/// Where `--log` wrote, how big it is, and whether it is whole.
+fn print_log_line(path: &std::path::Path, summary: &RunSummary) {
+    let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let messages = summary.log.as_ref().map_or(0, |l| l.messages);
+    println!("log: {} ({:.1} MB, {messages} messages; open it in Foxglove, or `kestrel report` it)", path.display(), bytes as f64 / 1e6);
+    if let Some(e) = summary.log.as_ref().and_then(|l| l.error.as_deref()) {
+        println!("log: incomplete: {e}");
     }
 }
 
@@ -367,6 +417,9 @@ fn up(
     match launcher::up(&opts, &cfg) {
         Ok(summary) => {
             print!("{}", summary.human(&cfg));
+            if let Some(l) = &opts.log {
+                print_log_line(l, &summary);
+            }
             if let Err(c) = write_json(json.as_deref(), &summary) {
                 return c;
             }

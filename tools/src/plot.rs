@@ -6,7 +6,8 @@
 //! Each series is decimated to at most [`MAX_POINTS`] points by keeping the minimum
 //! and maximum of each bucket, so short spikes (Case 3's bumps) survive.
 
-use crate::report::{load, LogContents};
+use kestrel_common::metrics::{attitude_error_rad, position_error_m};
+use kestrel_flightlog::LogContents;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::error::Error;
@@ -56,7 +57,7 @@ struct Panel {
 /// the paths written, in the order of [`FIGURES`]. A figure whose topic holds no
 /// sample is left out; a log without `plant/truth` samples is an error.
 pub fn plot(log: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
-    let c = load(log)?;
+    let c = LogContents::load(log)?;
     if c.truth.is_empty() {
         return Err(format!("{}: no plant/truth samples to plot", log.display()));
     }
@@ -125,7 +126,7 @@ fn position_error(c: &LogContents) -> Option<Vec<Panel>> {
     Some(
         (0..3)
             .map(|i| {
-                let pts = c.truth.iter().filter_map(|(k, s)| c.setpoint.get(k).map(|sp| (*k as f64 * dt, s.pos_m[i] - sp.xi_d_m[i])));
+                let pts = c.ticks.iter().map(|j| (j.truth.header.seq as f64 * dt, position_error_m(&j.truth, &j.setpoint)[i]));
                 Panel { y_label: format!("e_{} [m]", XYZ[i]), series: vec![actual(format!("e_{}", XYZ[i]), pts)] }
             })
             .collect(),
@@ -147,16 +148,6 @@ fn attitude(c: &LogContents) -> Option<Vec<Panel>> {
     )
 }
 
-/// Wrap an angle in degrees to (-180, 180].
-fn wrap_deg(a: f64) -> f64 {
-    let w = (a + 180.0).rem_euclid(360.0) - 180.0;
-    if w == -180.0 {
-        180.0
-    } else {
-        w
-    }
-}
-
 fn attitude_error(c: &LogContents) -> Option<Vec<Panel>> {
     if c.actuator.is_empty() {
         return None;
@@ -165,12 +156,7 @@ fn attitude_error(c: &LogContents) -> Option<Vec<Panel>> {
     Some(
         (0..3)
             .map(|i| {
-                let pts = c.truth.iter().filter_map(|(k, s)| {
-                    c.actuator.get(k).map(|a| {
-                        let e = (s.eta_rad[i] - a.eta_d_rad[i]).to_degrees();
-                        (*k as f64 * dt, if i == 2 { wrap_deg(e) } else { e })
-                    })
-                });
+                let pts = c.ticks.iter().map(|j| (j.truth.header.seq as f64 * dt, attitude_error_rad(&j.truth, &j.actuator)[i].to_degrees()));
                 Panel { y_label: format!("e_{} [deg]", ANGLES[i]), series: vec![actual(format!("e_{}", ANGLES[i]), pts)] }
             })
             .collect(),
@@ -439,16 +425,6 @@ fn draw_xy(path: &Path, title: &str, c: &LogContents) -> DynResult {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn wraps_yaw_error() {
-        assert_eq!(wrap_deg(0.0), 0.0);
-        assert_eq!(wrap_deg(180.0), 180.0);
-        assert_eq!(wrap_deg(-180.0), 180.0);
-        assert!((wrap_deg(190.0) + 170.0).abs() < 1e-12);
-        assert!((wrap_deg(-190.0) - 170.0).abs() < 1e-12);
-        assert!((wrap_deg(720.5) - 0.5).abs() < 1e-9);
-    }
 
     #[test]
     fn decimation_bounds_points_and_keeps_extremes() {

@@ -1,10 +1,10 @@
 //! The single-process simulator: the very step types the services run, composed in
-//! one deterministic loop with DESIGN §2's tick semantics:
+//! one deterministic loop with the tick semantics of docs/design.md §3:
 //! state[k] out → IMU and both controllers → actuator[k] → plant integrates
 //! [t_k, t_k+1] with it.
 
-use kestrel_common::metrics::Metrics;
 use crate::summary::RunSummary;
+use kestrel_common::metrics::Metrics;
 use kestrel_attitude::AttitudeLoop;
 use kestrel_common::config::Config;
 use kestrel_common::samples::{ActuatorCommand, AttitudeSetpoint, ImuSample};
@@ -64,6 +64,17 @@ impl Simulation {
             }
         }
         let wall_s = t0.elapsed().as_secs_f64();
-        RunSummary::new(cfg, "sim", sim.plant.tick(), &sim.metrics, sim.plant.state_hash(), wall_s, &last)
+        let m = &sim.metrics;
+        RunSummary::from_parts(
+            cfg,
+            "sim",
+            sim.plant.tick(),
+            m.errors(),
+            m.case3(),
+            m.finite(),
+            sim.plant.state_hash(),
+            wall_s,
+            last.setpoint.s_hat,
+        )
     }
 }

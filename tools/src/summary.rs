@@ -1,8 +1,8 @@
-//! The run JSON of DESIGN §4 and the human summary beside the paper's figures.
+//! The run JSON of docs/design.md §4 and the human summary beside the paper's figures.
 
-use crate::sim::TickSamples;
-use kestrel_common::metrics::{Case3Metrics, ErrorSummary, Metrics};
-use kestrel_common::config::{Config, ControllerKind, Profile};
+use kestrel_common::config::{Config, ControllerKind};
+use kestrel_common::metrics::{Case3Metrics, ErrorSummary};
+pub use kestrel_common::results::LatencyUs;
 use serde::Serialize;
 
 #[derive(Debug, Clone, Serialize)]
@@ -27,21 +27,27 @@ pub struct RunSummary {
     pub finite: bool,
     pub wall_s: f64,
     pub realtime_factor: f64,
-    /// `kestrel up` only: the IPC figures of DESIGN §4.
+    /// `kestrel up` only: the IPC figures of docs/design.md §4.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ipc: Option<IpcSummary>,
+    /// `kestrel up --log` only: the MCAP file the logger wrote.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log: Option<kestrel_common::results::LogFileResult>,
     /// `kestrel up` only: per service, the scheduling it asked for, what it reported
     /// and what /proc says.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub services: Option<serde_json::Value>,
 }
 
-#[derive(Debug, Clone, Serialize)]
-pub struct LatencyUs {
-    pub p50: f64,
-    pub p99: f64,
-    pub p999: f64,
-    pub max: f64,
+/// One bound of the scenario against what the run measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    pub name: String,
+    pub measured: String,
+    pub bound: String,
+    /// The paper's figure for the same quantity ("" if it has none).
+    pub paper: &'static str,
+    pub ok: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -55,18 +61,6 @@ pub struct IpcSummary {
 }
 
 impl RunSummary {
-    pub fn new(
-        cfg: &Config,
-        mode: &'static str,
-        steps: u64,
-        m: &Metrics,
-        state_hash: String,
-        wall_s: f64,
-        last: &TickSamples,
-    ) -> Self {
-        Self::from_parts(cfg, mode, steps, m.errors(), m.case3(), m.finite(), state_hash, wall_s, last.setpoint.s_hat)
-    }
-
     #[allow(clippy::too_many_arguments)]
     pub fn from_parts(
         cfg: &Config,
@@ -84,10 +78,7 @@ impl RunSummary {
             scenario: cfg.scenario.clone(),
             controller: cfg.controller.as_str(),
             mode,
-            profile: match cfg.plant.profile {
-                Profile::Ideal => "ideal",
-                Profile::Realistic => "realistic",
-            },
+            profile: cfg.plant.profile.as_str(),
             sim_time_s,
             steps,
             window_start_s: cfg.run.window_start_s,
@@ -102,60 +93,103 @@ impl RunSummary {
             wall_s,
             realtime_factor: if wall_s > 0.0 { sim_time_s / wall_s } else { f64::INFINITY },
             ipc: None,
+            log: None,
             services: None,
         }
     }
 
-    /// Broken bounds of the config, one line each (empty: the run passed).
-    pub fn violations(&self, cfg: &Config) -> Vec<String> {
+    /// Each bound of the scenario's `[bounds]` that applies, with what was measured
+    /// and the paper's figure for it. One place: the printed table and the exit code
+    /// both come from here.
+    pub fn verdicts(&self, cfg: &Config) -> Vec<Verdict> {
         let mut v = Vec::new();
         if !self.finite {
-            v.push(format!("the state went non-finite at t = {:.3} s: the loop diverged", self.sim_time_s));
+            v.push(Verdict {
+                name: "state finite".into(),
+                measured: format!("diverged at t = {:.3} s", self.sim_time_s),
+                bound: "finite".into(),
+                paper: "",
+                ok: false,
+            });
         }
         let Some(b) = &cfg.bounds else { return v };
-        let axes = ["x", "y", "z"];
-        let angles = ["roll", "pitch", "yaw"];
+        let (paper_pos, paper_att) = match cfg.controller {
+            ControllerKind::RiseIi => ("within ±0.1 m", "within ±0.5°"),
+            ControllerKind::Pd => ("beyond ±0.5 m", "beyond ±1.5°"),
+        };
         if let Some(lim) = b.pos_err_max_m {
-            for i in 0..3 {
-                if !(self.pos_err_max_m[i] <= lim[i]) {
-                    v.push(format!("|e_{}| max {:.4} m > bound {} m", axes[i], self.pos_err_max_m[i], lim[i]));
-                }
+            for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+                let m = self.pos_err_max_m[i];
+                v.push(Verdict {
+                    name: format!("|e_{axis}| max"),
+                    measured: format!("{m:.4} m"),
+                    bound: format!("≤ {} m", lim[i]),
+                    paper: paper_pos,
+                    ok: m <= lim[i],
+                });
             }
         }
         if let Some(lim) = b.att_err_max_deg {
-            for i in 0..3 {
-                if !(self.att_err_max_deg[i] <= lim[i]) {
-                    v.push(format!("{} error max {:.3}° > bound {}°", angles[i], self.att_err_max_deg[i], lim[i]));
-                }
+            for (i, angle) in ["roll", "pitch", "yaw"].iter().enumerate() {
+                let m = self.att_err_max_deg[i];
+                v.push(Verdict {
+                    name: format!("{angle} error max"),
+                    measured: format!("{m:.3}°"),
+                    bound: format!("≤ {}°", lim[i]),
+                    paper: paper_att,
+                    ok: m <= lim[i],
+                });
             }
         }
         if let Some(c) = &self.case3 {
+            let secs = |x: Option<f64>, none: &str| x.map_or(none.to_string(), |v| format!("{v:.2} s"));
             if let Some(lim) = b.rise_time_max_s {
-                match c.rise_time_s {
-                    Some(r) if r <= lim => {}
-                    Some(r) => v.push(format!("rise time {r:.2} s > bound {lim} s")),
-                    None => v.push("the vehicle never reached the goal (rise time undefined)".into()),
-                }
+                v.push(Verdict {
+                    name: "rise time (10→90 %)".into(),
+                    measured: secs(c.rise_time_s, "never reached the goal"),
+                    bound: format!("≤ {lim} s"),
+                    paper: "< 2.5 s",
+                    ok: c.rise_time_s.is_some_and(|r| r <= lim),
+                });
             }
             if let Some(lim) = b.overshoot_max_pct {
-                if !(c.overshoot_pct <= lim) {
-                    v.push(format!("overshoot {:.1} % > bound {lim} %", c.overshoot_pct));
-                }
+                v.push(Verdict {
+                    name: "overshoot".into(),
+                    measured: format!("{:.1} %", c.overshoot_pct),
+                    bound: format!("≤ {lim} %"),
+                    paper: "< 20 %",
+                    ok: c.overshoot_pct <= lim,
+                });
             }
             if let Some(lim) = b.hover_band_max_m {
-                if !(c.hover_band_m <= lim) {
-                    v.push(format!("hover band {:.4} m > bound {lim} m", c.hover_band_m));
-                }
+                v.push(Verdict {
+                    name: "hover band before the bumps".into(),
+                    measured: format!("±{:.4} m", c.hover_band_m),
+                    bound: format!("≤ {lim} m"),
+                    paper: "±0.05 m",
+                    ok: c.hover_band_m <= lim,
+                });
             }
             if let Some(lim) = b.recovery_max_s {
-                match c.recovery_s {
-                    Some(r) if r <= lim => {}
-                    Some(r) => v.push(format!("recovery {r:.2} s > bound {lim} s")),
-                    None => v.push("no recovery after the last bump was observed".into()),
-                }
+                v.push(Verdict {
+                    name: "back in the band after the last bump".into(),
+                    measured: secs(c.recovery_s, "never"),
+                    bound: format!("≤ {lim} s"),
+                    paper: "recovers",
+                    ok: c.recovery_s.is_some_and(|r| r <= lim),
+                });
             }
         }
         v
+    }
+
+    /// Broken bounds of the config, one line each (empty: the run passed).
+    pub fn violations(&self, cfg: &Config) -> Vec<String> {
+        self.verdicts(cfg)
+            .into_iter()
+            .filter(|v| !v.ok)
+            .map(|v| format!("{} {} (bound {})", v.name, v.measured, v.bound))
+            .collect()
     }
 
     /// The summary a person reads, with the paper's figures beside ours.
@@ -176,18 +210,14 @@ impl RunSummary {
                 self.mode, self.scenario, self.controller, self.profile, self.sim_time_s, self.steps
             );
         }
-        let (paper_pos, paper_att) = match cfg.controller {
-            ControllerKind::RiseIi => ("within ±0.1 m", "within ±0.5°"),
-            ControllerKind::Pd => ("horizontal beyond ±0.5 m", "beyond ±1.5°"),
+        let _ = writeln!(s, "errors on t ≥ {:.1} s            x / φ       y / θ       z / ψ", self.window_start_s);
+        let row = |s: &mut String, name: &str, v: &[f64; 3], unit: &str| {
+            let _ = writeln!(s, "  {name:<22}{:>10.4}  {:>10.4}  {:>10.4} {unit}", v[0], v[1], v[2]);
         };
-        let _ = writeln!(s, "errors on t ≥ {:.1} s            x / φ       y / θ       z / ψ     the paper", self.window_start_s);
-        let row = |s: &mut String, name: &str, v: &[f64; 3], unit: &str, paper: &str| {
-            let _ = writeln!(s, "  {name:<22}{:>10.4}  {:>10.4}  {:>10.4} {unit:<4} {paper}", v[0], v[1], v[2]);
-        };
-        row(&mut s, "position max", &self.pos_err_max_m, "m", paper_pos);
-        row(&mut s, "position rms", &self.pos_err_rms_m, "m", "");
-        row(&mut s, "attitude max", &self.att_err_max_deg, "deg", paper_att);
-        row(&mut s, "attitude rms", &self.att_err_rms_deg, "deg", "");
+        row(&mut s, "position max", &self.pos_err_max_m, "m");
+        row(&mut s, "position rms", &self.pos_err_rms_m, "m");
+        row(&mut s, "attitude max", &self.att_err_max_deg, "deg");
+        row(&mut s, "attitude rms", &self.att_err_rms_deg, "deg");
         if cfg.controller == ControllerKind::RiseIi {
             let k = &cfg.plant.drag;
             let _ = writeln!(
@@ -198,12 +228,31 @@ impl RunSummary {
         }
         if let Some(c) = &self.case3 {
             let f = |x: Option<f64>| x.map_or("never".to_string(), |v| format!("{v:.2} s"));
-            let _ = writeln!(s, "case 3: rise time {} (paper < 2.5 s), overshoot {:.1} % (paper < 20 %),", f(c.rise_time_s), c.overshoot_pct);
             let _ = writeln!(
                 s,
-                "        hover band ±{:.3} m before the bumps (paper ±0.05 m), back in the band {} after the last bump",
+                "case 3: rise time {}, overshoot {:.1} %, hover band ±{:.3} m, back in the band {} after the last bump",
+                f(c.rise_time_s),
+                c.overshoot_pct,
                 c.hover_band_m,
                 f(c.recovery_s)
+            );
+        }
+        let verdicts = self.verdicts(cfg);
+        if verdicts.is_empty() {
+            let _ = writeln!(s, "bounds: none in this scenario (add a [bounds] table to check any)");
+        } else {
+            let _ = writeln!(s, "bounds of this scenario            measured                 bound      the paper");
+            for v in &verdicts {
+                let mark = if v.ok { "✓" } else { "✗" };
+                let _ = writeln!(s, "  {mark} {:<30}{:>22}  {:>10}      {}", v.name, v.measured, v.bound, v.paper);
+            }
+        }
+        if cfg.controller == ControllerKind::Pd {
+            let _ = writeln!(
+                s,
+                "note: the paper reports the PD baseline beyond ±0.5 m; this PD (the P and D parts of the \
+                 paper's own gains) does better, yet its error is ~20× case 1's: the circle's centripetal \
+                 acceleration, which PD has no term for, is the main error source"
             );
         }
         if let Some(i) = &self.ipc {

@@ -70,7 +70,7 @@ fn sim_run(cfg: &Path) -> kestrel_tools::summary::RunSummary {
     Simulation::run(&c, c.steps())
 }
 
-fn sim_hash(cfg: &Path, _duration: Option<f64>) -> String {
+fn sim_hash(cfg: &Path) -> String {
     sim_run(cfg).state_hash
 }
 
@@ -161,7 +161,7 @@ fn lockstep_case3_matches_sim() {
     let cfg = root().join("config/case3.toml");
     let (out, v) = up(&cfg, &inst, &[]);
     assert_eq!(out.status.code(), Some(0));
-    assert_eq!(v["state_hash"].as_str().unwrap(), sim_hash(&cfg, None));
+    assert_eq!(v["state_hash"].as_str().unwrap(), sim_hash(&cfg));
     assert!(v["case3"]["overshoot_pct"].as_f64().unwrap() <= 20.0);
 }
 
@@ -226,7 +226,7 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
             Some(p) if st["sched_problems"] == 0 => {
                 assert_eq!(st["policy"], libc::SCHED_FIFO, "{s}");
                 assert_eq!(st["priority"], p, "{s}");
-                let cpu = kestrel_runtime::rt::auto_cpu(index, 4);
+                let cpu = kestrel_runtime::service::auto_cpu_of(kestrel_common::samples::ServiceKind::ALL[index]);
                 assert_eq!(st["cpu"], cpu, "{s}: auto CPU");
             }
             Some(_) => assert!(!root_user, "{s}: root was refused SCHED_FIFO"),
@@ -419,10 +419,10 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
     let cfg = root().join("config/case1.toml");
     let (out, v) = up(&cfg, &inst, &["--duration", "40", "--log", log.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0));
-    let c = kestrel_tools::report::load(&log).unwrap();
+    let c = kestrel_flightlog::LogContents::load(&log).unwrap();
     assert!(c.complete, "the logger finished the file");
     // Every data topic holds exactly `steps` messages, and the metadata says no gap.
-    for t in kestrel_common::topics::DATA_TOPICS {
+    for t in kestrel_common::topology::data_topic_names() {
         assert_eq!(c.counts.get(t).copied(), Some(20_000), "{t}");
         let line = &c.metadata["kestrel.sequence"][t];
         assert_eq!(line, "received=20000 lost=0 gaps=0 out_of_order=0", "{t}");
@@ -497,10 +497,10 @@ fn a_sigkilled_logger_leaves_a_readable_log() {
     let killed_at = Instant::now();
     unsafe { libc::kill(*logger, libc::SIGKILL) };
     let ran = killed_at.elapsed();
-    // The launcher ends the run when the logger dies (restarting it is DESIGN §5).
+    // The launcher ends the run when the logger dies (restarting it is planned: docs/design.md §5).
     unsafe { libc::kill(upc.id() as i32, libc::SIGTERM) };
     let _ = wait_exit(&mut upc, Duration::from_secs(30));
-    let c = kestrel_tools::report::load(&log).expect("the killed log opens");
+    let c = kestrel_flightlog::LogContents::load(&log).expect("the killed log opens");
     assert!(!c.complete);
     // About 3.5 s of flight were logged; at most about a second may be missing.
     let ticks = c.truth.len() as f64;
@@ -531,7 +531,7 @@ fn topics_and_echo_see_a_live_topology() {
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     println!("{text}{}", String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success());
-    for t in kestrel_common::topics::DATA_TOPICS {
+    for t in kestrel_common::topology::data_topic_names() {
         let line = text.lines().find(|l| l.starts_with(&format!("{t} "))).unwrap_or_else(|| panic!("{t} missing"));
         let cols: Vec<&str> = line.split_whitespace().collect();
         let rate: f64 = cols[3].parse().unwrap();
@@ -541,8 +541,9 @@ fn topics_and_echo_see_a_live_topology() {
         // The plant ticks on absolute deadlines: its own topics run at 500 Hz. A
         // consumer that a machine stall delayed past its buffer skips ticks (counted
         // as losses elsewhere), so downstream rates are only bounded loosely.
-        let plant_topic = [kestrel_common::topics::RIG_STATE, kestrel_common::topics::NAV_POSITION, kestrel_common::topics::PLANT_TRUTH]
-            .contains(&t);
+        let plant_topic = kestrel_common::topology::topic_infos()
+            .iter()
+            .any(|i| i.name == t && i.producer == kestrel_common::topology::Producer::Service(kestrel_common::samples::ServiceKind::Plant));
         let range = if plant_topic { 450.0..550.0 } else { 250.0..550.0 };
         assert!(range.contains(&rate), "{t}: {rate} Hz");
         assert_eq!(publishers, 1, "{t}");

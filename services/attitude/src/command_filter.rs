@@ -1,5 +1,5 @@
 //! The command filter that turns the outer loop's (φ_d, θ_d, ψ_d) into the smooth
-//! η_d and η̇_d the RISE law needs (DESIGN §1): per axis a critically damped (by
+//! η_d and η̇_d the RISE law needs (docs/design.md §1): per axis a critically damped (by
 //! default) second-order low-pass, ẍ = ω²(u − x) − 2ζω ẋ, advanced one tick by RK4
 //! with u held. Its output η̇_d is the filter's own state, so it is exactly the
 //! derivative of its η_d — no numerical differentiation of a noisy signal.

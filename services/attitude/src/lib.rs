@@ -4,6 +4,7 @@
 pub mod command_filter;
 pub mod mixer;
 pub mod rise;
+pub mod task;
 
 use command_filter::CommandFilter;
 use kestrel_common::config::{Config, ControllerKind};

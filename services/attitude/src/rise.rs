@@ -1,4 +1,4 @@
-//! The RISE attitude law (Section III-B) in integral form (DESIGN §1).
+//! The RISE attitude law (Section III-B) in integral form (docs/design.md §1).
 //!
 //! Eq. (35), τ̇ = −(k_r+I) r3 − 2Γ sgn(r2), needs ṙ2 (and so η̈). Integrated once it
 //! needs only η, η̇, η_d, η̇_d:
@@ -10,13 +10,15 @@
 use kestrel_common::config::RiseGains;
 use kestrel_common::math::{sgn, wrap_pi, Vec3};
 
+/// τ(0) of the integral form: the loop starts from zero torque.
+const TAU_0: f64 = 0.0;
+
 #[derive(Debug, Clone)]
 pub struct RiseAttitudeController {
     lambda: Vec3,
     big_lambda: Vec3,
     k_r: Vec3,
     big_gamma: Vec3,
-    tau0: Vec3,
     r2_0: Option<Vec3>,
     w: Vec3,
 }
@@ -36,7 +38,6 @@ impl RiseAttitudeController {
             big_lambda: g.big_lambda.into(),
             k_r: g.k_r.into(),
             big_gamma: g.big_gamma.into(),
-            tau0: Vec3::zeros(),
             r2_0: None,
             w: Vec3::zeros(),
         }
@@ -55,7 +56,7 @@ impl RiseAttitudeController {
         let mut tau = Vec3::zeros();
         for i in 0..3 {
             let kr1 = self.k_r[i] + 1.0;
-            tau[i] = self.tau0[i] - kr1 * (r2[i] - r2_0[i]) - self.w[i];
+            tau[i] = TAU_0 - kr1 * (r2[i] - r2_0[i]) - self.w[i];
             self.w[i] += dt_s * (kr1 * self.big_lambda[i] * r2[i] + 2.0 * self.big_gamma[i] * sgn(r2[i]));
         }
         tau

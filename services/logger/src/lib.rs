@@ -1,9 +1,10 @@
-//! The logger's pure parts: per-topic sequence accounting, and the MCAP recorder and
-//! reader. Every topic's samples carry
-//! seq = k; a gap in k is a lost sample (counted), a repeat or step back is counted
-//! apart.
+//! The logger: per-topic sequence accounting ([`SeqTracker`]: every sample carries
+//! seq = k; a gap in k is a lost sample, a repeat or step back is counted apart), the
+//! [`recorder::Recorder`] that logs and joins samples, and the service loop around
+//! them ([`service`]).
 
-
+pub mod recorder;
+pub mod service;
 
 /// Sequence accounting for one topic.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

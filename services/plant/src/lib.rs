@@ -1,4 +1,4 @@
-//! The emulated quadrotor (DESIGN §1): eq. (1) integrated by RK4 over each tick with
+//! The emulated quadrotor (docs/design.md §1): eq. (1) integrated by RK4 over each tick with
 //! the actuator command held, rotor mixing by eq. (2), per-motor saturation and an
 //! optional first-order motor lag, disturbances d(t), Case 3's motor bumps, the
 //! ground at z = 0 and the rig's roll/pitch limit.
@@ -10,17 +10,12 @@
 use kestrel_common::config::{Bump, Config, PlantConfig, Profile, Sinusoid};
 use kestrel_common::hash::StateHasher;
 use kestrel_common::rotor::forces_to_wrench;
+use kestrel_common::plant_state::{ETA, MOT, POS, RATE, VEL};
+pub use kestrel_common::plant_state::{State, NX};
 use kestrel_common::samples::{status, ActuatorCommand, Header, NavPosition, PlantTruth, RigState};
 
-/// State vector: ξ (0..3), ξ̇ (3..6), η (6..9), η̇ (9..12), rotor lifts (12..16).
-pub const NX: usize = 16;
-pub type State = [f64; NX];
-
-const POS: usize = 0;
-const VEL: usize = 3;
-const ETA: usize = 6;
-const RATE: usize = 9;
-const MOT: usize = 12;
+pub mod service;
+pub mod tick;
 
 /// The truth parameters after the profile has been applied.
 #[derive(Debug, Clone, PartialEq)]
@@ -318,6 +313,15 @@ mod tests {
 
     fn cmd(f: [f64; 4]) -> ActuatorCommand {
         ActuatorCommand { motor_force_n: f, ..Default::default() }
+    }
+
+    #[test]
+    fn truth_carries_the_whole_state() {
+        // `kestrel report` rebuilds the state (and its hash) from plant/truth alone.
+        let mut p = PlantEmulator::new(ideal(), vec![], vec![], [0.5; NX], 2_000_000);
+        p.apply(&cmd([2.0, 2.5, 3.0, 3.5]));
+        let x = *p.state();
+        assert_eq!(kestrel_common::plant_state::from_truth(&p.publish().truth), x);
     }
 
     #[test]

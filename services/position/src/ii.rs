@@ -66,7 +66,7 @@ impl IiPositionController {
                 }
                 BetaForm::Exact => {
                     // The exact integral of ∂β/∂ξ̇ = γφ: β = −γ ξ̇²/(2m); its update has
-                    // no ρ term, and gives ζ̇ = −γ φ² ζ when v is realised (DESIGN §1).
+                    // no ρ term, and gives ζ̇ = −γ φ² ζ when v is realised (eq. (18); docs/design.md §1).
                     beta[i] = -g * vel[i] * vel[i] / (2.0 * m);
                     v[i] = -self.k_chi[i] * chi2 - self.eps[i] * chi1 - phi * (s + beta[i]) - rho;
                     s_dot[i] = -g * phi * (v[i] + phi * (s + beta[i]));

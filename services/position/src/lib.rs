@@ -5,6 +5,7 @@
 pub mod ii;
 pub mod reference;
 pub mod thrust;
+pub mod task;
 
 use ii::{IiPositionController, OuterOutput, PdPositionController};
 use kestrel_common::config::{Config, ControllerKind};

@@ -1,10 +1,10 @@
 //! The position service: nav/position[k] → reference, I&I (or PD), eq. (9) →
 //! ctrl/attitude_setpoint[k].
 
-use kestrel_common::samples::{AttitudeSetpoint, NavPosition, ServiceKind};
-use kestrel_runtime::service::{run_pipe, ServiceRuntime};
-use kestrel_common::topics;
-use kestrel_position::PositionLoop;
+use kestrel_common::samples::ServiceKind;
+use kestrel_position::{task::PositionTask, PositionLoop};
+use kestrel_runtime::service::ServiceRuntime;
+use kestrel_runtime::task::run_task;
 use std::process::ExitCode;
 
 #[global_allocator]
@@ -12,7 +12,7 @@ static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime:
 
 fn main() -> ExitCode {
     ServiceRuntime::main(ServiceKind::Position, |rt| {
-        let mut law = PositionLoop::from_config(&rt.cfg);
-        run_pipe(rt, topics::NAV_POSITION, topics::ATTITUDE_SETPOINT, |n: &NavPosition| -> AttitudeSetpoint { law.step(n) })
+        let task = PositionTask { law: PositionLoop::from_config(&rt.cfg) };
+        run_task(rt, task)
     })
 }

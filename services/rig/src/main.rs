@@ -1,9 +1,9 @@
 //! The rig driver service, emulated backend: rig/state → sensor model → imu/sample.
 
-use kestrel_common::samples::{ImuSample, RigState, ServiceKind};
-use kestrel_runtime::service::{run_pipe, ServiceRuntime};
-use kestrel_common::topics;
-use kestrel_rig::EmulatedImu;
+use kestrel_common::samples::ServiceKind;
+use kestrel_rig::{task::RigTask, EmulatedImu};
+use kestrel_runtime::service::ServiceRuntime;
+use kestrel_runtime::task::run_task;
 use std::process::ExitCode;
 
 #[global_allocator]
@@ -11,7 +11,7 @@ static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime:
 
 fn main() -> ExitCode {
     ServiceRuntime::main(ServiceKind::Rig, |rt| {
-        let mut imu = EmulatedImu::from_config(&rt.cfg);
-        run_pipe(rt, topics::RIG_STATE, topics::IMU_SAMPLE, |s: &RigState| -> ImuSample { imu.step(s) })
+        let task = RigTask { imu: EmulatedImu::from_config(&rt.cfg) };
+        run_task(rt, task)
     })
 }

@@ -1,0 +1,125 @@
+//! What each service reports at the end of a run, typed: the service writes one
+//! [`ServiceResult`] as JSON and the launcher reads it back with the same struct. A
+//! missing or misspelt field is a parse error naming it, never a silent zero.
+
+use crate::metrics::{Case3Metrics, ErrorSummary};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// One service's end-of-run report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceResult {
+    /// `ServiceKind::name()` of the writer.
+    pub service: String,
+    /// Loop cycles run (the plant: ticks flown; the logger: samples recorded).
+    pub cycles: u64,
+    /// Outputs published after their tick's deadline t_k+1 (realtime only).
+    pub deadline_misses: u64,
+    /// Heap allocations of the steady-state loop (None: the loop never reached it).
+    pub steady_state: Option<SteadyState>,
+    /// The plant's own figures (the plant only).
+    pub plant: Option<PlantResult>,
+    /// The logger's own figures (the logger only).
+    pub logger: Option<LoggerResult>,
+}
+
+/// Allocations counted over the steady-state part of a service loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SteadyState {
+    pub cycles: u64,
+    pub allocations: u64,
+    /// iceoryx2 0.10 allocates one small Arc per loan; counted apart.
+    pub iceoryx2_loans: u64,
+    /// Allocations of our own code: `allocations − iceoryx2_loans`.
+    pub own_allocations: i64,
+}
+
+/// p50 … max of a latency distribution, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LatencyUs {
+    pub p50: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+    /// Samples behind the figures.
+    pub count: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantResult {
+    pub state_hash: String,
+    /// Ticks flown.
+    pub steps: u64,
+    /// state[k] published → actuator[k] received.
+    pub e2e_latency_us: LatencyUs,
+    /// From tick 0 to the last tick.
+    pub wall_s: f64,
+    /// False when the plant stopped before its last tick.
+    pub completed: bool,
+}
+
+/// Sequence accounting of one topic as the logger saw it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopicCounts {
+    pub received: u64,
+    pub lost: u64,
+    pub gaps: u64,
+    pub out_of_order: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoggerResult {
+    /// Per logged topic.
+    pub topics: BTreeMap<String, TopicCounts>,
+    /// Samples lost on the data topics.
+    pub samples_lost: u64,
+    /// Ticks whose truth, setpoint and actuator all arrived (the metrics' ticks).
+    pub ticks_matched: u64,
+    /// The newest tick any data topic reached.
+    pub last_seq: Option<u64>,
+    /// ŝ of the last matched tick.
+    pub s_hat_final: [f64; 3],
+    /// False once a state went non-finite.
+    pub finite: bool,
+    pub errors: ErrorSummary,
+    pub case3: Option<Case3Metrics>,
+    /// The MCAP file, when `--log` asked for one.
+    pub log: Option<LogFileResult>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogFileResult {
+    pub path: String,
+    pub messages: u64,
+    /// Why logging stopped or the file could not be finished (disk full, …).
+    pub error: Option<String>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_field_is_an_error_not_a_zero() {
+        let r = ServiceResult {
+            service: "rig".into(),
+            cycles: 5,
+            deadline_misses: 0,
+            steady_state: None,
+            plant: None,
+            logger: None,
+        };
+        let text = serde_json::to_string(&r).unwrap();
+        assert_eq!(serde_json::from_str::<ServiceResult>(&text).unwrap(), r);
+        let broken = text.replace("\"cycles\"", "\"cycels\"");
+        let e = serde_json::from_str::<ServiceResult>(&broken).unwrap_err().to_string();
+        assert!(e.contains("cycels") || e.contains("cycles"), "{e}");
+    }
+}

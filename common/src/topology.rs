@@ -1,0 +1,261 @@
+//! The topology table: every topic of a Kestrel topology, once. An entry ties the
+//! topic's name to its sample type, its producer, the services it wakes, its QoS
+//! class and whether the logger records it. The bus (`kestrel_runtime::ipc`) opens
+//! ports from these entries; the logger, `kestrel report`, `kestrel topics`/`echo`
+//! and the Foxglove layout check iterate over [`for_each_topic`]. Adding a topic is
+//! one `const` here plus one line in [`for_each_topic`].
+//!
+//! ```text
+//!            ┌── plant/truth ─────────────────────────────────────────┐
+//!  plant ────┼── rig/state ────▶ rig ──── imu/sample ─────▶ attitude ─┼─ ctrl/actuator ─▶ plant
+//!            └── nav/position ─▶ position ─ ctrl/attitude_setpoint ─▲ │
+//!  every logged topic ──────────────────────────────────────────────────▶ logger (MCAP)
+//! ```
+
+use crate::samples::*;
+use core::marker::PhantomData;
+
+/// How a topic behaves when a reader falls behind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TopicClass {
+    /// The control chain's samples: lossless in lockstep (the publisher waits for a
+    /// full reader: backpressure), overflowing in realtime (a late reader loses the
+    /// oldest sample, never delays the writer).
+    Data,
+    /// Timing and status of each service: always overflow, never block a loop.
+    Diag,
+    /// The launcher's start/stop: always overflow.
+    Control,
+}
+
+/// Who writes a topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Producer {
+    Service(ServiceKind),
+    Launcher,
+}
+
+/// One entry of the table: a typed handle on a topic.
+#[derive(Debug)]
+pub struct Topic<T> {
+    pub name: &'static str,
+    pub producer: Producer,
+    /// The services whose inbox a publish wakes: the topic's real-time consumers.
+    /// The logger reads every logged topic but is never woken per sample: it drains
+    /// its deep buffers on a short period, as recorders do, so the chain pays no
+    /// notification for it.
+    pub wakes: &'static [ServiceKind],
+    pub class: TopicClass,
+    /// Recorded by the logger (and so present in an MCAP log).
+    pub logged: bool,
+    _sample: PhantomData<fn() -> T>,
+}
+
+impl<T> Clone for Topic<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Topic<T> {}
+
+impl<T> Topic<T> {
+    /// An entry. The topology's own topics are the `const`s below; a measurement tool
+    /// outside the topology (`kestrel bench`'s ping-pong) may declare its own.
+    pub const fn new(
+        name: &'static str,
+        producer: Producer,
+        wakes: &'static [ServiceKind],
+        class: TopicClass,
+        logged: bool,
+    ) -> Self {
+        Self { name, producer, wakes, class, logged, _sample: PhantomData }
+    }
+
+    /// Whether `kind` is one of the consumers this topic wakes.
+    pub fn wakes_service(&self, kind: ServiceKind) -> bool {
+        self.wakes.contains(&kind)
+    }
+}
+
+use ServiceKind::{Attitude, Logger, Plant, Position, Rig};
+
+pub const RIG_STATE: Topic<RigState> = Topic::new("rig/state", Producer::Service(Plant), &[Rig], TopicClass::Data, true);
+pub const NAV_POSITION: Topic<NavPosition> =
+    Topic::new("nav/position", Producer::Service(Plant), &[Position], TopicClass::Data, true);
+/// The emulator's truth: for logs and metrics only, no controller reads it.
+pub const PLANT_TRUTH: Topic<PlantTruth> = Topic::new("plant/truth", Producer::Service(Plant), &[], TopicClass::Data, true);
+pub const IMU_SAMPLE: Topic<ImuSample> = Topic::new("imu/sample", Producer::Service(Rig), &[Attitude], TopicClass::Data, true);
+pub const ATTITUDE_SETPOINT: Topic<AttitudeSetpoint> =
+    Topic::new("ctrl/attitude_setpoint", Producer::Service(Position), &[Attitude], TopicClass::Data, true);
+pub const ACTUATOR: Topic<ActuatorCommand> =
+    Topic::new("ctrl/actuator", Producer::Service(Attitude), &[Plant], TopicClass::Data, true);
+pub const LAUNCHER_CONTROL: Topic<RunControl> =
+    Topic::new("launcher/control", Producer::Launcher, &ServiceKind::ALL, TopicClass::Control, false);
+
+/// `diag/timing/<service>`: one [`TimingSample`] per loop cycle. The logger records
+/// the real-time services' timing (its own would only describe itself).
+pub const fn timing(kind: ServiceKind) -> Topic<TimingSample> {
+    let name = match kind {
+        Plant => "diag/timing/plant",
+        Rig => "diag/timing/rig",
+        Position => "diag/timing/position",
+        Attitude => "diag/timing/attitude",
+        Logger => "diag/timing/logger",
+    };
+    Topic::new(name, Producer::Service(kind), &[], TopicClass::Diag, !matches!(kind, Logger))
+}
+
+/// `diag/status/<service>`: what a service reports about itself, about once a second.
+pub const fn status(kind: ServiceKind) -> Topic<ServiceStatus> {
+    let name = match kind {
+        Plant => "diag/status/plant",
+        Rig => "diag/status/rig",
+        Position => "diag/status/position",
+        Attitude => "diag/status/attitude",
+        Logger => "diag/status/logger",
+    };
+    Topic::new(name, Producer::Service(kind), &[], TopicClass::Diag, false)
+}
+
+/// What every sample type on the bus is.
+pub trait Sample: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug {}
+impl<T: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug> Sample for T {}
+
+/// Something that does one thing per topic, whatever its sample type.
+pub trait TopicVisitor {
+    fn visit<T: Sample>(&mut self, topic: Topic<T>);
+}
+
+/// Every topic of the table, data topics first, in a fixed order.
+pub fn for_each_topic(v: &mut impl TopicVisitor) {
+    v.visit(RIG_STATE);
+    v.visit(NAV_POSITION);
+    v.visit(PLANT_TRUTH);
+    v.visit(IMU_SAMPLE);
+    v.visit(ATTITUDE_SETPOINT);
+    v.visit(ACTUATOR);
+    for k in ServiceKind::ALL {
+        v.visit(timing(k));
+    }
+    for k in ServiceKind::ALL {
+        v.visit(status(k));
+    }
+    v.visit(LAUNCHER_CONTROL);
+}
+
+/// Visit the topic called `name`; false when the table has none.
+pub fn visit_named(name: &str, v: &mut impl TopicVisitor) -> bool {
+    struct Named<'a, V> {
+        name: &'a str,
+        inner: &'a mut V,
+        found: bool,
+    }
+    impl<V: TopicVisitor> TopicVisitor for Named<'_, V> {
+        fn visit<T: Sample>(&mut self, topic: Topic<T>) {
+            if topic.name == self.name {
+                self.found = true;
+                self.inner.visit(topic);
+            }
+        }
+    }
+    let mut n = Named { name, inner: v, found: false };
+    for_each_topic(&mut n);
+    n.found
+}
+
+/// A topic's name and type, without its type parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TopicInfo {
+    pub name: &'static str,
+    /// `kestrel_msgs/msg/<Type>`.
+    pub schema_name: &'static str,
+    pub producer: Producer,
+    pub class: TopicClass,
+    pub logged: bool,
+}
+
+/// The whole table as plain rows (for listings and error messages).
+pub fn topic_infos() -> Vec<TopicInfo> {
+    struct Rows(Vec<TopicInfo>);
+    impl TopicVisitor for Rows {
+        fn visit<T: Sample>(&mut self, t: Topic<T>) {
+            self.0.push(TopicInfo { name: t.name, schema_name: T::SCHEMA_NAME, producer: t.producer, class: t.class, logged: t.logged });
+        }
+    }
+    let mut r = Rows(Vec::new());
+    for_each_topic(&mut r);
+    r.0
+}
+
+/// The names of the data topics (the control chain's samples), in table order.
+pub fn data_topic_names() -> Vec<&'static str> {
+    topic_infos().into_iter().filter(|t| t.class == TopicClass::Data).map(|t| t.name).collect()
+}
+
+/// The short type name of a schema (`kestrel_msgs/msg/RigState` → `RigState`).
+pub fn type_name(schema_name: &str) -> &str {
+    schema_name.rsplit('/').next().unwrap_or(schema_name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_unique() {
+        let mut names: Vec<&str> = topic_infos().iter().map(|t| t.name).collect();
+        let n = names.len();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), n);
+        assert_eq!(n, 6 + 5 + 5 + 1);
+    }
+
+    #[test]
+    fn every_service_but_the_plant_is_woken_by_an_input_and_the_chain_closes() {
+        // The real-time chain: each controller is woken by what it consumes, and the
+        // plant (the time master) by the actuator only.
+        assert!(RIG_STATE.wakes_service(Rig));
+        assert!(NAV_POSITION.wakes_service(Position));
+        assert!(IMU_SAMPLE.wakes_service(Attitude) && ATTITUDE_SETPOINT.wakes_service(Attitude));
+        assert_eq!(ACTUATOR.wakes, &[Plant]);
+        assert!(PLANT_TRUTH.wakes.is_empty());
+    }
+
+    #[test]
+    fn visit_named_finds_the_typed_entry() {
+        struct Schema(Option<&'static str>);
+        impl TopicVisitor for Schema {
+            fn visit<T: Sample>(&mut self, _: Topic<T>) {
+                self.0 = Some(T::SCHEMA_NAME);
+            }
+        }
+        let mut s = Schema(None);
+        assert!(visit_named("ctrl/actuator", &mut s));
+        assert_eq!(s.0, Some("kestrel_msgs/msg/ActuatorCommand"));
+        let mut s = Schema(None);
+        assert!(visit_named("diag/status/rig", &mut s));
+        assert_eq!(s.0.map(type_name), Some("ServiceStatus"));
+        assert!(!visit_named("ctrl/nope", &mut Schema(None)));
+    }
+
+    #[test]
+    fn logged_topics_are_the_data_and_rt_timing_topics() {
+        let logged: Vec<&str> = topic_infos().into_iter().filter(|t| t.logged).map(|t| t.name).collect();
+        assert_eq!(
+            logged,
+            [
+                "rig/state",
+                "nav/position",
+                "plant/truth",
+                "imu/sample",
+                "ctrl/attitude_setpoint",
+                "ctrl/actuator",
+                "diag/timing/plant",
+                "diag/timing/rig",
+                "diag/timing/position",
+                "diag/timing/attitude"
+            ]
+        );
+    }
+}

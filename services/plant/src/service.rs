@@ -1,0 +1,122 @@
+//! The plant service's loop: the time master. Per tick k it publishes rig/state[k],
+//! nav/position[k] and plant/truth[k], waits for ctrl/actuator[k] (until the
+//! deadline, in realtime) and integrates [t_k, t_k+1] with the command
+//! [`CommandHold`] gives. Only IO and timing here; the decisions are in
+//! [`crate::tick`], the physics in [`PlantEmulator`].
+
+use crate::tick::{CommandHold, TickClock};
+use crate::PlantEmulator;
+use kestrel_common::config::Mode;
+use kestrel_common::results::PlantResult;
+use kestrel_common::samples::{timing, ActuatorCommand, Header, TimingSample};
+use kestrel_common::topology;
+use kestrel_runtime::ipc::{Depth, Sub};
+use kestrel_runtime::rt::{mono_now_ns, sleep_until_ns};
+use kestrel_runtime::service::{Interrupt, ServiceRuntime};
+
+/// Lockstep: how long the chain may stay silent before the plant gives up on it.
+const LOCKSTEP_SILENCE_NS: u64 = 5_000_000_000;
+
+pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
+    let mut plant = PlantEmulator::from_config(&rt.cfg);
+    let rig = rt.bus.publisher(topology::RIG_STATE)?;
+    let nav = rt.bus.publisher(topology::NAV_POSITION)?;
+    let truth = rt.bus.publisher(topology::PLANT_TRUTH)?;
+    let act = rt.bus.subscriber(topology::ACTUATOR, Depth::Consumer)?;
+    let mut e2e = kestrel_runtime::latency_histogram();
+    let (steps, dt_ns) = (rt.cfg.steps(), rt.cfg.dt_ns());
+
+    let start = rt.wait_start()?;
+    let clock = match rt.mode() {
+        Mode::Realtime => TickClock::Realtime { t0_mono_ns: start.t0_mono_ns, dt_ns },
+        Mode::Lockstep => TickClock::Lockstep,
+    };
+    let wall0 = mono_now_ns();
+    let mut hold = CommandHold::default();
+    let mut result = Ok(());
+    for k in 0..steps {
+        let intended = match clock.wake_ns(k) {
+            Some(t) => {
+                sleep_until_ns(t);
+                t
+            }
+            None => mono_now_ns(),
+        };
+        let wake = mono_now_ns();
+        let out = plant.publish();
+        let t_pub = rig.send(out.rig)?;
+        nav.send(out.nav)?;
+        truth.send(out.truth)?;
+
+        hold.begin(k);
+        let (mut status, mut e2e_ns) = (0, 0);
+        match wait_actuator(rt, &act, &mut hold, k, clock.deadline_ns(k)) {
+            Ok(Some(t_recv)) => {
+                e2e_ns = t_recv.saturating_sub(t_pub).max(1);
+                let _ = e2e.record(e2e_ns);
+            }
+            Ok(None) => {
+                hold.miss();
+                rt.deadline_misses = hold.misses();
+                status = timing::DEADLINE_MISS;
+            }
+            Err(e) => {
+                result = Err(e);
+                break;
+            }
+        }
+        let c0 = mono_now_ns();
+        plant.apply(hold.command());
+        let c1 = mono_now_ns();
+        rt.cycles += 1;
+        rt.publish_timing(TimingSample {
+            header: Header::at_tick(k, dt_ns),
+            status,
+            intended_ns: intended,
+            wake_ns: wake,
+            compute_ns: c1 - c0,
+            publish_ns: t_pub,
+            e2e_ns,
+            ..Default::default()
+        });
+        rt.tick_status(c1);
+    }
+    rt.steady_allocs.freeze(rt.cycles);
+    rt.set_plant_result(PlantResult {
+        state_hash: plant.state_hash(),
+        steps: plant.tick(),
+        e2e_latency_us: kestrel_runtime::latency_us(&e2e),
+        wall_s: (mono_now_ns() - wall0) as f64 * 1e-9,
+        completed: result.is_ok(),
+    });
+    result
+}
+
+/// Wait for actuator[k]: its receive time, or None when the realtime deadline passed.
+fn wait_actuator(
+    rt: &mut ServiceRuntime,
+    act: &Sub<ActuatorCommand>,
+    hold: &mut CommandHold,
+    k: u64,
+    deadline: Option<u64>,
+) -> Result<Option<u64>, Interrupt> {
+    let since = mono_now_ns();
+    loop {
+        while let Some(a) = act.try_recv()? {
+            if hold.offer(&a) {
+                return Ok(Some(mono_now_ns()));
+            }
+        }
+        let now = mono_now_ns();
+        match deadline {
+            Some(d) if now >= d => return Ok(None),
+            Some(_) => {}
+            None if now - since > LOCKSTEP_SILENCE_NS => {
+                return Err(Interrupt::ChainSilent { tick: k, silent_s: LOCKSTEP_SILENCE_NS / 1_000_000_000 })
+            }
+            None => {}
+        }
+        rt.wait_until(deadline)?;
+        rt.check_stop()?;
+    }
+}
