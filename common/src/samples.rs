@@ -45,6 +45,27 @@ pub mod status {
     pub const ON_GROUND: u32 = 1 << 5;
     /// The rig's ±limit on roll/pitch is active (plant only).
     pub const RIG_LIMIT: u32 = 1 << 6;
+
+    /// Every bit with its name, for people reading a sample.
+    pub const NAMES: [(u32, &str); 7] = [
+        (VALID, "VALID"),
+        (SATURATED, "SATURATED"),
+        (HELD, "HELD"),
+        (FAILSAFE, "FAILSAFE"),
+        (REJECTED_INPUT, "REJECTED_INPUT"),
+        (ON_GROUND, "ON_GROUND"),
+        (RIG_LIMIT, "RIG_LIMIT"),
+    ];
+
+    /// `VALID|SATURATED`, or `-` when no bit is set.
+    pub fn describe(word: u32) -> String {
+        let names: Vec<&str> = NAMES.iter().filter(|(b, _)| word & b != 0).map(|(_, n)| *n).collect();
+        if names.is_empty() {
+            "-".into()
+        } else {
+            names.join("|")
+        }
+    }
 }
 
 /// Attitude and rates as the rig senses them (plant → rig driver), topic `rig/state`.
@@ -248,6 +269,25 @@ pub enum ServiceState {
     /// The run is over (the plant flew every tick).
     Done = 3,
     Failed = 4,
+}
+
+impl ServiceState {
+    pub const ALL: [ServiceState; 5] =
+        [ServiceState::Starting, ServiceState::Ready, ServiceState::Running, ServiceState::Done, ServiceState::Failed];
+
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Self::ALL.get(v as usize).copied()
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            ServiceState::Starting => "starting",
+            ServiceState::Ready => "ready",
+            ServiceState::Running => "running",
+            ServiceState::Done => "done",
+            ServiceState::Failed => "failed",
+        }
+    }
 }
 
 /// The launcher's word to the topology, topic `launcher/control`.

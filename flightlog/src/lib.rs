@@ -193,6 +193,8 @@ pub struct LogContents {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// False when the writer did not finish the file (killed).
     pub complete: bool,
+    /// The first and last log time of any message, ns (None: no message).
+    pub log_time_ns: Option<(u64, u64)>,
 }
 
 impl LogContents {
@@ -218,10 +220,15 @@ impl LogContents {
             counts: BTreeMap::new(),
             metadata: BTreeMap::new(),
             complete: false,
+            log_time_ns: None,
         };
         let mut join = TickJoin::new();
         let (_, complete) = read_log(&bytes, |m| {
             *c.counts.entry(m.topic.to_string()).or_insert(0) += 1;
+            c.log_time_ns = Some(match c.log_time_ns {
+                Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
+                None => (m.log_time, m.log_time),
+            });
             match m.topic {
                 t if t == topology::PLANT_TRUTH.name => {
                     if let Some(s) = decode::<PlantTruth>(m) {

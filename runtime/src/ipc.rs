@@ -69,15 +69,23 @@ fn io_err<E: Debug>(op: &'static str) -> impl FnOnce(E) -> IpcError {
     move |e| IpcError::Io { op, cause: format!("{e:?}") }
 }
 
-/// The file prefix of an instance. Instance names are short ASCII words.
+/// The file prefix of an instance: `kst_<instance>_`.
 pub fn prefix_of(instance: &str) -> String {
     format!("kst_{instance}_")
 }
 
+/// Instance names are 1..32 of `[A-Za-z0-9-]`. No `_`: the prefix `kst_<instance>_`
+/// then names exactly one instance (with `_` allowed, instance `p`'s prefix `kst_p_`
+/// would also match every file of an instance `p_q`).
 pub fn valid_instance(instance: &str) -> bool {
-    !instance.is_empty()
-        && instance.len() <= 32
-        && instance.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    !instance.is_empty() && instance.len() <= 32 && instance.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
+}
+
+/// The instance a file of ours belongs to (`kst_<instance>_…`), if it is one.
+pub fn instance_of_file(name: &str) -> Option<&str> {
+    let rest = name.strip_prefix("kst_")?;
+    let (inst, _) = rest.split_once('_')?;
+    valid_instance(inst).then_some(inst)
 }
 
 /// The iceoryx2 config of an instance.
@@ -263,22 +271,68 @@ impl Bus {
         Ok(out)
     }
 
-    /// Instances with files in /dev/shm (live or stale).
+    /// Instances with files in /dev/shm (live or stale: see [`Bus::instance_alive`]).
     pub fn instances() -> Vec<String> {
         let mut v: Vec<String> = std::fs::read_dir("/dev/shm")
             .map(|rd| {
                 rd.flatten()
-                    .filter_map(|e| {
-                        let n = e.file_name().to_string_lossy().to_string();
-                        let rest = n.strip_prefix("kst_")?;
-                        Some(rest.split('_').next()?.to_string())
-                    })
+                    .filter_map(|e| instance_of_file(&e.file_name().to_string_lossy()).map(str::to_string))
                     .collect()
             })
             .unwrap_or_default();
         v.sort();
         v.dedup();
         v
+    }
+
+    /// Whether a process of the instance is alive, by iceoryx2's node liveness (not by
+    /// which files exist). Looking creates nothing.
+    pub fn instance_alive(instance: &str) -> bool {
+        let Ok(cfg) = iox_config(instance) else { return false };
+        let mut alive = false;
+        let _ = Node::<Svc>::list(&cfg, |s| {
+            if let NodeState::Alive(_) = s {
+                alive = true;
+            }
+            CallbackProgression::Continue
+        });
+        alive
+    }
+
+    /// The files of exactly this instance in /dev/shm and iceoryx2's /tmp directory.
+    pub fn files_of(instance: &str) -> Vec<std::path::PathBuf> {
+        fn collect(dir: &std::path::Path, instance: &str, out: &mut Vec<std::path::PathBuf>) {
+            let Ok(rd) = std::fs::read_dir(dir) else { return };
+            for e in rd.flatten() {
+                let p = e.path();
+                // Never follow a link out of the directory.
+                let Ok(ft) = e.file_type() else { continue };
+                if ft.is_dir() {
+                    collect(&p, instance, out);
+                } else if instance_of_file(&e.file_name().to_string_lossy()) == Some(instance) {
+                    out.push(p);
+                }
+            }
+        }
+        let mut out = Vec::new();
+        for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+            collect(std::path::Path::new(dir), instance, &mut out);
+        }
+        out
+    }
+
+    /// Remove what a dead instance left behind: its dead nodes' resources, then (with
+    /// no node of it alive) its remaining files. Returns false, touching nothing, when
+    /// the instance is alive.
+    pub fn remove_stale(instance: &str) -> bool {
+        let _ = Self::cleanup_dead_nodes(instance);
+        if Self::instance_alive(instance) {
+            return false;
+        }
+        for f in Self::files_of(instance) {
+            let _ = std::fs::remove_file(f);
+        }
+        true
     }
 
     /// This service's inbox listener.

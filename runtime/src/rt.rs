@@ -50,7 +50,29 @@ impl SchedReport {
     }
 }
 
-fn policy_name(policy: i32) -> &'static str {
+/// A new private directory `<base>/<tag>-XXXXXX` made by mkdtemp(3): a unique,
+/// unpredictable name, mode 0700, created atomically (an existing path or link there
+/// is never used). The base is `$XDG_RUNTIME_DIR` when set, else the temp directory.
+pub fn private_dir(tag: &str) -> io::Result<std::path::PathBuf> {
+    use std::os::unix::ffi::OsStringExt;
+    let base = std::env::var_os("XDG_RUNTIME_DIR")
+        .map(std::path::PathBuf::from)
+        .filter(|p| p.is_dir())
+        .unwrap_or_else(std::env::temp_dir);
+    let template = base.join(format!("{tag}-XXXXXX"));
+    let mut bytes = template.into_os_string().into_vec();
+    bytes.push(0);
+    // SAFETY: a NUL-terminated, writable buffer that mkdtemp fills in place.
+    let p = unsafe { libc::mkdtemp(bytes.as_mut_ptr() as *mut libc::c_char) };
+    if p.is_null() {
+        return Err(io::Error::last_os_error());
+    }
+    bytes.pop();
+    Ok(std::path::PathBuf::from(std::ffi::OsString::from_vec(bytes)))
+}
+
+/// The name of a libc SCHED_* policy.
+pub fn policy_name(policy: i32) -> &'static str {
     match policy {
         libc::SCHED_OTHER => "SCHED_OTHER",
         libc::SCHED_FIFO => "SCHED_FIFO",
@@ -474,6 +496,20 @@ mod tests {
         assert!(r.problems[0].starts_with("SCHED_FIFO priority 1000 refused: "), "{:?}", r.problems);
         assert!(r.problems[0].ends_with(")"));
         assert_eq!(r.policy, libc::SCHED_OTHER);
+    }
+
+    #[test]
+    fn private_dirs_are_unique_and_owner_only() {
+        use std::os::unix::fs::PermissionsExt;
+        let a = private_dir("kestrel-rt-test").unwrap();
+        let b = private_dir("kestrel-rt-test").unwrap();
+        assert_ne!(a, b);
+        for d in [&a, &b] {
+            let m = std::fs::symlink_metadata(d).unwrap();
+            assert!(m.is_dir());
+            assert_eq!(m.permissions().mode() & 0o777, 0o700, "{}", d.display());
+            std::fs::remove_dir(d).unwrap();
+        }
     }
 
     #[test]

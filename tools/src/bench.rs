@@ -118,10 +118,7 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
         let _ = child.kill();
     }
     let _ = child.wait();
-    let _ = Bus::cleanup_dead_nodes(&instance);
-    for f in crate::launcher::leftover_files(&instance) {
-        let _ = std::fs::remove_file(f);
-    }
+    Bus::remove_stale(&instance);
     h
 }
 

@@ -8,16 +8,31 @@ use crate::CliError;
 use kestrel_runtime::ipc::Bus;
 use std::time::{Duration, Instant};
 
-/// The instance to look at: the one given, or the only one on this machine.
+/// The instance to look at: the one given, or the only live one on this machine.
+/// Liveness is iceoryx2's node liveness; what stale instances left behind is
+/// removed on the way. Nothing is created for an instance that is not running.
 pub fn pick_instance(given: Option<String>) -> Result<String, CliError> {
     if let Some(i) = given {
+        if !kestrel_runtime::ipc::valid_instance(&i) {
+            return Err(CliError::Input(format!("argument `--instance {i}`: use 1..32 of [A-Za-z0-9-]")));
+        }
+        if !Bus::instance_alive(&i) {
+            return Err(CliError::Failed(format!("instance `{i}` is not running")));
+        }
         return Ok(i);
     }
-    let all = Bus::instances();
-    match all.as_slice() {
+    let mut live = Vec::new();
+    for i in Bus::instances() {
+        if Bus::instance_alive(&i) {
+            live.push(i);
+        } else {
+            Bus::remove_stale(&i);
+        }
+    }
+    match live.as_slice() {
         [one] => Ok(one.clone()),
-        [] => Err(CliError::Failed("no Kestrel topology is running (no kst_* files in /dev/shm)".into())),
-        many => Err(CliError::Failed(format!("several instances exist ({}); pick one with --instance", many.join(", ")))),
+        [] => Err(CliError::Failed("no Kestrel topology is running".into())),
+        many => Err(CliError::Failed(format!("several topologies are running ({}); pick one with --instance", many.join(", ")))),
     }
 }
 
@@ -101,11 +116,60 @@ impl TopicVisitor for Watch<'_> {
             if last_print.is_none_or(|t| t.elapsed() >= min_gap) {
                 use std::io::Write;
                 // A closed pipe (`| head`) just ends the printing.
-                let _ = writeln!(std::io::stdout().lock(), "{s:#?}\n---");
+                let mut out = std::io::stdout().lock();
+                let _ = writeln!(out, "{s:#?}");
+                if let Some(note) = names_of(s) {
+                    let _ = writeln!(out, "  ({note})");
+                }
+                let _ = writeln!(out, "---");
                 last_print = Some(Instant::now());
             }
         }));
     }
+}
+
+/// The codes of a sample spelt out: status bits, service, state, policy, command.
+fn names_of<T: 'static>(s: &T) -> Option<String> {
+    let any = s as &dyn std::any::Any;
+    let service = |id: u32| ServiceKind::from_id(id).map_or("?", |k| k.name());
+    if let Some(st) = any.downcast_ref::<ServiceStatus>() {
+        let state = ServiceState::from_u32(st.state).map_or("?", |s| s.name());
+        let cpu = if st.cpu == u32::MAX { "any".to_string() } else { st.cpu.to_string() };
+        return Some(format!(
+            "service {}, state {state}, policy {} priority {}, cpu {cpu}",
+            service(st.service_id),
+            kestrel_runtime::rt::policy_name(st.policy as i32),
+            st.priority
+        ));
+    }
+    if let Some(t) = any.downcast_ref::<TimingSample>() {
+        let miss = if t.status & timing::DEADLINE_MISS != 0 { "DEADLINE_MISS" } else { "-" };
+        return Some(format!("service {}, status {miss}", service(t.service_id)));
+    }
+    if let Some(c) = any.downcast_ref::<RunControl>() {
+        let cmd = match c.command {
+            x if x == RunCommand::Start as u32 => "start",
+            x if x == RunCommand::Stop as u32 => "stop",
+            _ => "?",
+        };
+        return Some(format!("command {cmd}"));
+    }
+    let word = if let Some(x) = any.downcast_ref::<RigState>() {
+        x.status
+    } else if let Some(x) = any.downcast_ref::<NavPosition>() {
+        x.status
+    } else if let Some(x) = any.downcast_ref::<PlantTruth>() {
+        x.status
+    } else if let Some(x) = any.downcast_ref::<ImuSample>() {
+        x.status
+    } else if let Some(x) = any.downcast_ref::<AttitudeSetpoint>() {
+        x.status
+    } else if let Some(x) = any.downcast_ref::<ActuatorCommand>() {
+        x.status
+    } else {
+        return None;
+    };
+    Some(format!("status {}", status::describe(word)))
 }
 
 fn watch(bus: &Bus, topic: &str, window: Duration, print_hz: Option<f64>) -> Result<TopicStats, CliError> {
@@ -136,6 +200,10 @@ pub fn human_topics(stats: &[TopicStats]) -> String {
     for t in stats {
         let last = t.last_seq.map_or("-".to_string(), |q| q.to_string());
         s += &format!("{:<26}{:<18}{:>11}{:>11.1}{:>12}\n", t.topic, t.type_name, t.publishers, t.rate_hz, last);
+    }
+    if stats.iter().any(|t| t.rate_hz == 0.0) {
+        s += "(0.0 Hz: fewer than two samples in the window; diag/status/* publish about once a second and \
+              launcher/control only at start and stop, so a longer --window shows their rate)\n";
     }
     s += "(`kestrel echo TOPIC` prints the samples themselves)\n";
     s

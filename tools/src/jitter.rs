@@ -85,7 +85,8 @@ pub struct ServiceJitter {
     /// `plant`, `rig`, `position`, `attitude` (the topic without `diag/timing/`).
     pub service: String,
     pub cycles: u64,
-    /// Cycles with `timing::DEADLINE_MISS` set (only the plant sets it).
+    /// Cycles with `timing::DEADLINE_MISS` set: in realtime, the plant's actuator
+    /// after t_k+1, and any other service's output of tick k published after t_k+1.
     pub deadline_misses: u64,
     /// wake − intended: for the plant in realtime mode the timer's wake-up latency,
     /// for the event-driven services input published → thread awake.
@@ -97,8 +98,9 @@ pub struct ServiceJitter {
     /// Plant: (intended + dt) − (actuator received + integration), i.e.
     /// `publish_ns + e2e_ns + compute_ns`, the moment the tick's work is done and the
     /// next tick may start; on a miss the wait gave up at the deadline, so the end is
-    /// `intended + dt + compute_ns`. Others: dt − (publish_ns − intended_ns), the share
-    /// of one tick this hop consumed.
+    /// `intended + dt + compute_ns`. Others: t_k+1 − publish_ns, with t_k the plant's
+    /// intended start of the tick (the input's publish time when the plant's timing is
+    /// absent): negative exactly when the service counted a deadline miss.
     pub slack_us: Slack,
 }
 
@@ -132,6 +134,12 @@ fn ordered(timing: &HashMap<String, Vec<TimingSample>>) -> Vec<(&str, Vec<Timing
 }
 
 pub fn analyze_timing(timing: &HashMap<String, Vec<TimingSample>>, dt_ns: u64) -> JitterReport {
+    // When each tick started: the plant's intended time of it (in realtime its
+    // absolute deadline t_k), so every service's slack is taken to the same t_k+1.
+    let tick_start: HashMap<u64, u64> = timing
+        .get(topology::timing(ServiceKind::Plant).name)
+        .map(|p| p.iter().map(|s| (s.header.seq, s.intended_ns)).collect())
+        .unwrap_or_default();
     let services = ordered(timing)
         .into_iter()
         .map(|(name, samples)| {
@@ -149,14 +157,14 @@ pub fn analyze_timing(timing: &HashMap<String, Vec<TimingSample>>, dt_ns: u64) -
                 prev = Some(s);
                 let miss = s.status & timing_status::DEADLINE_MISS != 0;
                 misses += u64::from(miss);
-                let end = if !is_plant {
-                    s.publish_ns
+                let (start, end) = if !is_plant {
+                    (tick_start.get(&s.header.seq).copied().unwrap_or(s.intended_ns), s.publish_ns)
                 } else if miss || s.e2e_ns == 0 {
-                    (s.intended_ns + dt_ns).max(s.publish_ns) + s.compute_ns
+                    (s.intended_ns, (s.intended_ns + dt_ns).max(s.publish_ns) + s.compute_ns)
                 } else {
-                    s.publish_ns + s.e2e_ns + s.compute_ns
+                    (s.intended_ns, s.publish_ns + s.e2e_ns + s.compute_ns)
                 };
-                used.saturating_record(end.saturating_sub(s.intended_ns));
+                used.saturating_record(end.saturating_sub(start));
             }
             ServiceJitter {
                 service: name.to_string(),

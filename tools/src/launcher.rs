@@ -11,7 +11,7 @@ use kestrel_common::config::{Config, Mode};
 use kestrel_common::results::ServiceResult;
 use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus};
 use kestrel_common::topology;
-use kestrel_runtime::ipc::{prefix_of, Bus, Depth, Sub};
+use kestrel_runtime::ipc::{Bus, Depth, Sub};
 use kestrel_runtime::rt;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -70,7 +70,7 @@ fn describe(status: &std::process::ExitStatus) -> String {
 pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     let instance = opts.instance.clone().unwrap_or_else(|| format!("k{}", std::process::id()));
     if !kestrel_runtime::ipc::valid_instance(&instance) {
-        return Err(UpError::Input(format!("argument `--instance {instance}`: use 1..32 of [A-Za-z0-9_-]")));
+        return Err(UpError::Input(format!("argument `--instance {instance}`: use 1..32 of [A-Za-z0-9-]")));
     }
     let mode = cfg.run.mode;
     if let Some(l) = &opts.log {
@@ -86,7 +86,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     // Whatever a SIGKILLed earlier run of this instance left behind goes first; a
     // live topology of the same name is refused.
     let _ = Bus::cleanup_dead_nodes(&instance);
-    if instance_alive(&instance) {
+    if Bus::instance_alive(&instance) {
         return Err(UpError::Failed(format!("instance `{instance}` is already running; pick another --instance"), None));
     }
     rt::install_termination_handler();
@@ -104,17 +104,9 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         );
     }
 
-    // Result directories of SIGKILLed launchers of this instance are stale now.
-    if let Ok(rd) = std::fs::read_dir(std::env::temp_dir()) {
-        let stale = format!("kestrel-{instance}-");
-        for e in rd.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&stale) {
-                let _ = std::fs::remove_dir_all(e.path());
-            }
-        }
-    }
-    let results_dir = std::env::temp_dir().join(format!("kestrel-{instance}-{}", std::process::id()));
-    std::fs::create_dir_all(&results_dir).map_err(|e| UpError::Failed(format!("{}: {e}", results_dir.display()), None))?;
+    // The services' results go to a private scratch directory: a unique name made by
+    // mkdtemp (mode 0700), so no other user can pre-create, read or redirect it.
+    let results_dir = rt::private_dir("kestrel-up").map_err(|e| UpError::Failed(format!("scratch directory: {e}"), None))?;
     let result_of = |k: ServiceKind| results_dir.join(format!("{}.json", k.name()));
 
     let mut children: Vec<Running> = Vec::new();
@@ -148,14 +140,9 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     drop(status_subs);
     drop(control);
     drop(bus);
-    let _ = Bus::cleanup_dead_nodes(&instance);
     // iceoryx2 keeps a small per-prefix management segment; with no node of this
     // instance alive any more it is ours to remove, so nothing is left behind.
-    if !instance_alive(&instance) {
-        for f in leftover_files(&instance) {
-            let _ = std::fs::remove_file(f);
-        }
-    }
+    Bus::remove_stale(&instance);
 
     let (wall_s, ready_info) = match outcome {
         Ok(v) => v,
@@ -188,18 +175,6 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         return Err(UpError::Failed(who.join("; "), Some(Box::new(summary))));
     }
     Ok(summary)
-}
-
-fn instance_alive(instance: &str) -> bool {
-    let Ok(cfg) = kestrel_runtime::ipc::iox_config(instance) else { return false };
-    let mut alive = false;
-    let _ = iceoryx2::prelude::Node::<kestrel_runtime::ipc::Svc>::list(&cfg, |s| {
-        if let iceoryx2::prelude::NodeState::Alive(_) = s {
-            alive = true;
-        }
-        iceoryx2::prelude::CallbackProgression::Continue
-    });
-    alive
 }
 
 fn send_control(control: &kestrel_runtime::ipc::Pub<RunControl>, cmd: RunCommand) {
@@ -392,26 +367,4 @@ fn assemble(cfg: &Config, results: &[ServiceResult], wall_s: f64, mut services: 
     s.services = Some(services);
     s.log = logger.log.clone();
     Ok(s)
-}
-
-/// Files of an instance still in /dev/shm (for tests and `kestrel up`'s final check).
-pub fn leftover_files(instance: &str) -> Vec<PathBuf> {
-    let prefix = prefix_of(instance);
-    let mut out = Vec::new();
-    for dir in [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")] {
-        collect(dir, &prefix, &mut out);
-    }
-    out
-}
-
-fn collect(dir: &Path, prefix: &str, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else { return };
-    for e in rd.flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            collect(&p, prefix, out);
-        } else if e.file_name().to_string_lossy().starts_with(prefix) {
-            out.push(p);
-        }
-    }
 }

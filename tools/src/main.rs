@@ -186,17 +186,7 @@ fn main() -> ExitCode {
             }
         }
         Cmd::Report { log, json } => match kestrel_flightlog::LogContents::load(&log) {
-            Ok(c) => {
-                let s = kestrel_tools::report::summarize(&c);
-                print!("{}", s.human(&c.cfg));
-                if !c.complete {
-                    println!("note: the log was not finished by its writer (killed?); read up to its last whole chunk");
-                }
-                match write_json(json.as_deref(), &s) {
-                    Ok(()) => ExitCode::SUCCESS,
-                    Err(code) => code,
-                }
-            }
+            Ok(c) => report(&log, &c, json.as_deref()),
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::from(2)
@@ -317,10 +307,12 @@ fn jitter(
     use kestrel_tools::jitter;
     // The timing streams, the tick period and the plant's scheduling; None: nothing
     // to report on (only the probe runs).
+    let mut realtime_log = false;
     let source = match &log {
         Some(l) => match kestrel_flightlog::LogContents::load(l) {
             Ok(c) => {
-                if c.mode != kestrel_common::config::Mode::Realtime.as_str() {
+                realtime_log = c.mode == kestrel_common::config::Mode::Realtime.as_str();
+                if !realtime_log {
                     println!("note: a {} log: nothing slept on a deadline, so wake-up and period figures describe the lockstep chain, not 500 Hz timing", c.mode);
                 }
                 Some((c.timing, c.cfg.dt_ns(), c.cfg.sched.plant.clone()))
@@ -352,6 +344,7 @@ fn jitter(
         }
     };
     let mut v = serde_json::json!({});
+    let lockstep_log = log.is_some() && source.is_some() && !realtime_log;
     let (dt, plant_sched, report) = match source {
         Some((timing, dt, sched)) => {
             let report = jitter::analyze_timing(&timing, dt);
@@ -369,7 +362,10 @@ fn jitter(
             kestrel_common::config::CpuSel::Name(_) => Some(kestrel_runtime::service::auto_cpu_of(kestrel_common::samples::ServiceKind::Plant)),
         };
         let cycles = ((probe_s.clamp(0.1, 60.0) * 1e9) as u64 / dt).max(1);
-        let side = jitter::probe_side_by_side(cpu, s.priority, dt, cycles, report.as_ref());
+        // A lockstep log's loops never slept on a timer: beside a bare timer loop they
+        // would compare nothing.
+        let beside = if lockstep_log { None } else { report.as_ref() };
+        let side = jitter::probe_side_by_side(cpu, s.priority, dt, cycles, beside);
         print!("{}", side.human());
         v["probe"] = serde_json::to_value(&side).unwrap_or_default();
     }
@@ -385,6 +381,49 @@ fn verdict(cfg: &Config, summary: &RunSummary) -> ExitCode {
             eprintln!("bound broken: {b}");
         }
         ExitCode::from(1)
+    }
+}
+
+/// `kestrel report`: the metrics a log gives, the window they cover, the verdicts.
+/// Exit 1 when a bound broke, the log is cut short, or no tick is in the window.
+fn report(path: &std::path::Path, c: &kestrel_flightlog::LogContents, json: Option<&std::path::Path>) -> ExitCode {
+    let s = kestrel_tools::report::summarize(c);
+    let w = kestrel_tools::report::window(c);
+    let dt = c.cfg.run.dt_s;
+    match w.ticks {
+        Some((a, b)) => println!(
+            "{}: ticks {a}..{b} (t = {:.3} to {:.3} s); the metrics are over {} ticks at t ≥ {} s",
+            path.display(),
+            a as f64 * dt,
+            b as f64 * dt,
+            w.metric_ticks,
+            c.cfg.run.window_start_s
+        ),
+        None => println!("{}: no plant/truth sample in the log", path.display()),
+    }
+    print!("{}", s.human(&c.cfg));
+    if let Err(code) = write_json(json, &s) {
+        return code;
+    }
+    let mut failed = false;
+    if !c.complete {
+        eprintln!("log incomplete: its writer did not finish it (killed?); read up to its last whole chunk");
+        failed = true;
+    }
+    if w.metric_ticks == 0 {
+        eprintln!(
+            "no tick of the log is in the metrics window t ≥ {} s: the errors above describe nothing",
+            c.cfg.run.window_start_s
+        );
+        return ExitCode::from(1);
+    }
+    if verdict(&c.cfg, &s) != ExitCode::SUCCESS {
+        failed = true;
+    }
+    if failed {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
     }
 }
 

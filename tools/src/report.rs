@@ -27,3 +27,22 @@ pub fn summarize(c: &LogContents) -> RunSummary {
     };
     RunSummary::from_parts(&c.cfg, mode, c.truth.len() as u64, m.errors(), m.case3(), m.finite(), h.hex(), 0.0, s_hat)
 }
+
+/// Which part of the flight a log covers, and how much of it the metrics saw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LogWindow {
+    /// First and last tick of plant/truth in the log.
+    pub ticks: Option<(u64, u64)>,
+    /// Joined ticks at t ≥ window_start_s: what the error metrics are over.
+    pub metric_ticks: u64,
+}
+
+pub fn window(c: &LogContents) -> LogWindow {
+    let first = c.truth.keys().next().copied();
+    let last = c.truth.keys().next_back().copied();
+    let w = c.cfg.run.window_start_s;
+    LogWindow {
+        ticks: first.zip(last),
+        metric_ticks: c.ticks.iter().filter(|j| j.truth.header.t_s() >= w).count() as u64,
+    }
+}

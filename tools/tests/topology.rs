@@ -421,6 +421,9 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
     assert_eq!(out.status.code(), Some(0));
     let c = kestrel_flightlog::LogContents::load(&log).unwrap();
     assert!(c.complete, "the logger finished the file");
+    // Lockstep log time is simulated time: the log spans the flight's 40 s, however
+    // fast the chain flew it (tick 0 at 0, the last tick at 39.998 s).
+    assert_eq!(c.log_time_ns, Some((0, 19_999 * 2_000_000)));
     // Every data topic holds exactly `steps` messages, and the metadata says no gap.
     for t in kestrel_common::topology::data_topic_names() {
         assert_eq!(c.counts.get(t).copied(), Some(20_000), "{t}");
@@ -502,6 +505,11 @@ fn a_sigkilled_logger_leaves_a_readable_log() {
     let _ = wait_exit(&mut upc, Duration::from_secs(30));
     let c = kestrel_flightlog::LogContents::load(&log).expect("the killed log opens");
     assert!(!c.complete);
+    // `kestrel report` reads what it can of a cut log, and says so by its exit code.
+    let rep = Command::new(env!("CARGO_BIN_EXE_kestrel")).arg("report").arg(&log).output().unwrap();
+    let rep_err = String::from_utf8_lossy(&rep.stderr);
+    assert_eq!(rep.status.code(), Some(1), "{rep_err}");
+    assert!(rep_err.contains("log incomplete"), "{rep_err}");
     // About 3.5 s of flight were logged; at most about a second may be missing.
     let ticks = c.truth.len() as f64;
     println!("{ticks} ticks readable after the kill ({ran:?} after it)");

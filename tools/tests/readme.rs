@@ -1,0 +1,109 @@
+//! The README's quoted commands and outputs, checked against the real thing so the
+//! docs cannot drift. A quoted line matches an output line when its pieces between
+//! `…` (timings, pids) appear in order on that line.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn readme() -> String {
+    std::fs::read_to_string(root().join("README.md")).unwrap()
+}
+
+/// The first fenced block after the line containing `anchor`.
+fn block_after(text: &str, anchor: &str) -> Vec<String> {
+    let start = text.find(anchor).unwrap_or_else(|| panic!("README has no `{anchor}`"));
+    let rest = &text[start..];
+    let open = rest.find("```").expect("a fenced block follows");
+    let body = &rest[open..];
+    let body = &body[body.find('\n').unwrap() + 1..];
+    let close = body.find("```").expect("the block closes");
+    body[..close].lines().map(str::to_string).filter(|l| !l.trim().is_empty()).collect()
+}
+
+fn line_matches(pattern: &str, line: &str) -> bool {
+    let mut at = 0;
+    for piece in pattern.split('…') {
+        match line[at..].find(piece) {
+            Some(i) => at += i + piece.len(),
+            None => return false,
+        }
+    }
+    true
+}
+
+fn assert_quoted_in(quoted: &[String], output: &str) {
+    for q in quoted {
+        assert!(output.lines().any(|l| line_matches(q, l)), "README quotes\n  {q}\nbut the output has no such line:\n{output}");
+    }
+}
+
+/// A private scratch directory (unique name, removed on drop).
+struct Scratch(PathBuf);
+impl Scratch {
+    fn new(tag: &str) -> Self {
+        let base = std::env::temp_dir();
+        for n in 0.. {
+            let p = base.join(format!("kestrel-readme-{tag}-{}-{n}", std::process::id()));
+            if std::fs::create_dir(&p).is_ok() {
+                return Scratch(p);
+            }
+        }
+        unreachable!()
+    }
+}
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[test]
+fn the_main_jobs_quoted_output_is_what_it_prints() {
+    let quoted = block_after(&readme(), "The main job prints");
+    assert!(quoted.len() >= 8, "{quoted:?}");
+    // The README's own command, with an instance of this test's so that it never
+    // meets another topology.
+    let inst = format!("readme{}", std::process::id());
+    let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .current_dir(root())
+        .args(["up", "config/case1.toml", "--instance", &inst])
+        .output()
+        .unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stderr), String::from_utf8_lossy(&out.stdout));
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    assert_quoted_in(&quoted, &text);
+}
+
+#[test]
+fn the_config_error_example_is_what_kestrel_says() {
+    let text = readme();
+    let quoted = block_after(&text, "A config error names the file, line and field");
+    let s = Scratch::new("err");
+    let cfg = std::fs::read_to_string(root().join("config/case1.toml")).unwrap();
+    let edited = cfg.replace("k_r = [6.0, 6.0, 4.0]", "k_r = [6.0, -1.0, 4.0]");
+    assert_ne!(edited, cfg, "case1.toml's k_r line moved");
+    let p = s.0.join("case1.toml");
+    std::fs::write(&p, edited).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_kestrel")).arg("sim").arg(&p).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    // The README names the file as `case1.toml`; the real message has its full path.
+    let err = String::from_utf8_lossy(&out.stderr).replace(&format!("{}/", s.0.display()), "");
+    assert_quoted_in(&quoted, &err);
+}
+
+#[test]
+fn the_ideal_profile_instruction_works_as_written() {
+    let text = readme();
+    let quoted = block_after(&text, "For eq. (1) exactly");
+    assert_eq!(quoted, ["profile = \"ideal\""]);
+    let cfg = std::fs::read_to_string(root().join("config/case1.toml")).unwrap();
+    // "change the `[plant]` line `profile = "realistic"` to" the quoted line.
+    assert!(text.contains("`profile = \"realistic\"`"));
+    let edited = cfg.replacen("profile = \"realistic\"", &quoted[0], 1);
+    let c = kestrel_common::Config::parse(&edited, Path::new("case1.toml")).expect("the edited scenario parses");
+    assert_eq!(c.plant.profile, kestrel_common::config::Profile::Ideal);
+}
