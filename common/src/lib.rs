@@ -5,6 +5,7 @@
 //! Nothing here does IO beyond reading a config file; the bus and the service loop
 //! live in `kestrel-runtime`, the control laws in the service crates.
 
+pub mod checks;
 pub mod config;
 pub mod hash;
 pub mod join;
@@ -14,6 +15,7 @@ pub mod plant_state;
 pub mod results;
 pub mod rotor;
 pub mod samples;
+pub mod tick;
 pub mod topology;
 
 pub use config::{Config, ConfigError};

@@ -121,9 +121,13 @@ pub struct Metrics {
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ErrorSummary {
+    #[serde(with = "crate::results::nan_as_null")]
     pub pos_err_max_m: [f64; 3],
+    #[serde(with = "crate::results::nan_as_null")]
     pub pos_err_rms_m: [f64; 3],
+    #[serde(with = "crate::results::nan_as_null")]
     pub att_err_max_deg: [f64; 3],
+    #[serde(with = "crate::results::nan_as_null")]
     pub att_err_rms_deg: [f64; 3],
 }
 

@@ -1,6 +1,8 @@
 //! What each service reports at the end of a run, typed: the service writes one
 //! [`ServiceResult`] as JSON and the launcher reads it back with the same struct. A
-//! missing or misspelt field is a parse error naming it, never a silent zero.
+//! missing required field, or any misspelt one (`deny_unknown_fields`), is a parse
+//! error naming it, never a silent zero; only `Option` fields may be absent (None).
+//! Non-finite floats (a diverged run) travel as JSON `null` and come back as NaN.
 
 use crate::metrics::{Case3Metrics, ErrorSummary};
 use serde::{Deserialize, Serialize};
@@ -84,6 +86,7 @@ pub struct LoggerResult {
     /// The newest tick any data topic reached.
     pub last_seq: Option<u64>,
     /// ŝ of the last matched tick.
+    #[serde(with = "nan_as_null")]
     pub s_hat_final: [f64; 3],
     /// False once a state went non-finite.
     pub finite: bool,
@@ -100,6 +103,22 @@ pub struct LogFileResult {
     pub messages: u64,
     /// Why logging stopped or the file could not be finished (disk full, …).
     pub error: Option<String>,
+}
+
+/// `[f64; 3]` whose non-finite entries are written as `null` (JSON has no NaN) and
+/// read back as NaN, so that a diverged run's figures survive the trip.
+pub mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[f64; 3], s: S) -> Result<S::Ok, S::Error> {
+        let o: [Option<f64>; 3] = core::array::from_fn(|i| v[i].is_finite().then_some(v[i]));
+        o.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+        let o = <[Option<f64>; 3]>::deserialize(d)?;
+        Ok(core::array::from_fn(|i| o[i].unwrap_or(f64::NAN)))
+    }
 }
 
 #[cfg(test)]
@@ -121,5 +140,19 @@ mod tests {
         let broken = text.replace("\"cycles\"", "\"cycels\"");
         let e = serde_json::from_str::<ServiceResult>(&broken).unwrap_err().to_string();
         assert!(e.contains("cycels") || e.contains("cycles"), "{e}");
+    }
+
+    #[test]
+    fn a_diverged_runs_figures_come_back_as_nan() {
+        #[derive(Serialize, Deserialize)]
+        struct T {
+            #[serde(with = "nan_as_null")]
+            v: [f64; 3],
+        }
+        let text = serde_json::to_string(&T { v: [1.0, f64::NAN, f64::INFINITY] }).unwrap();
+        assert_eq!(text, r#"{"v":[1.0,null,null]}"#);
+        let back: T = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.v[0], 1.0);
+        assert!(back.v[1].is_nan() && back.v[2].is_nan());
     }
 }

@@ -240,6 +240,16 @@ mod tests {
     }
 
     #[test]
+    fn each_joined_sample_type_is_on_exactly_one_topic() {
+        // The metrics' tick join (join::TickJoin::offer) dispatches by type: a second
+        // topic of one of these types would be joined into the metrics silently.
+        for schema in ["PlantTruth", "AttitudeSetpoint", "ActuatorCommand"] {
+            let n = topic_infos().iter().filter(|t| type_name(t.schema_name) == schema).count();
+            assert_eq!(n, 1, "{schema}");
+        }
+    }
+
+    #[test]
     fn logged_topics_are_the_data_and_rt_timing_topics() {
         let logged: Vec<&str> = topic_infos().into_iter().filter(|t| t.logged).map(|t| t.name).collect();
         assert_eq!(

@@ -71,7 +71,7 @@ impl McapRecorder {
         Ok(id)
     }
 
-    pub fn record<T: LogSample>(&mut self, channel: u16, s: &T, receive_ns: u64) -> Result<(), LogError> {
+    pub fn record<T: LogSample>(&mut self, channel: u16, s: &T, log_time_ns: u64) -> Result<(), LogError> {
         to_cdr(s, &mut self.buf);
         let h = s.header();
         self.writer
@@ -80,7 +80,7 @@ impl McapRecorder {
                     channel_id: channel,
                     // MCAP's sequence is 32 bits; a 500 Hz run wraps it after 99 days.
                     sequence: h.seq as u32,
-                    log_time: receive_ns,
+                    log_time: log_time_ns,
                     publish_time: h.pub_mono_ns,
                 },
                 &self.buf,

@@ -42,18 +42,10 @@ pub enum IpcError {
     Io { op: &'static str, cause: String },
 }
 
-impl IpcError {
-    /// True when the topic or service does not exist (a tool asked for something
-    /// that is not flying).
-    pub fn is_missing(&self) -> bool {
-        matches!(self, IpcError::Open { cause, .. } if cause.contains("DoesNotExist"))
-    }
-}
-
 impl core::fmt::Display for IpcError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            IpcError::InvalidInstance(i) => write!(f, "instance name `{i}`: use 1..32 of [A-Za-z0-9_-]"),
+            IpcError::InvalidInstance(i) => write!(f, "instance name `{i}`: use 1..32 of [A-Za-z0-9-]"),
             IpcError::Open { what, name, cause } => write!(f, "{what} {name}: {cause}"),
             IpcError::Io { op, cause } => write!(f, "{op}: {cause}"),
         }
@@ -126,6 +118,17 @@ pub fn qos(mode: Mode, class: TopicClass) -> Qos {
         history: 1,
         safe_overflow: !lossless,
     }
+}
+
+/// What iceoryx2's node list says of an instance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Liveness {
+    /// At least one node is alive.
+    Alive,
+    /// The list succeeded and every node in it is dead (or there is none).
+    Dead,
+    /// It could not be told (a node being created, one we may not inspect, an error).
+    Unknown,
 }
 
 /// Which buffer a subscriber asks for.
@@ -285,18 +288,31 @@ impl Bus {
         v
     }
 
-    /// Whether a process of the instance is alive, by iceoryx2's node liveness (not by
-    /// which files exist). Looking creates nothing.
+    /// Whether a process of the instance may be alive, by iceoryx2's node liveness
+    /// (not by which files exist). Looking creates nothing.
     pub fn instance_alive(instance: &str) -> bool {
-        let Ok(cfg) = iox_config(instance) else { return false };
-        let mut alive = false;
-        let _ = Node::<Svc>::list(&cfg, |s| {
-            if let NodeState::Alive(_) = s {
-                alive = true;
+        Self::liveness(instance) != Liveness::Dead
+    }
+
+    /// The instance's liveness. Only `Dead` — the listing succeeded and every node
+    /// it found is dead — allows removing its files; a node being created, one we may
+    /// not inspect, or a listing that failed all count as possibly alive.
+    pub fn liveness(instance: &str) -> Liveness {
+        let Ok(cfg) = iox_config(instance) else { return Liveness::Unknown };
+        let (mut alive, mut unsure) = (false, false);
+        let listed = Node::<Svc>::list(&cfg, |s| {
+            match s {
+                NodeState::Alive(_) => alive = true,
+                NodeState::Dead(_) => {}
+                _ => unsure = true,
             }
             CallbackProgression::Continue
         });
-        alive
+        match (listed, alive, unsure) {
+            (Err(_), _, _) | (Ok(_), false, true) => Liveness::Unknown,
+            (Ok(_), true, _) => Liveness::Alive,
+            (Ok(_), false, false) => Liveness::Dead,
+        }
     }
 
     /// The files of exactly this instance in /dev/shm and iceoryx2's /tmp directory.
@@ -321,12 +337,12 @@ impl Bus {
         out
     }
 
-    /// Remove what a dead instance left behind: its dead nodes' resources, then (with
-    /// no node of it alive) its remaining files. Returns false, touching nothing, when
-    /// the instance is alive.
+    /// Remove what a dead instance left behind: its dead nodes' resources (iceoryx2
+    /// removes only what dead nodes own), then, once the instance is certainly dead
+    /// ([`Liveness::Dead`]), its remaining files. False when it may still be alive.
     pub fn remove_stale(instance: &str) -> bool {
         let _ = Self::cleanup_dead_nodes(instance);
-        if Self::instance_alive(instance) {
+        if Self::liveness(instance) != Liveness::Dead {
             return false;
         }
         for f in Self::files_of(instance) {
@@ -415,14 +431,5 @@ impl Inbox {
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
             Err(e) => Err(io_err("wait")(e)),
         }
-    }
-
-    /// Consume pending wake-ups without blocking.
-    pub fn drain(&self) -> Result<(), IpcError> {
-        match self.listener.try_wait(|_| {}) {
-            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
-            Err(e) => return Err(io_err("try_wait")(e)),
-        }
-        Ok(())
     }
 }

@@ -71,6 +71,45 @@ pub fn private_dir(tag: &str) -> io::Result<std::path::PathBuf> {
     Ok(std::path::PathBuf::from(std::ffi::OsString::from_vec(bytes)))
 }
 
+/// An exclusive lock on a name, held while the returned file is open: `flock` on
+/// `<temp>/kestrel-<uid>/<name>.lock`. The directory is this user's own (mode 0700,
+/// checked, never followed through a link), so another user can neither take the
+/// lock nor squat its path. The kernel drops the lock when the holder dies, however
+/// it dies, so a killed holder never blocks the next one.
+pub fn lock_exclusive(name: &str) -> io::Result<std::fs::File> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt, PermissionsExt};
+    use std::os::unix::io::AsRawFd;
+    // SAFETY: getuid has no preconditions.
+    let uid = unsafe { libc::getuid() };
+    let dir = std::env::temp_dir().join(format!("kestrel-{uid}"));
+    match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(e),
+    }
+    let m = std::fs::symlink_metadata(&dir)?;
+    if !m.is_dir() || m.uid() != uid || m.permissions().mode() & 0o077 != 0 {
+        return Err(io::Error::new(
+            io::ErrorKind::PermissionDenied,
+            format!("{} is not a private directory of this user (mode 0700, owner {uid})", dir.display()),
+        ));
+    }
+    let path = dir.join(format!("{name}.lock"));
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .mode(0o600)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+        .open(&path)?;
+    // SAFETY: flock on a descriptor we own.
+    if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(file)
+}
+
 /// The name of a libc SCHED_* policy.
 pub fn policy_name(policy: i32) -> &'static str {
     match policy {
@@ -510,6 +549,16 @@ mod tests {
             assert_eq!(m.permissions().mode() & 0o777, 0o700, "{}", d.display());
             std::fs::remove_dir(d).unwrap();
         }
+    }
+
+    #[test]
+    fn a_lock_is_held_once_and_freed_with_its_file() {
+        let name = format!("rt-test-{}", std::process::id());
+        let first = lock_exclusive(&name).expect("free");
+        let second = lock_exclusive(&name);
+        assert_eq!(second.err().map(|e| e.raw_os_error()), Some(Some(libc::EWOULDBLOCK)));
+        drop(first);
+        assert!(lock_exclusive(&name).is_ok(), "freed when the holder closed it");
     }
 
     #[test]

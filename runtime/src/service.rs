@@ -7,6 +7,7 @@ use crate::rt::{self, mono_now_ns, SchedReport, SchedRequest};
 use kestrel_common::config::{Config, CpuSel, Mode};
 use kestrel_common::results::{LoggerResult, PlantResult, ServiceResult, SteadyState};
 use kestrel_common::samples::{timing, Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus, TimingSample};
+use kestrel_common::tick::TickClock;
 use kestrel_common::topology::{self, Sample};
 use core::time::Duration;
 use std::path::PathBuf;
@@ -271,10 +272,16 @@ impl ServiceRuntime {
     /// Realtime: the deadline of tick k's outputs, t_k+1 on CLOCK_MONOTONIC. None in
     /// lockstep (nothing is late) and before the start.
     pub fn deadline_ns(&self, k: u64) -> Option<u64> {
-        match (self.mode(), self.start) {
-            (Mode::Realtime, Some(s)) => Some(s.t0_mono_ns + (k + 1) * self.cfg.dt_ns()),
-            _ => None,
-        }
+        self.tick_clock()?.deadline_ns(k)
+    }
+
+    /// When ticks happen in this run (None before the start).
+    pub fn tick_clock(&self) -> Option<TickClock> {
+        let s = self.start?;
+        Some(match self.mode() {
+            Mode::Realtime => TickClock::Realtime { t0_mono_ns: s.t0_mono_ns, dt_ns: self.cfg.dt_ns() },
+            Mode::Lockstep => TickClock::Lockstep,
+        })
     }
 
     /// Block on the inbox until woken, until `until_ns` (CLOCK_MONOTONIC), or for
@@ -314,9 +321,10 @@ impl ServiceRuntime {
         loop {
             if let Some(c) = self.check_stop()? {
                 if c.command == RunCommand::Start as u32 {
-                    let now = mono_now_ns();
-                    // Tick 0 at the launcher's t0 when it is still ahead, else a lead from now.
-                    let t0_mono_ns = if c.t0_mono_ns > now { c.t0_mono_ns } else { now + START_LEAD_NS };
+                    // Every service takes the launcher's t0 as given, so that all agree on
+                    // when tick k is due (a service that read the start late sees its first
+                    // ticks late, and counts them so). Without one: a lead from now.
+                    let t0_mono_ns = if c.t0_mono_ns != 0 { c.t0_mono_ns } else { mono_now_ns() + START_LEAD_NS };
                     let s = RunStart { t0_mono_ns };
                     self.start = Some(s);
                     self.set_state(ServiceState::Running);
@@ -389,7 +397,10 @@ impl ServiceRuntime {
 /// The CPU "auto" gives a real-time service: the real-time services share the CPUs
 /// the rule of [`rt::auto_cpu`] gives them.
 pub fn auto_cpu_of(kind: ServiceKind) -> usize {
-    rt::auto_cpu(kind as usize, ServiceKind::REALTIME.len())
+    // A non-real-time service given a priority anyway (the logger) shares the first
+    // real-time service's CPU.
+    let index = ServiceKind::REALTIME.iter().position(|k| *k == kind).unwrap_or(0);
+    rt::auto_cpu(index, ServiceKind::REALTIME.len())
 }
 
 /// The CPU a service's config asks for, with "auto" resolved; None: a

@@ -196,3 +196,80 @@ pub fn human(v: &serde_json::Value) -> String {
     s += &format!("  topology p50 / three raw hops p50 = {:.2}\n", f(&r["e2e_p50_over_three_raw_hops"]));
     s
 }
+
+/// One lockstep `kestrel up` of the binary `kestrel`: its realtime factor and state hash.
+fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Result<(f64, String), String> {
+    let dir = rt::private_dir("kestrel-bench").map_err(|e| format!("scratch directory: {e}"))?;
+    let json = dir.join("run.json");
+    let instance = format!("{tag}{}", std::process::id());
+    let out = Command::new(kestrel)
+        .arg("up")
+        .arg(config)
+        .args(["--mode", "lockstep", "--duration", &lockstep_s.to_string(), "--instance", &instance, "--json"])
+        .arg(&json)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .map_err(|e| format!("{}: {e}", kestrel.display()));
+    let text = std::fs::read_to_string(&json);
+    let _ = std::fs::remove_dir_all(&dir);
+    let status = out?;
+    let v: serde_json::Value = serde_json::from_str(&text.map_err(|e| format!("{} wrote no run JSON ({status}): {e}", kestrel.display()))?)
+        .map_err(|e| format!("{}: bad run JSON: {e}", kestrel.display()))?;
+    let factor = v["realtime_factor"].as_f64().ok_or_else(|| format!("{}: no realtime_factor", kestrel.display()))?;
+    let hash = v["state_hash"].as_str().ok_or_else(|| format!("{}: no state_hash", kestrel.display()))?.to_string();
+    Ok((factor, hash))
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
+}
+
+/// This build's lockstep topology against another build's (`DIR/kestrel`), flown
+/// alternately `runs` times each on the same machine, so that both see the same load.
+pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64) -> Result<serde_json::Value, String> {
+    let me = std::env::current_exe().map_err(|e| e.to_string())?;
+    let other = dir.join("kestrel");
+    if !other.is_file() {
+        return Err(format!("{} does not exist", other.display()));
+    }
+    let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+    let (mut our_hash, mut their_hash) = (String::new(), String::new());
+    for i in 0..runs {
+        let (f, h) = lockstep_run(&other, config, lockstep_s, &format!("ba{i}x"))?;
+        theirs.push(f);
+        their_hash = h;
+        let (f, h) = lockstep_run(&me, config, lockstep_s, &format!("bb{i}x"))?;
+        ours.push(f);
+        our_hash = h;
+    }
+    let (m_ours, m_theirs) = (median(ours.clone()), median(theirs.clone()));
+    Ok(json!({
+        "sim_time_s": lockstep_s,
+        "runs": runs,
+        "this_build": {"path": me.display().to_string(), "realtime_factor": ours, "median": m_ours},
+        "other_build": {"path": other.display().to_string(), "realtime_factor": theirs, "median": m_theirs},
+        "this_over_other": m_ours / m_theirs,
+        "same_state_hash": our_hash == their_hash,
+    }))
+}
+
+pub fn human_against(v: &serde_json::Value) -> String {
+    let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
+    let list = |x: &serde_json::Value| {
+        x.as_array().map(|a| a.iter().map(|v| format!("{:.1}", f(v))).collect::<Vec<_>>().join(" ")).unwrap_or_default()
+    };
+    format!(
+        "lockstep topology, {} s simulated, {} runs each, alternating (× real time):\n  this build   median {:.1}  ({})\n  other build  median {:.1}  ({})\n  this / other = {:.3} (same state_hash: {})\n",
+        v["sim_time_s"],
+        v["runs"],
+        f(&v["this_build"]["median"]),
+        list(&v["this_build"]["realtime_factor"]),
+        f(&v["other_build"]["median"]),
+        list(&v["other_build"]["realtime_factor"]),
+        f(&v["this_over_other"]),
+        v["same_state_hash"]
+    )
+}

@@ -83,6 +83,16 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     for k in ServiceKind::ALL {
         binaries.push(service_binary(k).map_err(UpError::Input)?);
     }
+    // One launcher per instance: a second `up` of the same name fails at once and
+    // leaves the first untouched. The kernel frees the lock when we die.
+    let _lock = rt::lock_exclusive(&format!("instance-{instance}")).map_err(|e| {
+        let why = if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+            "another `kestrel up` holds it".to_string()
+        } else {
+            e.to_string()
+        };
+        UpError::Failed(format!("instance `{instance}` is taken ({why}); pick another --instance"), None)
+    })?;
     // Whatever a SIGKILLed earlier run of this instance left behind goes first; a
     // live topology of the same name is refused.
     let _ = Bus::cleanup_dead_nodes(&instance);
@@ -129,6 +139,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             Ok(child) => children.push(Running { kind: *k, child, exited: None }),
             Err(e) => {
                 stop_all(&control, &mut children);
+                let _ = std::fs::remove_dir_all(&results_dir);
                 return Err(UpError::Failed(format!("cannot start {}: {e}", bin.display()), None));
             }
         }
@@ -156,25 +167,28 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         let text = std::fs::read_to_string(&p).map_err(|e| format!("{} left no result ({}): {e}", k.name(), p.display()))?;
         serde_json::from_str(&text).map_err(|e| format!("{}'s result {}: {e}", k.name(), p.display()))
     };
-    let results: Result<Vec<ServiceResult>, String> = ServiceKind::ALL.iter().map(|k| read(*k)).collect();
+    // Every service's result, where it wrote one: the plant's and the logger's carry
+    // the run's figures; the others' only their cycle and allocation counts.
+    let results: Vec<Result<ServiceResult, String>> = ServiceKind::ALL.iter().map(|k| read(*k)).collect();
     let _ = std::fs::remove_dir_all(&results_dir);
-    let results = results.map_err(|e| UpError::Failed(e, None))?;
+    // A service that died is the first thing to say, before any missing result.
+    let died: Vec<String> = children
+        .iter()
+        .filter_map(|c| c.exited.filter(|s| !s.success()).map(|s| format!("{} {}", c.kind.name(), describe(&s))))
+        .collect();
     let mut ready_info = ready_info;
     for (k, r) in ServiceKind::ALL.iter().zip(&results) {
-        if let Some(m) = ready_info.get_mut(k.name()) {
+        if let (Some(m), Ok(r)) = (ready_info.get_mut(k.name()), r) {
             m["steady_state"] = json!(r.steady_state);
             m["deadline_misses"] = json!(r.deadline_misses);
         }
     }
-    let summary = assemble(cfg, &results, wall_s, ready_info).map_err(|e| UpError::Failed(e, None))?;
-    if children.iter().any(|c| c.exited.is_some_and(|s| !s.success())) {
-        let who: Vec<String> = children
-            .iter()
-            .filter_map(|c| c.exited.filter(|s| !s.success()).map(|s| format!("{} {}", c.kind.name(), describe(&s))))
-            .collect();
-        return Err(UpError::Failed(who.join("; "), Some(Box::new(summary))));
+    match (assemble(cfg, &results, wall_s, ready_info), died.is_empty()) {
+        (Ok(s), true) => Ok(s),
+        (Ok(s), false) => Err(UpError::Failed(died.join("; "), Some(Box::new(s)))),
+        (Err(e), true) => Err(UpError::Failed(e, None)),
+        (Err(e), false) => Err(UpError::Failed(format!("{} ({e})", died.join("; ")), None)),
     }
-    Ok(summary)
 }
 
 fn send_control(control: &kestrel_runtime::ipc::Pub<RunControl>, cmd: RunCommand) {
@@ -338,10 +352,16 @@ fn stop_all(control: &kestrel_runtime::ipc::Pub<RunControl>, children: &mut [Run
     }
 }
 
-/// The run summary from the services' typed results.
-fn assemble(cfg: &Config, results: &[ServiceResult], wall_s: f64, mut services: Value) -> Result<RunSummary, String> {
-    let plant = results[ServiceKind::Plant as usize].plant.as_ref().ok_or("the plant wrote no plant figures")?;
-    let logger = results[ServiceKind::Logger as usize].logger.as_ref().ok_or("the logger wrote no logger figures")?;
+/// The run summary from the services' typed results: the plant's and the logger's
+/// are required, and a plant that stopped short of its last tick fails the run.
+fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64, mut services: Value) -> Result<RunSummary, String> {
+    let plant_r = results[ServiceKind::Plant as usize].as_ref().map_err(Clone::clone)?;
+    let logger_r = results[ServiceKind::Logger as usize].as_ref().map_err(Clone::clone)?;
+    let plant = plant_r.plant.as_ref().ok_or("the plant wrote no plant figures")?;
+    let logger = logger_r.logger.as_ref().ok_or("the logger wrote no logger figures")?;
+    if !plant.completed || plant.steps != cfg.steps() {
+        return Err(format!("the plant stopped after {} of {} ticks", plant.steps, cfg.steps()));
+    }
     let mut s = RunSummary::from_parts(
         cfg,
         cfg.run.mode.as_str(),
@@ -354,7 +374,7 @@ fn assemble(cfg: &Config, results: &[ServiceResult], wall_s: f64, mut services: 
         logger.s_hat_final,
     );
     s.ipc = Some(IpcSummary {
-        deadline_misses: results[ServiceKind::Plant as usize].deadline_misses,
+        deadline_misses: plant_r.deadline_misses,
         samples_lost: logger.samples_lost,
         e2e_latency_us: plant.e2e_latency_us,
         wall_s,

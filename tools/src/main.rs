@@ -27,7 +27,7 @@ const CONFIG_HELP: &str = "Scenario config (TOML), e.g. config/case1.toml; docs/
 const DURATION_HELP: &str =
     "Simulated seconds [default: the config's run.duration_s]; must exceed its run.window_start_s";
 const JSON_HELP: &str = "Write the run object (docs/design.md §4) to this file";
-const INSTANCE_HELP: &str = "Topology instance name (1..32 of A-Z a-z 0-9 _ -) [default: the one running]";
+const INSTANCE_HELP: &str = "Topology instance name (1..32 of A-Z a-z 0-9 -) [default: the one running]";
 
 #[derive(Subcommand)]
 enum Cmd {
@@ -57,7 +57,7 @@ enum Cmd {
         /// simulated minute.
         #[arg(long)]
         log: Option<PathBuf>,
-        /// Topology instance name (1..32 of A-Z a-z 0-9 _ -): keeps two topologies on
+        /// Topology instance name (1..32 of A-Z a-z 0-9 -): keeps two topologies on
         /// one machine apart [default: k<pid>, printed at start].
         #[arg(long)]
         instance: Option<String>,
@@ -76,6 +76,13 @@ enum Cmd {
         /// Write the figures as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Instead: fly the lockstep topology with this build and with the `kestrel` in
+        /// DIR (another build, e.g. before a change), alternately, and compare speeds.
+        #[arg(long, value_name = "DIR")]
+        against: Option<PathBuf>,
+        /// With --against: runs of each build (≥ 1).
+        #[arg(long, default_value_t = 5)]
+        runs: u32,
     },
     /// The run metrics and state_hash from a log alone (the log embeds its scenario).
     Report {
@@ -159,18 +166,22 @@ fn main() -> ExitCode {
     match cli.cmd {
         Cmd::Sim { config, duration, json } => sim(&config, duration, json.as_deref()),
         Cmd::Up { config, mode, duration, json, log, instance } => up(config, mode, duration, json, log, instance),
-        Cmd::Bench { config, lockstep_s, realtime_s, json } => {
+        Cmd::Bench { config, lockstep_s, realtime_s, json, against, runs } => {
             let cfg = match load(&config, None) {
                 Ok(c) => c,
                 Err(code) => return code,
             };
-            if !(lockstep_s > 0.0 && realtime_s > 0.0) {
-                eprintln!("error: --lockstep-s and --realtime-s must be > 0");
+            if !(lockstep_s > 0.0 && realtime_s > 0.0) || runs == 0 {
+                eprintln!("error: --lockstep-s and --realtime-s must be > 0, --runs ≥ 1");
                 return ExitCode::from(2);
             }
-            match kestrel_tools::bench::bench(&config, &cfg, lockstep_s, realtime_s) {
+            let result = match &against {
+                Some(dir) => kestrel_tools::bench::against(&config, dir, runs, lockstep_s),
+                None => kestrel_tools::bench::bench(&config, &cfg, lockstep_s, realtime_s),
+            };
+            match result {
                 Ok(v) => {
-                    print!("{}", kestrel_tools::bench::human(&v));
+                    print!("{}", if against.is_some() { kestrel_tools::bench::human_against(&v) } else { kestrel_tools::bench::human(&v) });
                     if let Some(j) = json {
                         if let Err(e) = std::fs::write(&j, serde_json::to_string_pretty(&v).unwrap_or_default()) {
                             eprintln!("error: cannot write {}: {e}", j.display());
@@ -262,9 +273,10 @@ fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Config, ExitCod
         ExitCode::from(2)
     })?;
     if let Some(d) = duration {
-        if !(d > cfg.run.window_start_s && d.is_finite()) {
+        let max = kestrel_common::config::MAX_DURATION_S;
+        if !(d > cfg.run.window_start_s && d <= max) {
             eprintln!(
-                "error: argument `--duration {d}`: must exceed run.window_start_s = {} s of {}",
+                "error: argument `--duration {d}`: must exceed run.window_start_s = {} s of {} and be ≤ {max} s",
                 cfg.run.window_start_s,
                 path.display()
             );
@@ -273,6 +285,41 @@ fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Config, ExitCod
         cfg.run.duration_s = d;
     }
     Ok(cfg)
+}
+
+/// An output file named on the command line must be writable before anything runs
+/// (a flight that cannot report is found out at once, not after it flew). Nothing is
+/// left behind by the check.
+fn check_writable(flag: &str, path: Option<&std::path::Path>) -> Result<(), ExitCode> {
+    let Some(p) = path else { return Ok(()) };
+    let existed = p.exists();
+    match std::fs::OpenOptions::new().append(true).create(true).open(p) {
+        Ok(_) => {
+            if !existed {
+                let _ = std::fs::remove_file(p);
+            }
+            Ok(())
+        }
+        Err(e) => {
+            eprintln!("error: argument `{flag} {}`: cannot write it: {e}", p.display());
+            Err(ExitCode::from(2))
+        }
+    }
+}
+
+/// The run object of a run that produced no figures: what ran, and why it failed.
+fn write_failure_json(j: Option<&std::path::Path>, cfg: &Config, error: &str) {
+    if let Some(j) = j {
+        let v = serde_json::json!({
+            "scenario": cfg.scenario,
+            "controller": cfg.controller.as_str(),
+            "mode": cfg.run.mode.as_str(),
+            "error": error,
+        });
+        if let Err(e) = std::fs::write(j, serde_json::to_string_pretty(&v).unwrap_or_default() + "\n") {
+            eprintln!("error: cannot write {}: {e}", j.display());
+        }
+    }
 }
 
 fn write_json(j: Option<&std::path::Path>, summary: &RunSummary) -> Result<(), ExitCode> {
@@ -452,6 +499,9 @@ fn up(
     if let Some(m) = mode {
         cfg.run.mode = m;
     }
+    if let Err(code) = check_writable("--json", json.as_deref()).and_then(|_| check_writable("--log", log.as_deref())) {
+        return code;
+    }
     let opts = UpOptions { config, mode, duration, instance, log, ready_timeout: std::time::Duration::from_secs(20) };
     match launcher::up(&opts, &cfg) {
         Ok(summary) => {
@@ -469,9 +519,12 @@ fn up(
             ExitCode::from(2)
         }
         Err(UpError::Failed(msg, summary)) => {
-            if let Some(s) = summary {
-                print!("{}", s.human(&cfg));
-                let _ = write_json(json.as_deref(), &s);
+            match summary {
+                Some(s) => {
+                    print!("{}", s.human(&cfg));
+                    let _ = write_json(json.as_deref(), &s);
+                }
+                None => write_failure_json(json.as_deref(), &cfg, &msg),
             }
             eprintln!("run failed: {msg}");
             ExitCode::from(1)
@@ -484,6 +537,9 @@ fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::P
         Ok(c) => c,
         Err(code) => return code,
     };
+    if let Err(code) = check_writable("--json", json) {
+        return code;
+    }
     let summary = Simulation::run(&cfg, cfg.steps());
     print!("{}", summary.human(&cfg));
     if let Err(c) = write_json(json, &summary) {

@@ -8,6 +8,7 @@
 
 mod bounds;
 mod error;
+mod failsafe;
 mod gains;
 mod imu;
 mod locate;
@@ -20,11 +21,12 @@ mod vehicle;
 
 pub use bounds::{Bounds, Case3Config};
 pub use error::ConfigError;
+pub use failsafe::FailsafeConfig;
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
 pub use plant::{Axis, Bump, PlantConfig, Profile, RealisticConfig, Sinusoid};
 pub use reference::{CircleRef, Figure8Ref, LiftConfig, ReferenceConfig, ReferenceKind, ReferencePath, StepRef};
-pub use run::{Mode, RunConfig};
+pub use run::{Mode, RunConfig, MAX_DURATION_S, MAX_STEPS};
 pub use sched::{CpuSel, SchedConfig, ServiceSched};
 pub use vehicle::VehicleConfig;
 
@@ -97,6 +99,9 @@ pub struct Config {
     /// Per-service CPU, priority and memory locking for `kestrel up`.
     #[serde(default)]
     pub sched: SchedConfig,
+    /// Watchdogs and input checks: what a service does when an input is stale or bad.
+    #[serde(default)]
+    pub failsafe: FailsafeConfig,
 }
 
 impl Config {
@@ -164,6 +169,7 @@ impl Config {
             b.validate(v, self.case3.is_some());
         }
         self.sched.validate(v);
+        self.failsafe.validate(v, self.vehicle.gravity_m_s2);
         if let Some(c) = &self.case3 {
             c.validate(v, &self.reference);
         }

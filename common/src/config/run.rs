@@ -48,15 +48,27 @@ pub struct RunConfig {
     pub mode: Mode,
 }
 
+/// The longest run a config may ask for, s.
+pub const MAX_DURATION_S: f64 = 7.0 * 24.0 * 3600.0;
+/// The most ticks a run may have (2^40: exact in f64, ns stamps far from u64 overflow).
+pub const MAX_STEPS: u64 = 1 << 40;
+
 fn d_dt() -> f64 { 0.002 }
 fn d_mode() -> Mode { Mode::Lockstep }
 
 impl RunConfig {
     pub(super) fn validate(&self, v: &mut Validator) {
         v.pos("run.dt_s", self.dt_s);
+        // 10 µs .. 1 s: below, no machine keeps the deadline; above, it is no control loop.
+        v.check("run.dt_s", (1e-5..=1.0).contains(&self.dt_s), &format!("must be in [1e-5, 1] s (got {})", self.dt_s));
         let dt_ns = self.dt_s * 1e9;
         v.check("run.dt_s", (dt_ns - dt_ns.round()).abs() < 1e-6, "must be a whole number of nanoseconds");
         v.pos("run.duration_s", self.duration_s);
+        // A week of flight at most, and a tick count that u64 ns stamps and f64 times
+        // both hold exactly.
+        v.check("run.duration_s", self.duration_s <= MAX_DURATION_S, &format!("must be ≤ {MAX_DURATION_S} s (a week; got {})", self.duration_s));
+        v.check("run.duration_s", self.duration_s / self.dt_s <= MAX_STEPS as f64,
+            &format!("gives more than {MAX_STEPS} ticks at dt_s = {}", self.dt_s));
         v.check("run.window_start_s", self.window_start_s >= 0.0 && self.window_start_s < self.duration_s,
             &format!("must lie in [0, run.duration_s = {})", self.duration_s));
     }

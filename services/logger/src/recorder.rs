@@ -9,13 +9,26 @@ use kestrel_common::topology::{Sample, Topic, TopicClass};
 use kestrel_flightlog::McapRecorder;
 use std::collections::BTreeMap;
 
+/// What a log's log time is: the tick's simulated time in lockstep (a lockstep run is
+/// as fast as the chain; replayed by receive time a 140 s flight would last two
+/// seconds), the receive time in realtime. Publish time is always the publisher's
+/// CLOCK_MONOTONIC.
+pub fn log_time_basis(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Lockstep => "simulated",
+        Mode::Realtime => "receive",
+    }
+}
+
 pub struct Recorder {
     log: Option<McapRecorder>,
     log_path: Option<String>,
     /// Why logging stopped (the run goes on without it).
     log_error: Option<String>,
-    /// Lockstep logs are stamped in simulated time (see [`Recorder::record`]).
-    lockstep: bool,
+    /// Log time is simulated time (see [`log_time_basis`]).
+    simulated_time: bool,
+    /// Messages written to the log (kept here: the writer is dropped on an error).
+    messages: u64,
     metrics: Metrics,
     join: TickJoin,
     s_hat_final: [f64; 3],
@@ -32,7 +45,8 @@ impl Recorder {
             log,
             log_path,
             log_error: None,
-            lockstep: cfg.run.mode == Mode::Lockstep,
+            simulated_time: log_time_basis(cfg.run.mode) == "simulated",
+            messages: 0,
             metrics: Metrics::new(cfg),
             join: TickJoin::new(),
             s_hat_final: [0.0; 3],
@@ -52,20 +66,18 @@ impl Recorder {
         }
     }
 
-    /// One received sample. Log time is the tick's simulated time in lockstep (a
-    /// lockstep run is as fast as the chain; replayed by receive time a 140 s flight
-    /// would last two seconds) and the receive time in realtime; publish time is
-    /// always the publisher's CLOCK_MONOTONIC.
+    /// One received sample, logged with the log time of [`log_time_basis`].
     pub fn record<T: Sample>(&mut self, topic: &Topic<T>, channel: Option<u16>, s: &T, receive_ns: u64) {
         let h = s.header();
         if topic.class == TopicClass::Data {
             self.max_data_seq = Some(self.max_data_seq.map_or(h.seq, |m| m.max(h.seq)));
         }
         if let (Some(l), Some(ch)) = (&mut self.log, channel) {
-            let log_time = if self.lockstep { h.stamp_ns } else { receive_ns };
-            if let Err(e) = l.record(ch, s, log_time) {
+            let log_time = if self.simulated_time { h.stamp_ns } else { receive_ns };
+            match l.record(ch, s, log_time) {
+                Ok(()) => self.messages += 1,
                 // A full disk must not stop the run: stop logging, say why at the end.
-                self.stop_logging(e.to_string());
+                Err(e) => self.stop_logging(e.to_string()),
             }
         }
         if let Some(j) = self.join.offer(s) {
@@ -95,7 +107,7 @@ impl Recorder {
 
     /// Finish the file (with the sequence accounting as metadata) and the result.
     pub fn finish(mut self, topics: BTreeMap<String, TopicCounts>, samples_lost: u64) -> LoggerResult {
-        let mut messages = 0;
+        let messages = self.messages;
         if let Some(mut l) = self.log.take() {
             let mut meta: BTreeMap<String, String> = topics
                 .iter()
@@ -104,7 +116,6 @@ impl Recorder {
                 })
                 .collect();
             meta.insert("samples_lost".into(), samples_lost.to_string());
-            messages = l.messages();
             if let Err(e) = l.metadata("kestrel.sequence", meta).and_then(|_| l.finish()) {
                 self.log_error.get_or_insert(e.to_string());
             }

@@ -181,7 +181,7 @@ fn run_metadata(rt: &ServiceRuntime) -> BTreeMap<String, String> {
         ("steps", c.steps().to_string()),
         ("config", rt.args.config.display().to_string()),
         ("config_toml", std::fs::read_to_string(&rt.args.config).unwrap_or_default()),
-        ("log_time", if c.run.mode == kestrel_common::config::Mode::Lockstep { "simulated" } else { "receive" }.to_string()),
+        ("log_time", crate::recorder::log_time_basis(c.run.mode).to_string()),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))

@@ -6,7 +6,6 @@
 
 use crate::tick::{CommandHold, TickClock};
 use crate::PlantEmulator;
-use kestrel_common::config::Mode;
 use kestrel_common::results::PlantResult;
 use kestrel_common::samples::{timing, ActuatorCommand, Header, TimingSample};
 use kestrel_common::topology;
@@ -26,11 +25,8 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     let mut e2e = kestrel_runtime::latency_histogram();
     let (steps, dt_ns) = (rt.cfg.steps(), rt.cfg.dt_ns());
 
-    let start = rt.wait_start()?;
-    let clock = match rt.mode() {
-        Mode::Realtime => TickClock::Realtime { t0_mono_ns: start.t0_mono_ns, dt_ns },
-        Mode::Lockstep => TickClock::Lockstep,
-    };
+    rt.wait_start()?;
+    let clock = rt.tick_clock().unwrap_or(TickClock::Lockstep);
     let wall0 = mono_now_ns();
     let mut hold = CommandHold::default();
     let mut result = Ok(());

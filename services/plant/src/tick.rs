@@ -8,28 +8,7 @@
 //!   and the previous command is held for [t_k, t_k+1].
 
 use kestrel_common::samples::ActuatorCommand;
-
-/// When ticks happen.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TickClock {
-    Lockstep,
-    Realtime { t0_mono_ns: u64, dt_ns: u64 },
-}
-
-impl TickClock {
-    /// When tick k starts; None: at once (lockstep).
-    pub fn wake_ns(&self, k: u64) -> Option<u64> {
-        match *self {
-            TickClock::Lockstep => None,
-            TickClock::Realtime { t0_mono_ns, dt_ns } => Some(t0_mono_ns + k * dt_ns),
-        }
-    }
-
-    /// When actuator[k] is due; None: no deadline (lockstep).
-    pub fn deadline_ns(&self, k: u64) -> Option<u64> {
-        self.wake_ns(k + 1)
-    }
-}
+pub use kestrel_common::tick::TickClock;
 
 /// The command the plant integrates tick k with: actuator[k] when it came in time,
 /// else the last one that did.
@@ -78,16 +57,6 @@ mod tests {
 
     fn act(k: u64, thrust_n: f64) -> ActuatorCommand {
         ActuatorCommand { header: Header::at_tick(k, 2_000_000), thrust_n, ..Default::default() }
-    }
-
-    #[test]
-    fn realtime_ticks_and_deadlines_are_absolute() {
-        let c = TickClock::Realtime { t0_mono_ns: 1_000, dt_ns: 2_000_000 };
-        assert_eq!(c.wake_ns(0), Some(1_000));
-        assert_eq!(c.wake_ns(3), Some(6_001_000));
-        assert_eq!(c.deadline_ns(3), Some(8_001_000));
-        assert_eq!(TickClock::Lockstep.wake_ns(3), None);
-        assert_eq!(TickClock::Lockstep.deadline_ns(3), None);
     }
 
     #[test]
