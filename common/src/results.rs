@@ -18,6 +18,11 @@ pub struct ServiceResult {
     pub cycles: u64,
     /// Outputs published after their tick's deadline t_k+1 (realtime only).
     pub deadline_misses: u64,
+    /// Input samples rejected, per topic (non-finite, out of range, not moving
+    /// forward); topics with none are left out.
+    pub rejected_inputs: BTreeMap<String, u64>,
+    /// What its watchdogs did.
+    pub faults: FaultCounts,
     /// Heap allocations of the steady-state loop (None: the loop never reached it).
     pub steady_state: Option<SteadyState>,
     /// The plant's own figures (the plant only).
@@ -62,6 +67,27 @@ pub struct PlantResult {
     pub wall_s: f64,
     /// False when the plant stopped before its last tick.
     pub completed: bool,
+}
+
+/// What a service's watchdogs did over a run (all zero in a healthy run).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultCounts {
+    /// Ticks flown on a held input or command (HELD).
+    pub held_ticks: u64,
+    /// Entries into a failsafe: the failsafe attitude (setpoint lost), motors safe
+    /// (IMU lost), the actuator side's cut to idle (commands lost).
+    pub failsafe_entries: u64,
+    /// Ticks flown in a failsafe.
+    pub failsafe_ticks: u64,
+    /// The first tick not flown on fresh inputs.
+    pub first_fault_tick: Option<u64>,
+}
+
+impl FaultCounts {
+    pub fn any(&self) -> bool {
+        self.held_ticks + self.failsafe_entries + self.failsafe_ticks > 0
+    }
 }
 
 /// Sequence accounting of one topic as the logger saw it.
@@ -131,6 +157,8 @@ mod tests {
             service: "rig".into(),
             cycles: 5,
             deadline_misses: 0,
+            rejected_inputs: BTreeMap::new(),
+            faults: FaultCounts::default(),
             steady_state: None,
             plant: None,
             logger: None,

@@ -394,6 +394,20 @@ pub fn from_cdr<T: LogSample>(data: &[u8]) -> Option<T> {
     Some(unsafe { core::ptr::read_unaligned(data[4..].as_ptr() as *const T) })
 }
 
+/// A sample with a `status` word (the bits of [`status`]).
+pub trait HasStatus {
+    fn status_mut(&mut self) -> &mut u32;
+}
+
+macro_rules! has_status {
+    ($($t:ty),*) => {$(
+        impl HasStatus for $t {
+            fn status_mut(&mut self) -> &mut u32 { &mut self.status }
+        }
+    )*};
+}
+has_status!(RigState, NavPosition, PlantTruth, ImuSample, AttitudeSetpoint, ActuatorCommand);
+
 /// Anything with a header.
 pub trait Stamped {
     fn header(&self) -> &Header;

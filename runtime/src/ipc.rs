@@ -421,15 +421,36 @@ pub struct Inbox {
 }
 
 impl Inbox {
-    /// Block until woken or `timeout`; true when woken. A signal that interrupts the
-    /// wait (EINTR: a SIGSTOP/SIGCONT, a debugger, a profiler) is an early return
-    /// with nothing to do, never an error: the caller's loop checks its inputs and
-    /// deadlines and waits again.
+    /// Block until woken or `timeout`; true when woken.
+    ///
+    /// The wait is a `ppoll` on the listener's socket, then a non-blocking drain of
+    /// its notifications. Not iceoryx2's `timed_wait`: that sets SO_RCVTIMEO, which
+    /// the kernel rounds up to whole jiffies (4 ms at HZ=250), two ticks late for a
+    /// watchdog that must act inside a 2 ms tick; `ppoll` sleeps on an hrtimer.
+    /// A signal that interrupts the wait (EINTR: a SIGSTOP/SIGCONT, a debugger, a
+    /// profiler) is an early return with nothing to do, never an error: the caller's
+    /// loop checks its inputs and deadlines and waits again.
     pub fn wait(&self, timeout: Duration) -> Result<bool, IpcError> {
-        match self.listener.timed_wait(|_| {}, timeout) {
+        // SAFETY: the descriptor stays valid as long as the listener (iceoryx2 says so
+        // for the port's lifetime); ppoll reads one pollfd and the timespec.
+        let fd = unsafe { self.listener.file_descriptor().native_handle() };
+        let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+        let ts = libc::timespec {
+            tv_sec: timeout.as_secs() as libc::time_t,
+            tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        };
+        let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, core::ptr::null()) };
+        if rc < 0 {
+            let e = std::io::Error::last_os_error();
+            return if e.raw_os_error() == Some(libc::EINTR) { Ok(false) } else { Err(io_err("ppoll")(e)) };
+        }
+        if rc == 0 {
+            return Ok(false);
+        }
+        match self.listener.try_wait(|_| {}) {
             Ok(n) => Ok(n > 0),
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
-            Err(e) => Err(io_err("wait")(e)),
+            Err(e) => Err(io_err("try_wait")(e)),
         }
     }
 }

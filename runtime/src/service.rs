@@ -5,7 +5,7 @@
 use crate::ipc::{Bus, Depth, Inbox, IpcError, Pub, Sub};
 use crate::rt::{self, mono_now_ns, SchedReport, SchedRequest};
 use kestrel_common::config::{Config, CpuSel, Mode};
-use kestrel_common::results::{LoggerResult, PlantResult, ServiceResult, SteadyState};
+use kestrel_common::results::{FaultCounts, LoggerResult, PlantResult, ServiceResult, SteadyState};
 use kestrel_common::samples::{timing, Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus, TimingSample};
 use kestrel_common::tick::TickClock;
 use kestrel_common::topology::{self, Sample};
@@ -111,6 +111,9 @@ pub struct ServiceRuntime {
     start: Option<RunStart>,
     plant_result: Option<PlantResult>,
     logger_result: Option<LoggerResult>,
+    rejected_inputs: std::collections::BTreeMap<String, u64>,
+    /// What the service's watchdogs did (set at the end of its loop).
+    pub faults: FaultCounts,
 }
 
 impl ServiceRuntime {
@@ -167,6 +170,8 @@ impl ServiceRuntime {
             start: None,
             plant_result: None,
             logger_result: None,
+            rejected_inputs: Default::default(),
+            faults: FaultCounts::default(),
         };
         if !me.sched.problems.is_empty() && me.cfg.sched.require_rt {
             eprintln!("{name}: error: sched.require_rt = true and the OS refused a setting");
@@ -340,6 +345,13 @@ impl ServiceRuntime {
         self.plant_result = Some(r);
     }
 
+    /// Input samples of `topic` rejected over the run (told once, at the end).
+    pub fn note_rejected(&mut self, topic: &str, n: u64) {
+        if n > 0 {
+            *self.rejected_inputs.entry(topic.to_string()).or_insert(0) += n;
+        }
+    }
+
     /// The logger's own end-of-run figures, written with the result.
     pub fn set_logger_result(&mut self, r: LoggerResult) {
         self.logger_result = Some(r);
@@ -352,6 +364,8 @@ impl ServiceRuntime {
             service: self.name().to_string(),
             cycles: self.cycles,
             deadline_misses: self.deadline_misses,
+            rejected_inputs: std::mem::take(&mut self.rejected_inputs),
+            faults: self.faults,
             steady_state: self.steady_allocs.report(self.cycles).map(|r| SteadyState {
                 cycles: r.cycles,
                 allocations: r.allocations,

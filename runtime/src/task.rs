@@ -11,7 +11,10 @@
 use crate::ipc::{Bus, Depth, IpcError, Sub};
 use crate::rt::mono_now_ns;
 use crate::service::{Interrupt, ServiceRuntime};
-use kestrel_common::samples::{Header, ServiceKind};
+use kestrel_common::checks::{Checked, InputGate, InputLimits};
+use kestrel_common::results::FaultCounts;
+use kestrel_common::samples::{status, HasStatus, Header, ServiceKind};
+use kestrel_common::tick::TickClock;
 use kestrel_common::topology::{Sample, Topic};
 
 /// A service's logic as the runtime sees it.
@@ -19,7 +22,7 @@ pub trait Task {
     /// One arrival on any of the task's inputs (an enum when it has several).
     type Input: Copy + 'static;
     /// What the task publishes.
-    type Output: Sample;
+    type Output: Sample + HasStatus;
     /// The topic of its output.
     const OUTPUT: Topic<Self::Output>;
 
@@ -30,6 +33,9 @@ pub trait Task {
     /// output it completes, if any. `now_ns` is CLOCK_MONOTONIC.
     fn on_input(&mut self, input: Self::Input, now_ns: u64) -> Option<Self::Output>;
 
+    /// The run has started; `clock` says when each tick is due.
+    fn on_start(&mut self, _clock: TickClock) {}
+
     /// When the task must be woken even if nothing arrives (CLOCK_MONOTONIC ns).
     fn poll_timeout(&self) -> Option<u64> {
         None
@@ -39,21 +45,48 @@ pub trait Task {
     fn on_timeout(&mut self, _now_ns: u64) -> Option<Self::Output> {
         None
     }
+
+    /// What the task's watchdogs did, for the run's result.
+    fn faults(&self) -> FaultCounts {
+        FaultCounts::default()
+    }
 }
 
-/// A subscribed input whose samples become the task's `Input`.
+/// What came from an input port.
+enum Arrival<I> {
+    Accepted(I, Header),
+    /// Checked and rejected: never handed to the task.
+    Rejected,
+}
+
+/// A subscribed input whose samples, once checked, become the task's `Input`.
 trait InputPort<I> {
-    fn try_recv(&self) -> Result<Option<(I, Header)>, IpcError>;
+    fn try_recv(&mut self, limits: &InputLimits) -> Result<Option<Arrival<I>>, IpcError>;
+    fn topic(&self) -> &'static str;
+    fn rejected(&self) -> u64;
 }
 
 struct Port<T: Sample, I> {
+    topic: &'static str,
     sub: Sub<T>,
     wrap: fn(T) -> I,
+    gate: InputGate,
 }
 
-impl<T: Sample, I> InputPort<I> for Port<T, I> {
-    fn try_recv(&self) -> Result<Option<(I, Header)>, IpcError> {
-        Ok(self.sub.try_recv()?.map(|s| (((self.wrap)(s)), *s.header())))
+impl<T: Sample + Checked, I> InputPort<I> for Port<T, I> {
+    fn try_recv(&mut self, limits: &InputLimits) -> Result<Option<Arrival<I>>, IpcError> {
+        let Some(s) = self.sub.try_recv()? else { return Ok(None) };
+        let h = *s.header();
+        Ok(Some(match self.gate.admit(&s, h.seq, limits) {
+            Ok(()) => Arrival::Accepted((self.wrap)(s), h),
+            Err(_) => Arrival::Rejected,
+        }))
+    }
+    fn topic(&self) -> &'static str {
+        self.topic
+    }
+    fn rejected(&self) -> u64 {
+        self.gate.rejected
     }
 }
 
@@ -65,9 +98,10 @@ pub struct Inputs<'a, I> {
 }
 
 impl<I: 'static> Inputs<'_, I> {
-    /// Subscribe to `topic`; its samples reach the task as `wrap(sample)`. The
-    /// topology table must route the topic to this service (it is what wakes it).
-    pub fn add<T: Sample>(&mut self, topic: Topic<T>, wrap: fn(T) -> I) -> Result<(), IpcError> {
+    /// Subscribe to `topic`; its samples reach the task as `wrap(sample)`, once they
+    /// pass their checks (finite, in range, tick moving forward). The topology table
+    /// must route the topic to this service (it is what wakes it).
+    pub fn add<T: Sample + Checked>(&mut self, topic: Topic<T>, wrap: fn(T) -> I) -> Result<(), IpcError> {
         if !topic.wakes_service(self.kind) {
             return Err(IpcError::Open {
                 what: "input",
@@ -76,37 +110,65 @@ impl<I: 'static> Inputs<'_, I> {
             });
         }
         let sub = self.bus.subscriber(topic, Depth::Consumer)?;
-        self.ports.push(Box::new(Port { sub, wrap }));
+        self.ports.push(Box::new(Port { topic: topic.name, sub, wrap, gate: InputGate::default() }));
         Ok(())
     }
 }
 
 /// Run `task` until the launcher says stop: wait on the inbox (bounded by the task's
-/// timeout and the runtime's slice), feed every buffered input, publish each output
-/// with its timing sample.
+/// timeout and the runtime's slice), feed every buffered input that passes its
+/// checks, publish each output with its timing sample. An output that follows a
+/// rejected input carries `REJECTED_INPUT`.
 pub fn run_task<T: Task>(rt: &mut ServiceRuntime, mut task: T) -> Result<(), Interrupt> {
     let out = rt.bus.publisher(T::OUTPUT)?;
-    let ports = {
+    let mut ports = {
         let mut inputs = Inputs { bus: &rt.bus, kind: rt.kind, ports: Vec::new() };
         T::subscribe(&mut inputs)?;
         inputs.ports
     };
+    let r = serve(rt, &mut task, &out, &mut ports);
+    for p in &ports {
+        rt.note_rejected(p.topic(), p.rejected());
+    }
+    rt.faults = task.faults();
+    r
+}
+
+fn serve<T: Task>(
+    rt: &mut ServiceRuntime,
+    task: &mut T,
+    out: &crate::ipc::Pub<T::Output>,
+    ports: &mut [Box<dyn InputPort<T::Input>>],
+) -> Result<(), Interrupt> {
+    let limits = InputLimits::from_config(&rt.cfg);
     rt.wait_start()?;
+    task.on_start(rt.tick_clock().unwrap_or(TickClock::Lockstep));
     // The newest publish time among the inputs that led to the next output: when
     // that output's cycle was meant to start.
     let mut intended = 0u64;
+    let mut rejected = false;
     loop {
         rt.wait_until(task.poll_timeout())?;
         let wake = mono_now_ns();
         loop {
             let mut fresh = false;
-            for p in &ports {
-                let Some((input, h)) = p.try_recv()? else { continue };
+            for p in ports.iter_mut() {
+                let Some(arrival) = p.try_recv(&limits)? else { continue };
                 fresh = true;
+                let (input, h) = match arrival {
+                    Arrival::Accepted(i, h) => (i, h),
+                    Arrival::Rejected => {
+                        rejected = true;
+                        continue;
+                    }
+                };
                 intended = intended.max(h.pub_mono_ns);
                 let c0 = mono_now_ns();
-                if let Some(o) = task.on_input(input, c0) {
-                    rt.publish_output(&out, o, intended, wake, c0)?;
+                if let Some(mut o) = task.on_input(input, c0) {
+                    if std::mem::take(&mut rejected) {
+                        *o.status_mut() |= status::REJECTED_INPUT;
+                    }
+                    rt.publish_output(out, o, intended, wake, c0)?;
                     intended = 0;
                 }
             }
@@ -117,8 +179,11 @@ pub fn run_task<T: Task>(rt: &mut ServiceRuntime, mut task: T) -> Result<(), Int
         if let Some(t) = task.poll_timeout() {
             let now = mono_now_ns();
             if now >= t {
-                if let Some(o) = task.on_timeout(now) {
-                    rt.publish_output(&out, o, t, wake, now)?;
+                if let Some(mut o) = task.on_timeout(now) {
+                    if std::mem::take(&mut rejected) {
+                        *o.status_mut() |= status::REJECTED_INPUT;
+                    }
+                    rt.publish_output(out, o, t, wake, now)?;
                 }
             }
         }

@@ -6,7 +6,7 @@
 //! reaped; and the instance's iceoryx2 resources are cleaned up, including those a
 //! SIGKILLed process of an earlier run left behind.
 
-use crate::summary::{IpcSummary, RunSummary};
+use crate::summary::{IpcSummary, RunSummary, ServiceFaults};
 use kestrel_common::config::{Config, Mode};
 use kestrel_common::results::ServiceResult;
 use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus};
@@ -386,5 +386,15 @@ fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64
     }
     s.services = Some(services);
     s.log = logger.log.clone();
+    s.faults = Some(
+        ServiceKind::ALL
+            .iter()
+            .zip(results)
+            .filter_map(|(k, r)| r.as_ref().ok().map(|r| (k, r)))
+            .map(|(k, r)| {
+                (k.name().to_string(), ServiceFaults { counts: r.faults, rejected_inputs: r.rejected_inputs.clone() })
+            })
+            .collect(),
+    );
     Ok(s)
 }

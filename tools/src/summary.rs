@@ -30,6 +30,10 @@ pub struct RunSummary {
     /// `kestrel up` only: the IPC figures of docs/design.md §4.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ipc: Option<IpcSummary>,
+    /// `kestrel up` only: per service, what its watchdogs did and the inputs it
+    /// rejected (all zero in a healthy run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub faults: Option<std::collections::BTreeMap<String, ServiceFaults>>,
     /// `kestrel up --log` only: the MCAP file the logger wrote.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub log: Option<kestrel_common::results::LogFileResult>,
@@ -37,6 +41,15 @@ pub struct RunSummary {
     /// and what /proc says.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub services: Option<serde_json::Value>,
+}
+
+/// One service's faults in the run JSON.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ServiceFaults {
+    #[serde(flatten)]
+    pub counts: kestrel_common::results::FaultCounts,
+    /// Rejected input samples per topic.
+    pub rejected_inputs: std::collections::BTreeMap<String, u64>,
 }
 
 /// One bound of the scenario against what the run measured.
@@ -93,6 +106,7 @@ impl RunSummary {
             wall_s,
             realtime_factor: if wall_s > 0.0 { sim_time_s / wall_s } else { f64::INFINITY },
             ipc: None,
+            faults: None,
             log: None,
             services: None,
         }
@@ -262,6 +276,27 @@ impl RunSummary {
                 "ipc: {} deadline misses, {} samples lost; state→actuator latency p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
                 i.deadline_misses, i.samples_lost, l.p50, l.p99, l.p999, l.max
             );
+        }
+        if let Some(f) = &self.faults {
+            let mut lines = Vec::new();
+            for (name, sf) in f {
+                let c = &sf.counts;
+                let rejected: u64 = sf.rejected_inputs.values().sum();
+                if c.any() || rejected > 0 {
+                    let first = c.first_fault_tick.map_or(String::new(), |k| format!(", first at tick {k}"));
+                    lines.push(format!(
+                        "{name}: {} ticks held, {} failsafe entries, {} ticks in failsafe, {rejected} inputs rejected{first}",
+                        c.held_ticks, c.failsafe_entries, c.failsafe_ticks
+                    ));
+                }
+            }
+            if lines.is_empty() {
+                let _ = writeln!(s, "faults: none");
+            } else {
+                for l in lines {
+                    let _ = writeln!(s, "faults: {l}");
+                }
+            }
         }
         let _ = writeln!(s, "state_hash {}", self.state_hash);
         s

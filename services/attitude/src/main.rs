@@ -1,7 +1,7 @@
 //! The attitude service: imu/sample[k] + ctrl/attitude_setpoint[k] → command filter,
 //! RISE (or PD), mixer → ctrl/actuator[k].
 
-use kestrel_attitude::{task::AttitudeTask, AttitudeLoop};
+use kestrel_attitude::task::AttitudeTask;
 use kestrel_common::samples::ServiceKind;
 use kestrel_runtime::service::ServiceRuntime;
 use kestrel_runtime::task::run_task;
@@ -11,5 +11,5 @@ use std::process::ExitCode;
 static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
-    ServiceRuntime::main(ServiceKind::Attitude, |rt| run_task(rt, AttitudeTask::new(AttitudeLoop::from_config(&rt.cfg))))
+    ServiceRuntime::main(ServiceKind::Attitude, |rt| run_task(rt, AttitudeTask::from_config(&rt.cfg)))
 }

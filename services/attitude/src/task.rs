@@ -2,10 +2,26 @@
 //! command filter, RISE (or PD), mixer → ctrl/actuator[k]. The two inputs are paired
 //! by tick: an actuator is computed only from the IMU reading and the setpoint of the
 //! same k, once per k.
+//!
+//! The watchdogs (realtime only: in lockstep nothing is ever late). If tick k's pair
+//! is not complete `failsafe.input_wait_frac` into the tick, the task acts on what it
+//! has, counting staleness in ticks on the samples' own tick numbers:
+//! * IMU k there, setpoint older: the last setpoint is held (HELD) for up to
+//!   `setpoint_timeout_ticks`; beyond, the failsafe attitude is flown (FAILSAFE):
+//!   level, yaw held, thrust m (g − descent_accel) for a slow descent.
+//! * no IMU k: the last command is held (HELD) for up to `imu_hold_ticks`; beyond, the
+//!   motors are commanded to their minimum (FAILSAFE).
+//!
+//! Once in failsafe, `recover_ticks` fresh pairs in a row bring the normal law back.
+//! These paths are beyond the paper; a healthy run never takes them, so its
+//! trajectory is the paper's law bit for bit.
 
 use crate::AttitudeLoop;
+use kestrel_common::config::Config;
 use kestrel_common::join::TickPair;
-use kestrel_common::samples::{ActuatorCommand, AttitudeSetpoint, ImuSample};
+use kestrel_common::results::FaultCounts;
+use kestrel_common::samples::{status, ActuatorCommand, AttitudeSetpoint, Header, ImuSample};
+use kestrel_common::tick::TickClock;
 use kestrel_common::topology;
 use kestrel_runtime::ipc::IpcError;
 use kestrel_runtime::task::{Inputs, Task};
@@ -16,14 +32,172 @@ pub enum AttitudeInput {
     Setpoint(AttitudeSetpoint),
 }
 
+/// The watchdogs' settings, from `[failsafe]` and `[vehicle]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Watchdogs {
+    pub setpoint_timeout_ticks: u64,
+    pub imu_hold_ticks: u64,
+    pub recover_ticks: u64,
+    /// How far into a tick to wait for its pair, ns.
+    pub wait_ns: u64,
+    pub failsafe_thrust_n: f64,
+    pub f_min_n: f64,
+    pub dt_ns: u64,
+}
+
+impl Watchdogs {
+    pub fn from_config(cfg: &Config) -> Self {
+        let f = &cfg.failsafe;
+        Self {
+            setpoint_timeout_ticks: f.setpoint_timeout_ticks.into(),
+            imu_hold_ticks: f.imu_hold_ticks.into(),
+            recover_ticks: f.recover_ticks.into(),
+            wait_ns: (f.input_wait_frac * cfg.dt_ns() as f64) as u64,
+            failsafe_thrust_n: cfg.vehicle.mass_kg * (cfg.vehicle.gravity_m_s2 - f.descent_accel_m_s2),
+            f_min_n: cfg.vehicle.f_min_n,
+            dt_ns: cfg.dt_ns(),
+        }
+    }
+}
+
+/// What the watchdogs saw over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WatchdogCounts {
+    /// Ticks flown on a held setpoint or a held command.
+    pub held_ticks: u64,
+    /// Entries into the failsafe attitude (setpoint lost) and into motors-safe (IMU lost).
+    pub setpoint_trips: u64,
+    pub imu_trips: u64,
+    /// Ticks flown in failsafe, either kind.
+    pub failsafe_ticks: u64,
+    /// The first tick that was not flown on fresh inputs.
+    pub first_fault_tick: Option<u64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    Normal,
+    /// The setpoint was lost: level, yaw held at `yaw_rad`; `fresh` pairs in a row so far.
+    FailsafeAttitude { yaw_rad: f64, fresh: u64 },
+    /// The IMU was lost: motors at their minimum.
+    MotorsSafe,
+}
+
 pub struct AttitudeTask {
     pub law: AttitudeLoop,
     pair: TickPair<ImuSample, AttitudeSetpoint>,
+    dogs: Watchdogs,
+    clock: TickClock,
+    /// The tick the task owes an actuator for next.
+    next_k: u64,
+    last_cmd: Option<ActuatorCommand>,
+    mode: Mode,
+    pub counts: WatchdogCounts,
 }
 
 impl AttitudeTask {
-    pub fn new(law: AttitudeLoop) -> Self {
-        Self { law, pair: TickPair::new() }
+    pub fn new(law: AttitudeLoop, dogs: Watchdogs) -> Self {
+        Self {
+            law,
+            pair: TickPair::new(),
+            dogs,
+            clock: TickClock::Lockstep,
+            next_k: 0,
+            last_cmd: None,
+            mode: Mode::Normal,
+            counts: WatchdogCounts::default(),
+        }
+    }
+
+    pub fn from_config(cfg: &Config) -> Self {
+        Self::new(AttitudeLoop::from_config(cfg), Watchdogs::from_config(cfg))
+    }
+
+    fn fault(&mut self, k: u64) {
+        self.counts.first_fault_tick.get_or_insert(k);
+    }
+
+    /// The failsafe setpoint of tick k: level, yaw held, a slow-descent thrust.
+    fn failsafe_setpoint(&self, k: u64, yaw_rad: f64) -> AttitudeSetpoint {
+        AttitudeSetpoint {
+            header: Header::at_tick(k, self.dogs.dt_ns),
+            status: status::FAILSAFE,
+            thrust_n: self.dogs.failsafe_thrust_n,
+            eta_d_rad: [0.0, 0.0, yaw_rad],
+            ..Default::default()
+        }
+    }
+
+    /// The paper's law on the inputs of one tick.
+    fn emit_fresh(&mut self, imu: &ImuSample, sp: &AttitudeSetpoint) -> ActuatorCommand {
+        let cmd = self.law.step(imu, sp);
+        self.emit(cmd)
+    }
+
+    fn emit(&mut self, cmd: ActuatorCommand) -> ActuatorCommand {
+        self.next_k = cmd.header.seq + 1;
+        if cmd.status & status::FAILSAFE != 0 {
+            self.counts.failsafe_ticks += 1;
+        }
+        self.last_cmd = Some(cmd);
+        cmd
+    }
+
+    /// Tick k on what is there, its pair incomplete.
+    fn act_on_what_is_there(&mut self, k: u64) -> ActuatorCommand {
+        self.fault(k);
+        let (imu, sp) = self.pair.latest();
+        let (imu, sp) = (imu.copied(), sp.copied());
+        // Ticks since the newest of each input (k + 1: never had one).
+        let age = |seq: Option<u64>| seq.map_or(k + 1, |s| k.saturating_sub(s));
+        let header = Header::at_tick(k, self.dogs.dt_ns);
+        if let Some(imu) = imu.filter(|i| i.header.seq == k) {
+            // Attitude data, but no setpoint of this tick.
+            if let (Some(sp), Mode::Normal) = (sp, self.mode) {
+                if age(Some(sp.header.seq)) <= self.dogs.setpoint_timeout_ticks {
+                    self.counts.held_ticks += 1;
+                    let mut c = self.law.step(&imu, &sp);
+                    c.status |= status::HELD;
+                    return c;
+                }
+            }
+            let yaw_rad = match self.mode {
+                Mode::FailsafeAttitude { yaw_rad, .. } => yaw_rad,
+                Mode::Normal => {
+                    self.counts.setpoint_trips += 1;
+                    imu.eta_rad[2]
+                }
+                Mode::MotorsSafe => imu.eta_rad[2],
+            };
+            self.mode = Mode::FailsafeAttitude { yaw_rad, fresh: 0 };
+            let fs = self.failsafe_setpoint(k, yaw_rad);
+            let mut c = self.law.step(&imu, &fs);
+            c.status |= status::FAILSAFE;
+            return c;
+        }
+        // No attitude data of this tick: hold the last command a little, then safe.
+        if let Some(last) = self.last_cmd {
+            if self.mode == Mode::Normal && age(imu.map(|i| i.header.seq)) <= self.dogs.imu_hold_ticks {
+                self.counts.held_ticks += 1;
+                return ActuatorCommand { header, status: last.status | status::HELD, ..last };
+            }
+        }
+        if self.mode != Mode::MotorsSafe {
+            self.counts.imu_trips += 1;
+            self.mode = Mode::MotorsSafe;
+        }
+        motors_safe(header, self.dogs.f_min_n)
+    }
+}
+
+/// Every motor at its minimum: what the attitude loop commands without attitude data.
+fn motors_safe(header: Header, f_min_n: f64) -> ActuatorCommand {
+    ActuatorCommand {
+        header,
+        status: status::FAILSAFE,
+        thrust_n: 4.0 * f_min_n,
+        motor_force_n: [f_min_n; 4],
+        ..Default::default()
     }
 }
 
@@ -37,34 +211,99 @@ impl Task for AttitudeTask {
         inputs.add(topology::ATTITUDE_SETPOINT, AttitudeInput::Setpoint)
     }
 
+    fn on_start(&mut self, clock: TickClock) {
+        self.clock = clock;
+    }
+
     fn on_input(&mut self, input: AttitudeInput, _now_ns: u64) -> Option<ActuatorCommand> {
         match input {
             AttitudeInput::Imu(s) => self.pair.offer_a(s),
             AttitudeInput::Setpoint(s) => self.pair.offer_b(s),
         }
         let (imu, sp) = self.pair.take()?;
-        Some(self.law.step(&imu, &sp))
+        let k = imu.header.seq;
+        if k < self.next_k {
+            // The watchdog already flew this tick on what it had.
+            return None;
+        }
+        // A fresh pair. Out of a failsafe only after `recover_ticks` of them in a row.
+        let (yaw_rad, fresh) = match self.mode {
+            Mode::Normal => return Some(self.emit_fresh(&imu, &sp)),
+            Mode::FailsafeAttitude { yaw_rad, fresh } => (yaw_rad, fresh + 1),
+            Mode::MotorsSafe => (imu.eta_rad[2], 1),
+        };
+        if fresh >= self.dogs.recover_ticks {
+            self.mode = Mode::Normal;
+            return Some(self.emit_fresh(&imu, &sp));
+        }
+        self.mode = Mode::FailsafeAttitude { yaw_rad, fresh };
+        let fs = self.failsafe_setpoint(k, yaw_rad);
+        let mut cmd = self.law.step(&imu, &fs);
+        cmd.status |= status::FAILSAFE;
+        Some(self.emit(cmd))
+    }
+
+    fn poll_timeout(&self) -> Option<u64> {
+        Some(self.clock.wake_ns(self.next_k)? + self.dogs.wait_ns)
+    }
+
+    fn faults(&self) -> FaultCounts {
+        let c = &self.counts;
+        FaultCounts {
+            held_ticks: c.held_ticks,
+            failsafe_entries: c.setpoint_trips + c.imu_trips,
+            failsafe_ticks: c.failsafe_ticks,
+            first_fault_tick: c.first_fault_tick,
+        }
+    }
+
+    fn on_timeout(&mut self, now_ns: u64) -> Option<ActuatorCommand> {
+        // The tick due now; after a stall (this process paused), the current one.
+        let k = match self.clock {
+            TickClock::Realtime { t0_mono_ns, dt_ns } => {
+                self.next_k.max(now_ns.saturating_sub(t0_mono_ns + self.dogs.wait_ns) / dt_ns.max(1))
+            }
+            TickClock::Lockstep => return None,
+        };
+        let cmd = self.act_on_what_is_there(k);
+        Some(self.emit(cmd))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use kestrel_common::samples::Header;
 
-    fn cfg() -> kestrel_common::Config {
+    fn cfg() -> Config {
         let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/case1.toml");
-        kestrel_common::Config::load(&p).unwrap()
+        Config::load(&p).unwrap()
+    }
+
+    const DT: u64 = 2_000_000;
+    const T0: u64 = 1_000_000_000;
+
+    fn h(k: u64) -> Header {
+        Header::at_tick(k, DT)
+    }
+    fn imu(k: u64) -> ImuSample {
+        ImuSample { header: h(k), eta_rad: [0.0, 0.0, 0.3], ..Default::default() }
+    }
+    fn sp(k: u64) -> AttitudeSetpoint {
+        AttitudeSetpoint { header: h(k), thrust_n: 9.8, eta_d_rad: [0.05, 0.0, 0.3], ..Default::default() }
+    }
+
+    /// A realtime task with tick 0 at T0.
+    fn realtime(c: &Config) -> AttitudeTask {
+        let mut t = AttitudeTask::from_config(c);
+        t.on_start(TickClock::Realtime { t0_mono_ns: T0, dt_ns: DT });
+        t
     }
 
     #[test]
     fn one_actuator_per_tick_from_the_inputs_of_that_tick() {
         let c = cfg();
-        let mut task = AttitudeTask::new(AttitudeLoop::from_config(&c));
+        let mut task = AttitudeTask::from_config(&c);
         let mut reference = AttitudeLoop::from_config(&c);
-        let h = |k| Header::at_tick(k, c.dt_ns());
-        let imu = |k| ImuSample { header: h(k), ..Default::default() };
-        let sp = |k| AttitudeSetpoint { header: h(k), thrust_n: 9.8, ..Default::default() };
         // Tick 0: the IMU first, then the setpoint completes the pair.
         assert!(task.on_input(AttitudeInput::Imu(imu(0)), 0).is_none());
         let a0 = task.on_input(AttitudeInput::Setpoint(sp(0)), 0).expect("pair of tick 0");
@@ -75,5 +314,94 @@ mod tests {
         assert_eq!(a1.header.seq, 1);
         assert_eq!(a1, reference.step(&imu(1), &sp(1)));
         assert!(task.on_input(AttitudeInput::Imu(imu(1)), 0).is_none());
+        assert_eq!(task.poll_timeout(), None, "lockstep: no watchdog moment");
+    }
+
+    #[test]
+    fn the_watchdog_wakes_inside_each_tick() {
+        let c = cfg();
+        let mut t = realtime(&c);
+        let wait = Watchdogs::from_config(&c).wait_ns;
+        assert_eq!(t.poll_timeout(), Some(T0 + wait));
+        t.on_input(AttitudeInput::Imu(imu(0)), 0);
+        t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
+        assert_eq!(t.poll_timeout(), Some(T0 + DT + wait), "the next tick's moment");
+    }
+
+    #[test]
+    fn a_lost_setpoint_is_held_then_the_failsafe_attitude_is_flown_then_left() {
+        let c = cfg();
+        let d = Watchdogs::from_config(&c);
+        let mut t = realtime(&c);
+        t.on_input(AttitudeInput::Imu(imu(0)), 0);
+        assert!(t.on_input(AttitudeInput::Setpoint(sp(0)), 0).is_some());
+        // The position loop goes silent; the IMU keeps coming.
+        let n = d.setpoint_timeout_ticks;
+        for k in 1..=n {
+            assert!(t.on_input(AttitudeInput::Imu(imu(k)), 0).is_none());
+            let at = t.poll_timeout().unwrap();
+            let a = t.on_timeout(at).expect("acts at the watchdog moment");
+            assert_eq!(a.header.seq, k);
+            assert_ne!(a.status & status::HELD, 0, "tick {k}: the last setpoint held");
+        }
+        let k = n + 1;
+        t.on_input(AttitudeInput::Imu(imu(k)), 0);
+        let a = t.on_timeout(t.poll_timeout().unwrap()).unwrap();
+        assert_ne!(a.status & status::FAILSAFE, 0, "past the timeout: failsafe");
+        assert!((a.thrust_n - d.failsafe_thrust_n).abs() < 1e-9 || a.status & status::SATURATED != 0, "descent thrust {}", a.thrust_n);
+        assert!(a.thrust_n < 9.8);
+        assert_eq!(t.counts.setpoint_trips, 1);
+        assert_eq!(t.counts.first_fault_tick, Some(1));
+        // The setpoint comes back: failsafe until recover_ticks fresh pairs in a row.
+        for j in 1..d.recover_ticks {
+            let k = n + 1 + j;
+            t.on_input(AttitudeInput::Imu(imu(k)), 0);
+            let a = t.on_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
+            assert_ne!(a.status & status::FAILSAFE, 0, "fresh pair {j} of {}", d.recover_ticks);
+        }
+        let k = n + 1 + d.recover_ticks;
+        t.on_input(AttitudeInput::Imu(imu(k)), 0);
+        let a = t.on_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
+        assert_eq!(a.status & (status::FAILSAFE | status::HELD), 0, "back to the normal law");
+        assert_eq!(t.counts.setpoint_trips, 1);
+    }
+
+    #[test]
+    fn a_lost_imu_holds_the_command_then_commands_the_motors_safe() {
+        let c = cfg();
+        let d = Watchdogs::from_config(&c);
+        let mut t = realtime(&c);
+        t.on_input(AttitudeInput::Imu(imu(0)), 0);
+        let first = t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
+        for k in 1..=d.imu_hold_ticks {
+            let a = t.on_timeout(t.poll_timeout().unwrap()).unwrap();
+            assert_eq!(a.header.seq, k);
+            assert_eq!(a.motor_force_n, first.motor_force_n, "tick {k}: held");
+            assert_ne!(a.status & status::HELD, 0);
+        }
+        let a = t.on_timeout(t.poll_timeout().unwrap()).unwrap();
+        assert_eq!(a.motor_force_n, [c.vehicle.f_min_n; 4], "motors safe");
+        assert_ne!(a.status & status::FAILSAFE, 0);
+        assert_eq!(t.counts.imu_trips, 1);
+        // Staying lost stays safe, and is one trip.
+        let a = t.on_timeout(t.poll_timeout().unwrap()).unwrap();
+        assert_eq!(a.motor_force_n, [c.vehicle.f_min_n; 4]);
+        assert_eq!(t.counts.imu_trips, 1);
+    }
+
+    #[test]
+    fn a_stalled_task_catches_up_to_the_current_tick_and_drops_the_late_pair() {
+        let c = cfg();
+        let d = Watchdogs::from_config(&c);
+        let mut t = realtime(&c);
+        t.on_input(AttitudeInput::Imu(imu(0)), 0);
+        t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
+        // Paused for 50 ms: the watchdog acts for the tick due now, not tick 1.
+        let now = T0 + 50 * DT + d.wait_ns + 10;
+        let a = t.on_timeout(now).unwrap();
+        assert_eq!(a.header.seq, 50);
+        // Tick 30's pair, arriving now, is history.
+        t.on_input(AttitudeInput::Imu(imu(30)), 0);
+        assert!(t.on_input(AttitudeInput::Setpoint(sp(30)), 0).is_none());
     }
 }

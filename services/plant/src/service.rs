@@ -1,13 +1,15 @@
 //! The plant service's loop: the time master. Per tick k it publishes rig/state[k],
 //! nav/position[k] and plant/truth[k], waits for ctrl/actuator[k] (until the
 //! deadline, in realtime) and integrates [t_k, t_k+1] with the command
-//! [`CommandHold`] gives. Only IO and timing here; the decisions are in
-//! [`crate::tick`], the physics in [`PlantEmulator`].
+//! [`CommandHold`] gives: held through a few missed ticks, then idle (the
+//! signal-loss cut, flagged FAILSAFE on plant/truth). Only IO and timing here; the
+//! decisions are in [`crate::tick`], the physics in [`PlantEmulator`].
 
 use crate::tick::{CommandHold, TickClock};
 use crate::PlantEmulator;
-use kestrel_common::results::PlantResult;
-use kestrel_common::samples::{timing, ActuatorCommand, Header, TimingSample};
+use kestrel_common::results::{FaultCounts, PlantResult};
+use kestrel_common::checks::{InputGate, InputLimits};
+use kestrel_common::samples::{status, timing, ActuatorCommand, Header, TimingSample};
 use kestrel_common::topology;
 use kestrel_runtime::ipc::{Depth, Sub};
 use kestrel_runtime::rt::{mono_now_ns, sleep_until_ns};
@@ -28,8 +30,11 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     rt.wait_start()?;
     let clock = rt.tick_clock().unwrap_or(TickClock::Lockstep);
     let wall0 = mono_now_ns();
-    let mut hold = CommandHold::default();
+    let mut hold = CommandHold::new(rt.cfg.failsafe.actuator_hold_ticks, CommandHold::idle_command(rt.cfg.vehicle.f_min_n));
+    let limits = InputLimits::from_config(&rt.cfg);
+    let mut gate = InputGate::default();
     let mut result = Ok(());
+    let (mut ticks_cut, mut held_ticks, mut first_fault_tick) = (0, 0, None);
     for k in 0..steps {
         let intended = match clock.wake_ns(k) {
             Some(t) => {
@@ -39,28 +44,42 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
             None => mono_now_ns(),
         };
         let wake = mono_now_ns();
-        let out = plant.publish();
+        let mut out = plant.publish();
+        if hold.cut() {
+            out.truth.status |= status::FAILSAFE;
+        }
         let t_pub = rig.send(out.rig)?;
         nav.send(out.nav)?;
         truth.send(out.truth)?;
 
         hold.begin(k);
         let (mut status, mut e2e_ns) = (0, 0);
-        match wait_actuator(rt, &act, &mut hold, k, clock.deadline_ns(k)) {
+        match wait_actuator(rt, &act, &mut hold, &mut gate, &limits, k, clock.deadline_ns(k)) {
             Ok(Some(t_recv)) => {
                 e2e_ns = t_recv.saturating_sub(t_pub).max(1);
                 let _ = e2e.record(e2e_ns);
+                // A command the attitude loop made from held inputs or its failsafe
+                // came in time, but this tick's fresh command did not: a miss too
+                // (so a run without misses is the lockstep trajectory).
+                if hold.command().status & (status::HELD | status::FAILSAFE) != 0 {
+                    rt.deadline_misses += 1;
+                    status = timing::DEADLINE_MISS;
+                    first_fault_tick.get_or_insert(k);
+                }
             }
             Ok(None) => {
                 hold.miss();
-                rt.deadline_misses = hold.misses();
+                rt.deadline_misses += 1;
+                held_ticks += u64::from(!hold.cut());
                 status = timing::DEADLINE_MISS;
+                first_fault_tick.get_or_insert(k);
             }
             Err(e) => {
                 result = Err(e);
                 break;
             }
         }
+        ticks_cut += u64::from(hold.cut());
         let c0 = mono_now_ns();
         plant.apply(hold.command());
         let c1 = mono_now_ns();
@@ -78,6 +97,7 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         rt.tick_status(c1);
     }
     rt.steady_allocs.freeze(rt.cycles);
+    rt.note_rejected(topology::ACTUATOR.name, gate.rejected);
     rt.set_plant_result(PlantResult {
         state_hash: plant.state_hash(),
         steps: plant.tick(),
@@ -85,21 +105,31 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         wall_s: (mono_now_ns() - wall0) as f64 * 1e-9,
         completed: result.is_ok(),
     });
+    rt.faults = FaultCounts {
+        held_ticks,
+        failsafe_entries: hold.cuts(),
+        failsafe_ticks: ticks_cut,
+        first_fault_tick,
+    };
     result
 }
 
 /// Wait for actuator[k]: its receive time, or None when the realtime deadline passed.
+/// A rejected actuator (non-finite, out of [f_min, f_max], not moving forward) is
+/// never applied: for the plant it is as if none had come.
 fn wait_actuator(
     rt: &mut ServiceRuntime,
     act: &Sub<ActuatorCommand>,
     hold: &mut CommandHold,
+    gate: &mut InputGate,
+    limits: &InputLimits,
     k: u64,
     deadline: Option<u64>,
 ) -> Result<Option<u64>, Interrupt> {
     let since = mono_now_ns();
     loop {
         while let Some(a) = act.try_recv()? {
-            if hold.offer(&a) {
+            if gate.admit(&a, a.header.seq, limits).is_ok() && hold.offer(&a) {
                 return Ok(Some(mono_now_ns()));
             }
         }

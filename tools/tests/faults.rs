@@ -1,0 +1,216 @@
+//! Faults in a flying topology (realtime, where the watchdogs act): the actuator
+//! side cuts to idle on its own when the attitude service dies, even with the
+//! launcher frozen; a paused position loop trips the failsafe attitude, which is left
+//! once the setpoints are back. Every test runs its own instance, ends every child
+//! by its pid and checks that nothing is left behind.
+
+use kestrel_common::samples::status;
+use kestrel_flightlog::LogContents;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// One topology at a time (2 cores; see topology.rs).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// A private scratch directory, removed on drop.
+struct Scratch(PathBuf);
+impl Scratch {
+    fn new(tag: &str) -> Self {
+        Scratch(kestrel_runtime::rt::private_dir(&format!("kestrel-faults-{tag}")).unwrap())
+    }
+}
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// case1 without its bounds (a faulted flight is not held to the paper's) and with
+/// the given window, in `dir`.
+fn config(dir: &Path, window_start_s: f64) -> PathBuf {
+    let s = std::fs::read_to_string(root().join("config/case1.toml")).unwrap();
+    let s = s
+        .replace("pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]", "")
+        .replace("window_start_s = 30.0", &format!("window_start_s = {window_start_s}"));
+    let p = dir.join("case1.toml");
+    std::fs::write(&p, s).unwrap();
+    p
+}
+
+/// Pids of the instance's service processes, by binary name.
+fn services_of(inst: &str) -> Vec<(String, i32)> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(c) = std::fs::read(e.path().join("cmdline")) else { continue };
+        let args: Vec<String> = String::from_utf8_lossy(&c).split('\0').map(str::to_string).collect();
+        let exe = args[0].rsplit('/').next().unwrap_or("").to_string();
+        if exe.starts_with("kestrel-") && args.windows(2).any(|w| w[0] == "--instance" && w[1] == inst) {
+            v.push((exe, pid));
+        }
+    }
+    v
+}
+
+fn wait_services(inst: &str) -> Vec<(String, i32)> {
+    let t = Instant::now();
+    loop {
+        let v = services_of(inst);
+        if v.len() == 5 {
+            return v;
+        }
+        assert!(t.elapsed() < Duration::from_secs(20), "services of {inst} never all ran: {v:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn pid_of(procs: &[(String, i32)], exe: &str) -> i32 {
+    procs.iter().find(|(n, _)| n == exe).unwrap_or_else(|| panic!("{exe} not running")).1
+}
+
+fn spawn_up(cfg: &Path, inst: &str, extra: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .arg("up")
+        .arg(cfg)
+        .args(["--instance", inst, "--mode", "realtime"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_exit(child: &mut Child, within: Duration) -> (Option<i32>, String) {
+    let t = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            let mut text = String::new();
+            use std::io::Read;
+            child.stdout.take().unwrap().read_to_string(&mut text).unwrap();
+            child.stderr.take().unwrap().read_to_string(&mut text).unwrap();
+            return (s.code(), text);
+        }
+        if t.elapsed() > within {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("kestrel up did not end within {within:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn assert_clean(inst: &str) {
+    assert!(services_of(inst).is_empty(), "processes left behind");
+    let files = kestrel_runtime::ipc::Bus::files_of(inst);
+    assert!(files.is_empty(), "shared memory left behind: {files:?}");
+}
+
+#[test]
+fn a_killed_attitude_service_makes_the_plant_cut_to_idle_on_its_own() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = Scratch::new("kill");
+    let cfg = config(&dir.0, 1.0);
+    let log = dir.0.join("kill.mcap");
+    let inst = format!("fk{}", std::process::id());
+    let mut up = spawn_up(&cfg, &inst, &["--duration", "8", "--log", log.to_str().unwrap()]);
+    let procs = wait_services(&inst);
+    std::thread::sleep(Duration::from_secs(2));
+    // The launcher frozen: whatever follows, it cannot be what reacts.
+    unsafe { libc::kill(up.id() as i32, libc::SIGSTOP) };
+    unsafe { libc::kill(pid_of(&procs, "kestrel-attitude"), libc::SIGKILL) };
+    std::thread::sleep(Duration::from_millis(1000));
+    unsafe { libc::kill(up.id() as i32, libc::SIGCONT) };
+    let (code, text) = wait_exit(&mut up, Duration::from_secs(30));
+    println!("{text}");
+    assert_eq!(code, Some(1), "a dead critical service fails the run");
+    assert!(text.contains("attitude"), "the report names it: {text}");
+    let c = LogContents::load(&log).expect("the log opens");
+    let last_cmd = *c.actuator.keys().next_back().expect("commands before the kill");
+    let first_cut = c
+        .truth
+        .iter()
+        .find(|(_, t)| t.status & status::FAILSAFE != 0)
+        .map(|(k, _)| *k)
+        .expect("the plant flagged its cut on plant/truth");
+    let hold = kestrel_common::config::FailsafeConfig::default().actuator_hold_ticks as u64;
+    println!("last command at tick {last_cmd}, cut flagged at tick {first_cut} (hold {hold} ticks)");
+    // The cut takes effect for tick last+hold+1 and shows on the next tick's truth.
+    assert!(first_cut > last_cmd && first_cut <= last_cmd + hold + 2, "cut at {first_cut}, last command {last_cmd}");
+    // With the motors at idle the lifts decay (20 ms lag): 0.2 s later they are gone.
+    let later = c.truth.get(&(first_cut + 100)).expect("the plant kept flying its ticks");
+    assert!(later.motor_force_n.iter().all(|f| *f < 0.05), "{:?}", later.motor_force_n);
+    assert_clean(&inst);
+}
+
+#[test]
+fn a_paused_position_loop_trips_the_failsafe_attitude_which_is_left_after_resume() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = Scratch::new("pause");
+    let cfg = config(&dir.0, 1.0);
+    let json = dir.0.join("run.json");
+    let log = dir.0.join("pause.mcap");
+    let inst = format!("fp{}", std::process::id());
+    let mut up = spawn_up(&cfg, &inst, &["--duration", "14", "--json", json.to_str().unwrap(), "--log", log.to_str().unwrap()]);
+    let procs = wait_services(&inst);
+    // Hovering at 1 m by t ≈ 6 s (the lift takes 5 s); pause the position loop 1 s.
+    std::thread::sleep(Duration::from_secs(6));
+    let pos = pid_of(&procs, "kestrel-position");
+    unsafe { libc::kill(pos, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_secs(1));
+    unsafe { libc::kill(pos, libc::SIGCONT) };
+    let (code, text) = wait_exit(&mut up, Duration::from_secs(40));
+    println!("{text}");
+    assert_eq!(code, Some(0), "a paused service is a stale input, not the end of the flight");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let att = &v["faults"]["attitude"];
+    let (entries, ticks) = (att["failsafe_entries"].as_u64().unwrap(), att["failsafe_ticks"].as_u64().unwrap());
+    println!("attitude: {entries} failsafe entries, {ticks} ticks in failsafe, first fault at tick {}", att["first_fault_tick"]);
+    assert!(entries >= 1, "the setpoint watchdog tripped");
+    // 1 s is 500 ticks: at least the pause minus the timeout, plus the recovery ticks.
+    assert!(ticks >= 400, "{ticks} ticks in failsafe");
+    // After resume, the normal law flies again: the last seconds are on fresh inputs,
+    // and the vehicle is back on its reference.
+    let c = LogContents::load(&log).unwrap();
+    let tail: Vec<_> = c.ticks.iter().filter(|j| j.truth.header.t_s() > 11.0).collect();
+    assert!(!tail.is_empty());
+    assert!(tail.iter().all(|j| j.actuator.status & status::FAILSAFE == 0), "still in failsafe at the end");
+    let dev = |j: &&kestrel_common::join::JoinedTick| {
+        let e = kestrel_common::metrics::position_error_m(&j.truth, &j.setpoint);
+        e.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    };
+    let worst = c.ticks.iter().filter(|j| j.truth.header.t_s() > 6.0).map(|j| dev(&j)).fold(0.0, f64::max);
+    let end = tail.iter().map(dev).fold(0.0, f64::max);
+    println!("max position deviation after the pause {worst:.3} m; in the last 3 s {end:.3} m");
+    assert!(end < 0.1, "not back on the reference: {end} m");
+    assert_clean(&inst);
+}
+
+#[test]
+fn a_second_up_of_a_flying_instance_fails_at_once_and_leaves_the_first_flying() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = Scratch::new("lock");
+    let cfg = config(&dir.0, 1.0);
+    let inst = format!("fl{}", std::process::id());
+    let mut first = spawn_up(&cfg, &inst, &["--duration", "4"]);
+    wait_services(&inst);
+    let t = Instant::now();
+    let second = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .arg("up")
+        .arg(&cfg)
+        .args(["--instance", &inst, "--mode", "realtime", "--duration", "4"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "{err}");
+    assert!(err.contains("is taken"), "{err}");
+    assert!(t.elapsed() < Duration::from_secs(2), "refused at once, not after a flight");
+    let (code, text) = wait_exit(&mut first, Duration::from_secs(30));
+    assert_eq!(code, Some(0), "the first flew on: {text}");
+    assert_clean(&inst);
+}
