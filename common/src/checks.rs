@@ -93,7 +93,9 @@ impl Checked for AttitudeSetpoint {
     fn check(&self, l: &InputLimits) -> Result<(), Reject> {
         finite(&[self.thrust_n])?;
         finite(&self.eta_d_rad)?;
-        within(self.thrust_n >= 0.0 && self.thrust_n <= 4.0 * l.f_max_n)?;
+        // More thrust than the motors have is a legitimate demand (the mixer clamps it);
+        // a negative one is not.
+        within(self.thrust_n >= 0.0)?;
         within(self.eta_d_rad[0].abs() <= l.max_tilt_rad && self.eta_d_rad[1].abs() <= l.max_tilt_rad)
     }
 }
@@ -111,11 +113,18 @@ impl Checked for ActuatorCommand {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct InputGate {
     last_seq: Option<u64>,
+    /// Stale samples in a row since the last accepted one.
+    stale_run: u64,
     pub accepted: u64,
     pub rejected: u64,
 }
 
 impl InputGate {
+    /// The tick of the last accepted sample.
+    pub fn last_seq(&self) -> Option<u64> {
+        self.last_seq
+    }
+
     /// Accept `s` (of tick `seq`) or say why not; counts either way.
     pub fn admit<T: Checked>(&mut self, s: &T, seq: u64, l: &InputLimits) -> Result<(), Reject> {
         let r = match self.last_seq {
@@ -125,11 +134,27 @@ impl InputGate {
         match r {
             Ok(()) => {
                 self.last_seq = Some(seq);
+                self.stale_run = 0;
                 self.accepted += 1;
             }
-            Err(_) => self.rejected += 1,
+            Err(e) => {
+                self.rejected += 1;
+                if e == Reject::Stale {
+                    self.stale_run += 1;
+                }
+            }
         }
         r
+    }
+
+    /// The tick a sample just rejected as `r` stood for: its own, or — for an old
+    /// sample sent again — the n-th tick after the last accepted one for the n-th
+    /// repeat in a row (a producer sends one sample a tick).
+    pub fn stands_for(&self, seq: u64, r: Reject) -> u64 {
+        match (r, self.last_seq) {
+            (Reject::Stale, Some(last)) => last + self.stale_run,
+            _ => seq,
+        }
     }
 }
 
@@ -183,5 +208,11 @@ mod tests {
         assert_eq!(g.admit(&bad, 6, &l), Err(Reject::NotFinite));
         assert_eq!(g.admit(&s, 6, &l), Ok(()), "a rejected sample does not advance the tick");
         assert_eq!((g.accepted, g.rejected), (4, 3));
+        // Repeats of tick 6 stand for ticks 7, 8, … in turn.
+        assert_eq!(g.admit(&s, 6, &l), Err(Reject::Stale));
+        assert_eq!(g.stands_for(6, Reject::Stale), 7);
+        assert_eq!(g.admit(&s, 6, &l), Err(Reject::Stale));
+        assert_eq!(g.stands_for(6, Reject::Stale), 8);
+        assert_eq!(g.stands_for(9, Reject::NotFinite), 9);
     }
 }

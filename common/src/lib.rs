@@ -8,6 +8,7 @@
 pub mod checks;
 pub mod config;
 pub mod hash;
+pub mod inject;
 pub mod join;
 pub mod math;
 pub mod metrics;

@@ -408,6 +408,50 @@ macro_rules! has_status {
 }
 has_status!(RigState, NavPosition, PlantTruth, ImuSample, AttitudeSetpoint, ActuatorCommand);
 
+/// A data sample whose floats can all be overwritten: fault injection (`[[fault]]`).
+pub trait Corrupt {
+    fn corrupt(&mut self, value: f64);
+}
+
+macro_rules! corrupt {
+    ($($t:ty: $($f:ident),+;)*) => {$(
+        impl Corrupt for $t {
+            fn corrupt(&mut self, value: f64) {
+                $( corrupt!(@field self.$f, value); )+
+            }
+        }
+    )*};
+    (@field $x:expr, $v:expr) => { corrupt_field(&mut $x, $v) };
+}
+
+/// One float field, or every element of an array of them.
+fn corrupt_field<F: CorruptField>(f: &mut F, v: f64) {
+    f.set_all(v);
+}
+
+trait CorruptField {
+    fn set_all(&mut self, v: f64);
+}
+impl CorruptField for f64 {
+    fn set_all(&mut self, v: f64) {
+        *self = v;
+    }
+}
+impl<const N: usize> CorruptField for [f64; N] {
+    fn set_all(&mut self, v: f64) {
+        self.iter_mut().for_each(|x| *x = v);
+    }
+}
+
+corrupt! {
+    RigState: eta_rad, eta_rate_rad_s;
+    NavPosition: pos_m, vel_m_s;
+    PlantTruth: pos_m, vel_m_s, eta_rad, eta_rate_rad_s, motor_force_n, disturbance_nm, bump_force_n;
+    ImuSample: eta_rad, eta_rate_rad_s;
+    AttitudeSetpoint: thrust_n, eta_d_rad, xi_d_m, xi_d_dot_m_s, xi_d_ddot_m_s2, v_m_s2, s_hat, beta;
+    ActuatorCommand: thrust_n, tau_n, motor_force_n, motor_speed_rad_s, eta_d_rad, eta_d_rate_rad_s;
+}
+
 /// Anything with a header.
 pub trait Stamped {
     fn header(&self) -> &Header;

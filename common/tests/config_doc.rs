@@ -30,6 +30,11 @@ start_s = 2.0
 duration_s = 0.5
 force_n = 1.0
 [bounds]
+[[fault]]
+at_s = 2.0
+duration_s = 1.0
+kind = "nan"
+topic = "imu/sample"
 "#;
 
 /// One config per reference kind, so every kind's table is seen; the first is the one

@@ -12,8 +12,9 @@ use crate::ipc::{Bus, Depth, IpcError, Sub};
 use crate::rt::mono_now_ns;
 use crate::service::{Interrupt, ServiceRuntime};
 use kestrel_common::checks::{Checked, InputGate, InputLimits};
+use kestrel_common::inject::Injector;
 use kestrel_common::results::FaultCounts;
-use kestrel_common::samples::{status, HasStatus, Header, ServiceKind};
+use kestrel_common::samples::{status, Corrupt, HasStatus, Header, ServiceKind};
 use kestrel_common::tick::TickClock;
 use kestrel_common::topology::{Sample, Topic};
 
@@ -22,7 +23,7 @@ pub trait Task {
     /// One arrival on any of the task's inputs (an enum when it has several).
     type Input: Copy + 'static;
     /// What the task publishes.
-    type Output: Sample + HasStatus;
+    type Output: Sample + HasStatus + Corrupt;
     /// The topic of its output.
     const OUTPUT: Topic<Self::Output>;
 
@@ -41,6 +42,13 @@ pub trait Task {
         None
     }
 
+    /// Input `port` (in the order [`Task::subscribe`] added them) brought a sample for
+    /// tick `seq` that failed its checks; the output that tick still needs, if any
+    /// (a stage of the chain that must answer every tick holds its last output).
+    fn on_rejected(&mut self, _port: usize, _seq: u64, _now_ns: u64) -> Option<Self::Output> {
+        None
+    }
+
     /// The moment of [`Task::poll_timeout`] has come; the output it decides, if any.
     fn on_timeout(&mut self, _now_ns: u64) -> Option<Self::Output> {
         None
@@ -55,8 +63,9 @@ pub trait Task {
 /// What came from an input port.
 enum Arrival<I> {
     Accepted(I, Header),
-    /// Checked and rejected: never handed to the task.
-    Rejected,
+    /// Checked and rejected: never handed to the task. `seq` is the tick it stood
+    /// for ([`InputGate::stands_for`]).
+    Rejected { seq: u64 },
 }
 
 /// A subscribed input whose samples, once checked, become the task's `Input`.
@@ -79,7 +88,7 @@ impl<T: Sample + Checked, I> InputPort<I> for Port<T, I> {
         let h = *s.header();
         Ok(Some(match self.gate.admit(&s, h.seq, limits) {
             Ok(()) => Arrival::Accepted((self.wrap)(s), h),
-            Err(_) => Arrival::Rejected,
+            Err(r) => Arrival::Rejected { seq: self.gate.stands_for(h.seq, r) },
         }))
     }
     fn topic(&self) -> &'static str {
@@ -141,6 +150,7 @@ fn serve<T: Task>(
     ports: &mut [Box<dyn InputPort<T::Input>>],
 ) -> Result<(), Interrupt> {
     let limits = InputLimits::from_config(&rt.cfg);
+    let mut inject = Injector::<T::Output>::new(&rt.cfg, T::OUTPUT.name);
     rt.wait_start()?;
     task.on_start(rt.tick_clock().unwrap_or(TickClock::Lockstep));
     // The newest publish time among the inputs that led to the next output: when
@@ -152,23 +162,25 @@ fn serve<T: Task>(
         let wake = mono_now_ns();
         loop {
             let mut fresh = false;
-            for p in ports.iter_mut() {
+            for (i, p) in ports.iter_mut().enumerate() {
                 let Some(arrival) = p.try_recv(&limits)? else { continue };
                 fresh = true;
-                let (input, h) = match arrival {
-                    Arrival::Accepted(i, h) => (i, h),
-                    Arrival::Rejected => {
+                let c0 = mono_now_ns();
+                let o = match arrival {
+                    Arrival::Accepted(input, h) => {
+                        intended = intended.max(h.pub_mono_ns);
+                        task.on_input(input, c0)
+                    }
+                    Arrival::Rejected { seq } => {
                         rejected = true;
-                        continue;
+                        task.on_rejected(i, seq, c0)
                     }
                 };
-                intended = intended.max(h.pub_mono_ns);
-                let c0 = mono_now_ns();
-                if let Some(mut o) = task.on_input(input, c0) {
+                if let Some(mut o) = o {
                     if std::mem::take(&mut rejected) {
                         *o.status_mut() |= status::REJECTED_INPUT;
                     }
-                    rt.publish_output(out, o, intended, wake, c0)?;
+                    rt.publish_output(out, inject.apply(o), intended, wake, c0)?;
                     intended = 0;
                 }
             }
@@ -183,7 +195,7 @@ fn serve<T: Task>(
                     if std::mem::take(&mut rejected) {
                         *o.status_mut() |= status::REJECTED_INPUT;
                     }
-                    rt.publish_output(out, o, t, wake, now)?;
+                    rt.publish_output(out, inject.apply(o), t, wake, now)?;
                 }
             }
         }

@@ -540,6 +540,9 @@ fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::P
     if let Err(code) = check_writable("--json", json) {
         return code;
     }
+    if !cfg.fault.is_empty() {
+        println!("note: the scenario's [[fault]] entries act in `kestrel up` (the publishing services inject them), not here");
+    }
     let summary = Simulation::run(&cfg, cfg.steps());
     print!("{}", summary.human(&cfg));
     if let Err(c) = write_json(json, &summary) {

@@ -214,3 +214,53 @@ fn a_second_up_of_a_flying_instance_fails_at_once_and_leaves_the_first_flying() 
     assert_eq!(code, Some(0), "the first flew on: {text}");
     assert_clean(&inst);
 }
+
+/// A lockstep case-1 run of 60 s with one `[[fault]]` of 1 s at t = 40 s.
+fn lockstep_with_fault(dir: &Path, tag: &str, kind: &str, topic: &str) -> (Option<i32>, Value, String) {
+    let mut s = std::fs::read_to_string(config(dir, 30.0)).unwrap();
+    s += &format!("\n[[fault]]\nat_s = 40.0\nduration_s = 1.0\nkind = \"{kind}\"\ntopic = \"{topic}\"\n");
+    let cfg = dir.join(format!("{tag}.toml"));
+    std::fs::write(&cfg, s).unwrap();
+    let json = dir.join(format!("{tag}.json"));
+    let inst = format!("{tag}{}", std::process::id());
+    let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .arg("up")
+        .arg(&cfg)
+        .args(["--instance", &inst, "--mode", "lockstep", "--duration", "60", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let v = serde_json::from_str(&std::fs::read_to_string(&json).unwrap_or_default()).unwrap_or(Value::Null);
+    assert_clean(&inst);
+    (out.status.code(), v, text)
+}
+
+#[test]
+fn bad_samples_on_every_input_topic_are_all_rejected_and_the_flight_goes_on_reproducibly() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = Scratch::new("nan");
+    // Each input topic and the service that consumes it.
+    let cases = [
+        ("rig/state", "rig", "nan"),
+        ("nav/position", "position", "inf"),
+        ("imu/sample", "attitude", "range"),
+        ("ctrl/attitude_setpoint", "attitude", "nan"),
+        ("ctrl/actuator", "plant", "stale"),
+    ];
+    for (i, (topic, consumer, kind)) in cases.iter().enumerate() {
+        let (code, v, text) = lockstep_with_fault(&dir.0, &format!("n{i}x"), kind, topic);
+        assert_eq!(code, Some(0), "{topic}: the flight goes on\n{text}");
+        assert_eq!(v["finite"], true, "{topic}");
+        // 1 s at 500 Hz: every altered sample rejected by its consumer, none used.
+        let rejected = v["faults"][consumer]["rejected_inputs"][topic].as_u64().unwrap_or(0);
+        assert_eq!(rejected, 500, "{topic} ({kind}): {rejected} of 500 rejected by {consumer}\n{text}");
+        let pos: Vec<f64> = serde_json::from_value(v["pos_err_max_m"].clone()).unwrap();
+        println!("{kind} on {topic}: 500/500 rejected by {consumer}; max position error after t = 30 s {pos:?} m; faults {}", v["faults"]);
+    }
+    // A fault run in lockstep is reproducible bit for bit.
+    let (_, a, _) = lockstep_with_fault(&dir.0, "ra", "nan", "ctrl/attitude_setpoint");
+    let (_, b, _) = lockstep_with_fault(&dir.0, "rb", "nan", "ctrl/attitude_setpoint");
+    assert_eq!(a["state_hash"], b["state_hash"]);
+    assert_ne!(a["faults"]["attitude"]["failsafe_ticks"], 0);
+}

@@ -9,6 +9,7 @@
 mod bounds;
 mod error;
 mod failsafe;
+mod fault;
 mod gains;
 mod imu;
 mod locate;
@@ -22,6 +23,7 @@ mod vehicle;
 pub use bounds::{Bounds, Case3Config};
 pub use error::ConfigError;
 pub use failsafe::FailsafeConfig;
+pub use fault::{FaultConfig, FaultKind, FAULT_TOPICS};
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
 pub use plant::{Axis, Bump, PlantConfig, Profile, RealisticConfig, Sinusoid};
@@ -102,6 +104,9 @@ pub struct Config {
     /// Watchdogs and input checks: what a service does when an input is stale or bad.
     #[serde(default)]
     pub failsafe: FailsafeConfig,
+    /// Faults injected on purpose (none by default).
+    #[serde(default)]
+    pub fault: Vec<FaultConfig>,
 }
 
 impl Config {
@@ -170,6 +175,9 @@ impl Config {
         }
         self.sched.validate(v);
         self.failsafe.validate(v, self.vehicle.gravity_m_s2);
+        for (i, f) in self.fault.iter().enumerate() {
+            f.validate(v, i, self.run.duration_s);
+        }
         if let Some(c) = &self.case3 {
             c.validate(v, &self.reference);
         }

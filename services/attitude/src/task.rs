@@ -92,6 +92,9 @@ pub struct AttitudeTask {
     next_k: u64,
     last_cmd: Option<ActuatorCommand>,
     mode: Mode,
+    /// The newest tick whose IMU sample / setpoint failed its checks.
+    bad_imu: Option<u64>,
+    bad_setpoint: Option<u64>,
     pub counts: WatchdogCounts,
 }
 
@@ -105,6 +108,8 @@ impl AttitudeTask {
             next_k: 0,
             last_cmd: None,
             mode: Mode::Normal,
+            bad_imu: None,
+            bad_setpoint: None,
             counts: WatchdogCounts::default(),
         }
     }
@@ -128,12 +133,6 @@ impl AttitudeTask {
         }
     }
 
-    /// The paper's law on the inputs of one tick.
-    fn emit_fresh(&mut self, imu: &ImuSample, sp: &AttitudeSetpoint) -> ActuatorCommand {
-        let cmd = self.law.step(imu, sp);
-        self.emit(cmd)
-    }
-
     fn emit(&mut self, cmd: ActuatorCommand) -> ActuatorCommand {
         self.next_k = cmd.header.seq + 1;
         if cmd.status & status::FAILSAFE != 0 {
@@ -143,50 +142,73 @@ impl AttitudeTask {
         cmd
     }
 
-    /// Tick k on what is there, its pair incomplete.
-    fn act_on_what_is_there(&mut self, k: u64) -> ActuatorCommand {
-        self.fault(k);
+    /// The tick a sample's data is from (its stamp; a held sample keeps its old one).
+    fn data_tick(&self, h: &Header) -> u64 {
+        h.stamp_ns / self.dogs.dt_ns.max(1)
+    }
+
+    /// Tick k's actuator from the newest of each input, whatever their age: the
+    /// paper's law on a fresh pair, else the watchdogs' rules (module doc). Ages are
+    /// in ticks, from the samples' own stamps.
+    fn decide(&mut self, k: u64) -> ActuatorCommand {
         let (imu, sp) = self.pair.latest();
         let (imu, sp) = (imu.copied(), sp.copied());
-        // Ticks since the newest of each input (k + 1: never had one).
-        let age = |seq: Option<u64>| seq.map_or(k + 1, |s| k.saturating_sub(s));
+        let age = |t: Option<u64>| t.map_or(k + 1, |t| k.saturating_sub(t));
+        let imu_age = age(imu.map(|i| self.data_tick(&i.header)));
+        let sp_age = age(sp.map(|s| self.data_tick(&s.header)));
         let header = Header::at_tick(k, self.dogs.dt_ns);
-        if let Some(imu) = imu.filter(|i| i.header.seq == k) {
-            // Attitude data, but no setpoint of this tick.
-            if let (Some(sp), Mode::Normal) = (sp, self.mode) {
-                if age(Some(sp.header.seq)) <= self.dogs.setpoint_timeout_ticks {
+        let fresh = imu_age == 0 && sp_age == 0 && imu.is_some_and(|i| i.header.seq == k) && sp.is_some_and(|s| s.header.seq == k);
+        if !fresh {
+            self.fault(k);
+        }
+        // No fresh attitude data: hold the last command a little, then motors safe.
+        let Some(imu) = imu.filter(|_| imu_age == 0) else {
+            if let Some(last) = self.last_cmd {
+                if self.mode == Mode::Normal && imu_age <= self.dogs.imu_hold_ticks {
                     self.counts.held_ticks += 1;
-                    let mut c = self.law.step(&imu, &sp);
+                    return ActuatorCommand { header, status: last.status | status::HELD, ..last };
+                }
+            }
+            if self.mode != Mode::MotorsSafe {
+                self.counts.imu_trips += 1;
+                self.mode = Mode::MotorsSafe;
+            }
+            return motors_safe(header, self.dogs.f_min_n);
+        };
+        let imu = ImuSample { header, ..imu };
+        let sp_ok = sp.filter(|_| sp_age <= self.dogs.setpoint_timeout_ticks);
+        match (self.mode, sp_ok) {
+            (Mode::Normal, Some(sp)) => {
+                let mut c = self.law.step(&imu, &sp);
+                if !fresh {
+                    self.counts.held_ticks += 1;
                     c.status |= status::HELD;
-                    return c;
                 }
+                return c;
             }
-            let yaw_rad = match self.mode {
-                Mode::FailsafeAttitude { yaw_rad, .. } => yaw_rad,
-                Mode::Normal => {
-                    self.counts.setpoint_trips += 1;
-                    imu.eta_rad[2]
+            // Out of a failsafe only after `recover_ticks` fresh pairs in a row.
+            (Mode::FailsafeAttitude { yaw_rad, fresh: n }, Some(sp)) if fresh => {
+                if n + 1 >= self.dogs.recover_ticks {
+                    self.mode = Mode::Normal;
+                    return self.law.step(&imu, &sp);
                 }
-                Mode::MotorsSafe => imu.eta_rad[2],
-            };
-            self.mode = Mode::FailsafeAttitude { yaw_rad, fresh: 0 };
-            let fs = self.failsafe_setpoint(k, yaw_rad);
-            let mut c = self.law.step(&imu, &fs);
-            c.status |= status::FAILSAFE;
-            return c;
-        }
-        // No attitude data of this tick: hold the last command a little, then safe.
-        if let Some(last) = self.last_cmd {
-            if self.mode == Mode::Normal && age(imu.map(|i| i.header.seq)) <= self.dogs.imu_hold_ticks {
-                self.counts.held_ticks += 1;
-                return ActuatorCommand { header, status: last.status | status::HELD, ..last };
+                self.mode = Mode::FailsafeAttitude { yaw_rad, fresh: n + 1 };
             }
+            (Mode::MotorsSafe, Some(_)) if fresh => {
+                self.mode = Mode::FailsafeAttitude { yaw_rad: imu.eta_rad[2], fresh: 1 };
+            }
+            (Mode::Normal, None) => {
+                self.counts.setpoint_trips += 1;
+                self.mode = Mode::FailsafeAttitude { yaw_rad: imu.eta_rad[2], fresh: 0 };
+            }
+            (Mode::FailsafeAttitude { yaw_rad, .. }, _) => self.mode = Mode::FailsafeAttitude { yaw_rad, fresh: 0 },
+            (Mode::MotorsSafe, _) => self.mode = Mode::FailsafeAttitude { yaw_rad: imu.eta_rad[2], fresh: 0 },
         }
-        if self.mode != Mode::MotorsSafe {
-            self.counts.imu_trips += 1;
-            self.mode = Mode::MotorsSafe;
-        }
-        motors_safe(header, self.dogs.f_min_n)
+        let Mode::FailsafeAttitude { yaw_rad, .. } = self.mode else { unreachable!("set above") };
+        let fs = self.failsafe_setpoint(k, yaw_rad);
+        let mut c = self.law.step(&imu, &fs);
+        c.status |= status::FAILSAFE;
+        c
     }
 }
 
@@ -216,30 +238,41 @@ impl Task for AttitudeTask {
     }
 
     fn on_input(&mut self, input: AttitudeInput, _now_ns: u64) -> Option<ActuatorCommand> {
-        match input {
-            AttitudeInput::Imu(s) => self.pair.offer_a(s),
-            AttitudeInput::Setpoint(s) => self.pair.offer_b(s),
-        }
-        let (imu, sp) = self.pair.take()?;
-        let k = imu.header.seq;
-        if k < self.next_k {
-            // The watchdog already flew this tick on what it had.
+        // The tick this arrival may complete: a pair, or one half whose other half of
+        // the same tick was rejected (a known-bad input need not be waited for).
+        let (k, other_bad) = match input {
+            AttitudeInput::Imu(s) => {
+                self.pair.offer_a(s);
+                (s.header.seq, self.bad_setpoint == Some(s.header.seq))
+            }
+            AttitudeInput::Setpoint(s) => {
+                self.pair.offer_b(s);
+                (s.header.seq, self.bad_imu == Some(s.header.seq))
+            }
+        };
+        let paired = self.pair.take().is_some();
+        if k < self.next_k || !(paired || other_bad) {
+            // Not complete, or a tick the watchdog already flew on what it had.
             return None;
         }
-        // A fresh pair. Out of a failsafe only after `recover_ticks` of them in a row.
-        let (yaw_rad, fresh) = match self.mode {
-            Mode::Normal => return Some(self.emit_fresh(&imu, &sp)),
-            Mode::FailsafeAttitude { yaw_rad, fresh } => (yaw_rad, fresh + 1),
-            Mode::MotorsSafe => (imu.eta_rad[2], 1),
+        let cmd = self.decide(k);
+        Some(self.emit(cmd))
+    }
+
+    fn on_rejected(&mut self, port: usize, seq: u64, _now_ns: u64) -> Option<ActuatorCommand> {
+        // Port 0 is the IMU, port 1 the setpoint (the order of `subscribe`).
+        // Act once both halves of the tick are in, good or bad.
+        let other_there = if port == 0 {
+            self.bad_imu = Some(seq);
+            self.bad_setpoint == Some(seq) || self.pair.latest().1.is_some_and(|s| s.header.seq == seq)
+        } else {
+            self.bad_setpoint = Some(seq);
+            self.bad_imu == Some(seq) || self.pair.latest().0.is_some_and(|i| i.header.seq == seq)
         };
-        if fresh >= self.dogs.recover_ticks {
-            self.mode = Mode::Normal;
-            return Some(self.emit_fresh(&imu, &sp));
+        if seq < self.next_k || !other_there {
+            return None;
         }
-        self.mode = Mode::FailsafeAttitude { yaw_rad, fresh };
-        let fs = self.failsafe_setpoint(k, yaw_rad);
-        let mut cmd = self.law.step(&imu, &fs);
-        cmd.status |= status::FAILSAFE;
+        let cmd = self.decide(seq);
         Some(self.emit(cmd))
     }
 
@@ -265,7 +298,7 @@ impl Task for AttitudeTask {
             }
             TickClock::Lockstep => return None,
         };
-        let cmd = self.act_on_what_is_there(k);
+        let cmd = self.decide(k);
         Some(self.emit(cmd))
     }
 }
@@ -403,5 +436,23 @@ mod tests {
         // Tick 30's pair, arriving now, is history.
         t.on_input(AttitudeInput::Imu(imu(30)), 0);
         assert!(t.on_input(AttitudeInput::Setpoint(sp(30)), 0).is_none());
+    }
+
+    #[test]
+    fn a_rejected_input_is_not_waited_for_even_in_lockstep() {
+        let c = cfg();
+        let mut t = AttitudeTask::from_config(&c);
+        t.on_input(AttitudeInput::Imu(imu(0)), 0);
+        t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
+        // Tick 1: the IMU arrives, the setpoint fails its checks: act at once.
+        assert!(t.on_input(AttitudeInput::Imu(imu(1)), 0).is_none(), "waiting for the setpoint");
+        let a = t.on_rejected(1, 1, 0).expect("tick 1 flown on the held setpoint");
+        assert_eq!(a.header.seq, 1);
+        assert_ne!(a.status & status::HELD, 0);
+        // Tick 2 the other way round: the bad IMU first, then the setpoint.
+        assert!(t.on_rejected(0, 2, 0).is_none(), "the setpoint of tick 2 is not there yet");
+        let a = t.on_input(AttitudeInput::Setpoint(sp(2)), 0).expect("no need to wait for a known-bad IMU");
+        assert_eq!(a.header.seq, 2);
+        assert_ne!(a.status & status::HELD, 0, "the last command held");
     }
 }

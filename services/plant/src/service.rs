@@ -9,6 +9,7 @@ use crate::tick::{CommandHold, TickClock};
 use crate::PlantEmulator;
 use kestrel_common::results::{FaultCounts, PlantResult};
 use kestrel_common::checks::{InputGate, InputLimits};
+use kestrel_common::inject::Injector;
 use kestrel_common::samples::{status, timing, ActuatorCommand, Header, TimingSample};
 use kestrel_common::topology;
 use kestrel_runtime::ipc::{Depth, Sub};
@@ -33,6 +34,8 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     let mut hold = CommandHold::new(rt.cfg.failsafe.actuator_hold_ticks, CommandHold::idle_command(rt.cfg.vehicle.f_min_n));
     let limits = InputLimits::from_config(&rt.cfg);
     let mut gate = InputGate::default();
+    let mut inject_rig = Injector::new(&rt.cfg, topology::RIG_STATE.name);
+    let mut inject_nav = Injector::new(&rt.cfg, topology::NAV_POSITION.name);
     let mut result = Ok(());
     let (mut ticks_cut, mut held_ticks, mut first_fault_tick) = (0, 0, None);
     for k in 0..steps {
@@ -48,8 +51,8 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         if hold.cut() {
             out.truth.status |= status::FAILSAFE;
         }
-        let t_pub = rig.send(out.rig)?;
-        nav.send(out.nav)?;
+        let t_pub = rig.send(inject_rig.apply(out.rig))?;
+        nav.send(inject_nav.apply(out.nav))?;
         truth.send(out.truth)?;
 
         hold.begin(k);
@@ -129,8 +132,13 @@ fn wait_actuator(
     let since = mono_now_ns();
     loop {
         while let Some(a) = act.try_recv()? {
-            if gate.admit(&a, a.header.seq, limits).is_ok() && hold.offer(&a) {
-                return Ok(Some(mono_now_ns()));
+            match gate.admit(&a, a.header.seq, limits) {
+                Ok(()) if hold.offer(&a) => return Ok(Some(mono_now_ns())),
+                Ok(()) => {}
+                // Tick k's command came and is unusable: a miss now, not at the deadline
+                // (in lockstep there is none), so a fault run stays reproducible.
+                Err(r) if gate.stands_for(a.header.seq, r) == k => return Ok(None),
+                Err(_) => {}
             }
         }
         let now = mono_now_ns();

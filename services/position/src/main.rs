@@ -12,7 +12,7 @@ static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime:
 
 fn main() -> ExitCode {
     ServiceRuntime::main(ServiceKind::Position, |rt| {
-        let task = PositionTask { law: PositionLoop::from_config(&rt.cfg) };
+        let task = PositionTask { last: None, law: PositionLoop::from_config(&rt.cfg) };
         run_task(rt, task)
     })
 }

@@ -2,12 +2,14 @@
 //! eq. (9) → ctrl/attitude_setpoint[k].
 
 use crate::PositionLoop;
-use kestrel_common::samples::{AttitudeSetpoint, NavPosition};
+use kestrel_common::samples::{status, AttitudeSetpoint, NavPosition};
 use kestrel_common::topology;
 use kestrel_runtime::ipc::IpcError;
 use kestrel_runtime::task::{Inputs, Task};
 
 pub struct PositionTask {
+    /// The last output, held (restamped, `HELD`) for a tick whose input was rejected.
+    pub last: Option<AttitudeSetpoint>,
     pub law: PositionLoop,
 }
 
@@ -21,6 +23,18 @@ impl Task for PositionTask {
     }
 
     fn on_input(&mut self, nav: NavPosition, _now_ns: u64) -> Option<AttitudeSetpoint> {
-        Some(self.law.step(&nav))
+        let o = self.law.step(&nav);
+        self.last = Some(o);
+        Some(o)
+    }
+
+    /// Tick `seq`'s input was rejected: the chain still needs this tick, so the last
+    /// output goes out again for it, `HELD`, its stamp still the time of its data (so
+    /// the consumer's watchdog sees how old it is).
+    fn on_rejected(&mut self, _port: usize, seq: u64, _now_ns: u64) -> Option<AttitudeSetpoint> {
+        let mut o = self.last?;
+        o.header.seq = seq;
+        o.status |= status::HELD;
+        Some(o)
     }
 }

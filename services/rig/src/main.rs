@@ -11,7 +11,7 @@ static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime:
 
 fn main() -> ExitCode {
     ServiceRuntime::main(ServiceKind::Rig, |rt| {
-        let task = RigTask { imu: EmulatedImu::from_config(&rt.cfg) };
+        let task = RigTask { last: None, imu: EmulatedImu::from_config(&rt.cfg) };
         run_task(rt, task)
     })
 }
