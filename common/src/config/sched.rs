@@ -100,6 +100,13 @@ impl SchedConfig {
     pub(super) fn validate(&self, v: &mut Validator) {
         for kind in ServiceKind::ALL {
             self.of(kind).validate(v, &format!("sched.{}", kind.name()));
+            // With require_rt a CPU this machine does not have is bad input, found before
+            // anything starts (without it, the service warns at start and runs unpinned).
+            if let (true, CpuSel::Index(i)) = (self.require_rt, &self.of(kind).cpu) {
+                let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+                v.check(&format!("sched.{}.cpu", kind.name()), *i < n,
+                    &format!("CPU {i} does not exist here ({n} CPUs) and sched.require_rt = true"));
+            }
         }
         v.check("sched.prefault_stack_kib", self.prefault_stack_kib <= 512, "must be ≤ 512");
     }
