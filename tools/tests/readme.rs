@@ -93,6 +93,14 @@ fn the_config_error_example_is_what_kestrel_says() {
     // The README names the file as `case1.toml`; the real message has its full path.
     let err = String::from_utf8_lossy(&out.stderr).replace(&format!("{}/", s.0.display()), "");
     assert_quoted_in(&quoted, &err);
+    // The same example in the other documents.
+    for doc in ["docs/config.md", "docs/design.md"] {
+        let text = std::fs::read_to_string(root().join(doc)).unwrap();
+        for q in &quoted {
+            let line = q.trim_start_matches("error: ");
+            assert!(text.contains(line), "{doc} quotes another config error than `{line}`");
+        }
+    }
 }
 
 #[test]
