@@ -264,3 +264,42 @@ fn bad_samples_on_every_input_topic_are_all_rejected_and_the_flight_goes_on_repr
     assert_eq!(a["state_hash"], b["state_hash"]);
     assert_ne!(a["faults"]["attitude"]["failsafe_ticks"], 0);
 }
+
+#[test]
+fn twenty_launcher_kills_at_random_moments_never_stop_the_next_start() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = Scratch::new("kill20");
+    let cfg = config(&dir.0, 1.0);
+    let inst = format!("fr{}", std::process::id());
+    // A deterministic "random" moment per cycle (no RNG dependency): 0 … 1.9 s after
+    // the launcher starts — before, during and after the services connect.
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    for cycle in 0..20 {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        let delay = Duration::from_millis(seed % 1900);
+        let mut up = spawn_up(&cfg, &inst, &["--duration", "30"]);
+        std::thread::sleep(delay);
+        unsafe { libc::kill(up.id() as i32, libc::SIGKILL) };
+        let _ = up.wait();
+        // The services end with their launcher (PR_SET_PDEATHSIG).
+        let t = Instant::now();
+        while !services_of(&inst).is_empty() {
+            assert!(t.elapsed() < Duration::from_secs(10), "cycle {cycle}: services outlived their launcher");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // The next start of the same instance cleans up after it and flies.
+        let json = dir.0.join("next.json");
+        let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+            .arg("up")
+            .arg(&cfg)
+            .args(["--instance", &inst, "--mode", "lockstep", "--duration", "2", "--json"])
+            .arg(&json)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "cycle {cycle} (killed after {delay:?}): {err}");
+        assert_clean(&inst);
+    }
+}
