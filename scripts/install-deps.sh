@@ -15,4 +15,9 @@ if [ ${#need[@]} -gt 0 ]; then
     exit 1
   fi
 fi
+# The Python MCAP reader (a reader we did not write): the tests check that our logs,
+# a killed logger's included, open in it.
+if ! python3 -c "import mcap, zstandard" >/dev/null 2>&1; then
+  python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "mcap==1.6.0" "zstandard>=0.22"
+fi
 echo "install-deps: ok"

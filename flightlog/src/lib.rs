@@ -15,7 +15,7 @@ use std::io::BufWriter;
 use std::path::Path;
 
 pub struct McapRecorder {
-    writer: mcap::Writer<BufWriter<File>>,
+    writer: mcap::Writer<mcap::write::NoSeek<BufWriter<File>>>,
     channels: HashMap<&'static str, u16>,
     schemas: HashMap<&'static str, u16>,
     buf: Vec<u8>,
@@ -42,7 +42,13 @@ impl McapRecorder {
             .library(concat!("kestrel ", env!("CARGO_PKG_VERSION")))
             // Chunks are closed by `flush` every second and at 1 MiB, whichever first.
             .chunk_size(Some(1 << 20))
-            .create(BufWriter::new(file))
+            // Each chunk is built in memory and written whole, its lengths already
+            // known: a logger killed (or a disk filled) mid-chunk leaves a file that ends
+            // at its last complete chunk, which every streaming reader reads. (Seeking
+            // back to patch a placeholder header would leave a torn chunk of length
+            // 2^64−1 that readers refuse.)
+            .disable_seeking(true)
+            .create(mcap::write::NoSeek::new(BufWriter::new(file)))
             .map_err(|e| LogError(format!("{}: {e}", path.display())))?;
         Ok(Self { writer, channels: HashMap::new(), schemas: HashMap::new(), buf: Vec::with_capacity(512), messages: 0 })
     }

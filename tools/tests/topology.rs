@@ -431,6 +431,18 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
         assert_eq!(line, "received=20000 lost=0 gaps=0 out_of_order=0", "{t}");
     }
     assert_eq!(c.metadata["kestrel.sequence"]["samples_lost"], "0");
+    // The Python MCAP reader (seeking, through the summary) counts the same messages.
+    let total: u64 = c.counts.values().sum();
+    match Command::new("python3").args(["-c", "import mcap"]).status() {
+        Ok(s) if s.success() => {
+            let py = "import sys\nfrom mcap.reader import make_reader\nr = make_reader(open(sys.argv[1], 'rb'))\nprint(r.get_summary().statistics.message_count, sum(1 for _ in r.iter_messages()))\n";
+            let out = Command::new("python3").args(["-c", py]).arg(&log).output().unwrap();
+            let text = String::from_utf8_lossy(&out.stdout).to_string();
+            assert!(out.status.success(), "python: {}", String::from_utf8_lossy(&out.stderr));
+            assert_eq!(text.trim(), format!("{total} {total}"), "statistics and messages read by Python");
+        }
+        _ => println!("skipped the Python MCAP check: python3 with `mcap` is not installed (scripts/install-deps.sh installs it)"),
+    }
     let r = kestrel_tools::report::summarize(&c);
     assert_eq!(v["state_hash"].as_str().unwrap(), r.state_hash);
     for k in ["pos_err_max_m", "pos_err_rms_m", "att_err_max_deg", "att_err_rms_deg"] {
@@ -505,6 +517,22 @@ fn a_sigkilled_logger_leaves_a_readable_log() {
     let _ = wait_exit(&mut upc, Duration::from_secs(30));
     let c = kestrel_flightlog::LogContents::load(&log).expect("the killed log opens");
     assert!(!c.complete);
+    // A reader we did not write: the Python MCAP stream reader reads every message up to
+    // the cut (a torn chunk, length 2^64−1, would stop it with RecordLengthLimitExceeded).
+    const PY: &str = "import sys\nfrom mcap.stream_reader import StreamReader\nfrom mcap.records import Message\nn = 0\nerr = 'none'\ntry:\n    for r in StreamReader(open(sys.argv[1], 'rb')).records:\n        n += isinstance(r, Message)\nexcept Exception as e:\n    err = type(e).__name__\nprint(n, err)\n";
+    match Command::new("python3").args(["-c", "import mcap"]).status() {
+        Ok(s) if s.success() => {
+            let out = Command::new("python3").args(["-c", PY]).arg(&log).output().unwrap();
+            let text = String::from_utf8_lossy(&out.stdout).to_string();
+            println!("python mcap stream reader: {text}");
+            let mut it = text.split_whitespace();
+            let n: u64 = it.next().and_then(|x| x.parse().ok()).unwrap_or(0);
+            let err = it.next().unwrap_or("");
+            assert!(n >= 5_000, "the Python reader read {n} messages");
+            assert!(err == "EndOfFile" || err == "none", "the Python reader stopped with {err}");
+        }
+        _ => println!("skipped the Python MCAP check: python3 with `mcap` is not installed (scripts/install-deps.sh installs it)"),
+    }
     // `kestrel report` reads what it can of a cut log, and says so by its exit code.
     let rep = Command::new(env!("CARGO_BIN_EXE_kestrel")).arg("report").arg(&log).output().unwrap();
     let rep_err = String::from_utf8_lossy(&rep.stderr);
