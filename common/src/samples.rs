@@ -29,6 +29,10 @@ impl Header {
     }
 }
 
+/// Where the `status` word sits in every data sample: right after the header (the
+/// CDR bytes add their 4-byte encapsulation header in front). Checked by a test.
+pub const STATUS_OFFSET: usize = 24;
+
 /// Bits of the `status` word every sample carries (docs/design.md §5 shapes them).
 pub mod status {
     /// The sample holds fresh, valid data.
@@ -472,6 +476,17 @@ stamped!(RigState, NavPosition, PlantTruth, ImuSample, AttitudeSetpoint, Actuato
 mod tests {
     use super::*;
     use core::mem::{align_of, size_of};
+
+    #[test]
+    fn every_data_sample_has_its_status_word_at_the_same_offset() {
+        use core::mem::offset_of;
+        assert_eq!(offset_of!(RigState, status), STATUS_OFFSET);
+        assert_eq!(offset_of!(NavPosition, status), STATUS_OFFSET);
+        assert_eq!(offset_of!(PlantTruth, status), STATUS_OFFSET);
+        assert_eq!(offset_of!(ImuSample, status), STATUS_OFFSET);
+        assert_eq!(offset_of!(AttitudeSetpoint, status), STATUS_OFFSET);
+        assert_eq!(offset_of!(ActuatorCommand, status), STATUS_OFFSET);
+    }
 
     #[test]
     fn samples_have_no_implicit_padding() {

@@ -7,7 +7,9 @@
 
 use kestrel_common::config::Config;
 use kestrel_common::join::{JoinedTick, TickJoin};
-use kestrel_common::samples::{from_cdr, to_cdr, ActuatorCommand, AttitudeSetpoint, LogSample, PlantTruth, TimingSample};
+use kestrel_common::samples::{
+    from_cdr, status, to_cdr, ActuatorCommand, AttitudeSetpoint, LogSample, PlantTruth, TimingSample, STATUS_OFFSET,
+};
 use kestrel_common::topology;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -201,6 +203,21 @@ pub struct LogContents {
     pub complete: bool,
     /// The first and last log time of any message, ns (None: no message).
     pub log_time_ns: Option<(u64, u64)>,
+    /// Per data topic, the samples its publisher flagged as not flown on fresh inputs.
+    pub flagged: BTreeMap<String, FlaggedSamples>,
+}
+
+/// Samples of one topic whose status says a watchdog or a check acted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct FlaggedSamples {
+    /// `HELD`: made from a held input or a held command.
+    pub held: u64,
+    /// `FAILSAFE`: a failsafe output (failsafe attitude, motors safe, the idle cut).
+    pub failsafe: u64,
+    /// `REJECTED_INPUT`: the first output after a rejected input.
+    pub rejected_input: u64,
+    /// The first tick with any of these.
+    pub first_tick: Option<u64>,
 }
 
 impl LogContents {
@@ -227,7 +244,9 @@ impl LogContents {
             metadata: BTreeMap::new(),
             complete: false,
             log_time_ns: None,
+            flagged: BTreeMap::new(),
         };
+        let data_topics = topology::data_topic_names();
         let mut join = TickJoin::new();
         let (_, complete) = read_log(&bytes, |m| {
             *c.counts.entry(m.topic.to_string()).or_insert(0) += 1;
@@ -235,6 +254,22 @@ impl LogContents {
                 Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
                 None => (m.log_time, m.log_time),
             });
+            // Every data sample's header and status word, wherever its type: the CDR
+            // bytes are the repr(C) bytes behind a 4-byte header.
+            if data_topics.contains(&m.topic) && m.data.len() >= 4 + STATUS_OFFSET + 4 {
+                let word = |at: usize| m.data.get(4 + at..4 + at + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+                let seq = m.data.get(4..12).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+                if let (Some(st), Some(seq)) = (word(STATUS_OFFSET), seq) {
+                    let bits = st & (status::HELD | status::FAILSAFE | status::REJECTED_INPUT);
+                    if bits != 0 {
+                        let f = c.flagged.entry(m.topic.to_string()).or_default();
+                        f.held += u64::from(st & status::HELD != 0);
+                        f.failsafe += u64::from(st & status::FAILSAFE != 0);
+                        f.rejected_input += u64::from(st & status::REJECTED_INPUT != 0);
+                        f.first_tick = Some(f.first_tick.map_or(seq, |t: u64| t.min(seq)));
+                    }
+                }
+            }
             match m.topic {
                 t if t == topology::PLANT_TRUTH.name => {
                     if let Some(s) = decode::<PlantTruth>(m) {

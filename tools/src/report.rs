@@ -25,7 +25,9 @@ pub fn summarize(c: &LogContents) -> RunSummary {
         "realtime" => "realtime",
         _ => "lockstep",
     };
-    RunSummary::from_parts(&c.cfg, mode, c.truth.len() as u64, m.errors(), m.case3(), m.finite(), h.hex(), 0.0, s_hat)
+    let mut r = RunSummary::from_parts(&c.cfg, mode, c.truth.len() as u64, m.errors(), m.case3(), m.finite(), h.hex(), 0.0, s_hat);
+    r.log_faults = Some(c.flagged.clone());
+    r
 }
 
 /// Which part of the flight a log covers, and how much of it the metrics saw.

@@ -34,6 +34,10 @@ pub struct RunSummary {
     /// rejected (all zero in a healthy run).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub faults: Option<std::collections::BTreeMap<String, ServiceFaults>>,
+    /// `kestrel report` only: per data topic, the logged samples flagged HELD,
+    /// FAILSAFE or REJECTED_INPUT.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log_faults: Option<std::collections::BTreeMap<String, kestrel_flightlog::FlaggedSamples>>,
     /// `kestrel up --log` only: the MCAP file the logger wrote.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub log: Option<kestrel_common::results::LogFileResult>,
@@ -107,6 +111,7 @@ impl RunSummary {
             realtime_factor: if wall_s > 0.0 { sim_time_s / wall_s } else { f64::INFINITY },
             ipc: None,
             faults: None,
+            log_faults: None,
             log: None,
             services: None,
         }
@@ -296,6 +301,19 @@ impl RunSummary {
                 for l in lines {
                     let _ = writeln!(s, "faults: {l}");
                 }
+            }
+        }
+        if let Some(f) = &self.log_faults {
+            if f.is_empty() {
+                let _ = writeln!(s, "faults in the log: none");
+            }
+            for (topic, x) in f {
+                let first = x.first_tick.map_or(String::new(), |k| format!(", first at tick {k}"));
+                let _ = writeln!(
+                    s,
+                    "faults in the log: {topic}: {} held, {} failsafe, {} after a rejected input{first}",
+                    x.held, x.failsafe, x.rejected_input
+                );
             }
         }
         let _ = writeln!(s, "state_hash {}", self.state_hash);

@@ -188,6 +188,14 @@ fn a_paused_position_loop_trips_the_failsafe_attitude_which_is_left_after_resume
     let end = tail.iter().map(dev).fold(0.0, f64::max);
     println!("max position deviation after the pause {worst:.3} m; in the last 3 s {end:.3} m");
     assert!(end < 0.1, "not back on the reference: {end} m");
+    // `kestrel report` finds the same failsafe in the log, from the samples' status bits.
+    let rj = dir.0.join("report.json");
+    let rep = Command::new(env!("CARGO_BIN_EXE_kestrel")).arg("report").arg(&log).arg("--json").arg(&rj).output().unwrap();
+    println!("{}", String::from_utf8_lossy(&rep.stdout));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&rj).unwrap()).unwrap();
+    let logged = r["log_faults"]["ctrl/actuator"]["failsafe"].as_u64().unwrap_or(0);
+    assert!(logged >= 400, "{logged} failsafe actuators in the log");
+    assert!(r["log_faults"]["ctrl/actuator"]["first_tick"].as_u64().is_some());
     assert_clean(&inst);
 }
 
