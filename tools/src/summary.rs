@@ -136,29 +136,24 @@ impl RunSummary {
             ControllerKind::RiseIi => ("within ±0.1 m", "within ±0.5°"),
             ControllerKind::Pd => ("beyond ±0.5 m", "beyond ±1.5°"),
         };
-        if let Some(lim) = b.pos_err_max_m {
-            for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-                let m = self.pos_err_max_m[i];
+        // One verdict per axis: `unit` follows the value (" m", "°"), `digits` its precision.
+        let mut per_axis = |names: [String; 3], measured: &[f64; 3], lim: &[f64; 3], unit: &str, digits: usize, paper| {
+            for (i, name) in names.into_iter().enumerate() {
+                let m = measured[i];
                 v.push(Verdict {
-                    name: format!("|e_{axis}| max"),
-                    measured: format!("{m:.4} m"),
-                    bound: format!("≤ {} m", lim[i]),
-                    paper: paper_pos,
+                    name,
+                    measured: format!("{m:.digits$}{unit}"),
+                    bound: format!("≤ {}{unit}", lim[i]),
+                    paper,
                     ok: m <= lim[i],
                 });
             }
+        };
+        if let Some(lim) = &b.pos_err_max_m {
+            per_axis(["x", "y", "z"].map(|a| format!("|e_{a}| max")), &self.pos_err_max_m, lim, " m", 4, paper_pos);
         }
-        if let Some(lim) = b.att_err_max_deg {
-            for (i, angle) in ["roll", "pitch", "yaw"].iter().enumerate() {
-                let m = self.att_err_max_deg[i];
-                v.push(Verdict {
-                    name: format!("{angle} error max"),
-                    measured: format!("{m:.3}°"),
-                    bound: format!("≤ {}°", lim[i]),
-                    paper: paper_att,
-                    ok: m <= lim[i],
-                });
-            }
+        if let Some(lim) = &b.att_err_max_deg {
+            per_axis(["roll", "pitch", "yaw"].map(|a| format!("{a} error max")), &self.att_err_max_deg, lim, "°", 3, paper_att);
         }
         if let Some(c) = &self.case3 {
             let secs = |x: Option<f64>, none: &str| x.map_or(none.to_string(), |v| format!("{v:.2} s"));
