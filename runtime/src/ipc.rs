@@ -13,6 +13,10 @@
 //!   publisher notifies the inboxes of the services its topic wakes, so each service
 //!   blocks on exactly one listener with a bounded timeout (the watchdog's hook) —
 //!   no polling sleeps.
+//! * **Nothing is open to other users.** iceoryx2's node and service records live
+//!   in this user's private directory ([`iox_root`], mode 0700) instead of the shared
+//!   `/tmp/iceoryx2`, and [`secure_shared_memory`] makes the one segment iceoryx2
+//!   creates world-writable (`…global_mgmt`, its node counter) owner-only.
 
 use kestrel_common::config::Mode;
 use kestrel_common::samples::ServiceKind;
@@ -80,6 +84,15 @@ pub fn instance_of_file(name: &str) -> Option<&str> {
     valid_instance(inst).then_some(inst)
 }
 
+/// Where iceoryx2 keeps its node and service records and event sockets:
+/// `<temp>/kestrel-<uid>/iox`, private to this user (see
+/// [`crate::rt::user_runtime_dir`]). The default, `/tmp/iceoryx2`, is a predictable
+/// path any user could create first and then own.
+pub fn iox_root() -> Result<std::path::PathBuf, IpcError> {
+    let base = crate::rt::user_runtime_dir().map_err(io_err("runtime directory"))?;
+    crate::rt::private_subdir(&base.join("iox")).map_err(io_err("iceoryx2 directory"))
+}
+
 /// The iceoryx2 config of an instance.
 pub fn iox_config(instance: &str) -> Result<Config, IpcError> {
     if !valid_instance(instance) {
@@ -87,7 +100,65 @@ pub fn iox_config(instance: &str) -> Result<Config, IpcError> {
     }
     let mut c = Config::default();
     c.global.prefix = FileName::new(prefix_of(instance).as_bytes()).map_err(open_err("prefix", instance))?;
+    let root = iox_root()?;
+    let root = format!("{}/", root.display());
+    c.global.set_root_path(&Path::new(root.as_bytes()).map_err(open_err("root path", &root))?);
     Ok(c)
+}
+
+/// The directory of POSIX shared memory segments.
+const SHM_DIR: &str = "/dev/shm";
+
+/// Make every shared memory segment of the instance owner-only, and refuse any that
+/// another user owns. iceoryx2 gives its global management segment mode 0666 on
+/// purpose (any user's nodes may join a default domain); a flight has no such
+/// users. The launcher calls this right after its own node created the segment and
+/// before any service starts. What remains is the microseconds between iceoryx2's
+/// chmod and ours, in which a local user could open the 16-byte node counter.
+pub fn secure_shared_memory(instance: &str) -> Result<usize, IpcError> {
+    use std::os::unix::fs::{MetadataExt, OpenOptionsExt, PermissionsExt};
+    // SAFETY: geteuid has no preconditions.
+    let uid = unsafe { libc::geteuid() };
+    let mut changed = 0;
+    for path in files_in(std::path::Path::new(SHM_DIR), instance) {
+        // O_NOFOLLOW: a link planted under our name is refused, never followed.
+        let f = match std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC).open(&path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(IpcError::Io { op: "secure shared memory", cause: format!("{}: {e}", path.display()) }),
+        };
+        let m = f.metadata().map_err(io_err("secure shared memory"))?;
+        if m.uid() != uid {
+            return Err(IpcError::Io {
+                op: "secure shared memory",
+                cause: format!("{} belongs to uid {}, not to this user (uid {uid}): refusing to fly on it", path.display(), m.uid()),
+            });
+        }
+        if m.permissions().mode() & 0o077 != 0 {
+            f.set_permissions(std::fs::Permissions::from_mode(0o600)).map_err(io_err("secure shared memory"))?;
+            changed += 1;
+        }
+    }
+    Ok(changed)
+}
+
+/// The files of exactly this instance under `dir` (recursively, never through links).
+fn files_in(dir: &std::path::Path, instance: &str) -> Vec<std::path::PathBuf> {
+    fn collect(dir: &std::path::Path, instance: &str, out: &mut Vec<std::path::PathBuf>) {
+        let Ok(rd) = std::fs::read_dir(dir) else { return };
+        for e in rd.flatten() {
+            let p = e.path();
+            let Ok(ft) = e.file_type() else { continue };
+            if ft.is_dir() {
+                collect(&p, instance, out);
+            } else if instance_of_file(&e.file_name().to_string_lossy()) == Some(instance) {
+                out.push(p);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    collect(dir, instance, &mut out);
+    out
 }
 
 /// How long a lossless publisher waits for a full subscriber before it gives up on
@@ -276,7 +347,7 @@ impl Bus {
 
     /// Instances with files in /dev/shm (live or stale: see [`Bus::instance_alive`]).
     pub fn instances() -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir("/dev/shm")
+        let mut v: Vec<String> = std::fs::read_dir(SHM_DIR)
             .map(|rd| {
                 rd.flatten()
                     .filter_map(|e| instance_of_file(&e.file_name().to_string_lossy()).map(str::to_string))
@@ -315,24 +386,11 @@ impl Bus {
         }
     }
 
-    /// The files of exactly this instance in /dev/shm and iceoryx2's /tmp directory.
+    /// The files of exactly this instance in /dev/shm and in its iceoryx2 directory.
     pub fn files_of(instance: &str) -> Vec<std::path::PathBuf> {
-        fn collect(dir: &std::path::Path, instance: &str, out: &mut Vec<std::path::PathBuf>) {
-            let Ok(rd) = std::fs::read_dir(dir) else { return };
-            for e in rd.flatten() {
-                let p = e.path();
-                // Never follow a link out of the directory.
-                let Ok(ft) = e.file_type() else { continue };
-                if ft.is_dir() {
-                    collect(&p, instance, out);
-                } else if instance_of_file(&e.file_name().to_string_lossy()) == Some(instance) {
-                    out.push(p);
-                }
-            }
-        }
-        let mut out = Vec::new();
-        for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-            collect(std::path::Path::new(dir), instance, &mut out);
+        let mut out = files_in(std::path::Path::new(SHM_DIR), instance);
+        if let Ok(root) = iox_root() {
+            out.extend(files_in(&root, instance));
         }
         out
     }

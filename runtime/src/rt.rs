@@ -54,11 +54,16 @@ impl SchedReport {
 /// unpredictable name, mode 0700, created atomically (an existing path or link there
 /// is never used). The base is `$XDG_RUNTIME_DIR` when set, else the temp directory.
 pub fn private_dir(tag: &str) -> io::Result<std::path::PathBuf> {
-    use std::os::unix::ffi::OsStringExt;
     let base = std::env::var_os("XDG_RUNTIME_DIR")
         .map(std::path::PathBuf::from)
         .filter(|p| p.is_dir())
         .unwrap_or_else(std::env::temp_dir);
+    private_dir_in(&base, tag)
+}
+
+/// [`private_dir`] under a given base directory.
+pub fn private_dir_in(base: &std::path::Path, tag: &str) -> io::Result<std::path::PathBuf> {
+    use std::os::unix::ffi::OsStringExt;
     let template = base.join(format!("{tag}-XXXXXX"));
     let mut bytes = template.into_os_string().into_vec();
     bytes.push(0);
@@ -71,29 +76,45 @@ pub fn private_dir(tag: &str) -> io::Result<std::path::PathBuf> {
     Ok(std::path::PathBuf::from(std::ffi::OsString::from_vec(bytes)))
 }
 
-/// An exclusive lock on a name, held while the returned file is open: `flock` on
-/// `<temp>/kestrel-<uid>/<name>.lock`. The directory is this user's own (mode 0700,
-/// checked, never followed through a link), so another user can neither take the
-/// lock nor squat its path. The kernel drops the lock when the holder dies, however
-/// it dies, so a killed holder never blocks the next one.
-pub fn lock_exclusive(name: &str) -> io::Result<std::fs::File> {
-    use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt, PermissionsExt};
-    use std::os::unix::io::AsRawFd;
+/// This user's own runtime directory, `<temp>/kestrel-<uid>` (mode 0700): it holds
+/// the instance locks and iceoryx2's node and service records. Created if missing;
+/// an existing path is used only if it is a real directory (not a link) owned by this
+/// user and closed to everyone else, so another user can neither squat nor read it.
+pub fn user_runtime_dir() -> io::Result<std::path::PathBuf> {
     // SAFETY: getuid has no preconditions.
     let uid = unsafe { libc::getuid() };
-    let dir = std::env::temp_dir().join(format!("kestrel-{uid}"));
-    match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+    private_subdir(&std::env::temp_dir().join(format!("kestrel-{uid}")))
+}
+
+/// `dir`, created with mode 0700 if missing, and checked to be this user's own
+/// private directory (not a link, owner = uid, no group/other bits).
+pub fn private_subdir(dir: &std::path::Path) -> io::Result<std::path::PathBuf> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    // SAFETY: getuid has no preconditions.
+    let uid = unsafe { libc::getuid() };
+    match std::fs::DirBuilder::new().mode(0o700).create(dir) {
         Ok(()) => {}
         Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
         Err(e) => return Err(e),
     }
-    let m = std::fs::symlink_metadata(&dir)?;
+    let m = std::fs::symlink_metadata(dir)?;
     if !m.is_dir() || m.uid() != uid || m.permissions().mode() & 0o077 != 0 {
         return Err(io::Error::new(
             io::ErrorKind::PermissionDenied,
             format!("{} is not a private directory of this user (mode 0700, owner {uid})", dir.display()),
         ));
     }
+    Ok(dir.to_path_buf())
+}
+
+/// An exclusive lock on a name, held while the returned file is open: `flock` on
+/// `<temp>/kestrel-<uid>/<name>.lock` in [`user_runtime_dir`], so another user can
+/// neither take the lock nor squat its path. The kernel drops the lock when the
+/// holder dies, however it dies, so a killed holder never blocks the next one.
+pub fn lock_exclusive(name: &str) -> io::Result<std::fs::File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    use std::os::unix::io::AsRawFd;
+    let dir = user_runtime_dir()?;
     let path = dir.join(format!("{name}.lock"));
     let file = std::fs::OpenOptions::new()
         .read(true)

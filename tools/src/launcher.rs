@@ -11,7 +11,7 @@ use kestrel_common::config::{Config, Mode};
 use kestrel_common::results::ServiceResult;
 use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus};
 use kestrel_common::topology;
-use kestrel_runtime::ipc::{Bus, Depth, Sub};
+use kestrel_runtime::ipc::{self, Bus, Depth, Sub};
 use kestrel_runtime::rt;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -85,7 +85,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     }
     // One launcher per instance: a second `up` of the same name fails at once and
     // leaves the first untouched. The kernel frees the lock when we die.
-    let _lock = rt::lock_exclusive(&format!("instance-{instance}")).map_err(|e| {
+    let mut lock = rt::lock_exclusive(&format!("instance-{instance}")).map_err(|e| {
         let why = if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
             "another `kestrel up` holds it".to_string()
         } else {
@@ -95,8 +95,9 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     })?;
     // Whatever a SIGKILLed earlier run of this instance left behind goes first; a
     // live topology of the same name is refused.
-    let _ = Bus::cleanup_dead_nodes(&instance);
-    if Bus::instance_alive(&instance) {
+    // A dead instance's files go, squatted ones too (another user's file under our
+    // name is removed where we may, refused by secure_shared_memory where not).
+    if !Bus::remove_stale(&instance) {
         return Err(UpError::Failed(format!("instance `{instance}` is already running; pick another --instance"), None));
     }
     rt::install_termination_handler();
@@ -106,6 +107,13 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     );
 
     let bus = Bus::open(&instance, "launcher", mode).map_err(|e| UpError::Failed(e.to_string(), None))?;
+    // Our node just created the instance's management segment; close it to other
+    // users before any service joins.
+    if let Err(e) = ipc::secure_shared_memory(&instance) {
+        drop(bus);
+        Bus::remove_stale(&instance);
+        return Err(UpError::Failed(e.to_string(), None));
+    }
     let control = bus.publisher(topology::LAUNCHER_CONTROL).map_err(|e| UpError::Failed(e.to_string(), None))?;
     let mut status_subs: Vec<Sub<ServiceStatus>> = Vec::new();
     for k in ServiceKind::ALL {
@@ -116,7 +124,14 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
 
     // The services' results go to a private scratch directory: a unique name made by
     // mkdtemp (mode 0700), so no other user can pre-create, read or redirect it.
-    let results_dir = rt::private_dir("kestrel-up").map_err(|e| UpError::Failed(format!("scratch directory: {e}"), None))?;
+    // It lives in this user's runtime directory, and the instance's lock file names
+    // it: a launcher killed before it could remove it has its directory removed, by
+    // that exact path, by the next `up` of the instance.
+    remove_scratch_named_in(&mut lock);
+    let results_dir = rt::user_runtime_dir()
+        .and_then(|base| rt::private_dir_in(&base, &format!("up-{instance}")))
+        .map_err(|e| UpError::Failed(format!("scratch directory: {e}"), None))?;
+    record_scratch_in(&mut lock, &results_dir);
     let result_of = |k: ServiceKind| results_dir.join(format!("{}.json", k.name()));
 
     let mut children: Vec<Running> = Vec::new();
@@ -397,4 +412,28 @@ fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64
             .collect(),
     );
     Ok(s)
+}
+
+/// Remove the scratch directory an earlier launcher of this instance recorded in the
+/// lock file, if it is still there: exactly that path, and only if it lies in this
+/// user's runtime directory (we hold the instance's lock, so no launcher uses it).
+fn remove_scratch_named_in(lock: &mut std::fs::File) {
+    use std::io::{Read, Seek};
+    let mut text = String::new();
+    if lock.seek(std::io::SeekFrom::Start(0)).is_err() || lock.read_to_string(&mut text).is_err() {
+        return;
+    }
+    let recorded = PathBuf::from(text.trim());
+    let Ok(base) = rt::user_runtime_dir() else { return };
+    if recorded.parent() == Some(base.as_path()) && recorded.is_dir() && !recorded.is_symlink() {
+        let _ = std::fs::remove_dir_all(&recorded);
+    }
+}
+
+/// Record this run's scratch directory in the instance's lock file.
+fn record_scratch_in(lock: &mut std::fs::File, dir: &Path) {
+    use std::io::{Seek, Write};
+    let _ = lock.set_len(0);
+    let _ = lock.seek(std::io::SeekFrom::Start(0));
+    let _ = writeln!(lock, "{}", dir.display());
 }
