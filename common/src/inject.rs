@@ -55,7 +55,7 @@ mod tests {
 
     fn cfg(kind: &str) -> Config {
         let src = format!(
-            "scenario = \"t\"\ncontroller = \"rise_ii\"\n[run]\nduration_s = 10.0\nwindow_start_s = 1.0\n[reference]\nkind = \"hold\"\n[[fault]]\nat_s = 1.0\nduration_s = 0.004\nkind = \"{kind}\"\ntopic = \"imu/sample\"\n"
+            "scenario = \"t\"\ncontroller = \"rise_ii\"\n[run]\nduration_s = 10.0\nwindow_start_s = 1.0\n[reference]\nkind = \"hold\"\n[vehicle]\n[plant]\n[position]\n[attitude]\n[[fault]]\nat_s = 1.0\nduration_s = 0.004\nkind = \"{kind}\"\ntopic = \"imu/sample\"\n"
         );
         Config::parse(&src, std::path::Path::new("t.toml")).unwrap()
     }

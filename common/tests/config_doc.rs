@@ -20,6 +20,10 @@ controller = "rise_ii"
 [run]
 duration_s = 10.0
 window_start_s = 1.0
+[vehicle]
+[plant]
+[position]
+[attitude]
 [[plant.disturbance]]
 axis = "roll"
 amplitude_nm = 0.01

@@ -53,6 +53,13 @@ const CASES: &[(&str, Edit, Option<&str>)] = &[
     ("fault after the end", Edit::Append("\n[[fault]]\nat_s = 500.0\nduration_s = 1.0\nkind = \"nan\"\ntopic = \"imu/sample\"\n"), Some("fault[0].at_s")),
     ("bump on motor 5", Edit::Append("\n[[plant.bump]]\nmotor = 5\nstart_s = 1.0\nduration_s = 0.3\nforce_n = 2.0\n"), Some("plant.bump[0].motor")),
     ("not toml", Edit::Append("\nthis is = = not toml\n"), None),
+    (
+        "no [vehicle] table",
+        Edit::Replace("[vehicle]                        # what the controllers know: m, g, the motors\nmass_kg = 1.0\ngravity_m_s2 = 9.8\nf_max_n = 8.0\nf_min_n = 0.0\nk_f = 9.0e-6                     # f = k_f ω²\n", ""),
+        Some("vehicle"),
+    ),
+    ("a path that overflows", Edit::Replace("radius_m = 10.0", "radius_m = 1e308"), Some("reference.circle")),
+    ("a path outside the box", Edit::Replace("radius_m = 10.0", "radius_m = 800.0"), Some("reference.circle")),
 ];
 
 #[test]
@@ -84,9 +91,10 @@ fn malformed_configs_exit_2_naming_file_line_and_field_and_start_nothing() {
         assert!(err.contains(&format!("{}:", cfg.display())), "{what}: the file is named: {err}");
         if let Some(f) = field {
             assert!(err.contains(&format!("field `{f}`")), "{what}: want field `{f}` in: {err}");
-            // ... at a line of the file.
+            // ... at a line of the file (a table that is missing has none).
             let after = err.split(&format!("{}:", cfg.display())).nth(1).unwrap_or("");
-            assert!(after.split(':').next().is_some_and(|l| l.trim().parse::<usize>().is_ok()), "{what}: no line in: {err}");
+            let has_line = after.split(':').next().is_some_and(|l| l.trim().parse::<usize>().is_ok());
+            assert!(has_line || err.contains("missing table"), "{what}: no line in: {err}");
         }
         assert!(out.stdout.is_empty(), "{what}: nothing ran: {}", String::from_utf8_lossy(&out.stdout));
         assert!(!json.exists(), "{what}: no run JSON for a run that never started");

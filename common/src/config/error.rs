@@ -16,6 +16,18 @@ pub struct ConfigError {
     pub message: String,
 }
 
+impl ConfigError {
+    /// A problem found after loading (by code outside this module, e.g. a check that
+    /// flies the reference path), located in the file by its field's dotted path.
+    pub fn at_field(file: &std::path::Path, field: &str, message: String) -> ConfigError {
+        let line = std::fs::read_to_string(file).ok().and_then(|src| {
+            let locator = super::locate::Locator::new(&src);
+            locator.line_of_path(field, &src)
+        });
+        ConfigError { file: file.to_path_buf(), line, field: Some(field.to_string()), message }
+    }
+}
+
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}", self.file.display())?;

@@ -125,6 +125,7 @@ impl Config {
     pub fn parse(src: &str, file: &Path) -> Result<Config, ConfigError> {
         let locator = Locator::new(src);
         let cfg: Config = toml::from_str(src).map_err(|e| deserialize_error(&e, src, file, &locator))?;
+        cfg.require_tables(src, file)?;
         let mut v = Validator::new(file, &locator, src);
         cfg.validate(&mut v);
         v.finish()?;
@@ -157,6 +158,32 @@ impl Config {
         if let Some(k) = self.pd.k_p_eta { r.k_p_eta = k; }
         if let Some(k) = self.pd.k_d_eta { r.k_d_eta = k; }
         r
+    }
+
+    /// The tables a scenario must write out, even when it takes every default in
+    /// them: what the controllers know, the truth they fly against and their gains.
+    /// A forgotten `[attitude]` must not fly on gains nobody chose. The rest
+    /// (`[imu]`, `[sched]`, `[failsafe]`, `[bounds]`, …) are optional.
+    pub const REQUIRED_TABLES: [&'static str; 6] = ["run", "vehicle", "plant", "reference", "position", "attitude"];
+
+    fn require_tables(&self, src: &str, file: &Path) -> Result<(), ConfigError> {
+        // The text parsed as TOML a moment ago; this second parse only lists its keys.
+        let table: toml::Table = toml::from_str(src).unwrap_or_default();
+        let mut required: Vec<&str> = Self::REQUIRED_TABLES.to_vec();
+        if self.controller == ControllerKind::Pd {
+            required.push("pd");
+        }
+        match required.into_iter().find(|t| !table.contains_key(*t)) {
+            None => Ok(()),
+            Some(t) => Err(ConfigError {
+                file: file.to_path_buf(),
+                line: None,
+                field: Some(t.to_string()),
+                message: format!(
+                    "missing table [{t}]: it is required (write `[{t}]` to take the defaults docs/config.md lists)"
+                ),
+            }),
+        }
     }
 
     /// Section by section; the first failure is the one reported.

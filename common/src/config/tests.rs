@@ -9,6 +9,10 @@ controller = "rise_ii"
 [run]
 duration_s = 10.0
 window_start_s = 1.0
+[vehicle]
+[plant]
+[position]
+[attitude]
 [reference]
 kind = "hold"
 "#;
@@ -32,11 +36,12 @@ fn minimal_config_takes_design_defaults() {
 
 #[test]
 fn negative_gain_names_line_and_field() {
-    let src = format!("{MIN}[attitude]\nk_r = [6.0, -1.0, 4.0]\n");
+    let src = MIN.replace("[attitude]\n", "[attitude]\nk_r = [6.0, -1.0, 4.0]\n");
     let e = err(&src);
     assert_eq!(e.field.as_deref(), Some("attitude.k_r[1]"));
-    assert_eq!(e.line, Some(10));
-    assert!(e.to_string().starts_with("t.toml:10: field `attitude.k_r[1]`"), "{e}");
+    let l = line_of(&src, "k_r = ");
+    assert_eq!(e.line, Some(l));
+    assert!(e.to_string().starts_with(&format!("t.toml:{l}: field `attitude.k_r[1]`")), "{e}");
 }
 
 #[test]
@@ -49,9 +54,9 @@ fn wrong_type_names_line_and_field() {
 
 #[test]
 fn unknown_key_names_line_and_field() {
-    let src = format!("{MIN}[plant]\nmass_kgg = 1.0\n");
+    let src = MIN.replace("[plant]\n", "[plant]\nmass_kgg = 1.0\n");
     let e = err(&src);
-    assert_eq!(e.line, Some(10), "{e}");
+    assert_eq!(e.line, Some(line_of(&src, "mass_kgg")), "{e}");
     assert!(e.field.as_deref().unwrap().contains("mass_kgg"), "{e}");
     assert!(e.message.contains("unknown field"), "{e}");
 }
@@ -61,7 +66,7 @@ fn bad_enum_value_is_rejected() {
     let src = MIN.replace("\"hold\"", "\"spiral\"");
     let e = err(&src);
     assert_eq!(e.field.as_deref(), Some("reference.kind"), "{e}");
-    assert_eq!(e.line, Some(8));
+    assert_eq!(e.line, Some(line_of(&src, "spiral")));
 }
 
 #[test]
@@ -159,4 +164,24 @@ fn display_is_the_toml_spelling() {
     for k in [ReferenceKind::Hold, ReferenceKind::Step, ReferenceKind::Circle, ReferenceKind::Figure8] {
         assert_eq!(spelled(serde_json::to_value(k).unwrap()).as_deref(), Some(k.as_str()));
     }
+}
+
+#[test]
+fn a_missing_required_table_is_named() {
+    for t in Config::REQUIRED_TABLES {
+        let src = if t == "run" {
+            MIN.replace("[run]\nduration_s = 10.0\nwindow_start_s = 1.0\n", "")
+        } else if t == "reference" {
+            MIN.replace("[reference]\nkind = \"hold\"\n", "")
+        } else {
+            MIN.replace(&format!("[{t}]\n"), "")
+        };
+        let e = err(&src);
+        assert_eq!(e.field.as_deref(), Some(t), "{e}");
+        // serde itself names `run` and `reference` ("missing field"), which have no defaults.
+        assert!(e.message.starts_with("missing"), "{e}");
+    }
+    // The PD baseline needs its own gains table too.
+    let e = err(&MIN.replace("\"rise_ii\"", "\"pd\""));
+    assert_eq!(e.field.as_deref(), Some("pd"), "{e}");
 }

@@ -136,6 +136,57 @@ impl ReferenceGenerator {
     }
 }
 
+/// A number for a person: fixed point when moderate, scientific when huge.
+fn readable(x: f64) -> String {
+    if x.abs() < 1e6 { format!("{x:.3}") } else { format!("{x:.3e}") }
+}
+
+/// Where a reference path cannot be flown, found by evaluating it before the flight:
+/// the config field to blame and what is wrong, for a `ConfigError`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathProblem {
+    pub field: String,
+    pub message: String,
+}
+
+/// Fly the path on paper at every tick (at most 10⁶ evaluations, evenly spaced, for
+/// very long runs): ξ_d, ξ̇_d and ξ̈_d must be finite, and ξ_d inside the position box
+/// the position loop checks its own input against (a path outside it would have every
+/// nav sample rejected). Large but finite parameters (a radius of 1e308 m) overflow
+/// here, named, instead of in the flight's metrics.
+pub fn check_path(r: &ReferenceConfig, duration_s: f64, dt_s: f64, box_m: [f64; 3]) -> Result<(), PathProblem> {
+    let g = ReferenceGenerator::from_config(r);
+    let steps = (duration_s / dt_s).round().max(1.0) as u64;
+    let stride = steps.div_ceil(1_000_000).max(1);
+    let table = format!("reference.{}", r.path.kind().as_str());
+    let field = |table: &str| if matches!(r.path, ReferencePath::Hold { .. }) { "reference".to_string() } else { table.to_string() };
+    let mut k = 0;
+    while k <= steps {
+        let t = k as f64 * dt_s;
+        let p = g.at(t);
+        for (what, v) in [("ξ_d", p.pos), ("ξ̇_d", p.vel), ("ξ̈_d", p.acc)] {
+            if let Some(i) = (0..3).find(|&i| !v[i].is_finite()) {
+                return Err(PathProblem {
+                    field: field(&table),
+                    message: format!("the path overflows: {what}[{i}] = {} at t = {t} s", v[i]),
+                });
+            }
+        }
+        if let Some(i) = (0..3).find(|&i| p.pos[i].abs() > box_m[i]) {
+            return Err(PathProblem {
+                field: field(&table),
+                message: format!(
+                    "the path leaves failsafe.position_box_m: ξ_d[{i}] = {} m at t = {t} s (box ±{} m)",
+                    readable(p.pos[i]),
+                    box_m[i]
+                ),
+            });
+        }
+        k += stride;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,6 +212,23 @@ mod tests {
     }
     fn figure8() -> ReferencePath {
         ReferencePath::Figure8(Figure8Ref { size_m: 3.0, period_s: 30.0, start_s: 2.0, ramp_s: 6.0 })
+    }
+
+    #[test]
+    fn a_path_that_overflows_or_leaves_the_box_is_named() {
+        let box_m = [1000.0, 1000.0, 500.0];
+        assert_eq!(check_path(&base(circle()), 140.0, 0.002, box_m), Ok(()));
+        let huge = ReferencePath::Circle(CircleRef { radius_m: 100.0, period_s: 1e-307, start_s: 10.0, ramp_s: 10.0 });
+        let e = check_path(&base(huge), 140.0, 0.002, box_m).unwrap_err();
+        assert_eq!(e.field, "reference.circle");
+        assert!(e.message.contains("the path overflows"), "{}", e.message);
+        let wide = ReferencePath::Circle(CircleRef { radius_m: 600.0, period_s: 40.0, start_s: 10.0, ramp_s: 10.0 });
+        let e = check_path(&base(wide), 140.0, 0.002, box_m).unwrap_err();
+        assert!(e.message.contains("leaves failsafe.position_box_m: ξ_d[0] = -"), "{}", e.message);
+        let e = check_path(&base(ReferencePath::Circle(CircleRef { radius_m: 1e308, period_s: 40.0, start_s: 10.0, ramp_s: 10.0 })), 140.0, 0.002, box_m).unwrap_err();
+        assert!(e.message.contains("= 8.618e280 m"), "huge numbers in scientific notation: {}", e.message);
+        let far = ReferencePath::Hold { hold_m: [0.5, 2000.0] };
+        assert_eq!(check_path(&base(far), 10.0, 0.002, box_m).unwrap_err().field, "reference");
     }
 
     fn check_fd(g: &ReferenceGenerator, t_end: f64) {
