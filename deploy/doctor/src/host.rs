@@ -87,6 +87,8 @@ fn rlimit(resource: Resource) -> Rlimit {
     if unsafe { libc::getrlimit(resource, &mut r) } != 0 {
         return Rlimit::both(0);
     }
+    // rlim_t is u64 on 64-bit targets and may be u32 elsewhere: widen portably.
+    #[allow(clippy::useless_conversion)]
     let v = |x: libc::rlim_t| if x == libc::RLIM_INFINITY { None } else { Some(u64::from(x)) };
     Rlimit { soft: v(r.rlim_cur), hard: v(r.rlim_max) }
 }
