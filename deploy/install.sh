@@ -104,8 +104,11 @@ put 0644 "$here/systemd/kestrel.sysusers.conf" /etc/sysusers.d/kestrel.conf
 put 0644 "$here/systemd/kestrel.tmpfiles.conf" /etc/tmpfiles.d/kestrel.conf
 put 0644 "$here/sysctl/90-kestrel.conf" /etc/sysctl.d/90-kestrel.conf
 put 0644 "$here/README.md" /usr/local/share/doc/kestrel/README.md
+# `_` becomes `-`: the file name is the unit's instance name, which is also the
+# iceoryx2 instance, and that allows no `_` (kestrel@case2-pd flies case2-pd.toml).
 for s in "$repo"/config/*.toml; do
-  keep 0644 "$s" "/etc/kestrel/$(basename "$s")"
+  name="$(basename "$s")"
+  keep 0644 "$s" "/etc/kestrel/${name//_/-}"
 done
 
 if command -v systemd-sysusers >/dev/null 2>&1; then

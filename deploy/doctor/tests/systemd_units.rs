@@ -230,6 +230,8 @@ fn install_dry_run_prints_every_action_and_changes_nothing() {
         assert!(stdout.contains(&format!("would install -m {mode} ")) && stdout.contains(&format!(" {p}{dest}\n")), "{dest}:\n{stdout}");
     }
     assert!(stdout.contains(&format!(" {p}/etc/kestrel/case1.toml\n")));
+    // Unit instance names allow no `_`.
+    assert!(stdout.contains(&format!("config/case2_pd.toml {p}/etc/kestrel/case2-pd.toml\n")), "{stdout}");
     for step in ["systemd-sysusers", "sysctl -p /etc/sysctl.d/90-kestrel.conf"] {
         assert!(stdout.contains(&format!("skipped (--prefix): {step}")), "{step}:\n{stdout}");
     }
