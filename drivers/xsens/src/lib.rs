@@ -1,0 +1,2 @@
+//! Kestrel's driver for the Xsens MTi-300 AHRS over its XBus serial protocol.
+pub mod frame;
