@@ -81,7 +81,9 @@ pub fn encode_frame(mid: u8, payload: &[u8], out: &mut [u8]) -> Result<usize, En
         6
     };
     out[header_len..header_len + payload.len()].copy_from_slice(payload);
-    let sum = out[1..len - 1].iter().fold(0u8, |acc, &b| acc.wrapping_add(b));
+    let sum = out[1..len - 1]
+        .iter()
+        .fold(0u8, |acc, &b| acc.wrapping_add(b));
     out[len - 1] = sum.wrapping_neg();
     Ok(len)
 }
@@ -372,7 +374,10 @@ fn inspect(avail: &[u8]) -> Candidate {
         return Candidate::Incomplete;
     }
     if avail[0] != PREAMBLE {
-        let skip = avail.iter().position(|&b| b == PREAMBLE).unwrap_or(avail.len());
+        let skip = avail
+            .iter()
+            .position(|&b| b == PREAMBLE)
+            .unwrap_or(avail.len());
         return Candidate::Garbage(skip);
     }
     if avail.len() < 2 {
@@ -427,7 +432,10 @@ mod tests {
 
     fn assert_accounted(dec: &FrameDecoder) {
         let s = dec.stats();
-        assert_eq!(s.bytes_in, s.frame_bytes + s.garbage_bytes + dec.buffered() as u64);
+        assert_eq!(
+            s.bytes_in,
+            s.frame_bytes + s.garbage_bytes + dec.buffered() as u64
+        );
     }
 
     #[test]
@@ -455,7 +463,9 @@ mod tests {
         let mut out = [0u8; MAX_FRAME_LEN + 8];
         assert_eq!(
             encode_frame(0x36, &big, &mut out),
-            Err(EncodeError::PayloadTooLong { len: MAX_PAYLOAD_LEN + 1 })
+            Err(EncodeError::PayloadTooLong {
+                len: MAX_PAYLOAD_LEN + 1
+            })
         );
         assert_eq!(
             encode_frame(0x36, &[1, 2, 3], &mut out[..7]),

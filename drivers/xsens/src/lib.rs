@@ -1,2 +1,3 @@
 //! Kestrel's driver for the Xsens MTi-300 AHRS over its XBus serial protocol.
 pub mod frame;
+pub mod mtdata2;
