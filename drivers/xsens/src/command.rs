@@ -253,6 +253,26 @@ pub enum ConfigError {
     OutputConfigMismatch,
 }
 
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ConfigError::Timeout { step } => write!(f, "no reply to {step:?} (sent twice)"),
+            ConfigError::DeviceError { step, code } => {
+                write!(f, "device refused {step:?} with error {code:#04x}")
+            }
+            ConfigError::UnexpectedReply { step, mid } => {
+                write!(
+                    f,
+                    "unexpected reply (MID {mid:#04x}) while waiting for {step:?}"
+                )
+            }
+            ConfigError::OutputConfigMismatch => {
+                write!(f, "the device acknowledged another output configuration")
+            }
+        }
+    }
+}
+
 /// What the caller does next.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Action<'a> {
