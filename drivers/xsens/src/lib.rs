@@ -21,17 +21,18 @@
 //!
 //! # Why our own parser
 //!
-//! crates.io has one Rust crate for these devices, `xsens-mti` (0.7.0, "an unofficial
-//! and incomplete no_std Rust driver", github.com/jonlamb-gh/xsens-mti; the better known
-//! xsens-mti project of Scottapotamas, whose test vectors our golden file holds, is a C
-//! library). We read its 0.7.0 source. It is no_std and allocation-free, but it has no
-//! decoder for the Quaternion packet (0x2010) — our primary attitude output — nor the
-//! ReqDID/DeviceId messages; its frame decoder counts only "invalid" frames (no
-//! garbage/oversize/truncation accounting) and restarts at the byte after a failed
-//! frame rather than rescanning the failed frame's bytes; it reads fixed 16.32 values
-//! as 8 bytes where the format is 6. It would also bring four dependencies (bitfield,
-//! byteorder, static_assertions, thiserror) where this crate needs libc only. The part
-//! we need is small, so we wrote it, with the tests this driver must pass anyway.
+//! The well-known xsens-mti project (Scottapotamas, whose test vectors our golden file
+//! holds) is a C library. On crates.io there is a Rust crate of that name, `xsens-mti`
+//! 0.7.0 by Jon Lamb ("an unofficial and incomplete no_std Rust driver"); we read its
+//! source. It is no_std and allocation-free, but it has no decoder for the Quaternion
+//! packet (0x2010), our primary attitude output, nor the ReqDID/DeviceId messages; its
+//! frame decoder counts only "invalid" frames (no garbage, oversize or truncation
+//! accounting) and resumes after a failed frame's last byte instead of rescanning its
+//! bytes, so a frame cut short also costs the next one; it reads fixed 16.32 values as
+//! 8 bytes where its own documentation says 48-bit. It would also bring four
+//! dependencies (bitfield, byteorder, static_assertions, thiserror) where this crate
+//! needs libc only. The part we need is small, so we wrote it, with the tests this
+//! driver must pass anyway.
 
 pub mod command;
 pub mod device;
