@@ -338,6 +338,11 @@ impl ConfigSequence {
         }
     }
 
+    /// True once the sequence is done or failed: later frames are not its business.
+    pub fn is_finished(&self) -> bool {
+        matches!(self.state, State::Done | State::Failed(_))
+    }
+
     /// The step in progress (the last one once done).
     pub fn step(&self) -> ConfigStep {
         self.step

@@ -233,6 +233,16 @@ impl FrameDecoder {
         }
     }
 
+    /// Takes bytes from the front of `input` into the buffer without looking for frames
+    /// (the next [`decode`](Self::decode) does): for handing bytes read past the end of
+    /// a conversation to whoever decodes next. Takes as much as fits, at least
+    /// `BUFFER_CAPACITY - MAX_FRAME_LEN` (2055) bytes whenever the buffer holds no more
+    /// than a partial frame.
+    pub fn stash(&mut self, input: &mut &[u8]) {
+        self.consume_pending();
+        self.fill(input);
+    }
+
     /// Feeds one byte; returns the frame it completes, if any.
     pub fn feed(&mut self, byte: u8) -> Option<Frame<'_>> {
         let one = [byte];
@@ -568,6 +578,23 @@ mod tests {
         let s = dec.stats();
         assert_eq!((s.truncated, s.garbage_bytes, dec.buffered()), (1, 8, 0));
         assert_eq!(decode_all(&mut dec, &good, 4).len(), 1);
+        assert_accounted(&dec);
+    }
+
+    #[test]
+    fn stashed_bytes_are_decoded_by_the_next_call() {
+        let a = frame(0x31, &[]);
+        let b = frame(0x36, &[1, 2, 3]);
+        let stream = [a, b.clone(), b].concat();
+        let mut dec = FrameDecoder::new();
+        let mut input = &stream[..];
+        assert_eq!(dec.decode(&mut input).unwrap().mid, 0x31);
+        dec.stash(&mut input);
+        assert!(input.is_empty());
+        assert_eq!(dec.buffered(), 2 * 8);
+        let mut got = Vec::new();
+        dec.push(&[], |f| got.push((f.mid, f.payload.to_vec())));
+        assert_eq!(got, vec![(0x36, vec![1, 2, 3]), (0x36, vec![1, 2, 3])]);
         assert_accounted(&dec);
     }
 

@@ -376,8 +376,8 @@ impl From<SerialError> for DriverError {
 }
 
 /// Runs a [`ConfigSequence`] for `output` over `port`, blocking, each reply allowed
-/// `step_timeout_ns`. Returns the device id; the device is then streaming and
-/// `decoder` holds any bytes of the first MTData2 frames already read.
+/// `step_timeout_ns`. Returns the device id; the device is then streaming, and bytes
+/// read after the last reply are left in `decoder`, whose next `decode` returns them.
 pub fn configure_device(
     port: &mut SerialPort,
     decoder: &mut FrameDecoder,
@@ -399,6 +399,12 @@ pub fn configure_device(
                     let mut input = &buf[..n];
                     while let Some(frame) = decoder.decode(&mut input) {
                         seq.on_frame(frame);
+                        if seq.is_finished() {
+                            // The first MTData2 frames may follow in the same read:
+                            // they are the caller's.
+                            decoder.stash(&mut input);
+                            break;
+                        }
                     }
                 }
             }
