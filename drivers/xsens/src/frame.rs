@@ -146,6 +146,11 @@ enum Scan {
 /// Feed it bytes in any split; it hands out each frame whose checksum holds. After a
 /// bad byte, checksum or length it drops only the candidate's preamble and rescans the
 /// bytes behind it, so a valid frame hiding inside a rejected candidate is still found.
+/// While rescanning a rejected candidate, a complete valid frame further on also ends
+/// the wait for a (false) candidate's announced length. Outside that, a false preamble
+/// in line noise announcing a long LEN holds back the frames behind it until that many
+/// bytes have arrived (at most [`MAX_FRAME_LEN`]): the price of never skipping a frame
+/// that is still arriving.
 ///
 /// ```
 /// use kestrel_xsens::frame::{encode_frame, FrameDecoder};
@@ -235,9 +240,8 @@ impl FrameDecoder {
 
     /// Takes bytes from the front of `input` into the buffer without looking for frames
     /// (the next [`decode`](Self::decode) does): for handing bytes read past the end of
-    /// a conversation to whoever decodes next. Takes as much as fits, at least
-    /// `BUFFER_CAPACITY - MAX_FRAME_LEN` (2055) bytes whenever the buffer holds no more
-    /// than a partial frame.
+    /// a conversation to whoever decodes next. Takes as much as fits: at least
+    /// [`MAX_FRAME_LEN`] bytes, since the buffer holds two maximal frames.
     pub fn stash(&mut self, input: &mut &[u8]) {
         self.consume_pending();
         self.fill(input);

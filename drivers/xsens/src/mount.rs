@@ -334,7 +334,7 @@ mod tests {
         let e = dcm_to_euler_zyx(&quat_to_dcm(q_nwu.map(f64::from)));
         assert_close(e, [0.0, 0.0, -FRAC_PI_2], 1e-6);
         // Round trips, and the body attitude does not depend on the frame reported in.
-        let q = [0.66437358f32, -0.42175028, 0.02720882, 0.61643654];
+        let q = [0.664_373_6_f32, -0.421_750_3, 0.027_208_82, 0.616_436_5];
         let mount = Mount::from_offsets_deg(10.0, -5.0, 30.0);
         let att_enu = mount.body_attitude(q, CoordinateFrame::Enu).unwrap();
         for frame in [CoordinateFrame::Ned, CoordinateFrame::Nwu] {

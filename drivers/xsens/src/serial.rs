@@ -426,6 +426,88 @@ pub fn configure_device(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pty::open_pty;
+    use std::io::Read;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::time::Duration;
+
+    static SIGNALS: AtomicUsize = AtomicUsize::new(0);
+
+    extern "C" fn count_signal(_: libc::c_int) {
+        SIGNALS.fetch_add(1, Ordering::Relaxed);
+    }
+
+    #[test]
+    fn signals_during_a_wait_are_retried_not_errors() {
+        // A handler without SA_RESTART: every signal makes ppoll fail with EINTR.
+        // SAFETY: a zeroed sigaction with a plain handler is valid; SIGUSR1 is not used
+        // elsewhere in this test binary.
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = count_signal as extern "C" fn(libc::c_int) as usize;
+            libc::sigemptyset(&mut sa.sa_mask);
+            assert_eq!(libc::sigaction(libc::SIGUSR1, &sa, std::ptr::null_mut()), 0);
+        }
+        let mut pty = open_pty().unwrap();
+        let port = SerialPort::open(&pty.slave_path, 115_200).unwrap();
+        pty.release_slave();
+        // SAFETY: plain call; the id names this (joined-before-return) thread.
+        let me = unsafe { libc::pthread_self() };
+        let before = SIGNALS.load(Ordering::Relaxed);
+        let kicker = std::thread::spawn(move || {
+            for _ in 0..15 {
+                std::thread::sleep(Duration::from_millis(10));
+                // SAFETY: the target thread is alive: it joins this one.
+                unsafe { libc::pthread_kill(me, libc::SIGUSR1) };
+            }
+        });
+        let t0 = Instant::now();
+        let readable = port.wait_readable(300_000_000);
+        let waited = t0.elapsed();
+        kicker.join().unwrap();
+        assert!(
+            !readable.expect("EINTR is not an error"),
+            "nothing was written"
+        );
+        assert!(
+            waited >= Duration::from_millis(300),
+            "the full timeout, not cut short: {waited:?}"
+        );
+        assert!(
+            SIGNALS.load(Ordering::Relaxed) - before >= 10,
+            "the wait was interrupted"
+        );
+    }
+
+    #[test]
+    fn write_all_waits_for_room_and_times_out_when_none_comes() {
+        let mut pty = open_pty().unwrap();
+        let mut port = SerialPort::open(&pty.slave_path, 921_600).unwrap();
+        pty.release_slave();
+        // Nobody reads the master: the pty buffer fills and the write times out.
+        let big = vec![0x55u8; 1 << 20];
+        match port.write_all(&big, 50_000_000) {
+            Err(SerialError::WriteTimeout { written }) => {
+                assert!(written > 0 && written < big.len())
+            }
+            other => panic!("expected WriteTimeout, got {other:?}"),
+        }
+        // With a reader draining the master, a write larger than the buffer completes.
+        let mut master = std::fs::File::from(pty.master);
+        let reader = std::thread::spawn(move || {
+            let mut buf = [0u8; 4096];
+            let mut total = 0usize;
+            while let Ok(n @ 1..) = master.read(&mut buf) {
+                total += n;
+            }
+            total
+        });
+        port.write_all(&big[..256 * 1024], 5_000_000_000)
+            .expect("written as the reader drains");
+        drop(port);
+        let total = reader.join().unwrap();
+        assert!(total >= 256 * 1024, "reader got {total} bytes");
+    }
 
     #[test]
     fn missing_device_is_an_open_error_naming_the_path() {

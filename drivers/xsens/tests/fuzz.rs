@@ -130,7 +130,7 @@ fn mutate(rng: &mut Rng, golden: &[Vec<u8>]) -> Vec<u8> {
 fn a_million_mutated_and_random_inputs_break_no_invariant() {
     const INPUTS: usize = 1_000_000;
     let golden = golden_frames();
-    let mut rng = Rng(0x5EED_0F_C0FFEE);
+    let mut rng = Rng(0x5EED_0FC0_FFEE);
     let mut dec = FrameDecoder::new();
     let mut frames = Vec::new();
     let mut intact_found = 0;
