@@ -227,10 +227,11 @@ impl SerialPort {
         // See the module doc: EAGAIN for "nothing yet", 0 only for hang-up.
         tio.c_cc[libc::VMIN] = 1;
         tio.c_cc[libc::VTIME] = 0;
-        // SAFETY: valid termios pointer.
-        if unsafe { libc::cfsetispeed(&mut tio, speed) } != 0
-            || unsafe { libc::cfsetospeed(&mut tio, speed) } != 0
-        {
+        // SAFETY: valid termios pointer, a speed constant from `baud_constant`.
+        let speed_set = unsafe {
+            libc::cfsetispeed(&mut tio, speed) == 0 && libc::cfsetospeed(&mut tio, speed) == 0
+        };
+        if !speed_set {
             return Err(cfg_err(io::Error::last_os_error()));
         }
         loop {
@@ -244,8 +245,9 @@ impl SerialPort {
             }
         }
         // tcsetattr succeeds if any change applied: check the speed actually took.
-        // SAFETY: as above.
+        // SAFETY: plain data, filled by tcgetattr on a valid fd.
         let mut applied: libc::termios = unsafe { std::mem::zeroed() };
+        // SAFETY: valid fd and pointer.
         if unsafe { libc::tcgetattr(fd, &mut applied) } != 0 {
             return Err(cfg_err(io::Error::last_os_error()));
         }
