@@ -346,23 +346,43 @@ fn invalid(msg: &str) -> io::Error {
 }
 
 /// The "auto" CPU for service `index` of `n_services`, for machines with few
-/// cores. With N = `available_parallelism()`:
+/// cores. Over the N CPUs this process may run on (its affinity mask, e.g. a
+/// systemd unit's `CPUAffinity=`), in order:
 ///
-/// - N == 1: everything on CPU 0 — there is no choice.
-/// - N == 2: everything on CPU 1, leaving CPU 0 to the OS and launcher; the
-///   services share one core rather than compete with housekeeping.
-/// - N >= 3: CPU 0 stays with the OS and launcher; services go round-robin
-///   over CPUs 1..N (`1 + index % (N - 1)`), each on its own core when
+/// - N == 1: everything on that CPU — there is no choice.
+/// - N == 2: everything on the second, leaving the first to the OS and launcher;
+///   the services share one core rather than compete with housekeeping.
+/// - N >= 3: the first stays with the OS and launcher; services go round-robin
+///   over the others (`1 + index % (N - 1)`), each on its own core when
 ///   `n_services <= N - 1`.
 ///
-/// Call it from the launcher before anything is pinned: `available_parallelism`
-/// honours the caller's affinity mask, so a pinned caller sees N == 1.
+/// Call it before anything is pinned: a pinned caller's mask has one CPU.
 pub fn auto_cpu(index: usize, n_services: usize) -> usize {
-    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
-    auto_cpu_for(index, n_services, n)
+    let allowed = allowed_cpus();
+    allowed.get(auto_cpu_for(index, n_services, allowed.len())).copied().unwrap_or(0)
 }
 
-/// [`auto_cpu`] with N given, so the rule can be tested on any machine.
+/// The CPUs this thread may run on (`sched_getaffinity`), ascending.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity fills it.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: pid 0 is this thread; the size is that of the set we pass.
+    let ok = unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } == 0;
+    let cpus: Vec<usize> = if ok {
+        // SAFETY: CPU_ISSET reads the set within its CPU_SETSIZE bits.
+        (0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, &set) }).collect()
+    } else {
+        Vec::new()
+    };
+    if cpus.is_empty() {
+        (0..std::thread::available_parallelism().map_or(1, |n| n.get())).collect()
+    } else {
+        cpus
+    }
+}
+
+/// The rule of [`auto_cpu`]: the position in the allowed list, with N given, so
+/// the rule can be tested on any machine.
 fn auto_cpu_for(index: usize, n_services: usize, n_cpus: usize) -> usize {
     debug_assert!(index < n_services.max(1), "service index {index} of {n_services}");
     match n_cpus {
@@ -591,11 +611,11 @@ mod tests {
         assert_eq!((0..4).map(|i| auto_cpu_for(i, 4, 8)).collect::<Vec<_>>(), [1, 2, 3, 4]);
         assert_eq!((0..5).map(|i| auto_cpu_for(i, 5, 4)).collect::<Vec<_>>(), [1, 2, 3, 1, 2]);
 
-        let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let allowed = allowed_cpus();
         for i in 0..5 {
             let c = auto_cpu(i, 5);
-            assert!(c < n.max(1));
-            assert_eq!(c == 0, n == 1);
+            assert!(allowed.contains(&c), "{c} in {allowed:?}");
+            assert_eq!(c == allowed[0], allowed.len() == 1);
         }
     }
 

@@ -46,3 +46,26 @@ impl From<kestrel_runtime::ipc::IpcError> for CliError {
         }
     }
 }
+
+/// What `kestrel doctor` checks for a scenario: the CPUs its real-time services are
+/// pinned to ("auto" resolved by the runtime's own rule) and their highest priority.
+pub fn doctor_inputs(cfg: &kestrel_common::Config, serial: Option<std::path::PathBuf>) -> kestrel_doctor::DoctorInputs {
+    use kestrel_common::samples::ServiceKind;
+    let mut rt_cpus: Vec<usize> = Vec::new();
+    let mut max_rt_priority = 0;
+    for k in ServiceKind::ALL {
+        if let Some(p) = cfg.sched.of(k).priority {
+            max_rt_priority = max_rt_priority.max(p);
+            if let Some(c) = kestrel_runtime::service::cpu_of(k, cfg) {
+                if !rt_cpus.contains(&c) {
+                    rt_cpus.push(c);
+                }
+            }
+        }
+    }
+    rt_cpus.sort_unstable();
+    if max_rt_priority == 0 {
+        max_rt_priority = kestrel_doctor::DEFAULT_MAX_RT_PRIORITY;
+    }
+    kestrel_doctor::DoctorInputs { rt_cpus, serial_device: serial, max_rt_priority }
+}

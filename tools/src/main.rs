@@ -91,6 +91,17 @@ enum Cmd {
         #[arg(long, help = JSON_HELP)]
         json: Option<PathBuf>,
     },
+    /// Check this machine's real-time readiness for a scenario: PREEMPT_RT, isolated
+    /// CPUs, RT throttling, rlimits and capabilities, SMT, the IMU's IRQ. Prints pass /
+    /// warn / fail with the fix for each; exits 0 when all pass, 1 otherwise.
+    Doctor {
+        /// The scenario to deploy (its [sched] CPUs and priorities are checked).
+        #[arg(default_value = "config/case1.toml", help = CONFIG_HELP)]
+        config: PathBuf,
+        /// The IMU's serial device, e.g. /dev/ttyUSB0 (its IRQ affinity is checked).
+        #[arg(long)]
+        serial: Option<PathBuf>,
+    },
     /// The topics of a running topology: type, publishers, rate (like `ros2 topic hz`).
     Topics {
         #[arg(long, help = INSTANCE_HELP)]
@@ -203,6 +214,16 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
+        Cmd::Doctor { config, serial } => {
+            let cfg = match load(&config, None) {
+                Ok(c) => c,
+                Err(code) => return code,
+            };
+            let inputs = kestrel_tools::doctor_inputs(&cfg, serial);
+            let results = kestrel_doctor::doctor(&inputs);
+            print!("{}", kestrel_doctor::render_table(&results));
+            ExitCode::from(kestrel_doctor::exit_code(&results) as u8)
+        }
         Cmd::Topics { instance, window } => {
             let r = kestrel_tools::introspect::pick_instance(instance)
                 .and_then(|i| kestrel_tools::introspect::topics(&i, std::time::Duration::from_secs_f64(window.max(0.05))));

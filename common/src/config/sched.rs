@@ -103,9 +103,9 @@ impl SchedConfig {
             // With require_rt a CPU this machine does not have is bad input, found before
             // anything starts (without it, the service warns at start and runs unpinned).
             if let (true, CpuSel::Index(i)) = (self.require_rt, &self.of(kind).cpu) {
-                let n = std::thread::available_parallelism().map_or(1, |n| n.get());
-                v.check(&format!("sched.{}.cpu", kind.name()), *i < n,
-                    &format!("CPU {i} does not exist here ({n} CPUs) and sched.require_rt = true"));
+                let online = online_cpus();
+                v.check(&format!("sched.{}.cpu", kind.name()), online.contains(i),
+                    &format!("CPU {i} is not online here (online: {}) and sched.require_rt = true", cpu_list(&online)));
             }
         }
         v.check("sched.prefault_stack_kib", self.prefault_stack_kib <= 512, "must be ≤ 512");
@@ -136,3 +136,41 @@ fn d_sched_rig() -> ServiceSched { rt(76) }
 fn d_sched_position() -> ServiceSched { rt(76) }
 // The logger is not real-time: it drains deep buffers at normal priority.
 fn d_sched_logger() -> ServiceSched { ServiceSched { cpu: CpuSel::default(), priority: None } }
+
+/// The CPUs the kernel has online (`/sys/devices/system/cpu/online`), whatever this
+/// process's affinity mask: a unit with `CPUAffinity=2 3` still has CPUs 0 and 1.
+/// Falls back to `available_parallelism` where sysfs is not readable.
+pub fn online_cpus() -> Vec<usize> {
+    let parsed = std::fs::read_to_string("/sys/devices/system/cpu/online").ok().and_then(|t| parse_cpu_list(t.trim()));
+    parsed.filter(|v| !v.is_empty()).unwrap_or_else(|| (0..std::thread::available_parallelism().map_or(1, |n| n.get())).collect())
+}
+
+/// A kernel CPU list (`0-3,6`).
+fn parse_cpu_list(list: &str) -> Option<Vec<usize>> {
+    let mut cpus = Vec::new();
+    for part in list.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        match part.split_once('-') {
+            Some((a, b)) => cpus.extend(a.trim().parse::<usize>().ok()?..=b.trim().parse::<usize>().ok()?),
+            None => cpus.push(part.parse().ok()?),
+        }
+    }
+    Some(cpus)
+}
+
+fn cpu_list(cpus: &[usize]) -> String {
+    cpus.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(",")
+}
+
+#[cfg(test)]
+mod cpu_tests {
+    use super::*;
+
+    #[test]
+    fn cpu_lists_parse_and_every_online_cpu_is_listed() {
+        assert_eq!(parse_cpu_list("0-3,6"), Some(vec![0, 1, 2, 3, 6]));
+        assert_eq!(parse_cpu_list("1"), Some(vec![1]));
+        assert_eq!(parse_cpu_list("x"), None);
+        let online = online_cpus();
+        assert!(online.len() >= std::thread::available_parallelism().map_or(1, |n| n.get()), "{online:?}");
+    }
+}
