@@ -9,6 +9,7 @@ pub mod jitter;
 pub mod launcher;
 pub mod report;
 pub mod plot;
+pub mod replay;
 
 /// A tool's failure, with the exit code it means.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -91,6 +91,19 @@ enum Cmd {
         #[arg(long, help = JSON_HELP)]
         json: Option<PathBuf>,
     },
+    /// Feed a log's nav/position and imu/sample through today's position and attitude
+    /// code in one process and compare its outputs with the logged ctrl/* samples, bit
+    /// for bit; with --config, where a control change first diverges and by how much.
+    Replay {
+        /// An MCAP log written by `kestrel up --log`.
+        log: PathBuf,
+        /// A scenario whose gains and failsafe settings to replay with [default: the
+        /// scenario the log embeds].
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long, help = JSON_HELP)]
+        json: Option<PathBuf>,
+    },
     /// Check this machine's real-time readiness for a scenario: PREEMPT_RT, isolated
     /// CPUs, RT throttling, rlimits and capabilities, SMT, the IMU's IRQ. Prints pass /
     /// warn / fail with the fix for each; exits 0 when all pass, 1 otherwise.
@@ -214,6 +227,38 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
+        Cmd::Replay { log, config, json } => {
+            if let Err(code) = check_writable("--json", json.as_deref()) {
+                return code;
+            }
+            if let Some(c) = &config {
+                if let Err(code) = load(c, None) {
+                    return code;
+                }
+            }
+            match kestrel_tools::replay::replay(&log, config.as_deref()) {
+                Ok(r) => {
+                    print!("{}", r.render());
+                    if let Some(j) = json {
+                        if let Err(e) = std::fs::write(&j, serde_json::to_string_pretty(&r).unwrap_or_default() + "\n") {
+                            eprintln!("error: cannot write {}: {e}", j.display());
+                            return ExitCode::from(1);
+                        }
+                    }
+                    // Unchanged code and scenario must reproduce the flight: anything else
+                    // is a regression. With a new scenario a difference is the answer.
+                    if config.is_none() && !r.bit_exact() {
+                        ExitCode::from(1)
+                    } else {
+                        ExitCode::SUCCESS
+                    }
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
         Cmd::Doctor { config, serial } => {
             let cfg = match load(&config, None) {
                 Ok(c) => c,

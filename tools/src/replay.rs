@@ -1,0 +1,370 @@
+//! `kestrel replay LOG [--config NEW.toml]`: a recorded flight's controller inputs
+//! (nav/position, imu/sample) fed, in one process, through today's position and
+//! attitude tasks — the same `PositionTask` and `AttitudeTask` the services run,
+//! with the same input checks and the same injected faults — and their outputs
+//! compared with the logged ctrl/attitude_setpoint and ctrl/actuator, field by
+//! field, bit for bit. In the spirit of copper-rs's resim: how a control change is
+//! tested against a real flight before it flies.
+//!
+//! It is open loop: the plant's response is the logged one, so with new gains it
+//! shows where the new controller would first have commanded something else and by
+//! how much, not the flight it would have flown. What it cannot replay is a decision
+//! a realtime run took on the clock (an output the attitude loop sent on a timeout
+//! because an input was late); those ticks are counted apart (`only_in_log`).
+
+use kestrel_attitude::task::{AttitudeInput, AttitudeTask};
+use kestrel_common::checks::{InputGate, InputLimits};
+use kestrel_common::config::Config;
+use kestrel_common::inject::Injector;
+use kestrel_common::samples::{status, ActuatorCommand, AttitudeSetpoint, Header, ImuSample, NavPosition};
+use kestrel_common::topology;
+use kestrel_flightlog::{decode, read_log};
+use kestrel_position::task::PositionTask;
+use kestrel_position::PositionLoop;
+use kestrel_runtime::task::Task;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The named numbers of an output sample, for a field-by-field comparison.
+pub trait Fields {
+    fn fields(&self) -> Vec<(String, f64)>;
+    fn header(&self) -> &Header;
+    fn status_word(&self) -> u32;
+}
+
+fn push(out: &mut Vec<(String, f64)>, name: &str, xs: &[f64]) {
+    if xs.len() == 1 {
+        out.push((name.to_string(), xs[0]));
+    } else {
+        out.extend(xs.iter().enumerate().map(|(i, x)| (format!("{name}[{i}]"), *x)));
+    }
+}
+
+impl Fields for AttitudeSetpoint {
+    fn fields(&self) -> Vec<(String, f64)> {
+        let mut v = Vec::new();
+        push(&mut v, "thrust_n", &[self.thrust_n]);
+        push(&mut v, "eta_d_rad", &self.eta_d_rad);
+        push(&mut v, "xi_d_m", &self.xi_d_m);
+        push(&mut v, "xi_d_dot_m_s", &self.xi_d_dot_m_s);
+        push(&mut v, "xi_d_ddot_m_s2", &self.xi_d_ddot_m_s2);
+        push(&mut v, "v_m_s2", &self.v_m_s2);
+        push(&mut v, "s_hat", &self.s_hat);
+        push(&mut v, "beta", &self.beta);
+        v
+    }
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn status_word(&self) -> u32 {
+        self.status
+    }
+}
+
+impl Fields for ActuatorCommand {
+    fn fields(&self) -> Vec<(String, f64)> {
+        let mut v = Vec::new();
+        push(&mut v, "thrust_n", &[self.thrust_n]);
+        push(&mut v, "tau_n", &self.tau_n);
+        push(&mut v, "motor_force_n", &self.motor_force_n);
+        push(&mut v, "motor_speed_rad_s", &self.motor_speed_rad_s);
+        push(&mut v, "eta_d_rad", &self.eta_d_rad);
+        push(&mut v, "eta_d_rate_rad_s", &self.eta_d_rate_rad_s);
+        v
+    }
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn status_word(&self) -> u32 {
+        self.status
+    }
+}
+
+/// Where one output first differs.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Divergence {
+    pub tick: u64,
+    pub t_s: f64,
+    /// The first differing field ("status" or "stamp_ns" when those differ).
+    pub field: String,
+    pub logged: f64,
+    pub replayed: f64,
+}
+
+/// One output topic, compared.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct OutputComparison {
+    pub topic: &'static str,
+    /// Ticks with both a logged and a replayed sample.
+    pub compared: u64,
+    /// Of those, identical bit for bit (every field, the status word, seq and stamp).
+    pub identical: u64,
+    pub only_in_log: u64,
+    pub only_in_replay: u64,
+    pub first_divergence: Option<Divergence>,
+    /// The largest |replayed − logged| over every field and tick, with where.
+    pub max_abs_diff: f64,
+    pub max_diff_field: Option<String>,
+    pub max_diff_tick: Option<u64>,
+}
+
+impl OutputComparison {
+    pub fn bit_exact(&self) -> bool {
+        self.compared > 0 && self.identical == self.compared && self.only_in_replay == 0
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ReplayReport {
+    pub scenario: String,
+    /// "embedded" (the log's own scenario) or the file of `--config`.
+    pub config: String,
+    pub outputs: Vec<OutputComparison>,
+}
+
+impl ReplayReport {
+    /// Every output reproduced bit for bit.
+    pub fn bit_exact(&self) -> bool {
+        self.outputs.iter().all(|o| o.bit_exact() && o.only_in_log == 0)
+    }
+
+    /// The lines `kestrel replay` prints.
+    pub fn render(&self) -> String {
+        let mut s = format!("replay: scenario `{}`, config {}\n", self.scenario, self.config);
+        for o in &self.outputs {
+            s += &format!("  {:<24} {} ticks compared, {} identical", o.topic, o.compared, o.identical);
+            if o.only_in_log > 0 {
+                s += &format!(", {} only in the log (sent on a timeout)", o.only_in_log);
+            }
+            if o.only_in_replay > 0 {
+                s += &format!(", {} only in the replay", o.only_in_replay);
+            }
+            s += "\n";
+            if let Some(d) = &o.first_divergence {
+                s += &format!(
+                    "    first diverges at tick {} (t = {:.3} s): {} logged {} → replayed {}\n",
+                    d.tick, d.t_s, d.field, d.logged, d.replayed
+                );
+                if let (Some(f), Some(k)) = (&o.max_diff_field, o.max_diff_tick) {
+                    s += &format!("    max |Δ| {} in {} at tick {}\n", readable(o.max_abs_diff), f, k);
+                }
+            }
+        }
+        if self.bit_exact() {
+            s += "replay: every logged ctrl/* sample reproduced bit for bit\n";
+        }
+        s
+    }
+}
+
+/// A difference for a person: fixed point when moderate, scientific otherwise.
+fn readable(x: f64) -> String {
+    if (1e-3..1e6).contains(&x.abs()) { format!("{x:.6}") } else { format!("{x:.3e}") }
+}
+
+/// Compare logged against replayed samples, by tick.
+pub fn compare<T: Fields>(topic: &'static str, dt_s: f64, logged: &BTreeMap<u64, T>, replayed: &BTreeMap<u64, T>) -> OutputComparison {
+    let mut c = OutputComparison {
+        topic,
+        compared: 0,
+        identical: 0,
+        only_in_log: logged.keys().filter(|k| !replayed.contains_key(k)).count() as u64,
+        only_in_replay: replayed.keys().filter(|k| !logged.contains_key(k)).count() as u64,
+        first_divergence: None,
+        max_abs_diff: 0.0,
+        max_diff_field: None,
+        max_diff_tick: None,
+    };
+    for (k, l) in logged {
+        let Some(r) = replayed.get(k) else { continue };
+        c.compared += 1;
+        let mut first: Option<(String, f64, f64)> = None;
+        if l.status_word() != r.status_word() {
+            first = Some(("status".into(), l.status_word() as f64, r.status_word() as f64));
+        }
+        if l.header().stamp_ns != r.header().stamp_ns {
+            first = first.or(Some(("stamp_ns".into(), l.header().stamp_ns as f64, r.header().stamp_ns as f64)));
+        }
+        for ((name, a), (_, b)) in l.fields().into_iter().zip(r.fields()) {
+            if a.to_bits() != b.to_bits() {
+                let d = if a.is_nan() && b.is_nan() { 0.0 } else { (a - b).abs() };
+                if d > c.max_abs_diff || d.is_nan() && !c.max_abs_diff.is_nan() {
+                    c.max_abs_diff = d;
+                    c.max_diff_field = Some(name.clone());
+                    c.max_diff_tick = Some(*k);
+                }
+                if first.is_none() {
+                    first = Some((name, a, b));
+                }
+            }
+        }
+        match first {
+            None => c.identical += 1,
+            Some((field, logged, replayed)) => {
+                if c.first_divergence.is_none() {
+                    c.first_divergence = Some(Divergence { tick: *k, t_s: *k as f64 * dt_s, field, logged, replayed });
+                    if c.max_diff_field.is_none() {
+                        c.max_diff_field = c.first_divergence.as_ref().map(|d| d.field.clone());
+                        c.max_diff_tick = Some(*k);
+                    }
+                }
+            }
+        }
+    }
+    c
+}
+
+/// The controller inputs and outputs of a log, in the order they were published.
+#[derive(Default)]
+pub struct LoggedChain {
+    pub nav: Vec<NavPosition>,
+    pub imu: Vec<ImuSample>,
+    pub setpoint: BTreeMap<u64, AttitudeSetpoint>,
+    pub actuator: BTreeMap<u64, ActuatorCommand>,
+}
+
+impl LoggedChain {
+    pub fn read(bytes: &[u8]) -> Result<Self, String> {
+        let mut c = LoggedChain::default();
+        read_log(bytes, |m| match m.topic {
+            t if t == topology::NAV_POSITION.name => c.nav.extend(decode::<NavPosition>(m)),
+            t if t == topology::IMU_SAMPLE.name => c.imu.extend(decode::<ImuSample>(m)),
+            t if t == topology::ATTITUDE_SETPOINT.name => {
+                if let Some(s) = decode::<AttitudeSetpoint>(m) {
+                    c.setpoint.insert(s.header.seq, s);
+                }
+            }
+            t if t == topology::ACTUATOR.name => {
+                if let Some(s) = decode::<ActuatorCommand>(m) {
+                    c.actuator.insert(s.header.seq, s);
+                }
+            }
+            _ => {}
+        })
+        .map_err(|e| e.to_string())?;
+        Ok(c)
+    }
+}
+
+/// One input through a task as `run_task` hands it over: checked by its port's
+/// gate, then `on_input` or `on_rejected`, the output marked `REJECTED_INPUT` after
+/// a rejection and passed through the scenario's fault injector.
+struct Driver<T: Task> {
+    task: T,
+    limits: InputLimits,
+    inject: Injector<T::Output>,
+    rejected: bool,
+}
+
+impl<T: Task> Driver<T>
+where
+    T::Output: kestrel_common::topology::Sample,
+{
+    fn offer<S: kestrel_common::checks::Checked + Copy>(
+        &mut self,
+        gate: &mut InputGate,
+        port: usize,
+        s: S,
+        h: Header,
+        wrap: impl FnOnce(S) -> T::Input,
+    ) -> Option<T::Output> {
+        let o = match gate.admit(&s, h.seq, &self.limits) {
+            Ok(()) => self.task.on_input(wrap(s), 0),
+            Err(r) => {
+                self.rejected = true;
+                self.task.on_rejected(port, gate.stands_for(h.seq, r), 0)
+            }
+        };
+        o.map(|mut o| {
+            if std::mem::take(&mut self.rejected) {
+                *kestrel_common::samples::HasStatus::status_mut(&mut o) |= status::REJECTED_INPUT;
+            }
+            self.inject.apply(o)
+        })
+    }
+}
+
+/// Replay a log's chain through the tasks built from `cfg`.
+pub fn replay_chain(cfg: &Config, chain: &LoggedChain) -> (BTreeMap<u64, AttitudeSetpoint>, BTreeMap<u64, ActuatorCommand>) {
+    let limits = InputLimits::from_config(cfg);
+    let mut position = Driver {
+        task: PositionTask { last: None, law: PositionLoop::from_config(cfg) },
+        limits,
+        inject: Injector::new(cfg, topology::ATTITUDE_SETPOINT.name),
+        rejected: false,
+    };
+    let mut attitude = Driver {
+        task: AttitudeTask::from_config(cfg),
+        limits,
+        inject: Injector::new(cfg, topology::ACTUATOR.name),
+        rejected: false,
+    };
+    // The position loop's outputs, in order, each with the tick it arrives for.
+    let mut nav_gate = InputGate::default();
+    let mut setpoints: Vec<AttitudeSetpoint> = Vec::with_capacity(chain.nav.len());
+    for n in &chain.nav {
+        setpoints.extend(position.offer(&mut nav_gate, 0, *n, n.header, |s| s));
+    }
+    // The attitude loop's two inputs merged in the order they arrived: by the tick
+    // each one is sent at (a sample sent again keeps its old seq, but goes out a
+    // tick after the one before it).
+    let arrival = |seqs: &mut dyn Iterator<Item = u64>| -> Vec<u64> {
+        let mut last: Option<u64> = None;
+        seqs.map(|s| {
+            let k = last.map_or(s, |l| s.max(l + 1));
+            last = Some(k);
+            k
+        })
+        .collect()
+    };
+    let imu_at = arrival(&mut chain.imu.iter().map(|s| s.header.seq));
+    let sp_at = arrival(&mut setpoints.iter().map(|s| s.header.seq));
+    let (mut imu_gate, mut sp_gate) = (InputGate::default(), InputGate::default());
+    let mut actuators = BTreeMap::new();
+    let (mut i, mut j) = (0, 0);
+    while i < chain.imu.len() || j < setpoints.len() {
+        // The rig's sample of a tick before the setpoint of the same tick: the order
+        // the services publish in does not change a pairing, only which one completes it.
+        let take_imu = j >= setpoints.len() || (i < chain.imu.len() && imu_at[i] <= sp_at[j]);
+        let out = if take_imu {
+            let s = chain.imu[i];
+            i += 1;
+            attitude.offer(&mut imu_gate, 0, s, s.header, AttitudeInput::Imu)
+        } else {
+            let s = setpoints[j];
+            j += 1;
+            attitude.offer(&mut sp_gate, 1, s, s.header, AttitudeInput::Setpoint)
+        };
+        if let Some(a) = out {
+            actuators.insert(a.header.seq, a);
+        }
+    }
+    let setpoints = setpoints.into_iter().map(|s| (s.header.seq, s)).collect();
+    (setpoints, actuators)
+}
+
+/// `kestrel replay`: the log's chain through the tasks of `config` (the log's own
+/// scenario when None).
+pub fn replay(log: &Path, config: Option<&Path>) -> Result<ReplayReport, String> {
+    let contents = kestrel_flightlog::LogContents::load(log)?;
+    let bytes = std::fs::read(log).map_err(|e| format!("{}: {e}", log.display()))?;
+    let chain = LoggedChain::read(&bytes).map_err(|e| format!("{}: {e}", log.display()))?;
+    if chain.nav.is_empty() || chain.imu.is_empty() {
+        return Err(format!("{}: the log holds no nav/position or imu/sample to replay", log.display()));
+    }
+    let (cfg, name) = match config {
+        None => (contents.cfg.clone(), "embedded (the log's own)".to_string()),
+        Some(p) => (Config::load(p).map_err(|e| e.to_string())?, p.display().to_string()),
+    };
+    let (sp, act) = replay_chain(&cfg, &chain);
+    let dt = cfg.run.dt_s;
+    Ok(ReplayReport {
+        scenario: contents.cfg.scenario.clone(),
+        config: name,
+        outputs: vec![
+            compare(topology::ATTITUDE_SETPOINT.name, dt, &chain.setpoint, &sp),
+            compare(topology::ACTUATOR.name, dt, &chain.actuator, &act),
+        ],
+    })
+}

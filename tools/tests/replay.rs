@@ -1,0 +1,71 @@
+//! `kestrel replay`: a lockstep flight's log, faults included, reproduced bit for bit
+//! by today's code; a gain change shows where it first diverges.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+struct Scratch(PathBuf);
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn kestrel(args: &[&str]) -> (Option<i32>, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_kestrel")).args(args).output().unwrap();
+    (o.status.code(), format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)))
+}
+
+#[test]
+fn a_logged_flight_with_faults_replays_bit_for_bit_and_a_gain_change_is_located() {
+    let dir = Scratch(kestrel_runtime::rt::private_dir("kestrel-replay").unwrap());
+    let base = std::fs::read_to_string(root().join("config/case1.toml"))
+        .unwrap()
+        .replace("pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]", "")
+        .replace("window_start_s = 30.0", "window_start_s = 1.0");
+    // A setpoint the position task's own injector corrupts (replayed by the same
+    // injector), and an IMU stream gone stale (in the log, rejected by the same gate).
+    let faulted = base.clone()
+        + "\n[[fault]]\nat_s = 2.0\nduration_s = 0.5\nkind = \"nan\"\ntopic = \"ctrl/attitude_setpoint\"\n"
+        + "\n[[fault]]\nat_s = 3.5\nduration_s = 0.3\nkind = \"stale\"\ntopic = \"imu/sample\"\n";
+    let cfg = dir.0.join("faulted.toml");
+    std::fs::write(&cfg, &faulted).unwrap();
+    let log = dir.0.join("flight.mcap");
+    let inst = format!("rp{}", std::process::id());
+    let (code, text) = kestrel(&["up", cfg.to_str().unwrap(), "--instance", &inst, "--mode", "lockstep", "--duration", "5", "--log", log.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("failsafe"), "the faults were flown: {text}");
+
+    let json = dir.0.join("replay.json");
+    let (code, text) = kestrel(&["replay", log.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("every logged ctrl/* sample reproduced bit for bit"), "{text}");
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for o in r["outputs"].as_array().unwrap() {
+        assert_eq!(o["compared"], 2500, "{o}");
+        assert_eq!(o["identical"], 2500, "{o}");
+    }
+
+    // A stiffer roll gain from t = 0 on: the actuator differs from tick 0 or 1, the
+    // setpoints (the outer loop) do not.
+    let stiffer = dir.0.join("stiffer.toml");
+    std::fs::write(&stiffer, faulted.replace("k_r = [6.0, 6.0, 4.0]", "k_r = [6.5, 6.0, 4.0]")).unwrap();
+    let (code, text) = kestrel(&["replay", log.to_str().unwrap(), "--config", stiffer.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "a difference is the answer, not a failure: {text}");
+    assert!(text.contains("first diverges at tick"), "{text}");
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let (sp, act) = (&r["outputs"][0], &r["outputs"][1]);
+    assert_eq!(sp["identical"], 2500, "{sp}");
+    assert!(act["first_divergence"]["tick"].as_u64().unwrap() <= 1, "{act}");
+    assert!(act["first_divergence"]["field"].as_str().unwrap().starts_with("tau_n"), "{act}");
+    assert!(act["max_abs_diff"].as_f64().unwrap() > 0.0, "{act}");
+    assert!(kestrel_runtime::ipc::Bus::files_of(&inst).is_empty());
+
+    // A log that is not there is bad input.
+    let (code, text) = kestrel(&["replay", dir.0.join("missing.mcap").to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{text}");
+}
