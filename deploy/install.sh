@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs Kestrel on a flight computer: the binaries, the systemd unit, the service
-# user, iceoryx2's directory, the sysctl setting, the example scenarios.
+# user, the runtime directory /run/kestrel (the units' TMPDIR: iceoryx2's records, the
+# instance locks), the sysctl setting, the example scenarios.
 # Idempotent: a file already in place and identical is left alone ("unchanged"), a
 # scenario already in /etc/kestrel is never overwritten (it is yours).
 #
@@ -122,7 +123,12 @@ else
   fi
 fi
 if command -v systemd-tmpfiles >/dev/null 2>&1; then
+  # /run/kestrel, kestrel's and 0700 (it is made again at every boot).
   apply systemd-tmpfiles --create /etc/tmpfiles.d/kestrel.conf
+fi
+# The kit before this one had iceoryx2 in /tmp/iceoryx2; nothing uses it any more.
+if [ -z "$prefix" ] && [ -d /tmp/iceoryx2 ]; then
+  echo "note: /tmp/iceoryx2 is no longer used (Kestrel keeps its files in /run/kestrel); remove it when no old unit runs"
 fi
 # A kernel that refuses the setting (a container's read-only /proc/sys) is not fatal:
 # `kestrel doctor` reports RT throttling on its own.
@@ -139,5 +145,7 @@ done. Next:
      (deploy/README.md), and reboot;
   2. the scenario's [sched]: require_rt = true and the services on the isolated CPUs
      (/etc/kestrel/case1.toml);
-  3. systemctl start kestrel@case1, then journalctl -u kestrel@case1 -f
+  3. systemctl start kestrel@case1, then journalctl -u kestrel@case1 -f (the doctor's
+     table comes first); look at it with
+     sudo -u kestrel env TMPDIR=/run/kestrel kestrel topics --instance case1
 EOF

@@ -10,6 +10,9 @@ use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// The units' shared TMPDIR, made by tmpfiles.
+const RUN_DIR: &str = "/run/kestrel";
+
 fn deploy_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("deploy/doctor is in deploy/").to_path_buf()
 }
@@ -85,16 +88,31 @@ fn the_unit_has_the_settings_real_time_needs() {
     // Hardening that leaves shared memory, the state and the runtime directory usable.
     assert_eq!(u.one(s, "ProtectSystem"), "strict");
     assert_eq!(u.one(s, "StateDirectory"), "kestrel");
-    assert_eq!(u.one(s, "RuntimeDirectory"), "kestrel/%i");
-    assert_eq!(u.one(s, "RuntimeDirectoryMode"), "0700");
-    assert_eq!(u.one(s, "Environment"), "TMPDIR=%t/kestrel/%i");
-    assert!(u.one(s, "ReadWritePaths").split_whitespace().any(|p| p == "/tmp/iceoryx2"));
-    // Settings that would break real time, the IMU or iceoryx2 must stay off.
+    // One TMPDIR for every instance, so a shell tool with that TMPDIR sees any of them:
+    // Kestrel keeps iceoryx2's records, the locks and the scratch files in
+    // $TMPDIR/kestrel-<uid>/. It is writable under ProtectSystem=strict.
+    assert_eq!(u.one(s, "Environment"), format!("TMPDIR={RUN_DIR}"));
+    let rw: Vec<&str> = u.one(s, "ReadWritePaths").split_whitespace().collect();
+    assert_eq!(rw, [RUN_DIR], "no `-` prefix: a missing directory must fail the start, not be skipped");
+    // tmpfiles makes it, not RuntimeDirectory= (systemd would remove a shared one when the
+    // first of several instances stops), and nothing is left of the /tmp/iceoryx2 design.
+    for key in ["RuntimeDirectory", "RuntimeDirectoryMode", "RuntimeDirectoryPreserve"] {
+        assert!(u.all(s, key).is_empty(), "{key} must not be set: {:?}", u.all(s, key));
+    }
+    let text = read("systemd/kestrel@.service");
+    let settings: Vec<&str> = text.lines().filter(|l| !l.trim_start().starts_with('#')).collect();
+    assert!(settings.iter().all(|l| !l.contains("iceoryx2") && !l.contains("%t")), "{settings:#?}");
+    // Settings that would break real time, the IMU or iceoryx2 must stay off; PrivateTmp
+    // stays off so a stray /tmp write fails (read-only) instead of hiding in a private
+    // /tmp; CPUAffinity= may be set by the user, but not by default.
     for key in ["RestrictRealtime", "PrivateDevices", "PrivateTmp", "ProtectKernelTunables", "CPUAffinity"] {
         assert!(u.all(s, key).is_empty(), "{key} must not be set: {:?}", u.all(s, key));
     }
-    // The doctor's line is a suggestion only (the subcommand is not in the CLI yet).
-    assert!(u.all(s, "ExecStartPre").iter().all(|v| !v.contains("doctor")));
+    assert!(text.lines().any(|l| l.starts_with("#CPUAffinity=")), "the commented-out example stays");
+    // The doctor's table before every start; `-`: a warning (exit 1) never blocks it.
+    let pre = u.all(s, "ExecStartPre");
+    assert!(pre.contains(&"-/usr/local/bin/kestrel doctor /etc/kestrel/%i.toml"), "{pre:?}");
+    assert!(pre.iter().all(|v| v.starts_with('-')), "no ExecStartPre may block the start: {pre:?}");
     assert_eq!(u.one("Install", "WantedBy"), "multi-user.target");
 }
 
@@ -107,6 +125,25 @@ fn the_unit_uses_flags_the_cli_has() {
     for field in ["config: PathBuf", "mode: Option<", "instance: Option<String>", "log: Option<PathBuf>"] {
         assert!(block.contains(field), "`kestrel up` has no {field}:\n{block}");
     }
+    // The unit's ExecStartPre runs `kestrel doctor CONFIG`: a positional scenario.
+    let start = text.find("    Doctor {").expect("the Doctor subcommand");
+    let block = &text[start..start + text[start..].find("    },").expect("end of Doctor")];
+    assert!(block.contains("config: PathBuf"), "`kestrel doctor` takes no scenario:\n{block}");
+}
+
+#[test]
+fn the_docs_tell_the_same_tmpdir_as_the_unit() {
+    // How to reach a unit's instance from a shell: its user and its TMPDIR.
+    let cmd = format!("sudo -u kestrel env TMPDIR={RUN_DIR} kestrel topics --instance case1");
+    for file in ["README.md", "systemd/kestrel@.service", "install.sh"] {
+        assert!(read(file).contains(&cmd), "{file} does not show `{cmd}`");
+    }
+    let readme = read("README.md");
+    assert!(readme.contains(&format!("ReadWritePaths={RUN_DIR}")), "README: the unit's writable path");
+    assert!(readme.contains("is not a private directory"), "README: the runtime directory refusal");
+    for stale in ["ReadWritePaths=/tmp/iceoryx2", "%t/kestrel", "not wired into", "being wired"] {
+        assert!(!readme.contains(stale), "README still says {stale}");
+    }
 }
 
 #[test]
@@ -115,7 +152,9 @@ fn the_sysusers_tmpfiles_and_sysctl_files_say_what_the_unit_needs() {
     let lines: Vec<&str> = sysusers.lines().filter(|l| !l.trim_start().starts_with('#') && !l.trim().is_empty()).collect();
     assert_eq!(lines, ["u kestrel - \"Kestrel flight control\" /var/lib/kestrel /usr/sbin/nologin", "m kestrel dialout"]);
     let tmpfiles = read("systemd/kestrel.tmpfiles.conf");
-    assert!(tmpfiles.lines().any(|l| l == "d /tmp/iceoryx2 0750 kestrel kestrel -"), "{tmpfiles}");
+    let entries: Vec<&str> = tmpfiles.lines().filter(|l| !l.trim_start().starts_with('#') && !l.trim().is_empty()).collect();
+    // 0700: Kestrel refuses a runtime directory open to group/other; no age: never cleaned.
+    assert_eq!(entries, [format!("d {RUN_DIR} 0700 kestrel kestrel -")], "{tmpfiles}");
     let sysctl = read("sysctl/90-kestrel.conf");
     let settings: Vec<&str> = sysctl.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()).collect();
     assert_eq!(settings, ["kernel.sched_rt_runtime_us = -1"]);
@@ -148,7 +187,7 @@ fn systemd_analyze_verify_accepts_the_unit() {
 }
 
 #[test]
-fn sysusers_and_tmpfiles_create_the_user_and_iceoryx2s_directory() {
+fn sysusers_and_tmpfiles_create_the_user_and_the_runtime_directory() {
     if !on_path("systemd-sysusers") {
         println!("skipped: systemd-sysusers not found");
         return;
@@ -175,9 +214,11 @@ fn sysusers_and_tmpfiles_create_the_user_and_iceoryx2s_directory() {
         .stdin(stdin("systemd/kestrel.tmpfiles.conf")).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     use std::os::unix::fs::MetadataExt;
-    let m = std::fs::metadata(root.path().join("tmp/iceoryx2")).unwrap();
+    let m = std::fs::symlink_metadata(root.path().join(RUN_DIR.trim_start_matches('/'))).unwrap();
     let uid: u32 = entry.split(':').nth(2).unwrap().parse().unwrap();
-    assert_eq!((m.is_dir(), m.mode() & 0o7777, m.uid()), (true, 0o750, uid));
+    let gid: u32 = entry.split(':').nth(3).unwrap().parse().unwrap();
+    assert_eq!((m.is_dir(), m.mode() & 0o7777, m.uid(), m.gid()), (true, 0o700, uid, gid));
+    assert!(!root.path().join("tmp/iceoryx2").exists(), "the old /tmp/iceoryx2 is not made any more");
 }
 
 #[test]
