@@ -306,3 +306,66 @@ impl LogContents {
         Ok(c)
     }
 }
+
+/// What [`recover`] did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Recovered {
+    /// Messages read and rewritten.
+    pub messages: u64,
+    /// Metadata records carried over.
+    pub metadata: usize,
+    /// Whether the input already ended cleanly (summary and footer).
+    pub input_complete: bool,
+}
+
+/// Rewrite a log, however it ended, into a complete, indexed one (chunk indexes,
+/// summary, footer) that seeking readers open too, like `mcap recover`: every
+/// message up to the last whole chunk and every metadata record, channels and
+/// schemas as they were. The output is written beside itself under a temporary name
+/// and renamed into place only when complete, so a failure leaves no half file.
+pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
+    let at = |e: &dyn std::fmt::Display| LogError(format!("{}: {e}", input.display()));
+    let bytes = std::fs::read(input).map_err(|e| at(&e))?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(at(&"not an MCAP file (no MCAP magic at its start)"));
+    }
+    let metadata = read_metadata(&bytes).map_err(|e| at(&e))?;
+    let dir = output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = output.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.partial", std::process::id()));
+    let out = |e: &dyn std::fmt::Display| LogError(format!("{}: {e}", output.display()));
+    let result = (|| {
+        let file = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).map_err(|e| out(&e))?;
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("ros2")
+            .library(concat!("kestrel ", env!("CARGO_PKG_VERSION"), " (recovered)"))
+            .create(BufWriter::new(file))
+            .map_err(|e| out(&e))?;
+        let opts = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
+        let stream = mcap::MessageStream::new_with_options(&bytes, opts).map_err(|e| at(&e))?;
+        let mut messages = 0;
+        for m in stream {
+            // A torn tail ends the input; everything before it is kept.
+            let Ok(m) = m else { break };
+            w.write(&m).map_err(|e| out(&e))?;
+            messages += 1;
+        }
+        for (name, kv) in &metadata {
+            w.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: kv.clone() }).map_err(|e| out(&e))?;
+        }
+        w.finish().map_err(|e| out(&e))?;
+        drop(w);
+        Ok(Recovered { messages, metadata: metadata.len(), input_complete: bytes.ends_with(mcap::MAGIC) })
+    })();
+    match result {
+        Ok(r) => {
+            std::fs::rename(&tmp, output).map_err(|e| out(&e))?;
+            Ok(r)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}

@@ -30,6 +30,19 @@ const JSON_HELP: &str = "Write the run object (docs/design.md §4) to this file"
 const INSTANCE_HELP: &str = "Topology instance name (1..32 of A-Z a-z 0-9 -) [default: the one running]";
 
 #[derive(Subcommand)]
+enum LogCmd {
+    /// Rewrite a log cut short (a killed logger, a full disk) into a complete,
+    /// indexed one that every MCAP reader opens, like `mcap recover`.
+    Recover {
+        /// The log to read (left as it is).
+        log: PathBuf,
+        /// Where to write [default: LOG with `.recovered.mcap` for its extension].
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
 enum Cmd {
     /// Fly a scenario in one process, deterministically.
     Sim {
@@ -114,6 +127,11 @@ enum Cmd {
         /// The IMU's serial device, e.g. /dev/ttyUSB0 (its IRQ affinity is checked).
         #[arg(long)]
         serial: Option<PathBuf>,
+    },
+    /// Work on a log file.
+    Log {
+        #[command(subcommand)]
+        cmd: LogCmd,
     },
     /// The topics of a running topology: type, publishers, rate (like `ros2 topic hz`).
     Topics {
@@ -252,6 +270,29 @@ fn main() -> ExitCode {
                     } else {
                         ExitCode::SUCCESS
                     }
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Cmd::Log { cmd: LogCmd::Recover { log, output } } => {
+            let out = output.unwrap_or_else(|| log.with_extension("recovered.mcap"));
+            if out == log {
+                eprintln!("error: argument `--output {}`: the input itself; write elsewhere", out.display());
+                return ExitCode::from(2);
+            }
+            match kestrel_flightlog::recover(&log, &out) {
+                Ok(r) => {
+                    let how = if r.input_complete { "ended cleanly" } else { "was cut short" };
+                    println!(
+                        "recovered {} messages and {} metadata records into {} (the input {how})",
+                        r.messages,
+                        r.metadata,
+                        out.display()
+                    );
+                    ExitCode::SUCCESS
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
