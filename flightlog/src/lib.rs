@@ -205,6 +205,18 @@ pub struct LogContents {
     pub log_time_ns: Option<(u64, u64)>,
     /// Per data topic, the samples its publisher flagged as not flown on fresh inputs.
     pub flagged: BTreeMap<String, FlaggedSamples>,
+    /// The files read, in order (one, or the segments a restarted logger wrote).
+    pub segments: Vec<Segment>,
+}
+
+/// One file of a log read in segments.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Segment {
+    pub path: String,
+    /// The first and last plant/truth tick in it.
+    pub ticks: Option<(u64, u64)>,
+    /// Whether its writer finished it.
+    pub complete: bool,
 }
 
 /// Samples of one topic whose status says a watchdog or a check acted.
@@ -245,6 +257,7 @@ impl LogContents {
             complete: false,
             log_time_ns: None,
             flagged: BTreeMap::new(),
+            segments: Vec::new(),
         };
         let data_topics = topology::data_topic_names();
         let mut join = TickJoin::new();
@@ -303,7 +316,71 @@ impl LogContents {
         c.ticks.sort_by_key(|j| j.truth.header.seq);
         c.complete = complete;
         c.metadata = metadata;
+        let ticks = c.truth.keys().next().copied().zip(c.truth.keys().next_back().copied());
+        c.segments = vec![Segment { path: path.display().to_string(), ticks, complete }];
         Ok(c)
+    }
+
+    /// The segments of one run's log read as one: a logger killed mid-flight and
+    /// restarted by the launcher continues into `x.1.mcap`, `x.2.mcap`, …. Every
+    /// segment must be of the same run (the same embedded scenario and tick). The
+    /// whole is `complete` when its last segment is: an earlier one ends where its
+    /// logger died, and the ticks between segments are reported by [`Self::gaps`].
+    pub fn load_segments(paths: &[std::path::PathBuf]) -> Result<LogContents, String> {
+        let (first, rest) = paths.split_first().ok_or("no log given")?;
+        let mut all = LogContents::load(first)?;
+        let run = |c: &LogContents| c.metadata.get("kestrel.run").map(|r| (r.get("config_toml").cloned(), r.get("dt_ns").cloned()));
+        for p in rest {
+            let c = LogContents::load(p)?;
+            if run(&c) != run(&all) {
+                return Err(format!("{}: not a segment of {}: another scenario or tick", p.display(), first.display()));
+            }
+            all.truth.extend(c.truth);
+            all.setpoint.extend(c.setpoint);
+            all.actuator.extend(c.actuator);
+            all.ticks.extend(c.ticks);
+            for (k, v) in c.timing {
+                all.timing.entry(k).or_default().extend(v);
+            }
+            for (k, n) in c.counts {
+                *all.counts.entry(k).or_insert(0) += n;
+            }
+            for (k, f) in c.flagged {
+                let a = all.flagged.entry(k).or_default();
+                a.held += f.held;
+                a.failsafe += f.failsafe;
+                a.rejected_input += f.rejected_input;
+                a.first_tick = match (a.first_tick, f.first_tick) {
+                    (Some(x), Some(y)) => Some(x.min(y)),
+                    (x, y) => x.or(y),
+                };
+            }
+            all.log_time_ns = match (all.log_time_ns, c.log_time_ns) {
+                (Some((a, b)), Some((x, y))) => Some((a.min(x), b.max(y))),
+                (x, y) => x.or(y),
+            };
+            all.complete = c.complete;
+            all.segments.extend(c.segments);
+        }
+        all.ticks.sort_by_key(|j| j.truth.header.seq);
+        all.ticks.dedup_by_key(|j| j.truth.header.seq);
+        Ok(all)
+    }
+
+    /// Runs of plant ticks missing between the first and the last tick of the log,
+    /// as (first missing, last missing): where no logger was recording.
+    pub fn gaps(&self) -> Vec<(u64, u64)> {
+        let mut out = Vec::new();
+        let mut prev: Option<u64> = None;
+        for &k in self.truth.keys() {
+            if let Some(p) = prev {
+                if k > p + 1 {
+                    out.push((p + 1, k - 1));
+                }
+            }
+            prev = Some(k);
+        }
+        out
     }
 }
 

@@ -34,6 +34,10 @@ pub struct ServiceArgs {
     /// Logger only: record every topic to this MCAP file.
     #[arg(long)]
     pub log: Option<PathBuf>,
+    /// Logger only: which segment of the run's log this is (0: the first; the
+    /// launcher restarts a dead logger into segment 1, 2, …).
+    #[arg(long, default_value_t = 0)]
+    pub segment: u32,
 }
 
 pub fn parse_mode(s: &str) -> Result<Mode, String> {

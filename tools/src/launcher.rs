@@ -6,7 +6,7 @@
 //! reaped; and the instance's iceoryx2 resources are cleaned up, including those a
 //! SIGKILLed process of an earlier run left behind.
 
-use crate::summary::{IpcSummary, RunSummary, ServiceFaults};
+use crate::summary::{IpcSummary, LoggerRestart, RunSummary, ServiceFaults};
 use kestrel_common::config::{Config, Mode};
 use kestrel_common::results::ServiceResult;
 use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus};
@@ -136,21 +136,24 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
 
     let mut children: Vec<Running> = Vec::new();
     let mode_s = mode.as_str();
-    for (k, bin) in ServiceKind::ALL.iter().zip(&binaries) {
+    let command = |k: ServiceKind, bin: &Path, segment: u32| -> Command {
         let mut cmd = Command::new(bin);
         cmd.arg("--config")
             .arg(&opts.config)
             .args(["--instance", &instance, "--mode", mode_s, "--duration"])
             .arg(cfg.run.duration_s.to_string())
             .arg("--result")
-            .arg(result_of(*k))
+            .arg(result_of(k))
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::inherit());
         if let (ServiceKind::Logger, Some(l)) = (k, &opts.log) {
-            cmd.arg("--log").arg(l);
+            cmd.arg("--log").arg(segment_path(l, segment)).arg("--segment").arg(segment.to_string());
         }
-        match cmd.spawn() {
+        cmd
+    };
+    for (k, bin) in ServiceKind::ALL.iter().zip(&binaries) {
+        match command(*k, bin, 0).spawn() {
             Ok(child) => children.push(Running { kind: *k, child, exited: None }),
             Err(e) => {
                 stop_all(&control, &mut children);
@@ -160,7 +163,14 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         }
     }
 
-    let outcome = supervise(opts, cfg, &control, &status_subs, &mut children);
+    // A dead logger is started again into the next segment of the log. Its dead
+    // node's ports go first, so no publisher keeps waiting on its full buffer.
+    let logger_bin = binaries[ServiceKind::Logger as usize].clone();
+    let mut respawn_logger = |segment: u32| -> Result<Child, String> {
+        let _ = Bus::cleanup_dead_nodes(&instance);
+        command(ServiceKind::Logger, &logger_bin, segment).spawn().map_err(|e| format!("cannot restart the logger: {e}"))
+    };
+    let outcome = supervise(opts, cfg, &control, &status_subs, &mut children, &mut respawn_logger);
     // Whatever happened, every child is ended by its pid and reaped.
     stop_all(&control, &mut children);
     drop(status_subs);
@@ -170,7 +180,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     // instance alive any more it is ours to remove, so nothing is left behind.
     Bus::remove_stale(&instance);
 
-    let (wall_s, ready_info) = match outcome {
+    let (wall_s, ready_info, restarts) = match outcome {
         Ok(v) => v,
         Err(msg) => {
             let _ = std::fs::remove_dir_all(&results_dir);
@@ -198,7 +208,13 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             m["deadline_misses"] = json!(r.deadline_misses);
         }
     }
-    match (assemble(cfg, &results, wall_s, ready_info), died.is_empty()) {
+    let assembled = assemble(cfg, &results, wall_s, ready_info).map(|mut s| {
+        if !restarts.is_empty() {
+            s.logger_restarts = Some(restarts);
+        }
+        s
+    });
+    match (assembled, died.is_empty()) {
         (Ok(s), true) => Ok(s),
         (Ok(s), false) => Err(UpError::Failed(died.join("; "), Some(Box::new(s)))),
         (Err(e), true) => Err(UpError::Failed(e, None)),
@@ -206,10 +222,28 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     }
 }
 
-fn send_control(control: &kestrel_runtime::ipc::Pub<RunControl>, cmd: RunCommand) {
+fn send_control(control: &kestrel_runtime::ipc::Pub<RunControl>, cmd: RunCommand) -> u64 {
     let t0_mono_ns = if cmd == RunCommand::Start { rt::mono_now_ns() + kestrel_runtime::service::START_LEAD_NS } else { 0 };
+    send_control_at(control, cmd, t0_mono_ns);
+    t0_mono_ns
+}
+
+fn send_control_at(control: &kestrel_runtime::ipc::Pub<RunControl>, cmd: RunCommand, t0_mono_ns: u64) {
     let _ = control.send(RunControl { header: Header::default(), command: cmd as u32, reserved: 0, t0_mono_ns });
 }
+
+/// Segment `n` of a log: the file itself for 0, then `x.1.mcap`, `x.2.mcap`, ….
+pub fn segment_path(log: &Path, n: u32) -> PathBuf {
+    if n == 0 {
+        log.to_path_buf()
+    } else {
+        log.with_extension(format!("{n}.mcap"))
+    }
+}
+
+/// At most this many logger restarts in one run; a logger that keeps dying is a
+/// failure of the run.
+pub const MAX_LOGGER_RESTARTS: u32 = 3;
 
 /// Wait for Ready, start, watch. Returns the run's wall time and, per service, its
 /// status and /proc view at start.
@@ -219,7 +253,8 @@ fn supervise(
     control: &kestrel_runtime::ipc::Pub<RunControl>,
     subs: &[Sub<ServiceStatus>],
     children: &mut [Running],
-) -> Result<(f64, Value), String> {
+    respawn_logger: &mut dyn FnMut(u32) -> Result<Child, String>,
+) -> Result<(f64, Value, Vec<LoggerRestart>), String> {
     let n = ServiceKind::ALL.len();
     let mut last: Vec<Option<ServiceStatus>> = vec![None; n];
     let poll = Duration::from_millis(5);
@@ -272,11 +307,44 @@ fn supervise(
     let ready_info = sched_view(cfg, &last, children);
 
     // 2. Tick 0.
-    send_control(control, RunCommand::Start);
+    let t0_mono_ns = send_control(control, RunCommand::Start);
     let t0 = Instant::now();
 
-    // 3. Until the plant has flown every tick.
+    // 3. Until the plant has flown every tick. The logger is not critical: a dead one
+    // is restarted at once into a new segment, and told the run's start again.
+    let mut restarts: Vec<LoggerRestart> = Vec::new();
+    // A restarted logger joins late: the start is sent again (the same t0; the others
+    // ignore a second one) until its status says it runs.
+    let mut starting_logger: Option<Instant> = None;
     loop {
+        if let Some(sent) = starting_logger {
+            let mut running = false;
+            while let Ok(Some(v)) = subs[ServiceKind::Logger as usize].try_recv() {
+                running |= v.state == ServiceState::Running as u32;
+            }
+            if running {
+                starting_logger = None;
+            } else if sent.elapsed() >= Duration::from_millis(50) {
+                send_control_at(control, RunCommand::Start, t0_mono_ns);
+                starting_logger = Some(Instant::now());
+            }
+        }
+        let logger = &mut children[ServiceKind::Logger as usize];
+        if let Ok(Some(s)) = logger.child.try_wait() {
+            let segment = restarts.len() as u32 + 1;
+            if segment > MAX_LOGGER_RESTARTS {
+                logger.exited = Some(s);
+                return Err(format!("logger {} (pid {}), after {MAX_LOGGER_RESTARTS} restarts", describe(&s), logger.child.id()));
+            }
+            // What the dead one last said must not pass for the new one's status.
+            while let Ok(Some(_)) = subs[ServiceKind::Logger as usize].try_recv() {}
+            logger.child = respawn_logger(segment)?;
+            starting_logger = Some(Instant::now() - Duration::from_secs(1));
+            let why = describe(&s);
+            eprintln!("kestrel up: the logger {why}; restarted into segment {segment}");
+            let log = opts.log.as_ref().map(|l| segment_path(l, segment).display().to_string());
+            restarts.push(LoggerRestart { segment, died: why, at_wall_s: t0.elapsed().as_secs_f64(), log });
+        }
         check_children(children)?;
         let plant = &children[ServiceKind::Plant as usize];
         if plant.exited.is_some() {
@@ -302,7 +370,7 @@ fn supervise(
     if let Some(c) = children.iter().find(|c| c.exited.is_none()) {
         return Err(format!("{} did not stop within 10 s of the stop command", c.kind.name()));
     }
-    Ok((wall_s, ready_info))
+    Ok((wall_s, ready_info, restarts))
 }
 
 /// Per service: the config's request, the service's own report, and /proc.

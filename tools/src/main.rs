@@ -99,8 +99,10 @@ enum Cmd {
     },
     /// The run metrics and state_hash from a log alone (the log embeds its scenario).
     Report {
-        /// An MCAP log written by `kestrel up --log`.
-        log: PathBuf,
+        /// An MCAP log written by `kestrel up --log`; after a logger restart, its
+        /// segments in order (x.mcap x.1.mcap …), read as one.
+        #[arg(required = true, num_args = 1..)]
+        log: Vec<PathBuf>,
         #[arg(long, help = JSON_HELP)]
         json: Option<PathBuf>,
     },
@@ -238,8 +240,8 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Cmd::Report { log, json } => match kestrel_flightlog::LogContents::load(&log) {
-            Ok(c) => report(&log, &c, json.as_deref()),
+        Cmd::Report { log, json } => match kestrel_flightlog::LogContents::load_segments(&log) {
+            Ok(c) => report(&log[0], &c, json.as_deref()),
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::from(2)
@@ -562,6 +564,20 @@ fn report(path: &std::path::Path, c: &kestrel_flightlog::LogContents, json: Opti
         ),
         None => println!("{}: no plant/truth sample in the log", path.display()),
     }
+    if c.segments.len() > 1 {
+        for seg in &c.segments {
+            let span = seg.ticks.map_or("no plant tick".to_string(), |(a, b)| format!("ticks {a}..{b}"));
+            let how = if seg.complete { "complete" } else { "cut short (its logger died)" };
+            println!("  segment {}: {span}, {how}", seg.path);
+        }
+    }
+    for (a, b) in c.gaps() {
+        println!(
+            "  gap: ticks {a}..{b} ({} ticks, {:.3} s) are in no segment: nothing was logged while the logger was down",
+            b - a + 1,
+            (b - a + 1) as f64 * dt
+        );
+    }
     print!("{}", s.human(&c.cfg));
     if let Err(code) = write_json(json, &s) {
         return code;
@@ -595,6 +611,16 @@ fn print_log_line(path: &std::path::Path, summary: &RunSummary) {
     println!("log: {} ({:.1} MB, {messages} messages; open it in Foxglove, or `kestrel report` it)", path.display(), bytes as f64 / 1e6);
     if let Some(e) = summary.log.as_ref().and_then(|l| l.error.as_deref()) {
         println!("log: incomplete: {e}");
+    }
+    // After a logger restart the log is in segments; the figures above are the last one's.
+    let segments: Vec<&str> = summary.logger_restarts.iter().flatten().filter_map(|r| r.log.as_deref()).collect();
+    if !segments.is_empty() {
+        println!(
+            "log: in {} segments (the logger was restarted); read them as one: kestrel report {} {}",
+            segments.len() + 1,
+            path.display(),
+            segments.join(" ")
+        );
     }
 }
 

@@ -41,10 +41,27 @@ pub struct RunSummary {
     /// `kestrel up --log` only: the MCAP file the logger wrote.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub log: Option<kestrel_common::results::LogFileResult>,
+    /// `kestrel up` only: loggers that died and were restarted into a new segment.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub logger_restarts: Option<Vec<LoggerRestart>>,
     /// `kestrel up` only: per service, the scheduling it asked for, what it reported
     /// and what /proc says.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub services: Option<serde_json::Value>,
+}
+
+/// A logger that died mid-run and was started again into the next log segment.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct LoggerRestart {
+    /// The segment it continued into (1 for the first restart).
+    pub segment: u32,
+    /// How the previous one ended.
+    pub died: String,
+    /// Wall seconds after tick 0.
+    pub at_wall_s: f64,
+    /// The segment's file, when the run logs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log: Option<String>,
 }
 
 /// One service's faults in the run JSON.
@@ -113,6 +130,7 @@ impl RunSummary {
             faults: None,
             log_faults: None,
             log: None,
+            logger_restarts: None,
             services: None,
         }
     }
@@ -310,6 +328,14 @@ impl RunSummary {
                     x.held, x.failsafe, x.rejected_input
                 );
             }
+        }
+        for r in self.logger_restarts.iter().flatten() {
+            let into = r.log.as_deref().map_or(String::new(), |l| format!(", logging on into {l}"));
+            let _ = writeln!(
+                s,
+                "supervision: the logger {} {:.2} s into the run; restarted as segment {}{into} (the metrics cover what it saw; `kestrel report` reads the segments together)",
+                r.died, r.at_wall_s, r.segment
+            );
         }
         let _ = writeln!(s, "state_hash {}", self.state_hash);
         s

@@ -491,57 +491,83 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
 }
 
 #[test]
-fn a_sigkilled_logger_leaves_a_readable_log() {
+fn a_sigkilled_logger_is_restarted_into_a_second_segment_and_both_read_as_one_log() {
     let _one = serial();
     let inst = instance("klog");
     let log = tmp("klog").join("killed.mcap");
     // Realtime, so the run lasts long enough to kill the logger mid-way.
-    let cfg = config_with("klog", "case1", &[(CASE1_BOUNDS, "")]);
+    let cfg = config_with("klog", "case1", &[(CASE1_BOUNDS, ""), ("window_start_s = 30.0", "window_start_s = 1.0")]);
+    let json = tmp("klog").join("run.json");
     let mut upc = Command::new(env!("CARGO_BIN_EXE_kestrel"))
         .arg("up")
         .arg(&cfg)
-        .args(["--instance", &inst, "--mode", "realtime", "--duration", "40", "--log"])
+        .args(["--instance", &inst, "--mode", "realtime", "--duration", "8", "--log"])
         .arg(&log)
-        .stdout(Stdio::null())
+        .arg("--json")
+        .arg(&json)
+        .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     let procs = wait_services(&inst);
     std::thread::sleep(Duration::from_secs(3));
     let (_, logger) = procs.iter().find(|(n, _)| n == "kestrel-logger").unwrap();
-    let killed_at = Instant::now();
     unsafe { libc::kill(*logger, libc::SIGKILL) };
-    let ran = killed_at.elapsed();
-    // The launcher ends the run when the logger dies (restarting it is planned: docs/design.md §5).
-    unsafe { libc::kill(upc.id() as i32, libc::SIGTERM) };
-    let _ = wait_exit(&mut upc, Duration::from_secs(30));
-    let c = kestrel_flightlog::LogContents::load(&log).expect("the killed log opens");
-    assert!(!c.complete);
-    // A reader we did not write: the Python MCAP stream reader reads every message up to
-    // the cut (a torn chunk, length 2^64−1, would stop it with RecordLengthLimitExceeded).
+    // The flight goes on; the launcher restarts the logger into killed.1.mcap.
+    let (code, text) = wait_exit(&mut upc, Duration::from_secs(40));
+    assert_eq!(code, Some(0), "a logger's death does not end the flight: {text}");
+    assert!(text.contains("restarted into segment 1"), "{text}");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let restarts = v["logger_restarts"].as_array().expect("the restart is in the run object");
+    assert_eq!(restarts.len(), 1, "{restarts:?}");
+    assert!(restarts[0]["died"].as_str().unwrap().contains("signal 9"), "{restarts:?}");
+    let second = tmp("klog").join("killed.1.mcap");
+    assert_eq!(restarts[0]["log"].as_str().unwrap(), second.display().to_string());
+
+    let first = kestrel_flightlog::LogContents::load(&log).expect("the killed segment opens");
+    assert!(!first.complete, "the first segment ends where its logger died");
+    let next = kestrel_flightlog::LogContents::load(&second).expect("the second segment opens");
+    assert!(next.complete);
+    // Restarted within a second of the kill: its first tick is due less than 1 s
+    // after the launcher saw the death.
+    let died_s = restarts[0]["at_wall_s"].as_f64().unwrap();
+    let first_tick_s = *next.truth.keys().next().unwrap() as f64 * 0.002;
+    println!("logger died {died_s:.3} s into the run; its successor logged from t = {first_tick_s:.3} s");
+    assert!(first_tick_s - died_s < 1.0, "restarted {:.3} s after", first_tick_s - died_s);
+
+    // A reader we did not write: the Python MCAP stream reader reads both segments
+    // (the first up to its cut, where a torn chunk of length 2^64−1 would stop it
+    // with RecordLengthLimitExceeded).
     const PY: &str = "import sys\nfrom mcap.stream_reader import StreamReader\nfrom mcap.records import Message\nn = 0\nerr = 'none'\ntry:\n    for r in StreamReader(open(sys.argv[1], 'rb')).records:\n        n += isinstance(r, Message)\nexcept Exception as e:\n    err = type(e).__name__\nprint(n, err)\n";
     match Command::new("python3").args(["-c", "import mcap"]).status() {
         Ok(s) if s.success() => {
-            let out = Command::new("python3").args(["-c", PY]).arg(&log).output().unwrap();
-            let text = String::from_utf8_lossy(&out.stdout).to_string();
-            println!("python mcap stream reader: {text}");
-            let mut it = text.split_whitespace();
-            let n: u64 = it.next().and_then(|x| x.parse().ok()).unwrap_or(0);
-            let err = it.next().unwrap_or("");
-            assert!(n >= 5_000, "the Python reader read {n} messages");
-            assert!(err == "EndOfFile" || err == "none", "the Python reader stopped with {err}");
+            for seg in [&log, &second] {
+                let out = Command::new("python3").args(["-c", PY]).arg(seg).output().unwrap();
+                let text = String::from_utf8_lossy(&out.stdout).to_string();
+                println!("python mcap stream reader on {}: {text}", seg.display());
+                let mut it = text.split_whitespace();
+                let n: u64 = it.next().and_then(|x| x.parse().ok()).unwrap_or(0);
+                let err = it.next().unwrap_or("");
+                assert!(n >= 5_000, "the Python reader read {n} messages of {}", seg.display());
+                assert!(err == "EndOfFile" || err == "none", "the Python reader stopped with {err}");
+            }
         }
         _ => println!("skipped the Python MCAP check: python3 with `mcap` is not installed (scripts/install-deps.sh installs it)"),
     }
-    // `kestrel report` reads what it can of a cut log, and says so by its exit code.
+    // `kestrel report` reads the two as one log, names the gap between them, and
+    // (the last segment being whole) passes.
+    let rep = Command::new(env!("CARGO_BIN_EXE_kestrel")).arg("report").arg(&log).arg(&second).output().unwrap();
+    let out = String::from_utf8_lossy(&rep.stdout);
+    assert_eq!(rep.status.code(), Some(0), "{out}{}", String::from_utf8_lossy(&rep.stderr));
+    assert!(out.contains("cut short (its logger died)") && out.contains("gap: ticks"), "{out}");
+    let both = kestrel_flightlog::LogContents::load_segments(&[log.clone(), second.clone()]).unwrap();
+    assert_eq!(both.truth.len(), first.truth.len() + next.truth.len());
+    let gap: u64 = both.gaps().iter().map(|(a, b)| b - a + 1).sum();
+    assert_eq!(both.truth.len() as u64 + gap, 4000, "every tick is in a segment or in the gap");
+    assert!(gap < 1000, "at most 2 s unlogged (the unflushed second and the restart): {gap} ticks");
+    // Alone, the cut first segment is an incomplete log: exit 1.
     let rep = Command::new(env!("CARGO_BIN_EXE_kestrel")).arg("report").arg(&log).output().unwrap();
-    let rep_err = String::from_utf8_lossy(&rep.stderr);
-    assert_eq!(rep.status.code(), Some(1), "{rep_err}");
-    assert!(rep_err.contains("log incomplete"), "{rep_err}");
-    // About 3.5 s of flight were logged; at most about a second may be missing.
-    let ticks = c.truth.len() as f64;
-    println!("{ticks} ticks readable after the kill ({ran:?} after it)");
-    assert!(ticks >= 500.0 * 2.0, "only {ticks} ticks readable");
+    assert_eq!(rep.status.code(), Some(1));
     let _ = std::fs::remove_dir_all(tmp("klog"));
     assert_clean(&inst);
 }

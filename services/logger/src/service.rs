@@ -92,6 +92,10 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         Some(path) => {
             let mut l = McapRecorder::create(&path).map_err(|e| Interrupt::Service(Box::new(e)))?;
             l.metadata("kestrel.run", run_metadata(rt)).map_err(|e| Interrupt::Service(Box::new(e)))?;
+            // Which part of the run this file holds: a logger restarted mid-flight
+            // continues into segment 1, 2, … (`kestrel report` reads them together).
+            let seg = BTreeMap::from([("index".to_string(), rt.args.segment.to_string())]);
+            l.metadata("kestrel.segment", seg).map_err(|e| Interrupt::Service(Box::new(e)))?;
             Some((l, path.display().to_string()))
         }
         None => None,
