@@ -606,9 +606,11 @@ fn report(path: &std::path::Path, c: &kestrel_flightlog::LogContents, json: Opti
 
 /// Where `--log` wrote, how big it is, and whether it is whole.
 fn print_log_line(path: &std::path::Path, summary: &RunSummary) {
-    let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    // The file the last logger wrote (a segment, after a restart) and its figures.
+    let written = summary.log.as_ref().map_or(path.to_path_buf(), |l| PathBuf::from(&l.path));
+    let bytes = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
     let messages = summary.log.as_ref().map_or(0, |l| l.messages);
-    println!("log: {} ({:.1} MB, {messages} messages; open it in Foxglove, or `kestrel report` it)", path.display(), bytes as f64 / 1e6);
+    println!("log: {} ({:.1} MB, {messages} messages; open it in Foxglove, or `kestrel report` it)", written.display(), bytes as f64 / 1e6);
     if let Some(e) = summary.log.as_ref().and_then(|l| l.error.as_deref()) {
         println!("log: incomplete: {e}");
     }
