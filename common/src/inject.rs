@@ -18,19 +18,19 @@ impl<T: Corrupt + Stamped + Copy> Injector<T> {
     /// The faults of `cfg` on `topic` (none: `apply` passes every sample through).
     pub fn new(cfg: &Config, topic: &str) -> Self {
         Self {
-            faults: cfg.fault.iter().filter(|f| f.topic == topic).cloned().collect(),
+            faults: cfg.fault.iter().filter(|f| f.topic.as_deref() == Some(topic)).cloned().collect(),
             dt_s: cfg.run.dt_s,
             last: None,
             injected: 0,
         }
     }
 
-    /// What to send instead of `s`.
-    pub fn apply(&mut self, s: T) -> T {
+    /// What to send instead of `s`: None, send nothing.
+    pub fn apply(&mut self, s: T) -> Option<T> {
         let seq = s.header().seq;
         let Some(kind) = self.faults.iter().find(|f| f.active_at(seq, self.dt_s)).map(|f| f.kind) else {
             self.last = Some(s);
-            return s;
+            return Some(s);
         };
         self.injected += 1;
         let mut out = s;
@@ -43,8 +43,11 @@ impl<T: Corrupt + Stamped + Copy> Injector<T> {
                     out = l;
                 }
             }
+            FaultKind::Drop => return None,
+            // Process faults are the launcher's; no publisher sees them (not on a topic).
+            FaultKind::Kill | FaultKind::Pause => {}
         }
-        out
+        Some(out)
     }
 }
 
@@ -68,22 +71,31 @@ mod tests {
     fn faults_hit_only_their_ticks_and_topic() {
         let c = cfg("nan");
         let mut i = Injector::<ImuSample>::new(&c, "imu/sample");
-        assert_eq!(i.apply(imu(499)), imu(499), "before");
-        assert!(i.apply(imu(500)).eta_rad.iter().all(|x| x.is_nan()), "t = 1.0 s");
-        assert!(i.apply(imu(501)).eta_rad[2].is_nan());
-        assert_eq!(i.apply(imu(502)), imu(502), "after 4 ms");
+        assert_eq!(i.apply(imu(499)), Some(imu(499)), "before");
+        assert!(i.apply(imu(500)).unwrap().eta_rad.iter().all(|x| x.is_nan()), "t = 1.0 s");
+        assert!(i.apply(imu(501)).unwrap().eta_rad[2].is_nan());
+        assert_eq!(i.apply(imu(502)), Some(imu(502)), "after 4 ms");
         assert_eq!(i.injected, 2);
         let mut other = Injector::<ImuSample>::new(&c, "rig/state");
-        assert_eq!(other.apply(imu(500)), imu(500), "another topic");
+        assert_eq!(other.apply(imu(500)), Some(imu(500)), "another topic");
     }
 
     #[test]
     fn stale_sends_the_last_good_sample_again() {
         let mut i = Injector::<ImuSample>::new(&cfg("stale"), "imu/sample");
         i.apply(imu(499));
-        assert_eq!(i.apply(imu(500)).header.seq, 499);
-        assert_eq!(i.apply(imu(501)).header.seq, 499);
+        assert_eq!(i.apply(imu(500)).unwrap().header.seq, 499);
+        assert_eq!(i.apply(imu(501)).unwrap().header.seq, 499);
         let mut r = Injector::<ImuSample>::new(&cfg("range"), "imu/sample");
-        assert_eq!(r.apply(imu(500)).eta_rad, [1e6; 3]);
+        assert_eq!(r.apply(imu(500)).unwrap().eta_rad, [1e6; 3]);
+    }
+
+    #[test]
+    fn drop_sends_nothing_for_its_ticks() {
+        let mut i = Injector::<ImuSample>::new(&cfg("drop"), "imu/sample");
+        assert_eq!(i.apply(imu(499)), Some(imu(499)));
+        assert_eq!(i.apply(imu(500)), None);
+        assert_eq!(i.apply(imu(501)), None);
+        assert_eq!(i.apply(imu(502)), Some(imu(502)));
     }
 }

@@ -180,7 +180,10 @@ fn serve<T: Task>(
                     if std::mem::take(&mut rejected) {
                         *o.status_mut() |= status::REJECTED_INPUT;
                     }
-                    rt.publish_output(out, inject.apply(o), intended, wake, c0)?;
+                    // A `drop` fault sends nothing: the tick goes by unpublished.
+                    if let Some(o) = inject.apply(o) {
+                        rt.publish_output(out, o, intended, wake, c0)?;
+                    }
                     intended = 0;
                 }
             }
@@ -195,7 +198,9 @@ fn serve<T: Task>(
                     if std::mem::take(&mut rejected) {
                         *o.status_mut() |= status::REJECTED_INPUT;
                     }
-                    rt.publish_output(out, inject.apply(o), t, wake, now)?;
+                    if let Some(o) = inject.apply(o) {
+                        rt.publish_output(out, o, t, wake, now)?;
+                    }
                 }
             }
         }

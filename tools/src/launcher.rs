@@ -7,7 +7,7 @@
 //! SIGKILLed process of an earlier run left behind.
 
 use crate::summary::{IpcSummary, LoggerRestart, RunSummary, ServiceFaults};
-use kestrel_common::config::{Config, Mode};
+use kestrel_common::config::{Config, FaultKind, Mode};
 use kestrel_common::results::ServiceResult;
 use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus};
 use kestrel_common::topology;
@@ -73,6 +73,18 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         return Err(UpError::Input(format!("argument `--instance {instance}`: use 1..32 of [A-Za-z0-9-]")));
     }
     let mode = cfg.run.mode;
+    // `drop`, `kill` and `pause` act on the wall clock; a lockstep chain would only
+    // wait for what they take away.
+    if mode == Mode::Lockstep {
+        if let Some((i, f)) = cfg.fault.iter().enumerate().find(|(_, f)| f.kind.realtime_only()) {
+            let e = kestrel_common::config::ConfigError::at_field(
+                &opts.config,
+                &format!("fault[{i}].kind"),
+                format!("`{}` faults are realtime only (run with --mode realtime)", f.kind.as_str()),
+            );
+            return Err(UpError::Input(e.to_string()));
+        }
+    }
     if let Some(l) = &opts.log {
         let dir = l.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
         if !dir.is_dir() {
@@ -241,6 +253,47 @@ pub fn segment_path(log: &Path, n: u32) -> PathBuf {
     }
 }
 
+/// The scenario's `kill` and `pause` faults, carried out on the wall clock from
+/// tick 0 (realtime runs only; `up` refuses them in lockstep).
+struct ProcessFaults {
+    /// (start s, end s, kind, service); started / ended flags.
+    faults: Vec<(f64, f64, FaultKind, ServiceKind, bool, bool)>,
+}
+
+impl ProcessFaults {
+    fn new(cfg: &Config) -> Self {
+        let faults = cfg
+            .fault
+            .iter()
+            .filter(|f| f.kind.on_process())
+            .filter_map(|f| {
+                let k = ServiceKind::ALL.into_iter().find(|k| Some(k.name()) == f.service.as_deref())?;
+                Some((f.at_s, f.at_s + f.duration_s, f.kind, k, false, false))
+            })
+            .collect();
+        Self { faults }
+    }
+
+    fn carry_out(&mut self, now_s: f64, children: &mut [Running]) {
+        for (start, end, kind, k, started, ended) in self.faults.iter_mut() {
+            let pid = children[*k as usize].child.id() as i32;
+            let signal = |sig: i32| {
+                // SAFETY: signalling our own child by pid.
+                unsafe { libc::kill(pid, sig) };
+            };
+            if !*started && now_s >= *start {
+                *started = true;
+                eprintln!("kestrel up: fault: {} of {} at {now_s:.3} s", kind.as_str(), k.name());
+                signal(if *kind == FaultKind::Kill { libc::SIGKILL } else { libc::SIGSTOP });
+            }
+            if *kind == FaultKind::Pause && *started && !*ended && now_s >= *end {
+                *ended = true;
+                signal(libc::SIGCONT);
+            }
+        }
+    }
+}
+
 /// At most this many logger restarts in one run; a logger that keeps dying is a
 /// failure of the run.
 pub const MAX_LOGGER_RESTARTS: u32 = 3;
@@ -316,7 +369,9 @@ fn supervise(
     // A restarted logger joins late: the start is sent again (the same t0; the others
     // ignore a second one) until its status says it runs.
     let mut starting_logger: Option<Instant> = None;
+    let mut process_faults = ProcessFaults::new(cfg);
     loop {
+        process_faults.carry_out(t0.elapsed().as_secs_f64(), children);
         if let Some(sent) = starting_logger {
             let mut running = false;
             while let Ok(Some(v)) = subs[ServiceKind::Logger as usize].try_recv() {
@@ -415,8 +470,10 @@ fn stop_all(control: &kestrel_runtime::ipc::Pub<RunControl>, children: &mut [Run
             c.exited = Some(s);
             continue;
         }
-        // SAFETY: signalling our own child by pid.
+        // SAFETY: signalling our own child by pid. SIGCONT first: a service a
+        // `pause` fault (or anyone) stopped must run to act on the SIGTERM.
         unsafe {
+            libc::kill(c.child.id() as i32, libc::SIGCONT);
             libc::kill(c.child.id() as i32, libc::SIGTERM);
         }
     }

@@ -276,7 +276,7 @@ where
                 self.task.on_rejected(port, gate.stands_for(h.seq, r), 0)
             }
         };
-        o.map(|mut o| {
+        o.and_then(|mut o| {
             if std::mem::take(&mut self.rejected) {
                 *kestrel_common::samples::HasStatus::status_mut(&mut o) |= status::REJECTED_INPUT;
             }

@@ -51,9 +51,14 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         if hold.cut() {
             out.truth.status |= status::FAILSAFE;
         }
-        let t_pub = rig.send(inject_rig.apply(out.rig))?;
-        nav.send(inject_nav.apply(out.nav))?;
-        truth.send(out.truth)?;
+        // A `drop` fault sends nothing on its topic; the truth (not an input of the
+        // chain) always goes out, and its publish time stands for the tick's.
+        let t_rig = inject_rig.apply(out.rig).map(|s| rig.send(s)).transpose()?;
+        if let Some(n) = inject_nav.apply(out.nav) {
+            nav.send(n)?;
+        }
+        let t_truth = truth.send(out.truth)?;
+        let t_pub = t_rig.unwrap_or(t_truth);
 
         hold.begin(k);
         let (mut status, mut e2e_ns) = (0, 0);
