@@ -261,6 +261,12 @@ pub struct ServiceStatus {
     pub cycles: u64,
     pub deadline_misses: u64,
     pub samples_lost: u64,
+    /// The watchdogs so far (`FaultCounts`): ticks flown on held inputs, failsafe
+    /// entries, ticks in failsafe; and input samples rejected, every topic together.
+    pub held_ticks: u64,
+    pub failsafe_entries: u64,
+    pub failsafe_ticks: u64,
+    pub rejected_inputs: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -370,7 +376,8 @@ log_sample!(TimingSample, "TimingSample", concat!(
 log_sample!(ServiceStatus, "ServiceStatus", concat!(
     "kestrel_msgs/Header header\nuint32 service_id\nuint32 state\nuint32 policy\nuint32 priority\n",
     "uint32 cpu\nuint32 memory_locked\nuint32 sched_problems\nuint32 tid\n",
-    "uint64 cycles\nuint64 deadline_misses\nuint64 samples_lost\n"));
+    "uint64 cycles\nuint64 deadline_misses\nuint64 samples_lost\n",
+    "uint64 held_ticks\nuint64 failsafe_entries\nuint64 failsafe_ticks\nuint64 rejected_inputs\n"));
 log_sample!(RunControl, "RunControl", concat!(
     "kestrel_msgs/Header header\nuint32 command\nuint32 reserved\nuint64 t0_mono_ns\n"));
 
@@ -500,7 +507,7 @@ mod tests {
         assert_eq!(size_of::<ActuatorCommand>(), 32 + (1 + 3 + 4 + 4 + 3 + 3) * 8);
         assert_eq!(align_of::<ActuatorCommand>(), 8);
         assert_eq!(size_of::<TimingSample>(), 32 + 5 * 8);
-        assert_eq!(size_of::<ServiceStatus>(), 24 + 8 * 4 + 3 * 8);
+        assert_eq!(size_of::<ServiceStatus>(), 24 + 8 * 4 + 7 * 8);
         assert_eq!(size_of::<RunControl>(), 32 + 8);
     }
 

@@ -118,6 +118,9 @@ pub struct ServiceRuntime {
     rejected_inputs: std::collections::BTreeMap<String, u64>,
     /// What the service's watchdogs did (set at the end of its loop).
     pub faults: FaultCounts,
+    /// Inputs rejected so far by the ports of a running loop (the status reports it
+    /// live; the per-topic counts come at the end).
+    pub live_rejected: u64,
 }
 
 impl ServiceRuntime {
@@ -176,6 +179,7 @@ impl ServiceRuntime {
             logger_result: None,
             rejected_inputs: Default::default(),
             faults: FaultCounts::default(),
+            live_rejected: 0,
         };
         if !me.sched.problems.is_empty() && me.cfg.sched.require_rt {
             eprintln!("{name}: error: sched.require_rt = true and the OS refused a setting");
@@ -224,6 +228,10 @@ impl ServiceRuntime {
             cycles: self.cycles,
             deadline_misses: self.deadline_misses,
             samples_lost: self.samples_lost,
+            held_ticks: self.faults.held_ticks,
+            failsafe_entries: self.faults.failsafe_entries,
+            failsafe_ticks: self.faults.failsafe_ticks,
+            rejected_inputs: self.live_rejected + self.rejected_inputs.values().sum::<u64>(),
         };
         if let Ok(t) = self.status.send(st) {
             self.last_status_ns = t;

@@ -139,6 +139,7 @@ pub fn run_task<T: Task>(rt: &mut ServiceRuntime, mut task: T) -> Result<(), Int
     for p in &ports {
         rt.note_rejected(p.topic(), p.rejected());
     }
+    rt.live_rejected = 0;
     rt.faults = task.faults();
     r
 }
@@ -204,6 +205,9 @@ fn serve<T: Task>(
                 }
             }
         }
+        // The watchdogs' counts so far, for the status `kestrel topics` shows.
+        rt.faults = task.faults();
+        rt.live_rejected = ports.iter().map(|p| p.rejected()).sum();
         rt.tick_status(wake);
         rt.check_stop()?;
     }

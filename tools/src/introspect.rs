@@ -246,3 +246,61 @@ pub fn tick_period_ns(timing: &std::collections::HashMap<String, Vec<TimingSampl
     let p = timing.get(topology::timing(ServiceKind::Plant).name)?;
     p.windows(2).filter_map(|w| w[1].header.stamp_ns.checked_sub(w[0].header.stamp_ns)).filter(|d| *d > 0).min()
 }
+
+/// Each service's newest status over `window` (they publish about once a second):
+/// its state and what its watchdogs and input checks did so far.
+pub fn service_statuses(instance: &str, window: Duration) -> Result<Vec<(ServiceKind, Option<ServiceStatus>)>, CliError> {
+    let bus = Bus::open(instance, "kestrel-status", Mode::Lockstep)?;
+    let mut subs = Vec::new();
+    for k in ServiceKind::ALL {
+        let (sub, _) = bus.observer(topology::status(k))?;
+        subs.push((k, sub, None));
+    }
+    let t0 = Instant::now();
+    while t0.elapsed() < window {
+        for (_, sub, last) in subs.iter_mut() {
+            while let Some(s) = sub.try_recv()? {
+                *last = Some(s);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(subs.into_iter().map(|(k, _, s)| (k, s)).collect())
+}
+
+/// The services table `kestrel topics` prints under the topics: state, deadline
+/// misses and the watchdogs' faults block, live.
+pub fn human_services(st: &[(ServiceKind, Option<ServiceStatus>)]) -> String {
+    let mut s = format!(
+        "{:<10}{:>9}{:>10}{:>10}{:>9}{:>10}{:>11}{:>10}\n",
+        "service", "state", "cycles", "misses", "held", "failsafe", "fs ticks", "rejected"
+    );
+    for (k, v) in st {
+        match v {
+            Some(v) => {
+                let state = match v.state {
+                    0 => "starting",
+                    1 => "ready",
+                    2 if v.failsafe_ticks > 0 && v.failsafe_entries > 0 => "running*",
+                    2 => "running",
+                    3 => "done",
+                    _ => "failed",
+                };
+                s += &format!(
+                    "{:<10}{:>9}{:>10}{:>10}{:>9}{:>10}{:>11}{:>10}\n",
+                    k.name(),
+                    state,
+                    v.cycles,
+                    v.deadline_misses,
+                    v.held_ticks,
+                    v.failsafe_entries,
+                    v.failsafe_ticks,
+                    v.rejected_inputs
+                );
+            }
+            None => s += &format!("{:<10}{:>9}\n", k.name(), "silent"),
+        }
+    }
+    s += "(running*: has been in a failsafe; held/failsafe/fs ticks are its watchdogs' counts, rejected its input checks')\n";
+    s
+}

@@ -313,11 +313,17 @@ fn main() -> ExitCode {
             ExitCode::from(kestrel_doctor::exit_code(&results) as u8)
         }
         Cmd::Topics { instance, window } => {
-            let r = kestrel_tools::introspect::pick_instance(instance)
-                .and_then(|i| kestrel_tools::introspect::topics(&i, std::time::Duration::from_secs_f64(window.max(0.05))));
+            let r = kestrel_tools::introspect::pick_instance(instance).and_then(|i| {
+                kestrel_tools::introspect::topics(&i, std::time::Duration::from_secs_f64(window.max(0.05))).map(|t| (i, t))
+            });
             match r {
-                Ok(t) => {
+                Ok((inst, t)) => {
                     print!("{}", kestrel_tools::introspect::human_topics(&t));
+                    // The services' own account, live: state and the faults block.
+                    if let Ok(st) = kestrel_tools::introspect::service_statuses(&inst, std::time::Duration::from_millis(1100)) {
+                        println!();
+                        print!("{}", kestrel_tools::introspect::human_services(&st));
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e) => {

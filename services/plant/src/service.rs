@@ -102,9 +102,12 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
             e2e_ns,
             ..Default::default()
         });
+        rt.faults = FaultCounts { held_ticks, failsafe_entries: hold.cuts(), failsafe_ticks: ticks_cut, first_fault_tick };
+        rt.live_rejected = gate.rejected;
         rt.tick_status(c1);
     }
     rt.steady_allocs.freeze(rt.cycles);
+    rt.live_rejected = 0;
     rt.note_rejected(topology::ACTUATOR.name, gate.rejected);
     rt.set_plant_result(PlantResult {
         state_hash: plant.state_hash(),
