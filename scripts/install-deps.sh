@@ -20,4 +20,8 @@ fi
 if ! python3 -c "import mcap, zstandard" >/dev/null 2>&1; then
   python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "mcap==1.6.0" "zstandard>=0.22"
 fi
+# PyYAML: the test that the example CI workflow (deploy/ci) is valid YAML.
+if ! python3 -c "import yaml" >/dev/null 2>&1; then
+  python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "pyyaml>=6"
+fi
 echo "install-deps: ok"

@@ -10,6 +10,7 @@ pub mod launcher;
 pub mod report;
 pub mod plot;
 pub mod replay;
+pub mod junit;
 
 /// A tool's failure, with the exit code it means.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -27,6 +27,7 @@ const CONFIG_HELP: &str = "Scenario config (TOML), e.g. config/case1.toml; docs/
 const DURATION_HELP: &str =
     "Simulated seconds [default: the config's run.duration_s]; must exceed its run.window_start_s";
 const JSON_HELP: &str = "Write the run object (docs/design.md §4) to this file";
+const JUNIT_HELP: &str = "Write a JUnit XML report (one testcase per bound; for `up` also deadline misses, samples lost and faults) for CI";
 const INSTANCE_HELP: &str = "Topology instance name (1..32 of A-Z a-z 0-9 -) [default: the one running]";
 
 #[derive(Subcommand)]
@@ -52,6 +53,8 @@ enum Cmd {
         duration: Option<f64>,
         #[arg(long, help = JSON_HELP)]
         json: Option<PathBuf>,
+        #[arg(long, help = JUNIT_HELP)]
+        junit: Option<PathBuf>,
     },
     /// Fly a scenario as five processes over iceoryx2 (plant, rig, position,
     /// attitude, logger), supervised.
@@ -74,6 +77,8 @@ enum Cmd {
         /// one machine apart [default: k<pid>, printed at start].
         #[arg(long)]
         instance: Option<String>,
+        #[arg(long, help = JUNIT_HELP)]
+        junit: Option<PathBuf>,
     },
     /// Measure side by side: the lockstep topology against `kestrel sim`, and the
     /// realtime state→actuator latency against a raw iceoryx2 ping-pong.
@@ -208,8 +213,8 @@ enum Cmd {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
-        Cmd::Sim { config, duration, json } => sim(&config, duration, json.as_deref()),
-        Cmd::Up { config, mode, duration, json, log, instance } => up(config, mode, duration, json, log, instance),
+        Cmd::Sim { config, duration, json, junit } => sim(&config, duration, json.as_deref(), junit.as_deref()),
+        Cmd::Up { config, mode, duration, json, log, instance, junit } => up(config, mode, duration, json, log, instance, junit),
         Cmd::Bench { config, lockstep_s, realtime_s, json, against, runs } => {
             let cfg = match load(&config, None) {
                 Ok(c) => c,
@@ -639,6 +644,7 @@ fn up(
     json: Option<PathBuf>,
     log: Option<PathBuf>,
     instance: Option<String>,
+    junit: Option<PathBuf>,
 ) -> ExitCode {
     let mut cfg = match load(&config, duration) {
         Ok(c) => c,
@@ -647,9 +653,13 @@ fn up(
     if let Some(m) = mode {
         cfg.run.mode = m;
     }
-    if let Err(code) = check_writable("--json", json.as_deref()).and_then(|_| check_writable("--log", log.as_deref())) {
+    if let Err(code) = check_writable("--json", json.as_deref())
+        .and_then(|_| check_writable("--log", log.as_deref()))
+        .and_then(|_| check_writable("--junit", junit.as_deref()))
+    {
         return code;
     }
+    let suite = format!("kestrel up {}", cfg.scenario);
     let opts = UpOptions { config, mode, duration, instance, log, ready_timeout: std::time::Duration::from_secs(20) };
     match launcher::up(&opts, &cfg) {
         Ok(summary) => {
@@ -658,6 +668,9 @@ fn up(
                 print_log_line(l, &summary);
             }
             if let Err(c) = write_json(json.as_deref(), &summary) {
+                return c;
+            }
+            if let Err(c) = write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_xml(&suite, &cfg, &summary)) {
                 return c;
             }
             verdict(&cfg, &summary)
@@ -671,8 +684,12 @@ fn up(
                 Some(s) => {
                     print!("{}", s.human(&cfg));
                     let _ = write_json(json.as_deref(), &s);
+                    let _ = write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_xml(&suite, &cfg, &s));
                 }
-                None => write_failure_json(json.as_deref(), &cfg, &msg),
+                None => {
+                    write_failure_json(json.as_deref(), &cfg, &msg);
+                    let _ = write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_failed(&suite, &cfg, &msg));
+                }
             }
             eprintln!("run failed: {msg}");
             ExitCode::from(1)
@@ -680,12 +697,12 @@ fn up(
     }
 }
 
-fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::Path>) -> ExitCode {
+fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::Path>, junit: Option<&std::path::Path>) -> ExitCode {
     let cfg = match load(path, duration) {
         Ok(c) => c,
         Err(code) => return code,
     };
-    if let Err(code) = check_writable("--json", json) {
+    if let Err(code) = check_writable("--json", json).and_then(|_| check_writable("--junit", junit)) {
         return code;
     }
     if !cfg.fault.is_empty() {
@@ -696,5 +713,18 @@ fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::P
     if let Err(c) = write_json(json, &summary) {
         return c;
     }
+    let suite = format!("kestrel sim {}", cfg.scenario);
+    if let Err(c) = write_text("--junit", junit, &kestrel_tools::junit::junit_xml(&suite, &cfg, &summary)) {
+        return c;
+    }
     verdict(&cfg, &summary)
+}
+
+/// Write a report file named on the command line (checked writable before the run).
+fn write_text(flag: &str, path: Option<&std::path::Path>, text: &str) -> Result<(), ExitCode> {
+    let Some(p) = path else { return Ok(()) };
+    std::fs::write(p, text).map_err(|e| {
+        eprintln!("error: {flag} {}: {e}", p.display());
+        ExitCode::from(1)
+    })
 }
