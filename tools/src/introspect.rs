@@ -180,19 +180,97 @@ fn watch(bus: &Bus, topic: &str, window: Duration, print_hz: Option<f64>) -> Res
     w.out.unwrap_or_else(|| Err(unknown_topic(topic)))
 }
 
-/// Every topic of the instance, with its rate over `window`.
+/// One topic observed while others are: drained in turn within one window.
+trait Observed {
+    fn drain(&mut self) -> Result<(), CliError>;
+    fn stats(&self) -> TopicStats;
+}
+
+struct Observer<T: Sample> {
+    topic: Topic<T>,
+    sub: kestrel_runtime::ipc::Sub<T>,
+    publishers: usize,
+    count: u64,
+    first_ns: Option<u64>,
+    last_ns: u64,
+    last_seq: Option<u64>,
+}
+
+impl<T: Sample> Observed for Observer<T> {
+    fn drain(&mut self) -> Result<(), CliError> {
+        while let Some(s) = self.sub.try_recv()? {
+            let t = s.header().pub_mono_ns;
+            self.first_ns.get_or_insert(t);
+            self.last_ns = t;
+            self.count += 1;
+            self.last_seq = Some(s.header().seq);
+        }
+        Ok(())
+    }
+    fn stats(&self) -> TopicStats {
+        let span_s = self.first_ns.map_or(0.0, |f| (self.last_ns.saturating_sub(f)) as f64 * 1e-9);
+        TopicStats {
+            topic: self.topic.name.to_string(),
+            type_name: topology::type_name(T::SCHEMA_NAME),
+            publishers: self.publishers,
+            count: self.count,
+            rate_hz: if self.count > 1 && span_s > 0.0 { (self.count - 1) as f64 / span_s } else { 0.0 },
+            last_seq: self.last_seq,
+            last: None,
+        }
+    }
+}
+
+/// Subscribes to each named topic, whatever its type.
+struct Subscribe<'a> {
+    bus: &'a Bus,
+    out: Vec<Box<dyn Observed>>,
+    error: Option<CliError>,
+}
+
+impl TopicVisitor for Subscribe<'_> {
+    fn visit<T: Sample>(&mut self, topic: Topic<T>) {
+        match self.bus.observer(topic) {
+            Ok((sub, publishers)) => self.out.push(Box::new(Observer {
+                topic,
+                sub,
+                publishers,
+                count: 0,
+                first_ns: None,
+                last_ns: 0,
+                last_seq: None,
+            })),
+            Err(e) => self.error = self.error.take().or(Some(e.into())),
+        }
+    }
+}
+
+/// Every topic of the instance, with its rate, all measured in the same window (so
+/// their "last seq" columns are from the same moment).
 pub fn topics(instance: &str, window: Duration) -> Result<Vec<TopicStats>, CliError> {
     let names = Bus::list_topics(instance)?;
     if names.is_empty() {
         return Err(CliError::Failed(format!("instance `{instance}` has no topics")));
     }
     let bus = Bus::open(instance, "kestrel-topics", Mode::Lockstep)?;
-    let mut out = Vec::new();
+    let mut subscribe = Subscribe { bus: &bus, out: Vec::new(), error: None };
     // Only the table's topics: anything else (a bench's ping-pong) has no known type.
     for n in names.iter().filter(|n| topology::topic_infos().iter().any(|t| t.name == n.as_str())) {
-        out.push(watch(&bus, n, window, None)?);
+        topology::visit_named(n, &mut subscribe);
     }
-    Ok(out)
+    if let Some(e) = subscribe.error {
+        return Err(e);
+    }
+    let mut observed = subscribe.out;
+    let t0 = Instant::now();
+    while t0.elapsed() < window {
+        for o in observed.iter_mut() {
+            o.drain()?;
+        }
+        // A tool, not a loop under a deadline: a short sleep between drains is fine.
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(observed.iter().map(|o| o.stats()).collect())
 }
 
 pub fn human_topics(stats: &[TopicStats]) -> String {

@@ -323,11 +323,12 @@ fn main() -> ExitCode {
             });
             match r {
                 Ok((inst, t)) => {
-                    print!("{}", kestrel_tools::introspect::human_topics(&t));
+                    use std::io::Write;
+                    // A closed pipe (`| head`) just ends the output.
+                    let _ = write!(std::io::stdout(), "{}", kestrel_tools::introspect::human_topics(&t));
                     // The services' own account, live: state and the faults block.
                     if let Ok(st) = kestrel_tools::introspect::service_statuses(&inst, std::time::Duration::from_millis(1100)) {
-                        println!();
-                        print!("{}", kestrel_tools::introspect::human_services(&st));
+                        let _ = write!(std::io::stdout(), "\n{}", kestrel_tools::introspect::human_services(&st));
                     }
                     ExitCode::SUCCESS
                 }

@@ -586,13 +586,30 @@ fn topics_and_echo_see_a_live_topology() {
         .spawn()
         .unwrap();
     wait_services(&inst);
+    let asked = Instant::now();
     let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
         .args(["topics", "--instance", &inst, "--window", "1"])
         .output()
         .unwrap();
+    let took = asked.elapsed();
     let text = String::from_utf8_lossy(&out.stdout).to_string();
-    println!("{text}{}", String::from_utf8_lossy(&out.stderr));
+    println!("{text}{}(in {took:?})", String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success());
+    // Every topic in one window: the data topics' last ticks are from the same moment
+    // (one stage of the chain apart at most, plus what one 2 ms drain round takes).
+    let last_of = |t: &str| -> u64 {
+        let line = text.lines().find(|l| l.starts_with(&format!("{t} "))).unwrap();
+        line.split_whitespace().nth(4).unwrap().parse().unwrap()
+    };
+    let lasts: Vec<u64> = kestrel_common::topology::data_topic_names().iter().map(|t| last_of(t)).collect();
+    let spread = lasts.iter().max().unwrap() - lasts.iter().min().unwrap();
+    assert!(spread <= 25, "last seqs {lasts:?} span {spread} ticks: not one window");
+    // The services table: every service, running, with its faults block.
+    for k in kestrel_common::samples::ServiceKind::ALL {
+        let line = text.lines().find(|l| l.starts_with(&format!("{} ", k.name()))).unwrap_or_else(|| panic!("{} missing", k.name()));
+        assert!(line.contains("running"), "{line}");
+    }
+    assert!(text.contains("failsafe") && text.contains("rejected"), "{text}");
     for t in kestrel_common::topology::data_topic_names() {
         let line = text.lines().find(|l| l.starts_with(&format!("{t} "))).unwrap_or_else(|| panic!("{t} missing"));
         let cols: Vec<&str> = line.split_whitespace().collect();
