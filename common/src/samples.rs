@@ -9,7 +9,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Common header of every sample.
-#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct Header {
     /// Tick index k (the plant's tick the sample belongs to).
@@ -73,7 +73,7 @@ pub mod status {
 }
 
 /// Attitude and rates as the rig senses them (plant → rig driver), topic `rig/state`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct RigState {
     pub header: Header,
@@ -87,7 +87,7 @@ pub struct RigState {
 
 /// Position and velocity (plant → position controller), topic `nav/position`.
 /// In flight a GNSS or motion-capture driver takes the plant's role.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct NavPosition {
     pub header: Header,
@@ -101,7 +101,7 @@ pub struct NavPosition {
 
 /// The emulator's full truth, topic `plant/truth` (for logs and metrics only: no
 /// controller subscribes to it).
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct PlantTruth {
     pub header: Header,
@@ -120,7 +120,7 @@ pub struct PlantTruth {
 }
 
 /// One IMU reading (rig driver → attitude controller), topic `imu/sample`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct ImuSample {
     pub header: Header,
@@ -131,7 +131,7 @@ pub struct ImuSample {
 }
 
 /// The outer loop's output (position → attitude), topic `ctrl/attitude_setpoint`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct AttitudeSetpoint {
     pub header: Header,
@@ -154,7 +154,7 @@ pub struct AttitudeSetpoint {
 }
 
 /// The inner loop's output (attitude → plant), topic `ctrl/actuator`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct ActuatorCommand {
     pub header: Header,
@@ -213,7 +213,7 @@ impl ServiceKind {
 
 /// One loop cycle of one service, topic `diag/timing/<service>` (docs/design.md §3).
 /// All times are CLOCK_MONOTONIC ns.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct TimingSample {
     pub header: Header,
@@ -240,7 +240,7 @@ pub mod timing {
 }
 
 /// What a service reports about itself, topic `diag/status/<service>`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct ServiceStatus {
     pub header: Header,
@@ -301,7 +301,7 @@ impl ServiceState {
 }
 
 /// The launcher's word to the topology, topic `launcher/control`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 pub struct RunControl {
     pub header: Header,

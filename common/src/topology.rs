@@ -118,8 +118,9 @@ pub const fn status(kind: ServiceKind) -> Topic<ServiceStatus> {
 }
 
 /// What every sample type on the bus is.
-pub trait Sample: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug {}
-impl<T: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug> Sample for T {}
+/// `Serialize`: `kestrel echo --json` prints any topic's samples as JSON lines.
+pub trait Sample: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize {}
+impl<T: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize> Sample for T {}
 
 /// Something that does one thing per topic, whatever its sample type.
 pub trait TopicVisitor {

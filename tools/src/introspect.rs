@@ -51,19 +51,22 @@ fn observe<T: Sample>(
     bus: &Bus,
     topic: Topic<T>,
     window: Duration,
-    mut each: impl FnMut(&T),
+    mut each: impl FnMut(&T) -> bool,
 ) -> Result<TopicStats, CliError> {
     let (sub, publishers) = bus.observer(topic)?;
     let t0 = Instant::now();
     let (mut count, mut first_ns, mut last_ns, mut last) = (0u64, None, 0u64, None);
-    while t0.elapsed() < window {
+    'window: while t0.elapsed() < window {
         while let Some(s) = sub.try_recv()? {
             let t = s.header().pub_mono_ns;
             first_ns.get_or_insert(t);
             last_ns = t;
             count += 1;
-            each(&s);
+            let more = each(&s);
             last = Some(s);
+            if !more {
+                break 'window;
+            }
         }
         // A tool, not a loop under a deadline: a short sleep between drains is fine.
         std::thread::sleep(Duration::from_millis(2));
@@ -95,35 +98,52 @@ pub fn known_topic(name: &str) -> Result<(), CliError> {
     }
 }
 
+/// How `kestrel echo` prints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EchoFormat {
+    /// At most this many samples a second (0: every one).
+    pub max_hz: f64,
+    /// One JSON object per line (for jq and scripts) instead of the Rust debug form.
+    pub json: bool,
+    /// Stop after the first sample.
+    pub once: bool,
+}
+
 /// Watches one topic (whatever its type) for a window, optionally printing samples.
 struct Watch<'a> {
     bus: &'a Bus,
     window: Duration,
-    /// Print at most this many samples a second (None: print nothing).
-    print_hz: Option<f64>,
+    /// How to print (None: print nothing).
+    print: Option<EchoFormat>,
     out: Option<Result<TopicStats, CliError>>,
 }
 
 impl TopicVisitor for Watch<'_> {
     fn visit<T: Sample>(&mut self, topic: Topic<T>) {
-        let Some(max_hz) = self.print_hz else {
-            self.out = Some(observe(self.bus, topic, self.window, |_| {}));
+        let Some(fmt) = self.print else {
+            self.out = Some(observe(self.bus, topic, self.window, |_| true));
             return;
         };
-        let min_gap = if max_hz > 0.0 { Duration::from_secs_f64(1.0 / max_hz) } else { Duration::ZERO };
+        let min_gap = if fmt.max_hz > 0.0 { Duration::from_secs_f64(1.0 / fmt.max_hz) } else { Duration::ZERO };
         let mut last_print: Option<Instant> = None;
         self.out = Some(observe(self.bus, topic, self.window, |s: &T| {
             if last_print.is_none_or(|t| t.elapsed() >= min_gap) {
                 use std::io::Write;
                 // A closed pipe (`| head`) just ends the printing.
                 let mut out = std::io::stdout().lock();
-                let _ = writeln!(out, "{s:#?}");
-                if let Some(note) = names_of(s) {
-                    let _ = writeln!(out, "  ({note})");
+                if fmt.json {
+                    let _ = writeln!(out, "{}", serde_json::to_string(s).unwrap_or_default());
+                } else {
+                    let _ = writeln!(out, "{s:#?}");
+                    if let Some(note) = names_of(s) {
+                        let _ = writeln!(out, "  ({note})");
+                    }
+                    let _ = writeln!(out, "---");
                 }
-                let _ = writeln!(out, "---");
                 last_print = Some(Instant::now());
             }
+            // Go on unless one sample was all that was asked for.
+            !fmt.once
         }));
     }
 }
@@ -172,8 +192,8 @@ fn names_of<T: 'static>(s: &T) -> Option<String> {
     Some(format!("status {}", status::describe(word)))
 }
 
-fn watch(bus: &Bus, topic: &str, window: Duration, print_hz: Option<f64>) -> Result<TopicStats, CliError> {
-    let mut w = Watch { bus, window, print_hz, out: None };
+fn watch(bus: &Bus, topic: &str, window: Duration, print: Option<EchoFormat>) -> Result<TopicStats, CliError> {
+    let mut w = Watch { bus, window, print, out: None };
     if !topology::visit_named(topic, &mut w) {
         return Err(unknown_topic(topic));
     }
@@ -287,11 +307,11 @@ pub fn human_topics(stats: &[TopicStats]) -> String {
     s
 }
 
-/// Print the samples of `topic` (at most `max_hz` a second) for `window`.
-pub fn echo(instance: &str, topic: &str, window: Duration, max_hz: f64) -> Result<TopicStats, CliError> {
+/// Print the samples of `topic` for `window` (or until the first, with `once`).
+pub fn echo(instance: &str, topic: &str, window: Duration, fmt: EchoFormat) -> Result<TopicStats, CliError> {
     known_topic(topic)?;
     let bus = Bus::open(instance, "kestrel-echo", Mode::Lockstep)?;
-    watch(&bus, topic, window, Some(max_hz))
+    watch(&bus, topic, window, Some(fmt))
 }
 
 /// The four services' diag/timing samples of a live topology over `window`.

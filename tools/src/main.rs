@@ -158,8 +158,14 @@ enum Cmd {
         #[arg(long, default_value_t = 2.0)]
         window: f64,
         /// Print at most this many samples a second (0: every one).
-        #[arg(long, default_value_t = 2.0)]
+        #[arg(long, visible_alias = "rate", default_value_t = 2.0)]
         hz: f64,
+        /// One JSON object per line (for jq and scripts).
+        #[arg(long)]
+        json: bool,
+        /// Print the first sample and stop (waits up to --window for it).
+        #[arg(long)]
+        once: bool,
     },
     /// PNG figures like the paper's Figs. 4–17 from a log.
     Plot {
@@ -338,14 +344,21 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Cmd::Echo { topic, instance, window, hz } => {
+        Cmd::Echo { topic, instance, window, hz, json, once } => {
             // A wrong topic is bad input whether or not anything is flying.
             let r = kestrel_tools::introspect::known_topic(&topic).and_then(|_| kestrel_tools::introspect::pick_instance(instance)).and_then(|i| {
-                kestrel_tools::introspect::echo(&i, &topic, std::time::Duration::from_secs_f64(window.max(0.05)), hz)
+                let fmt = kestrel_tools::introspect::EchoFormat { max_hz: hz, json, once };
+                kestrel_tools::introspect::echo(&i, &topic, std::time::Duration::from_secs_f64(window.max(0.05)), fmt)
             });
             match r {
+                Ok(t) if once && t.count == 0 => {
+                    eprintln!("error: no sample on {} within {window} s", t.topic);
+                    ExitCode::from(1)
+                }
                 Ok(t) => {
-                    eprintln!("{}: {} samples at {:.1} Hz from {} publisher(s)", t.topic, t.count, t.rate_hz, t.publishers);
+                    if !once {
+                        eprintln!("{}: {} samples at {:.1} Hz from {} publisher(s)", t.topic, t.count, t.rate_hz, t.publishers);
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e) => {

@@ -634,6 +634,16 @@ fn topics_and_echo_see_a_live_topology() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
     assert!(text.contains("ActuatorCommand {") && text.contains("motor_force_n"), "{text}");
+    // --once --json: exactly one line, a JSON object with the sample's fields.
+    let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(["echo", "nav/position", "--instance", &inst, "--once", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(text.lines().count(), 1, "{text}");
+    let v: Value = serde_json::from_str(text.trim()).unwrap();
+    assert!(v["header"]["seq"].as_u64().is_some() && v["pos_m"].as_array().map(Vec::len) == Some(3), "{v}");
     let bad = Command::new(env!("CARGO_BIN_EXE_kestrel"))
         .args(["echo", "no/such/topic", "--instance", &inst, "--window", "0.1"])
         .output()
