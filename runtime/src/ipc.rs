@@ -382,7 +382,23 @@ impl Bus {
         match (listed, alive, unsure) {
             (Err(_), _, _) | (Ok(_), false, true) => Liveness::Unknown,
             (Ok(_), true, _) => Liveness::Alive,
-            (Ok(_), false, false) => Liveness::Dead,
+            // No live node in *our* records. That says "dead" only if the instance
+            // was ever ours: our iceoryx2 directory holds records of it (a run killed
+            // mid-flight leaves its service records and dead nodes there), or all it
+            // left is the management segment (what a finished run leaves). Service
+            // segments in /dev/shm with no record here belong to a process with
+            // another TMPDIR or user, whose nodes we cannot see: never removed on our say.
+            (Ok(_), false, false) => {
+                let ours = iox_root().map(|r| !files_in(&r, instance).is_empty()).unwrap_or(false);
+                let in_shm = files_in(std::path::Path::new(SHM_DIR), instance)
+                    .iter()
+                    .any(|p| !p.to_string_lossy().ends_with(".global_mgmt"));
+                if ours || !in_shm {
+                    Liveness::Dead
+                } else {
+                    Liveness::Unknown
+                }
+            }
         }
     }
 
