@@ -294,9 +294,11 @@ impl Bus {
             .map_err(open_err("publisher", topic.name))?;
         let mut notifiers = Vec::with_capacity(topic.wakes.len());
         for w in topic.wakes {
-            notifiers.push(self.inbox(*w)?.notifier_builder().create().map_err(open_err("notifier", w.name()))?);
+            let inbox = self.inbox(*w)?;
+            let n = inbox.notifier_builder().create().map_err(open_err("notifier", w.name()))?;
+            notifiers.push(Wake { inbox, notifier: n, reconnects: 0, backoff: 0 });
         }
-        Ok(Pub { publisher, notifiers })
+        Ok(Pub { publisher, notifiers: core::cell::RefCell::new(notifiers) })
     }
 
     /// A subscriber on `topic` with the buffer `depth` asks for.
@@ -452,7 +454,46 @@ impl Bus {
 
 pub struct Pub<T: Sample> {
     publisher: Publisher<Svc, T, ()>,
-    notifiers: Vec<Notifier<Svc>>,
+    /// A cell: a lost connection is repaired from `send(&self)`.
+    notifiers: core::cell::RefCell<Vec<Wake>>,
+}
+
+/// One consumer's inbox a publisher wakes, with the factory to reconnect it.
+struct Wake {
+    inbox: iceoryx2::service::port_factory::event::PortFactory<Svc>,
+    notifier: Notifier<Svc>,
+    reconnects: u64,
+    /// Sends to skip before trying again after a reconnect that reached no one (a
+    /// consumer that died: its listener is listed until it is cleaned up).
+    backoff: u32,
+}
+
+impl Wake {
+    /// Notify; if no listener was reached while the inbox has one, reconnect once.
+    /// iceoryx2 0.10's notifier drops a connection whose send failed as
+    /// "disconnected" and makes a new one only when the inbox's listener list
+    /// changes, so a single refused send (seen under heavy load) would otherwise
+    /// leave the consumer unwoken for the rest of the run, waking only on its
+    /// watchdog slice. A fresh notifier connects to the listeners there are now.
+    fn notify(&mut self) -> Result<(), IpcError> {
+        let reached = self.notifier.notify().map_err(io_err("notify"))?;
+        if reached > 0 {
+            self.backoff = 0;
+            return Ok(());
+        }
+        if self.backoff > 0 {
+            self.backoff -= 1;
+            return Ok(());
+        }
+        if self.inbox.dynamic_config().number_of_listeners() > 0 {
+            self.notifier = self.inbox.notifier_builder().create().map_err(io_err("reconnect notifier"))?;
+            self.reconnects += 1;
+            if self.notifier.notify().map_err(io_err("notify"))? == 0 {
+                self.backoff = 500;
+            }
+        }
+        Ok(())
+    }
 }
 
 static LOANS: core::sync::atomic::AtomicU64 = core::sync::atomic::AtomicU64::new(0);
@@ -472,8 +513,8 @@ impl<T: Sample> Pub<T> {
         LOANS.fetch_add(1, core::sync::atomic::Ordering::Relaxed);
         let sample = self.publisher.loan_uninit().map_err(io_err("loan"))?;
         sample.write_payload(v).send().map_err(io_err("send"))?;
-        for n in &self.notifiers {
-            n.notify().map_err(io_err("notify"))?;
+        for n in self.notifiers.borrow_mut().iter_mut() {
+            n.notify()?;
         }
         Ok(now)
     }
