@@ -488,6 +488,8 @@ impl Wake {
         if self.inbox.dynamic_config().number_of_listeners() > 0 {
             self.notifier = self.inbox.notifier_builder().create().map_err(io_err("reconnect notifier"))?;
             self.reconnects += 1;
+            // Rare, and worth knowing about: said once per reconnect, on stderr.
+            eprintln!("kestrel: a wake-up of {} reached no listener; reconnected ({} so far)", self.inbox.name(), self.reconnects);
             if self.notifier.notify().map_err(io_err("notify"))? == 0 {
                 self.backoff = 500;
             }
