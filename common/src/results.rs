@@ -29,6 +29,41 @@ pub struct ServiceResult {
     pub plant: Option<PlantResult>,
     /// The logger's own figures (the logger only).
     pub logger: Option<LoggerResult>,
+    /// The serial IMU link (the rig with `rig.backend = "xsens"` only; absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub serial: Option<SerialLinkResult>,
+}
+
+/// What the rig's serial backend saw of the MTi over a run (from the run's start).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SerialLinkResult {
+    /// The device path and line speed.
+    pub port: String,
+    pub baud: u32,
+    /// The device id its DeviceId reply gave.
+    pub device_id: u32,
+    /// MTData2 frames decoded, and what the decoder resynchronised past: bytes of
+    /// garbage, candidates with a bad checksum, cut short, or oversize.
+    pub frames: u64,
+    pub garbage_bytes: u64,
+    pub bad_checksum: u64,
+    pub truncated: u64,
+    pub oversize: u64,
+    /// MTData2 payloads that did not parse, or had no usable orientation.
+    pub unusable: u64,
+    /// Device samples missing by the PacketCounter.
+    pub counter_gaps: u64,
+    /// Ticks published with the newest sample older than `rig.stale_ticks` (HELD).
+    pub stale_ticks: u64,
+    /// Ticks with no device sample at all yet (nothing published).
+    pub ticks_without_sample: u64,
+    /// The oldest the tick's sample was when it went out, ms.
+    pub max_age_ms: f64,
+    /// The first tick published stale: the device stopped streaming (or fell behind).
+    pub first_stale_tick: Option<u64>,
+    /// The tick at which the device went away (hang-up, unplug), if it did.
+    pub disconnected_at_tick: Option<u64>,
 }
 
 /// Allocations counted over the steady-state part of a service loop.
@@ -162,6 +197,7 @@ mod tests {
             steady_state: None,
             plant: None,
             logger: None,
+            serial: None,
         };
         let text = serde_json::to_string(&r).unwrap();
         assert_eq!(serde_json::from_str::<ServiceResult>(&text).unwrap(), r);

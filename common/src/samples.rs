@@ -130,6 +130,40 @@ pub struct ImuSample {
     pub eta_rate_rad_s: [f64; 3],
 }
 
+/// The serial IMU link as the rig driver's `xsens` backend saw it at one tick, topic
+/// `diag/imu_link` (absent with the emulated backend). The counters run from the
+/// start of the run. It carries what [`ImuSample`] has no room for (its layout is
+/// part of the logs and the state hashes): the device's own counter and clock and
+/// the host receive time of the sample the tick used.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct ImuLink {
+    pub header: Header,
+    /// `VALID` when the tick's sample is fresh, `HELD` when it is older than
+    /// `rig.stale_ticks`, `FAILSAFE` once the device is gone (unplugged).
+    pub status: u32,
+    pub reserved: u32,
+    /// The MTData2 PacketCounter of the sample the tick used.
+    pub device_counter: u64,
+    /// Its SampleTimeFine (10 kHz device clock).
+    pub sample_time_fine: u64,
+    /// CLOCK_MONOTONIC ns at which the host read it.
+    pub rx_mono_ns: u64,
+    /// How old it was when the tick's imu/sample went out, ns.
+    pub age_ns: u64,
+    /// MTData2 frames decoded, bytes discarded as garbage, candidates with a bad
+    /// checksum, cut short, or announcing an oversize payload (the decoder's counts).
+    pub frames: u64,
+    pub garbage_bytes: u64,
+    pub bad_checksum: u64,
+    pub truncated: u64,
+    pub oversize: u64,
+    /// Device samples missing by the PacketCounter (gaps between consecutive frames).
+    pub counter_gaps: u64,
+    /// Ticks published with a sample older than `rig.stale_ticks`.
+    pub stale_ticks: u64,
+}
+
 /// The outer loop's output (position → attitude), topic `ctrl/attitude_setpoint`.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
@@ -356,6 +390,11 @@ log_sample!(PlantTruth, "PlantTruth", concat!(
 log_sample!(ImuSample, "ImuSample", concat!(
     "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
     "float64[3] eta_rad\nfloat64[3] eta_rate_rad_s\n"));
+log_sample!(ImuLink, "ImuLink", concat!(
+    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
+    "uint64 device_counter\nuint64 sample_time_fine\nuint64 rx_mono_ns\nuint64 age_ns\n",
+    "uint64 frames\nuint64 garbage_bytes\nuint64 bad_checksum\nuint64 truncated\nuint64 oversize\n",
+    "uint64 counter_gaps\nuint64 stale_ticks\n"));
 log_sample!(AttitudeSetpoint, "AttitudeSetpoint", concat!(
     "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
     "float64 thrust_n\nfloat64[3] eta_d_rad\nfloat64[3] xi_d_m\nfloat64[3] xi_d_dot_m_s\n",
@@ -470,7 +509,7 @@ macro_rules! stamped {
         }
     )*};
 }
-stamped!(RigState, NavPosition, PlantTruth, ImuSample, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl);
+stamped!(RigState, NavPosition, PlantTruth, ImuSample, ImuLink, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl);
 
 #[cfg(test)]
 mod tests {
@@ -486,6 +525,7 @@ mod tests {
         assert_eq!(offset_of!(ImuSample, status), STATUS_OFFSET);
         assert_eq!(offset_of!(AttitudeSetpoint, status), STATUS_OFFSET);
         assert_eq!(offset_of!(ActuatorCommand, status), STATUS_OFFSET);
+        assert_eq!(offset_of!(ImuLink, status), STATUS_OFFSET);
     }
 
     #[test]
@@ -502,6 +542,7 @@ mod tests {
         assert_eq!(size_of::<TimingSample>(), 32 + 5 * 8);
         assert_eq!(size_of::<ServiceStatus>(), 24 + 8 * 4 + 3 * 8);
         assert_eq!(size_of::<RunControl>(), 32 + 8);
+        assert_eq!(size_of::<ImuLink>(), 32 + 11 * 8);
     }
 
     /// Bytes a ros2msg field list describes, checking CDR alignment field by field.
@@ -543,6 +584,7 @@ mod tests {
         check::<TimingSample>();
         check::<ServiceStatus>();
         check::<RunControl>();
+        check::<ImuLink>();
     }
 
     #[test]

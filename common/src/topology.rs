@@ -48,6 +48,10 @@ pub struct Topic<T> {
     pub class: TopicClass,
     /// Recorded by the logger (and so present in an MCAP log).
     pub logged: bool,
+    /// Services that read the topic without being woken by it: they take its newest
+    /// sample when another input has woken them (the HILS plant reads imu/sample
+    /// once ctrl/actuator[k] is in). Empty for most topics.
+    pub reads: &'static [ServiceKind],
     _sample: PhantomData<fn() -> T>,
 }
 
@@ -68,7 +72,17 @@ impl<T> Topic<T> {
         class: TopicClass,
         logged: bool,
     ) -> Self {
-        Self { name, producer, wakes, class, logged, _sample: PhantomData }
+        Self { name, producer, wakes, class, logged, reads: &[], _sample: PhantomData }
+    }
+
+    /// The entry with `reads` as its non-waking readers.
+    pub const fn read_by(self, reads: &'static [ServiceKind]) -> Self {
+        Self { reads, ..self }
+    }
+
+    /// Whether `kind` reads this topic without being woken by it.
+    pub fn read_by_service(&self, kind: ServiceKind) -> bool {
+        self.reads.contains(&kind)
     }
 
     /// Whether `kind` is one of the consumers this topic wakes.
@@ -84,7 +98,14 @@ pub const NAV_POSITION: Topic<NavPosition> =
     Topic::new("nav/position", Producer::Service(Plant), &[Position], TopicClass::Data, true);
 /// The emulator's truth: for logs and metrics only, no controller reads it.
 pub const PLANT_TRUTH: Topic<PlantTruth> = Topic::new("plant/truth", Producer::Service(Plant), &[], TopicClass::Data, true);
-pub const IMU_SAMPLE: Topic<ImuSample> = Topic::new("imu/sample", Producer::Service(Rig), &[Attitude], TopicClass::Data, true);
+/// Read by the plant too, in HILS only (`plant.mode = "hils"`: the measured attitude
+/// drives the translation); it never wakes the plant, so the emulated topology is
+/// the same with or without that reader.
+pub const IMU_SAMPLE: Topic<ImuSample> =
+    Topic::new("imu/sample", Producer::Service(Rig), &[Attitude], TopicClass::Data, true).read_by(&[Plant]);
+/// The serial IMU link's state per tick (the rig's `xsens` backend only): logged, for
+/// `kestrel echo diag/imu_link` and the log; nothing is woken by it.
+pub const IMU_LINK: Topic<ImuLink> = Topic::new("diag/imu_link", Producer::Service(Rig), &[], TopicClass::Diag, true);
 pub const ATTITUDE_SETPOINT: Topic<AttitudeSetpoint> =
     Topic::new("ctrl/attitude_setpoint", Producer::Service(Position), &[Attitude], TopicClass::Data, true);
 pub const ACTUATOR: Topic<ActuatorCommand> =
@@ -140,6 +161,7 @@ pub fn for_each_topic(v: &mut impl TopicVisitor) {
     for k in ServiceKind::ALL {
         v.visit(status(k));
     }
+    v.visit(IMU_LINK);
     v.visit(LAUNCHER_CONTROL);
 }
 
@@ -208,7 +230,7 @@ mod tests {
         names.sort();
         names.dedup();
         assert_eq!(names.len(), n);
-        assert_eq!(n, 6 + 5 + 5 + 1);
+        assert_eq!(n, 6 + 5 + 5 + 1 + 1);
     }
 
     #[test]
@@ -220,6 +242,9 @@ mod tests {
         assert!(IMU_SAMPLE.wakes_service(Attitude) && ATTITUDE_SETPOINT.wakes_service(Attitude));
         assert_eq!(ACTUATOR.wakes, &[Plant]);
         assert!(PLANT_TRUTH.wakes.is_empty());
+        // The HILS plant reads the measured attitude but is never woken by it.
+        assert!(IMU_SAMPLE.read_by_service(Plant) && !IMU_SAMPLE.wakes_service(Plant));
+        assert!(IMU_LINK.wakes.is_empty() && IMU_LINK.reads.is_empty());
     }
 
     #[test]
@@ -264,7 +289,8 @@ mod tests {
                 "diag/timing/plant",
                 "diag/timing/rig",
                 "diag/timing/position",
-                "diag/timing/attitude"
+                "diag/timing/attitude",
+                "diag/imu_link"
             ]
         );
     }

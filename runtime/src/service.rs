@@ -5,7 +5,7 @@
 use crate::ipc::{Bus, Depth, Inbox, IpcError, Pub, Sub};
 use crate::rt::{self, mono_now_ns, SchedReport, SchedRequest};
 use kestrel_common::config::{Config, CpuSel, Mode};
-use kestrel_common::results::{FaultCounts, LoggerResult, PlantResult, ServiceResult, SteadyState};
+use kestrel_common::results::{FaultCounts, LoggerResult, PlantResult, SerialLinkResult, ServiceResult, SteadyState};
 use kestrel_common::samples::{timing, Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus, TimingSample};
 use kestrel_common::tick::TickClock;
 use kestrel_common::topology::{self, Sample};
@@ -111,6 +111,7 @@ pub struct ServiceRuntime {
     start: Option<RunStart>,
     plant_result: Option<PlantResult>,
     logger_result: Option<LoggerResult>,
+    serial_result: Option<SerialLinkResult>,
     rejected_inputs: std::collections::BTreeMap<String, u64>,
     /// What the service's watchdogs did (set at the end of its loop).
     pub faults: FaultCounts,
@@ -170,6 +171,7 @@ impl ServiceRuntime {
             start: None,
             plant_result: None,
             logger_result: None,
+            serial_result: None,
             rejected_inputs: Default::default(),
             faults: FaultCounts::default(),
         };
@@ -357,6 +359,11 @@ impl ServiceRuntime {
         self.logger_result = Some(r);
     }
 
+    /// The rig's serial link figures (the `xsens` backend), written with the result.
+    pub fn set_serial_result(&mut self, r: SerialLinkResult) {
+        self.serial_result = Some(r);
+    }
+
     /// This service's typed result, with the steady-state allocation count.
     fn result(&mut self) -> ServiceResult {
         self.steady_allocs.freeze(self.cycles);
@@ -374,6 +381,7 @@ impl ServiceRuntime {
             }),
             plant: self.plant_result.take(),
             logger: self.logger_result.take(),
+            serial: self.serial_result.take(),
         }
     }
 

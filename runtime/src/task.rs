@@ -13,7 +13,7 @@ use crate::rt::mono_now_ns;
 use crate::service::{Interrupt, ServiceRuntime};
 use kestrel_common::checks::{Checked, InputGate, InputLimits};
 use kestrel_common::inject::Injector;
-use kestrel_common::results::FaultCounts;
+use kestrel_common::results::{FaultCounts, SerialLinkResult};
 use kestrel_common::samples::{status, Corrupt, HasStatus, Header, ServiceKind};
 use kestrel_common::tick::TickClock;
 use kestrel_common::topology::{Sample, Topic};
@@ -57,6 +57,11 @@ pub trait Task {
     /// What the task's watchdogs did, for the run's result.
     fn faults(&self) -> FaultCounts {
         FaultCounts::default()
+    }
+
+    /// A serial sensor link's figures, for the run's result (the rig's `xsens` backend).
+    fn serial_link(&self) -> Option<SerialLinkResult> {
+        None
     }
 }
 
@@ -140,6 +145,9 @@ pub fn run_task<T: Task>(rt: &mut ServiceRuntime, mut task: T) -> Result<(), Int
         rt.note_rejected(p.topic(), p.rejected());
     }
     rt.faults = task.faults();
+    if let Some(s) = task.serial_link() {
+        rt.set_serial_result(s);
+    }
     r
 }
 

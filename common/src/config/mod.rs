@@ -15,6 +15,7 @@ mod imu;
 mod locate;
 mod plant;
 mod reference;
+mod rig;
 mod run;
 mod sched;
 mod validate;
@@ -26,7 +27,8 @@ pub use failsafe::FailsafeConfig;
 pub use fault::{FaultConfig, FaultKind, FAULT_TOPICS};
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
-pub use plant::{Axis, Bump, PlantConfig, Profile, RealisticConfig, Sinusoid};
+pub use plant::{Axis, Bump, PlantConfig, PlantMode, Profile, RealisticConfig, Sinusoid};
+pub use rig::{RigBackend, RigConfig, MTI_BASE_RATE_HZ, SUPPORTED_BAUDS};
 pub use reference::{CircleRef, Figure8Ref, LiftConfig, ReferenceConfig, ReferenceKind, ReferencePath, StepRef};
 pub use run::{Mode, RunConfig, MAX_DURATION_S, MAX_STEPS};
 pub use sched::{CpuSel, SchedConfig, ServiceSched};
@@ -83,6 +85,9 @@ pub struct Config {
     /// The emulated IMU.
     #[serde(default)]
     pub imu: ImuConfig,
+    /// The rig driver's backend: the emulated IMU (default) or an Xsens MTi.
+    #[serde(default)]
+    pub rig: RigConfig,
     /// The path to track (required).
     pub reference: ReferenceConfig,
     /// The I&I position-loop gains.
@@ -160,6 +165,36 @@ impl Config {
         r
     }
 
+    /// Whether the rig reads a serial MTi (HILS).
+    pub fn xsens(&self) -> bool {
+        self.rig.backend == RigBackend::Xsens
+    }
+
+    /// The rig backend, the plant mode and the timing mode must agree: a real attitude
+    /// only makes sense with a plant that integrates the translation from it (and
+    /// needs one), and a serial device streams in real time, so it cannot be
+    /// lockstepped. The field to blame and why; None when they agree. Checked on the
+    /// file, and again by `kestrel up` after `--mode`.
+    pub fn hils_combination(&self) -> Option<(&'static str, String)> {
+        let hils = self.plant.mode == PlantMode::Hils;
+        if hils && !self.xsens() {
+            return Some(("plant.mode", format!(
+                "plant.mode = \"hils\" integrates the translation from a measured attitude: it needs rig.backend = \"xsens\" (got \"{}\")",
+                self.rig.backend
+            )));
+        }
+        if self.xsens() && !hils {
+            return Some(("rig.backend", "rig.backend = \"xsens\" measures a real attitude that the emulated plant would not follow: set plant.mode = \"hils\"".into()));
+        }
+        if hils && self.run.mode != Mode::Realtime {
+            return Some(("run.mode", format!(
+                "plant.mode = \"hils\" reads a serial device that streams in real time and cannot be lockstepped: needs run.mode = \"realtime\" (got \"{}\")",
+                self.run.mode
+            )));
+        }
+        None
+    }
+
     /// The tables a scenario must write out, even when it takes every default in
     /// them: what the controllers know, the truth they fly against and their gains.
     /// A forgotten `[attitude]` must not fly on gains nobody chose. The rest
@@ -193,6 +228,10 @@ impl Config {
         self.vehicle.validate(v);
         self.plant.validate(v, self.run.dt_s);
         self.imu.validate(v);
+        self.rig.validate(v, self.run.dt_s);
+        if let Some((field, msg)) = self.hils_combination() {
+            v.fail(field, &msg);
+        }
         self.reference.validate(v);
         self.position.validate(v);
         self.attitude.validate(v, self.run.dt_s);

@@ -32,6 +32,27 @@ impl fmt::Display for Profile {
     }
 }
 
+/// What the plant service integrates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantMode {
+    /// All of eq. (1): translation and rotation.
+    Emulated,
+    /// The paper's testbed: only the translation of eq. (1), driven by the measured
+    /// attitude (imu/sample from a real MTi on a ball-joint rig) and the commanded thrust.
+    Hils,
+}
+
+impl PlantMode {
+    /// The TOML spelling.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            PlantMode::Emulated => "emulated",
+            PlantMode::Hils => "hils",
+        }
+    }
+}
+
 /// An attitude axis of eq. (1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -59,6 +80,10 @@ impl Axis {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantConfig {
+    /// `emulated` (default: all of eq. (1)) or `hils` (translation only, from the
+    /// measured attitude); see [`PlantMode`].
+    #[serde(default = "d_mode")]
+    pub mode: PlantMode,
     /// `ideal` or `realistic` (default realistic); see [`Profile`].
     #[serde(default = "d_profile")]
     pub profile: Profile,
@@ -113,6 +138,7 @@ pub struct PlantConfig {
 impl Default for PlantConfig {
     fn default() -> Self {
         Self {
+            mode: d_mode(),
             profile: d_profile(),
             substeps: d_substeps(),
             mass_kg: d_mass(),
@@ -134,6 +160,7 @@ impl Default for PlantConfig {
 }
 
 fn d_profile() -> Profile { Profile::Realistic }
+fn d_mode() -> PlantMode { PlantMode::Emulated }
 fn d_substeps() -> u32 { 4 }
 fn d_drag() -> [f64; 6] { [0.01, 0.01, 0.01, 0.012, 0.012, 0.012] }
 fn d_inertia() -> [f64; 3] { [0.015, 0.015, 0.026] }

@@ -185,3 +185,55 @@ fn a_missing_required_table_is_named() {
     let e = err(&MIN.replace("\"rise_ii\"", "\"pd\""));
     assert_eq!(e.field.as_deref(), Some("pd"), "{e}");
 }
+
+/// MIN with an MTi rig in HILS, realtime.
+fn hils(extra_rig: &str) -> String {
+    MIN.replace("[plant]\n", "[plant]\nmode = \"hils\"\n")
+        .replace("window_start_s = 1.0\n", "window_start_s = 1.0\nmode = \"realtime\"\n")
+        + &format!("[rig]\nbackend = \"xsens\"\nport = \"/dev/ttyUSB0\"\n{extra_rig}")
+}
+
+#[test]
+fn rig_defaults_leave_the_emulated_backend_and_plant() {
+    let c = Config::parse(MIN, Path::new("t.toml")).unwrap();
+    assert_eq!(c.rig.backend, RigBackend::Emulated);
+    assert_eq!(c.plant.mode, PlantMode::Emulated);
+    assert_eq!((c.rig.baud, c.rig.rate_hz, c.rig.stale_ticks), (921_600, 400, 1));
+    assert_eq!(c.rig.mount_deg, [180.0, 0.0, 0.0]);
+    let c = Config::parse(&hils(""), Path::new("t.toml")).unwrap();
+    assert!(c.xsens());
+    assert_eq!(c.rig.port.as_deref(), Some("/dev/ttyUSB0"));
+}
+
+#[test]
+fn rig_fields_are_range_checked_and_named() {
+    let e = err(&hils("baud = 1000000\n"));
+    assert_eq!(e.field.as_deref(), Some("rig.baud"), "{e}");
+    assert!(e.message.contains("921600"), "{e}");
+    let e = err(&hils("rate_hz = 300\n"));
+    assert_eq!(e.field.as_deref(), Some("rig.rate_hz"), "{e}");
+    // 100 Hz is 5 ticks between samples: the newest is up to 4 ticks old.
+    let e = err(&hils("rate_hz = 100\n"));
+    assert_eq!(e.field.as_deref(), Some("rig.stale_ticks"), "{e}");
+    assert!(Config::parse(&hils("rate_hz = 100\nstale_ticks = 4\n"), Path::new("t.toml")).is_ok());
+    let e = err(&hils("mount_deg = [0.0, nan, 0.0]\n"));
+    assert_eq!(e.field.as_deref(), Some("rig.mount_deg[1]"), "{e}");
+    let e = err(&hils("config_timeout_ms = 0\n"));
+    assert_eq!(e.field.as_deref(), Some("rig.config_timeout_ms"), "{e}");
+    let e = err(&hils("").replace("port = \"/dev/ttyUSB0\"\n", ""));
+    assert_eq!(e.field.as_deref(), Some("rig.backend"), "{e}");
+    assert!(e.message.contains("rig.port"), "{e}");
+}
+
+#[test]
+fn hils_needs_the_xsens_backend_and_realtime_and_xsens_needs_hils() {
+    let e = err(&hils("").replace("backend = \"xsens\"\n", ""));
+    assert_eq!(e.field.as_deref(), Some("plant.mode"), "{e}");
+    let l = line_of(&hils(""), "mode = \"hils\"");
+    assert_eq!(e.line, Some(l), "{e}");
+    let e = err(&hils("").replace("mode = \"realtime\"\n", ""));
+    assert_eq!(e.field.as_deref(), Some("run.mode"), "{e}");
+    assert!(e.message.contains("cannot be lockstepped"), "{e}");
+    let e = err(&hils("").replace("mode = \"hils\"\n", ""));
+    assert_eq!(e.field.as_deref(), Some("rig.backend"), "{e}");
+}
