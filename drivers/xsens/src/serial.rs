@@ -263,6 +263,13 @@ impl SerialPort {
         Ok(())
     }
 
+    /// Drops every byte received and not yet read (`tcflush(TCIFLUSH)`): a reader
+    /// that was away while the device streamed starts from fresh samples.
+    pub fn discard_input(&self) {
+        // SAFETY: valid fd; discarding queued input has no other effect.
+        unsafe { libc::tcflush(self.fd.as_raw_fd(), libc::TCIFLUSH) };
+    }
+
     /// The device path.
     pub fn path(&self) -> &str {
         &self.path

@@ -38,6 +38,10 @@ pub struct Watchdogs {
     pub setpoint_timeout_ticks: u64,
     pub imu_hold_ticks: u64,
     pub recover_ticks: u64,
+    /// How old (in ticks, by its stamp) an IMU sample may be and still be fresh: 0 for
+    /// the emulated rig (its samples are of the tick); `rig.stale_ticks` for a serial
+    /// MTi, whose stamps are its receive times (a 400 Hz device at 500 Hz ticks).
+    pub imu_fresh_ticks: u64,
     /// How far into a tick to wait for its pair, ns.
     pub wait_ns: u64,
     pub failsafe_thrust_n: f64,
@@ -52,6 +56,7 @@ impl Watchdogs {
             setpoint_timeout_ticks: f.setpoint_timeout_ticks.into(),
             imu_hold_ticks: f.imu_hold_ticks.into(),
             recover_ticks: f.recover_ticks.into(),
+            imu_fresh_ticks: if cfg.xsens() { cfg.rig.stale_ticks.into() } else { 0 },
             wait_ns: (f.input_wait_frac * cfg.dt_ns() as f64) as u64,
             failsafe_thrust_n: cfg.vehicle.mass_kg * (cfg.vehicle.gravity_m_s2 - f.descent_accel_m_s2),
             f_min_n: cfg.vehicle.f_min_n,
@@ -157,14 +162,15 @@ impl AttitudeTask {
         let imu_age = age(imu.map(|i| self.data_tick(&i.header)));
         let sp_age = age(sp.map(|s| self.data_tick(&s.header)));
         let header = Header::at_tick(k, self.dogs.dt_ns);
-        let fresh = imu_age == 0 && sp_age == 0 && imu.is_some_and(|i| i.header.seq == k) && sp.is_some_and(|s| s.header.seq == k);
+        let tol = self.dogs.imu_fresh_ticks;
+        let fresh = imu_age <= tol && sp_age == 0 && imu.is_some_and(|i| i.header.seq == k) && sp.is_some_and(|s| s.header.seq == k);
         if !fresh {
             self.fault(k);
         }
         // No fresh attitude data: hold the last command a little, then motors safe.
-        let Some(imu) = imu.filter(|_| imu_age == 0) else {
+        let Some(imu) = imu.filter(|_| imu_age <= tol) else {
             if let Some(last) = self.last_cmd {
-                if self.mode == Mode::Normal && imu_age <= self.dogs.imu_hold_ticks {
+                if self.mode == Mode::Normal && imu_age <= tol + self.dogs.imu_hold_ticks {
                     self.counts.held_ticks += 1;
                     return ActuatorCommand { header, status: last.status | status::HELD, ..last };
                 }
@@ -454,5 +460,38 @@ mod tests {
         let a = t.on_input(AttitudeInput::Setpoint(sp(2)), 0).expect("no need to wait for a known-bad IMU");
         assert_eq!(a.header.seq, 2);
         assert_ne!(a.status & status::HELD, 0, "the last command held");
+    }
+
+    #[test]
+    fn a_serial_imu_sample_a_tick_old_is_fresh_within_rig_stale_ticks_and_older_ones_are_not() {
+        let c = cfg();
+        let mut dogs = Watchdogs::from_config(&c);
+        assert_eq!(dogs.imu_fresh_ticks, 0, "the emulated rig: only the tick's own sample");
+        dogs.imu_fresh_ticks = 1;
+        let mut t = AttitudeTask::new(AttitudeLoop::from_config(&c), dogs);
+        t.on_start(TickClock::Realtime { t0_mono_ns: T0, dt_ns: DT });
+        let mut reference = AttitudeLoop::from_config(&c);
+        // A 400 Hz device at 500 Hz ticks: tick 1 carries tick 0's sample (seq 1, stamp t_0).
+        let repeat = |k: u64, data_tick: u64| ImuSample { header: Header { seq: k, stamp_ns: data_tick * DT, pub_mono_ns: 0 }, ..imu(k) };
+        t.on_input(AttitudeInput::Imu(repeat(0, 0)), 0);
+        assert_eq!(t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap(), reference.step(&imu(0), &sp(0)));
+        t.on_input(AttitudeInput::Imu(repeat(1, 0)), 0);
+        let a = t.on_input(AttitudeInput::Setpoint(sp(1)), 0).unwrap();
+        assert_eq!(a, reference.step(&imu(1), &sp(1)), "the law runs on the one-tick-old sample");
+        assert_eq!(a.status & (status::HELD | status::FAILSAFE), 0);
+        assert_eq!(t.counts.first_fault_tick, None);
+        // The device stops: two ticks old is beyond the tolerance, the command is held
+        // for imu_hold_ticks more, then the motors go safe.
+        let hold = Watchdogs::from_config(&c).imu_hold_ticks;
+        for k in 2..=1 + hold {
+            t.on_input(AttitudeInput::Imu(repeat(k, 0)), 0);
+            let a = t.on_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
+            assert_ne!(a.status & status::HELD, 0, "tick {k}: held");
+        }
+        let k = 2 + hold;
+        t.on_input(AttitudeInput::Imu(repeat(k, 0)), 0);
+        let a = t.on_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
+        assert_ne!(a.status & status::FAILSAFE, 0, "motors safe");
+        assert_eq!(t.counts.imu_trips, 1);
     }
 }

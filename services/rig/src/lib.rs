@@ -6,6 +6,8 @@
 //! portable PRNG (PCG64), so a run is bit-for-bit reproducible on any machine.
 
 pub mod task;
+pub mod xsens;
+pub mod xsens_task;
 
 use kestrel_common::config::{Config, Profile};
 use kestrel_common::samples::{status, ImuSample, RigState};
