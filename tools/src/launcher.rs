@@ -401,6 +401,7 @@ fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64
     }
     s.services = Some(services);
     s.log = logger.log.clone();
+    s.imu_link = results[ServiceKind::Rig as usize].as_ref().ok().and_then(|r| r.serial.clone());
     s.faults = Some(
         ServiceKind::ALL
             .iter()

@@ -9,6 +9,8 @@ pub mod jitter;
 pub mod launcher;
 pub mod report;
 pub mod plot;
+pub mod hils;
+pub mod mti_emulator;
 
 /// A tool's failure, with the exit code it means.
 #[derive(Debug, Clone, PartialEq, Eq)]

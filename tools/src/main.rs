@@ -149,6 +149,45 @@ enum Cmd {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// An Xsens MTi on a pseudo-terminal: XBus like the device, streaming at its
+    /// configured rate; with --rig, the paper's ball-joint rig driven by the instance's
+    /// ctrl/actuator (docs/design.md §6).
+    #[command(name = "mti-emulator")]
+    MtiEmulator {
+        #[arg(long, help = CONFIG_HELP)]
+        config: PathBuf,
+        /// Report the emulated ball-joint rig (±40° roll/pitch, free yaw) driven by the
+        /// ctrl/actuator of --instance, instead of a fixed attitude.
+        #[arg(long)]
+        rig: bool,
+        /// The topology instance whose actuator commands drive the rig (--rig).
+        #[arg(long)]
+        instance: Option<String>,
+        /// Create a symlink to the pty's slave here (removed on exit), a stable rig.port.
+        #[arg(long)]
+        link: Option<PathBuf>,
+        /// Without --rig: the fixed attitude to report, Kestrel's η in degrees.
+        #[arg(long, value_delimiter = ',', num_args = 3, default_values_t = [0.0, 0.0, 0.0], allow_negative_numbers = true)]
+        attitude_deg: Vec<f64>,
+        /// Line noise before every Nth MTData2 frame.
+        #[arg(long)]
+        garbage_every: Option<u64>,
+        /// A bad checksum on every Nth frame.
+        #[arg(long)]
+        corrupt_every: Option<u64>,
+        /// Every Nth frame in four pieces, 0.5 ms apart.
+        #[arg(long)]
+        split_every: Option<u64>,
+        /// Stop streaming S seconds after the run's start (--rig) or ours.
+        #[arg(long)]
+        stop_after_s: Option<f64>,
+        /// Close the pty (an unplug) S seconds after the run's start (--rig) or ours.
+        #[arg(long)]
+        close_after_s: Option<f64>,
+        /// End after S seconds [default: on SIGTERM/SIGINT].
+        #[arg(long)]
+        duration_s: Option<f64>,
+    },
     /// (internal) the echo side of `kestrel bench`'s ping-pong.
     #[command(name = "__pingpong-echo", hide = true)]
     PingpongEcho {
@@ -257,6 +296,29 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
+        Cmd::MtiEmulator { config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s } => {
+            let cfg = match Config::load(&config) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let attitude_deg = [attitude_deg[0], attitude_deg[1], attitude_deg[2]];
+            let opts = kestrel_tools::mti_emulator::EmulatorOptions {
+                config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s,
+            };
+            match kestrel_tools::mti_emulator::run(&opts, &cfg) {
+                Ok(r) => {
+                    eprint!("{}", r.human());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    e.exit_code()
+                }
+            }
+        }
         Cmd::PingpongEcho { instance, cpu, priority } => match kestrel_tools::bench::pingpong_echo(&instance, cpu, priority) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
@@ -509,6 +571,20 @@ fn up(
     if let Err(code) = check_writable("--json", json.as_deref()).and_then(|_| check_writable("--log", log.as_deref())) {
         return code;
     }
+    // A serial IMU (HILS): its port and device answer before anything starts.
+    match kestrel_tools::hils::preflight(&config, &cfg, mode.map(|m| m.as_str())) {
+        Ok(Some(p)) => eprintln!(
+            "kestrel up: MTi {:#010x} answers on {} at {} baud (HILS: the plant integrates the translation from its attitude)",
+            p.device_id,
+            cfg.rig.port.as_deref().unwrap_or(""),
+            cfg.rig.baud
+        ),
+        Ok(None) => {}
+        Err(msg) => {
+            eprintln!("error: {msg}");
+            return ExitCode::from(2);
+        }
+    }
     let opts = UpOptions { config, mode, duration, instance, log, ready_timeout: std::time::Duration::from_secs(20) };
     match launcher::up(&opts, &cfg) {
         Ok(summary) => {
@@ -549,6 +625,13 @@ fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::P
     }
     if !cfg.fault.is_empty() {
         println!("note: the scenario's [[fault]] entries act in `kestrel up` (the publishing services inject them), not here");
+    }
+    let mut cfg = cfg;
+    if cfg.xsens() || cfg.plant.mode == kestrel_common::config::PlantMode::Hils {
+        // One process has no serial device: the same scenario, every box emulated.
+        println!("note: `kestrel sim` has no serial IMU: it flies this HILS scenario all emulated (rig.backend and plant.mode are for `kestrel up`)");
+        cfg.rig.backend = kestrel_common::config::RigBackend::Emulated;
+        cfg.plant.mode = kestrel_common::config::PlantMode::Emulated;
     }
     let summary = Simulation::run(&cfg, cfg.steps());
     print!("{}", summary.human(&cfg));

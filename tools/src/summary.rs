@@ -45,6 +45,10 @@ pub struct RunSummary {
     /// and what /proc says.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub services: Option<serde_json::Value>,
+    /// `kestrel up` with `rig.backend = "xsens"` only: the serial IMU link as the rig
+    /// saw it (frames, resynchronisations, counter gaps, stale ticks, unplug).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub imu_link: Option<kestrel_common::results::SerialLinkResult>,
 }
 
 /// One service's faults in the run JSON.
@@ -114,6 +118,7 @@ impl RunSummary {
             log_faults: None,
             log: None,
             services: None,
+            imu_link: None,
         }
     }
 
@@ -296,6 +301,20 @@ impl RunSummary {
                 for l in lines {
                     let _ = writeln!(s, "faults: {l}");
                 }
+            }
+        }
+        if let Some(l) = &self.imu_link {
+            let _ = writeln!(
+                s,
+                "imu link: {} at {} baud, MTi {:#010x}: {} frames, {} garbage bytes, {} bad checksums, {} cut short, {} oversize, {} unusable; {} device samples missing; {} stale ticks; newest sample at most {:.2} ms old",
+                l.port, l.baud, l.device_id, l.frames, l.garbage_bytes, l.bad_checksum, l.truncated, l.oversize, l.unusable,
+                l.counter_gaps, l.stale_ticks, l.max_age_ms
+            );
+            if let Some(k) = l.first_stale_tick {
+                let _ = writeln!(s, "imu link: the device fell silent: its sample stale from tick {k} on (held, the attitude loop's IMU watchdog takes over)");
+            }
+            if let Some(k) = l.disconnected_at_tick {
+                let _ = writeln!(s, "imu link: the device was disconnected (unplugged) at tick {k}");
             }
         }
         if let Some(f) = &self.log_faults {

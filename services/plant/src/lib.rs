@@ -7,7 +7,7 @@
 //! tests all use: `publish()` gives the samples of tick k, `apply()` integrates
 //! [t_k, t_k+1] with actuator[k].
 
-use kestrel_common::config::{Bump, Config, PlantConfig, Profile, Sinusoid};
+use kestrel_common::config::{Bump, Config, PlantConfig, PlantMode, Profile, Sinusoid};
 use kestrel_common::hash::StateHasher;
 use kestrel_common::rotor::forces_to_wrench;
 use kestrel_common::plant_state::{ETA, MOT, POS, RATE, VEL};
@@ -80,6 +80,9 @@ pub struct PlantEmulator {
     dt_s: f64,
     dt_ns: u64,
     hasher: StateHasher,
+    /// HILS (`plant.mode = "hils"`): the attitude is measured, not integrated; only
+    /// the translation of eq. (1) is.
+    hils: bool,
 }
 
 impl PlantEmulator {
@@ -88,11 +91,26 @@ impl PlantEmulator {
         let mut x = [0.0; NX];
         x[POS..POS + 3].copy_from_slice(&cfg.plant.initial_position_m);
         x[ETA + 2] = cfg.plant.initial_yaw_deg.to_radians();
-        Self::new(p, cfg.plant.disturbance.clone(), cfg.plant.bump.clone(), x, cfg.dt_ns())
+        let mut plant = Self::new(p, cfg.plant.disturbance.clone(), cfg.plant.bump.clone(), x, cfg.dt_ns());
+        plant.hils = cfg.plant.mode == PlantMode::Hils;
+        plant
     }
 
     pub fn new(p: PlantParams, disturbance: Vec<Sinusoid>, bumps: Vec<Bump>, x0: State, dt_ns: u64) -> Self {
-        Self { p, disturbance, bumps, x: x0, k: 0, dt_s: dt_ns as f64 * 1e-9, dt_ns, hasher: StateHasher::new() }
+        Self { p, disturbance, bumps, x: x0, k: 0, dt_s: dt_ns as f64 * 1e-9, dt_ns, hasher: StateHasher::new(), hils: false }
+    }
+
+    /// Whether this plant integrates only the translation (HILS).
+    pub fn hils(&self) -> bool {
+        self.hils
+    }
+
+    /// HILS: the measured attitude η, η̇ (imu/sample) becomes the state's; [`Self::apply`]
+    /// then holds it over the tick (a zero-order hold, like the command) and
+    /// integrates the translation of eq. (1) with it.
+    pub fn set_attitude(&mut self, eta_rad: [f64; 3], eta_rate_rad_s: [f64; 3]) {
+        self.x[ETA..ETA + 3].copy_from_slice(&eta_rad);
+        self.x[RATE..RATE + 3].copy_from_slice(&eta_rate_rad_s);
     }
 
     pub fn params(&self) -> &PlantParams {
@@ -175,7 +193,7 @@ impl PlantEmulator {
             if self.p.motor_tau_s == 0.0 {
                 self.x[MOT..MOT + 4].copy_from_slice(&f_cmd);
             }
-            self.x = rk4(&self.p, &self.disturbance, &self.bumps, t, h, &self.x, &f_cmd);
+            self.x = rk4(&self.p, &self.disturbance, &self.bumps, t, h, &self.x, &f_cmd, self.hils);
             self.constrain();
         }
         self.k += 1;
@@ -236,7 +254,9 @@ fn bumps(list: &[Bump], t: f64) -> [f64; 4] {
 }
 
 /// ẋ of eq. (1) with the rotor lifts as state (first-order lag toward the command).
-fn deriv(p: &PlantParams, dist: &[Sinusoid], bl: &[Bump], t: f64, x: &State, f_cmd: &[f64; 4]) -> State {
+/// With `hold_attitude` (HILS) the rotation's derivatives are zero: η comes from the
+/// IMU, and only the translation of eq. (1) is integrated.
+fn deriv(p: &PlantParams, dist: &[Sinusoid], bl: &[Bump], t: f64, x: &State, f_cmd: &[f64; 4], hold_attitude: bool) -> State {
     let mut dx = [0.0; NX];
     let b = bumps(bl, t);
     let mut f = [0.0; 4];
@@ -267,14 +287,21 @@ fn deriv(p: &PlantParams, dist: &[Sinusoid], bl: &[Bump], t: f64, x: &State, f_c
     dx[RATE] = (-k[3] * l * x[RATE] + d[0] + l * tau1) / j[0];
     dx[RATE + 1] = (-k[4] * l * x[RATE + 1] + d[1] + l * tau2) / j[1];
     dx[RATE + 2] = (-k[5] * x[RATE + 2] + d[2] + p.yaw_moment_m * tau3) / j[2];
+    if hold_attitude {
+        for i in 0..3 {
+            dx[ETA + i] = 0.0;
+            dx[RATE + i] = 0.0;
+        }
+    }
     dx
 }
 
-fn rk4(p: &PlantParams, d: &[Sinusoid], b: &[Bump], t: f64, h: f64, x: &State, f_cmd: &[f64; 4]) -> State {
-    let k1 = deriv(p, d, b, t, x, f_cmd);
-    let k2 = deriv(p, d, b, t + 0.5 * h, &axpy(x, 0.5 * h, &k1), f_cmd);
-    let k3 = deriv(p, d, b, t + 0.5 * h, &axpy(x, 0.5 * h, &k2), f_cmd);
-    let k4 = deriv(p, d, b, t + h, &axpy(x, h, &k3), f_cmd);
+#[allow(clippy::too_many_arguments)]
+fn rk4(p: &PlantParams, d: &[Sinusoid], b: &[Bump], t: f64, h: f64, x: &State, f_cmd: &[f64; 4], hold_attitude: bool) -> State {
+    let k1 = deriv(p, d, b, t, x, f_cmd, hold_attitude);
+    let k2 = deriv(p, d, b, t + 0.5 * h, &axpy(x, 0.5 * h, &k1), f_cmd, hold_attitude);
+    let k3 = deriv(p, d, b, t + 0.5 * h, &axpy(x, 0.5 * h, &k2), f_cmd, hold_attitude);
+    let k4 = deriv(p, d, b, t + h, &axpy(x, h, &k3), f_cmd, hold_attitude);
     let mut out = *x;
     for i in 0..NX {
         out[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
@@ -288,6 +315,62 @@ fn axpy(x: &State, a: f64, y: &State) -> State {
         o[i] += a * y[i];
     }
     o
+}
+
+/// The paper's ball-joint rig in software: the rotational part of eq. (1) alone
+/// (J η̈ = −K l η̇ + d(t) + l τ, c τ3 for yaw), with the truth parameters, motor lag,
+/// d(t) and bumps of `[plant]`, roll and pitch held within ±`plant.rig_limit_deg`
+/// (±40° when unset, the paper's rig) by inelastic stops, yaw free. It is what
+/// `kestrel mti-emulator --rig` turns the actuator commands into, at its own step.
+pub struct BallJointRig {
+    emu: PlantEmulator,
+}
+
+/// The paper's rig: ±40° of roll and pitch.
+pub const PAPER_RIG_LIMIT_DEG: f64 = 40.0;
+
+impl BallJointRig {
+    /// The rig of `cfg`'s plant, stepping `dt_ns` at a time, level at ψ(0).
+    pub fn from_config(cfg: &Config, dt_ns: u64) -> Self {
+        let mut p = PlantParams::from_config(&cfg.plant);
+        p.rig_limit_rad = Some(p.rig_limit_rad.unwrap_or(PAPER_RIG_LIMIT_DEG.to_radians()));
+        let mut x = [0.0; NX];
+        x[ETA + 2] = cfg.plant.initial_yaw_deg.to_radians();
+        Self { emu: PlantEmulator::new(p, cfg.plant.disturbance.clone(), cfg.plant.bump.clone(), x, dt_ns) }
+    }
+
+    /// One step with `cmd` held. The rig does not translate: the translational state
+    /// the emulator carries along is reset (it has no bearing on the rotation).
+    pub fn step(&mut self, cmd: &ActuatorCommand) {
+        self.emu.apply(cmd);
+        for i in 0..3 {
+            self.emu.x[POS + i] = 0.0;
+            self.emu.x[VEL + i] = 0.0;
+        }
+    }
+
+    /// η, rad.
+    pub fn eta(&self) -> [f64; 3] {
+        let x = &self.emu.x;
+        [x[ETA], x[ETA + 1], x[ETA + 2]]
+    }
+
+    /// η̇, rad/s.
+    pub fn eta_rate(&self) -> [f64; 3] {
+        let x = &self.emu.x;
+        [x[RATE], x[RATE + 1], x[RATE + 2]]
+    }
+
+    /// Time since its start, s (d(t) and the bumps run on it).
+    pub fn t_s(&self) -> f64 {
+        self.emu.t_s()
+    }
+
+    /// Whether a roll or pitch stop is reached.
+    pub fn at_limit(&self) -> bool {
+        let l = self.emu.p.rig_limit_rad.unwrap_or(f64::INFINITY);
+        self.emu.x[ETA].abs() >= l || self.emu.x[ETA + 1].abs() >= l
+    }
 }
 
 #[cfg(test)]
@@ -439,5 +522,53 @@ mod tests {
         assert_eq!(p.disturbance_at(0.5)[0], 0.0);
         assert!((p.bumps_at(1.25)[1] - 2.0).abs() < 1e-12);
         assert_eq!(p.bumps_at(0.9), [0.0; 4]);
+    }
+
+    #[test]
+    fn hils_integrates_the_translation_from_the_measured_attitude_and_holds_it() {
+        let mut x0 = [0.0; NX];
+        x0[POS + 2] = 1.0;
+        let mut p = PlantEmulator::new(ideal(), vec![], vec![], x0, 2_000_000);
+        p.hils = true;
+        // Pitched by 0.1 rad at hover thrust: ẍ = sin(0.1)·cos(0)·u_t / m, and the
+        // attitude stays exactly what was measured, whatever the torques.
+        let eta = [0.0, 0.1, 0.0];
+        let hover = 9.8 / 4.0;
+        let mut f = [hover; 4];
+        f[0] += 0.5; // a roll/pitch/yaw torque the emulated rotation would follow
+        for _ in 0..100 {
+            p.set_attitude(eta, [0.0; 3]);
+            p.apply(&cmd(f));
+            assert_eq!([p.state()[ETA], p.state()[ETA + 1], p.state()[ETA + 2]], eta);
+            assert_eq!([p.state()[RATE], p.state()[RATE + 1], p.state()[RATE + 2]], [0.0; 3]);
+        }
+        let u_t: f64 = f.iter().sum();
+        let t = 0.2;
+        let k1 = ideal().drag[0];
+        let vx = p.state()[VEL];
+        // ẋ(t) = a/k (1 − e^{−k t}), a = sin θ · u_t, for the drag of eq. (1).
+        let a = 0.1f64.sin() * u_t;
+        let want = a / k1 * (1.0 - (-k1 * t).exp());
+        assert!((vx - want).abs() < 1e-9, "{vx} vs {want}");
+    }
+
+    #[test]
+    fn the_ball_joint_rig_stops_roll_and_pitch_at_40_degrees_and_leaves_yaw_free() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/case1.toml");
+        let cfg = Config::load(&path).unwrap();
+        assert_eq!(cfg.plant.rig_limit_deg, None, "case 1 flies free: the rig brings its own limit");
+        let mut rig = BallJointRig::from_config(&cfg, 500_000);
+        // f1, f2 low, f3, f4 high: τ1 > 0 (eq. 2), a roll that runs into the stop;
+        // f2, f4 high: τ3 > 0, a yaw that never does.
+        let c = cmd([1.0, 2.0, 3.0, 4.0]);
+        for _ in 0..4000 {
+            rig.step(&c);
+        }
+        let l = PAPER_RIG_LIMIT_DEG.to_radians();
+        assert!((rig.eta()[0] - l).abs() < 1e-12, "roll at the stop: {:?}", rig.eta());
+        assert!(rig.at_limit());
+        assert!(rig.eta_rate()[0] <= 0.0, "no rate into the stop");
+        assert!(rig.eta()[2].abs() > l, "yaw turned past any stop: {:?}", rig.eta());
+        assert!((rig.t_s() - 2.0).abs() < 1e-9);
     }
 }

@@ -2,7 +2,8 @@
 //! nav/position[k] and plant/truth[k], waits for ctrl/actuator[k] (until the
 //! deadline, in realtime) and integrates [t_k, t_k+1] with the command
 //! [`CommandHold`] gives: held through a few missed ticks, then idle (the
-//! signal-loss cut, flagged FAILSAFE on plant/truth). Only IO and timing here; the
+//! signal-loss cut, flagged FAILSAFE on plant/truth). In HILS (`plant.mode = "hils"`)
+//! the attitude it integrates with is the newest measured one (imu/sample). Only IO and timing here; the
 //! decisions are in [`crate::tick`], the physics in [`PlantEmulator`].
 
 use crate::tick::{CommandHold, TickClock};
@@ -10,7 +11,7 @@ use crate::PlantEmulator;
 use kestrel_common::results::{FaultCounts, PlantResult};
 use kestrel_common::checks::{InputGate, InputLimits};
 use kestrel_common::inject::Injector;
-use kestrel_common::samples::{status, timing, ActuatorCommand, Header, TimingSample};
+use kestrel_common::samples::{status, timing, ActuatorCommand, Header, ServiceKind, TimingSample};
 use kestrel_common::topology;
 use kestrel_runtime::ipc::{Depth, Sub};
 use kestrel_runtime::rt::{mono_now_ns, sleep_until_ns};
@@ -25,6 +26,12 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     let nav = rt.bus.publisher(topology::NAV_POSITION)?;
     let truth = rt.bus.publisher(topology::PLANT_TRUTH)?;
     let act = rt.bus.subscriber(topology::ACTUATOR, Depth::Consumer)?;
+    // HILS: the measured attitude, read (never waited for) once the actuator is in.
+    let imu = match plant.hils() {
+        true => Some(rt.bus.reader(topology::IMU_SAMPLE, ServiceKind::Plant, Depth::Consumer)?),
+        false => None,
+    };
+    let mut imu_gate = InputGate::default();
     let mut e2e = kestrel_runtime::latency_histogram();
     let (steps, dt_ns) = (rt.cfg.steps(), rt.cfg.dt_ns());
 
@@ -83,6 +90,18 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
             }
         }
         ticks_cut += u64::from(hold.cut());
+        if let Some(sub) = &imu {
+            // The newest admitted reading: imu/sample[k] went out before actuator[k].
+            let mut newest = None;
+            while let Some(s) = sub.try_recv()? {
+                if imu_gate.admit(&s, s.header.seq, &limits).is_ok() {
+                    newest = Some(s);
+                }
+            }
+            if let Some(s) = newest {
+                plant.set_attitude(s.eta_rad, s.eta_rate_rad_s);
+            }
+        }
         let c0 = mono_now_ns();
         plant.apply(hold.command());
         let c1 = mono_now_ns();
@@ -101,6 +120,7 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     }
     rt.steady_allocs.freeze(rt.cycles);
     rt.note_rejected(topology::ACTUATOR.name, gate.rejected);
+    rt.note_rejected(topology::IMU_SAMPLE.name, imu_gate.rejected);
     rt.set_plant_result(PlantResult {
         state_hash: plant.state_hash(),
         steps: plant.tick(),

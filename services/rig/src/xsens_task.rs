@@ -22,7 +22,7 @@ use kestrel_common::topology;
 use kestrel_runtime::ipc::{IpcError, Pub};
 use kestrel_runtime::rt::mono_now_ns;
 use kestrel_runtime::task::{Inputs, Task};
-use kestrel_xsens::command::mid;
+use kestrel_xsens::command::{mid, ConfigError, ConfigStep};
 use kestrel_xsens::frame::FrameDecoder;
 use kestrel_xsens::mount::Mount;
 use kestrel_xsens::mtdata2::parse_mtdata2;
@@ -82,26 +82,41 @@ impl std::fmt::Display for StartError {
 }
 impl std::error::Error for StartError {}
 
+/// Why the device could not be opened and configured: the `[rig]` field to blame
+/// and what happened.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeviceError {
+    pub field: &'static str,
+    pub message: String,
+}
+
 /// Opens and configures the MTi of `cfg.rig`: the device id, the port (streaming) and
-/// the decoder holding whatever followed the last reply. The launcher's preflight
+/// the decoder holding whatever followed the last reply. `kestrel up`'s preflight
 /// runs the same, so a bad port or baud is found before anything starts.
-pub fn open_device(cfg: &Config) -> Result<(SerialPort, FrameDecoder, u32), String> {
+pub fn open_device(cfg: &Config) -> Result<(SerialPort, FrameDecoder, u32), DeviceError> {
     let rig = &cfg.rig;
     let path = rig.port.clone().unwrap_or_default();
-    let mut port = SerialPort::open(&path, rig.baud).map_err(|e| e.to_string())?;
+    let err = |field, message| DeviceError { field, message };
+    let mut port = SerialPort::open(&path, rig.baud).map_err(|e| match e {
+        SerialError::UnsupportedBaud { .. } => err("rig.baud", e.to_string()),
+        e => err("rig.port", e.to_string()),
+    })?;
     let mut decoder = FrameDecoder::new();
     let timeout_ns = u64::from(rig.config_timeout_ms) * 1_000_000;
     match configure_device(&mut port, &mut decoder, output_config(rig.rate_hz), timeout_ns) {
         Ok(id) => Ok((port, decoder, id)),
-        Err(e @ DriverError::NoValidFrame { .. }) => Err(format!("{e} (rig.baud = {})", rig.baud)),
-        Err(e) => Err(format!("{path}: {e}")),
+        Err(e @ DriverError::NoValidFrame { .. }) => Err(err("rig.baud", format!("{path}: {e} (rig.baud = {})", rig.baud))),
+        Err(e @ DriverError::Config(ConfigError::DeviceError { step: ConfigStep::SetOutputConfiguration, .. })) => {
+            Err(err("rig.rate_hz", format!("{path}: {e} (rig.rate_hz = {})", rig.rate_hz)))
+        }
+        Err(e) => Err(err("rig.port", format!("{path}: {e}"))),
     }
 }
 
 impl XsensTask {
     /// Opens and configures the device; the link publisher is the service's.
     pub fn open(cfg: &Config, link: Pub<ImuLink>) -> Result<Self, StartError> {
-        let (port, decoder, device_id) = open_device(cfg).map_err(StartError)?;
+        let (port, decoder, device_id) = open_device(cfg).map_err(|e| StartError(format!("{}: {}", e.field, e.message)))?;
         eprintln!(
             "rig: MTi {device_id:#010x} on {} at {} baud, streaming {} Hz",
             port.path(),

@@ -1,0 +1,35 @@
+//! `kestrel up`'s preflight for the serial IMU (`rig.backend = "xsens"`): before any
+//! service starts, the timing mode must be realtime, the port must open as a tty at
+//! `rig.baud`, and the device must answer the configuration sequence. A missing
+//! device, a wrong baud rate (bytes but never a valid frame) or a refusal is bad
+//! input, exit 2, named by its `[rig]` field; nothing has flown.
+
+use kestrel_common::config::{Config, ConfigError};
+use std::path::Path;
+
+/// What the preflight found: the device's id, for the start line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Preflight {
+    pub device_id: u32,
+}
+
+/// Checks an xsens scenario before `kestrel up` starts anything; None for the
+/// emulated backend (nothing to check). `mode_flag` is `--mode` when given, so that
+/// an override that breaks the combination is named as the argument it is.
+pub fn preflight(path: &Path, cfg: &Config, mode_flag: Option<&str>) -> Result<Option<Preflight>, String> {
+    if let Some((field, msg)) = cfg.hils_combination() {
+        return Err(match (field, mode_flag) {
+            ("run.mode", Some(m)) => format!("argument `--mode {m}`: {msg}"),
+            _ => ConfigError::at_field(path, field, msg).to_string(),
+        });
+    }
+    if !cfg.xsens() {
+        return Ok(None);
+    }
+    // Open, configure, close: the rig service does it again at its start; a device
+    // left measuring is what the sequence expects to find.
+    match kestrel_rig::xsens_task::open_device(cfg) {
+        Ok((_port, _decoder, device_id)) => Ok(Some(Preflight { device_id })),
+        Err(e) => Err(ConfigError::at_field(path, e.field, e.message).to_string()),
+    }
+}

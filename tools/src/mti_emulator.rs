@@ -1,0 +1,379 @@
+//! `kestrel mti-emulator`: an Xsens MTi on a pseudo-terminal, so that the rig's
+//! serial backend and the HILS topology fly in CI with every box in software.
+//!
+//! It opens a pty (`kestrel_xsens::pty`), names its slave (and, with `--link PATH`, a
+//! symlink to it at PATH, removed on exit by that exact path), and speaks XBus on the
+//! master like the device: [`EmulatedMti`] answers the host's configuration and, in
+//! measurement state, streams MTData2 at its 400 Hz base rate (decimated as the host
+//! configured), paced by absolute sleeps. What it reports:
+//!
+//! * `--rig`: the paper's ball-joint rig in software ([`BallJointRig`]: the rotation of
+//!   eq. (1) with the scenario's truth parameters, motor lag, d(t), ±40° roll and pitch,
+//!   free yaw), driven by ctrl/actuator of the instance it joins — as `kestrel echo`
+//!   does, a tool's observer — integrated at 2 kHz; on the `realistic` profile the
+//!   reading carries the `[imu]` noise and bias, as a real MTi's does. It joins the
+//!   instance once `kestrel up` has created it, starts the rig at rest on the
+//!   launcher's start (t = 0 at its t0), and leaves it on the stop, so the launcher
+//!   can clean the instance up; then it waits for the next run.
+//! * otherwise a fixed attitude (`--attitude-deg`), for tests.
+//!
+//! Faults for tests, counted from the run's start (`--rig`) or the emulator's:
+//! `--garbage-every N` (line noise before every Nth frame), `--corrupt-every N` (a bad
+//! checksum), `--split-every N` (the frame in pieces, 0.5 ms apart), `--stop-after-s S`
+//! (measuring but silent) and `--close-after-s S` (the master closes: an unplug).
+//!
+//! It never runs at real-time priority: a 2 kHz loop of absolute sleeps.
+
+use kestrel_common::config::{Config, Mode, Profile};
+use kestrel_common::samples::{ActuatorCommand, RigState, RunCommand, RunControl};
+use kestrel_common::topology;
+use kestrel_plant::BallJointRig;
+use kestrel_rig::xsens::{mount_of, truth_of};
+use kestrel_rig::EmulatedImu;
+use kestrel_runtime::ipc::{Bus, Sub};
+use kestrel_runtime::rt;
+use kestrel_xsens::device::{EmulatedMti, EmulatorStats, Mode as DeviceMode, DEFAULT_BASE_RATE_HZ};
+use kestrel_xsens::mount::Mount;
+use kestrel_xsens::pty::{open_pty, Pty};
+use std::collections::VecDeque;
+use std::io::Write;
+use std::os::fd::AsRawFd;
+use std::path::PathBuf;
+
+/// The device id it reports (an MTi-300's id range).
+pub const DEVICE_ID: u32 = 0x0370_03F8;
+/// Physics steps per device base-rate tick: 2 kHz against 400 Hz.
+const STEPS_PER_DEVICE_TICK: u64 = 5;
+/// Line noise with no preamble in it (as a wrong baud rate or EMI would give).
+const NOISE: &[u8] = &[0x00, 0x11, 0x22, 0x33, 0xFF, 0x44, 0x55, 0x66, 0x77, 0x88, 0x99, 0xAB, 0xFF];
+
+#[derive(Debug, Clone)]
+pub struct EmulatorOptions {
+    /// The scenario: `rig.mount_deg` (how the emulated MTi sits on the body) and, with
+    /// `--rig`, the plant's truth and `[imu]`.
+    pub config: PathBuf,
+    pub rig: bool,
+    pub instance: Option<String>,
+    pub link: Option<PathBuf>,
+    pub attitude_deg: [f64; 3],
+    pub garbage_every: Option<u64>,
+    pub corrupt_every: Option<u64>,
+    pub split_every: Option<u64>,
+    pub stop_after_s: Option<f64>,
+    pub close_after_s: Option<f64>,
+    /// End after this long (s); None: until SIGTERM/SIGINT.
+    pub duration_s: Option<f64>,
+}
+
+/// What the emulator did, printed at its end.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EmulatorReport {
+    pub device: EmulatorStats,
+    pub runs: u64,
+    pub bytes_dropped: u64,
+    pub actuators: u64,
+}
+
+/// Where the rig's commands come from: the instance, once it flies.
+enum Link {
+    /// No run of the instance yet (or the last one is over and cleaned up).
+    Waiting,
+    // The bus last: the observers are dropped before the node they live on.
+    Joined { actuator: Sub<ActuatorCommand>, control: Sub<RunControl>, _bus: Bus },
+    /// The run stopped; we left; the instance is not yet cleaned up.
+    Left,
+}
+
+struct Writer {
+    pending: VecDeque<(Vec<u8>, bool)>,
+    dropped: u64,
+}
+
+impl Writer {
+    /// Writes what is pending, stopping after a piece marked as a pause (a split
+    /// frame's pieces go out one physics step apart). A full line drops bytes, as a
+    /// UART nobody reads does; it never blocks the emulator.
+    fn flush(&mut self, fd: i32) {
+        while let Some((bytes, pause)) = self.pending.pop_front() {
+            let mut off = 0;
+            while off < bytes.len() {
+                // SAFETY: a valid fd and a buffer valid for its length.
+                let n = unsafe { libc::write(fd, bytes[off..].as_ptr().cast(), bytes.len() - off) };
+                if n > 0 {
+                    off += n as usize;
+                    continue;
+                }
+                let e = std::io::Error::last_os_error();
+                if n < 0 && e.kind() == std::io::ErrorKind::Interrupted {
+                    continue;
+                }
+                self.dropped += (bytes.len() - off) as u64;
+                break;
+            }
+            if pause {
+                return;
+            }
+        }
+    }
+}
+
+/// Non-blocking read of what the host wrote.
+fn read_host(fd: i32, buf: &mut [u8]) -> usize {
+    loop {
+        // SAFETY: a valid fd and a buffer valid for its length.
+        let n = unsafe { libc::read(fd, buf.as_mut_ptr().cast(), buf.len()) };
+        if n >= 0 {
+            return n as usize;
+        }
+        if std::io::Error::last_os_error().kind() != std::io::ErrorKind::Interrupted {
+            return 0;
+        }
+    }
+}
+
+fn set_nonblocking(fd: i32) -> std::io::Result<()> {
+    // SAFETY: valid fd; F_GETFL/F_SETFL with flag values.
+    let flags = unsafe { libc::fcntl(fd, libc::F_GETFL) };
+    if flags < 0 || unsafe { libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK) } < 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+/// The symlink `--link` made, removed by its exact path if it still points at our pty.
+struct LinkFile {
+    path: PathBuf,
+    target: String,
+}
+
+impl Drop for LinkFile {
+    fn drop(&mut self) {
+        if std::fs::read_link(&self.path).is_ok_and(|t| t.as_os_str() == self.target.as_str()) {
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
+}
+
+/// The attitude source.
+enum Source {
+    Fixed { eta: [f64; 3] },
+    Rig { rig: Box<BallJointRig>, imu: EmulatedImu, noisy: bool, cmd: ActuatorCommand, running: bool },
+}
+
+/// Runs the emulator until a signal, `--duration-s`, or the unplug. Errors are bad
+/// input (exit 2) or a failure to set up (exit 1), told apart by the caller.
+pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate::CliError> {
+    use crate::CliError;
+    if opts.rig && opts.instance.is_none() {
+        return Err(CliError::Input("--rig needs --instance NAME: the instance whose ctrl/actuator drives the rig".into()));
+    }
+    if let Some(i) = &opts.instance {
+        if !kestrel_runtime::ipc::valid_instance(i) {
+            return Err(CliError::Input(format!("argument `--instance {i}`: use 1..32 of [A-Za-z0-9-]")));
+        }
+    }
+    for (flag, v) in [("--garbage-every", opts.garbage_every), ("--corrupt-every", opts.corrupt_every), ("--split-every", opts.split_every)] {
+        if v == Some(0) {
+            return Err(CliError::Input(format!("argument `{flag} 0`: must be ≥ 1")));
+        }
+    }
+    rt::install_termination_handler();
+    let pty: Pty = open_pty().map_err(|e| CliError::Failed(format!("cannot open a pty: {e}")))?;
+    let fd = pty.master.as_raw_fd();
+    set_nonblocking(fd).map_err(|e| CliError::Failed(format!("pty: {e}")))?;
+    // The pair keeps its own slave open (never released): the master then never reads
+    // EIO between two hosts (the preflight's open, then the rig service's).
+    let _link = match &opts.link {
+        Some(p) => {
+            std::os::unix::fs::symlink(&pty.slave_path, p)
+                .map_err(|e| CliError::Input(format!("argument `--link {}`: cannot create it: {e}", p.display())))?;
+            Some(LinkFile { path: p.clone(), target: pty.slave_path.clone() })
+        }
+        None => None,
+    };
+    {
+        let mut out = std::io::stdout().lock();
+        let link = opts.link.as_ref().map(|p| format!(" (link {})", p.display())).unwrap_or_default();
+        let _ = writeln!(out, "mti-emulator: MTi {DEVICE_ID:#010x} on {}{link}", pty.slave_path);
+        let _ = out.flush();
+    }
+
+    let mount: Mount = mount_of(&cfg.rig);
+    let mut dev = EmulatedMti::new(DEVICE_ID);
+    let step_ns = 1_000_000_000 / (u64::from(DEFAULT_BASE_RATE_HZ) * STEPS_PER_DEVICE_TICK);
+    let mut source = if opts.rig {
+        Source::Rig {
+            rig: Box::new(BallJointRig::from_config(cfg, step_ns)),
+            imu: EmulatedImu::from_config(cfg),
+            noisy: cfg.plant.profile == Profile::Realistic,
+            cmd: ActuatorCommand::default(),
+            running: false,
+        }
+    } else {
+        Source::Fixed { eta: opts.attitude_deg.map(f64::to_radians) }
+    };
+    let mut link = Link::Waiting;
+    let mut writer = Writer { pending: VecDeque::new(), dropped: 0 };
+    let mut report = EmulatorReport::default();
+    let start = rt::mono_now_ns();
+    // Faults count from here: the run's t0 with --rig, our start otherwise.
+    let mut fault_t0 = if opts.rig { None } else { Some(start) };
+    let mut buf = [0u8; 1024];
+    let mut stopped = false;
+    let mut j: u64 = 0;
+    loop {
+        let t = start + j * step_ns;
+        rt::sleep_until_ns(t);
+        if rt::termination_requested() || opts.duration_s.is_some_and(|d| (t - start) as f64 * 1e-9 >= d) {
+            break;
+        }
+        let since_fault_t0 = fault_t0.map(|t0| t.saturating_sub(t0) as f64 * 1e-9);
+        if opts.close_after_s.zip(since_fault_t0).is_some_and(|(c, s)| s >= c) {
+            eprintln!("mti-emulator: unplugged (the pty closes) {:.3} s after the start", since_fault_t0.unwrap_or(0.0));
+            break;
+        }
+        if !stopped && opts.stop_after_s.zip(since_fault_t0).is_some_and(|(c, s)| s >= c) {
+            dev.stop_streaming();
+            stopped = true;
+            eprintln!("mti-emulator: stopped streaming (still in measurement state)");
+        }
+
+        let n = read_host(fd, &mut buf);
+        if n > 0 {
+            dev.receive(&buf[..n]);
+        }
+
+        // The instance: join it once it flies, follow its start and stop.
+        if let (Some(inst), Source::Rig { rig, imu, cmd, running, .. }) = (&opts.instance, &mut source) {
+            let poll_bus = j % 40 == 0; // every 20 ms
+            match &mut link {
+                Link::Waiting if poll_bus => {
+                    if let Some(l) = join(inst) {
+                        link = l;
+                    }
+                }
+                Link::Left if poll_bus => {
+                    // Back to waiting once every process of that run is gone and its
+                    // files are removed (ours are the last: we have left).
+                    if Bus::remove_stale(inst) {
+                        link = Link::Waiting;
+                    }
+                }
+                Link::Joined { actuator, control, .. } => {
+                    let mut leave = false;
+                    while let Ok(Some(c)) = control.try_recv() {
+                        if c.command == RunCommand::Start as u32 && !*running {
+                            // The rig at rest at t = 0 of the run, as the plant starts.
+                            **rig = BallJointRig::from_config(cfg, step_ns);
+                            *imu = EmulatedImu::from_config(cfg);
+                            *cmd = ActuatorCommand::default();
+                            *running = true;
+                            report.runs += 1;
+                            fault_t0 = Some(if c.t0_mono_ns != 0 { c.t0_mono_ns } else { t });
+                        } else if c.command == RunCommand::Stop as u32 {
+                            leave = true;
+                        }
+                    }
+                    while let Ok(Some(a)) = actuator.try_recv() {
+                        *cmd = a;
+                        report.actuators += 1;
+                    }
+                    if leave {
+                        *running = false;
+                        *cmd = ActuatorCommand::default();
+                        link = Link::Left;
+                    }
+                }
+                _ => {}
+            }
+        }
+
+        // Physics: the rig moves from the run's t0 on, with the newest command held.
+        if let Source::Rig { rig, running: true, cmd, .. } = &mut source {
+            if fault_t0.is_some_and(|t0| t >= t0) {
+                rig.step(cmd);
+            }
+        }
+
+        if j % STEPS_PER_DEVICE_TICK == 0 {
+            let frame_no = dev.stats().mtdata2_frames + 1;
+            if dev.mode() == DeviceMode::Measurement && !stopped {
+                let every = |n: Option<u64>| n.is_some_and(|n| frame_no % n == 0);
+                if every(opts.garbage_every) {
+                    dev.inject_garbage(NOISE);
+                }
+                if every(opts.corrupt_every) {
+                    dev.corrupt_next_frame();
+                }
+                if every(opts.split_every) {
+                    dev.split_next_frame(&[1, 4, 30]);
+                }
+            }
+            let truth = match &mut source {
+                Source::Fixed { eta } => truth_of(&mount, *eta, [0.0; 3]),
+                Source::Rig { rig, imu, noisy, .. } => {
+                    let (eta, rate) = (rig.eta(), rig.eta_rate());
+                    let (eta, rate) = if *noisy {
+                        let r = imu.step(&RigState { eta_rad: eta, eta_rate_rad_s: rate, ..Default::default() });
+                        (r.eta_rad, r.eta_rate_rad_s)
+                    } else {
+                        (eta, rate)
+                    };
+                    truth_of(&mount, eta, rate)
+                }
+            };
+            let before = dev.queued_writes();
+            dev.tick(&truth);
+            let pieces = dev.queued_writes() - before;
+            let mut i = 0;
+            while let Some(w) = dev.pop_write() {
+                i += 1;
+                // The pieces of a split frame (the last `pieces` writes) pause between.
+                let pause = pieces > 1 && i > before && i < before + pieces;
+                writer.pending.push_back((w, pause));
+            }
+        } else {
+            // Replies to the host's configuration go out at once.
+            while let Some(w) = dev.pop_write() {
+                writer.pending.push_back((w, false));
+            }
+        }
+        writer.flush(fd);
+        j += 1;
+    }
+    // Leave the instance (so that it can be cleaned up), and clean it if we are last.
+    let was_joined = matches!(link, Link::Joined { .. } | Link::Left);
+    drop(link);
+    if let (true, Some(inst)) = (was_joined, &opts.instance) {
+        Bus::remove_stale(inst);
+    }
+    report.device = dev.stats();
+    report.bytes_dropped = writer.dropped;
+    drop(pty);
+    Ok(report)
+}
+
+/// Joins `inst` once its launcher and services have made its topics: never before,
+/// so that the launcher finds no live node of the instance when it starts.
+fn join(inst: &str) -> Option<Link> {
+    let topics = Bus::list_topics(inst).ok()?;
+    let has = |n: &str| topics.iter().any(|t| t == n);
+    if !(has(topology::ACTUATOR.name) && has(topology::LAUNCHER_CONTROL.name)) {
+        return None;
+    }
+    let bus = Bus::open(inst, "mti-emulator", Mode::Realtime).ok()?;
+    let (actuator, _) = bus.observer(topology::ACTUATOR).ok()?;
+    let (control, _) = bus.observer(topology::LAUNCHER_CONTROL).ok()?;
+    eprintln!("mti-emulator: joined instance `{inst}`: the rig follows its ctrl/actuator");
+    Some(Link::Joined { actuator, control, _bus: bus })
+}
+
+impl EmulatorReport {
+    pub fn human(&self) -> String {
+        let d = &self.device;
+        format!(
+            "mti-emulator: {} MTData2 frames ({} corrupted, {} cut), {} noise bytes, {} replies; {} bytes dropped on a full line; {} run(s), {} actuator commands\n",
+            d.mtdata2_frames, d.corrupted_frames, d.truncated_frames, d.garbage_bytes, d.reply_frames, self.bytes_dropped, self.runs, self.actuators
+        )
+    }
+}
