@@ -466,7 +466,8 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
         assert!(text.contains("kestrel_msgs/Header header") && text.contains("MSG: kestrel_msgs/Header"), "{text}");
         seen.insert(ch.topic.clone());
     }
-    assert_eq!(seen.len(), 10, "{seen:?}");
+    // The 10 topics a run writes, and diag/imu_link, whose channel an emulated-rig run opens empty.
+    assert_eq!(seen.len(), 11, "{seen:?}");
     let mut decoded = std::collections::BTreeMap::<String, u64>::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
