@@ -8,8 +8,8 @@
 //! directory, ends every child by its pid and checks that nothing is left in
 //! /dev/shm. Realtime runs, one at a time (2 cores).
 //!
-//! Needs the release service binaries beside the `kestrel` under test: `cargo build
-//! --workspace --release` first (as for tests/topology.rs).
+//! Needs the service binaries beside the `kestrel` under test, fresh: `cargo build
+//! --workspace` first (as for tests/topology.rs).
 
 use serde_json::Value;
 use std::io::Read;
