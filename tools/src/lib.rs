@@ -11,6 +11,8 @@ pub mod report;
 pub mod plot;
 pub mod replay;
 pub mod junit;
+pub mod hils;
+pub mod mti_emulator;
 
 /// A tool's failure, with the exit code it means.
 #[derive(Debug, Clone, PartialEq, Eq)]
