@@ -267,7 +267,10 @@ fn a_device_that_stops_streaming_trips_the_attitude_imu_watchdog_and_the_run_rep
     assert_eq!(code, Some(0), "without bounds the faulted run completes: {text}");
     let link = &run["imu_link"];
     let first_stale = f(link, &["first_stale_tick"]);
-    assert!((1_480.0..=1_560.0).contains(&first_stale), "silent from t = 3 s: stale from tick {first_stale}");
+    // The emulator's 3 s count from its own start of streaming, which is not tick 0
+    // (the launcher's start lead and the emulator's join both lie between): about
+    // ±100 ms of slack on this shared machine.
+    assert!((1_400.0..=1_600.0).contains(&first_stale), "silent from t = 3 s: stale from tick {first_stale}");
     assert!(f(link, &["stale_ticks"]) > 900.0, "held for the last 2 s: {link}");
     assert!(link["disconnected_at_tick"].is_null(), "silent, not unplugged");
     // The attitude loop cut the motors: IMU older than stale_ticks + imu_hold_ticks.
