@@ -405,9 +405,15 @@ impl Bus {
             // another TMPDIR or user, whose nodes we cannot see: never removed on our say.
             (Ok(_), false, false) => {
                 let ours = iox_root().map(|r| !files_in(&r, instance).is_empty()).unwrap_or(false);
-                let in_shm = files_in(std::path::Path::new(SHM_DIR), instance)
-                    .iter()
-                    .any(|p| !p.to_string_lossy().ends_with(".global_mgmt"));
+                // Only segments of this user count: another user's under our names
+                // are squats, removed where we may and refused where not.
+                use std::os::unix::fs::MetadataExt;
+                // SAFETY: geteuid has no preconditions.
+                let me = unsafe { libc::geteuid() };
+                let in_shm = files_in(std::path::Path::new(SHM_DIR), instance).iter().any(|p| {
+                    !p.to_string_lossy().ends_with(".global_mgmt")
+                        && std::fs::symlink_metadata(p).is_ok_and(|m| m.uid() == me)
+                });
                 if ours || !in_shm {
                     Liveness::Dead
                 } else {

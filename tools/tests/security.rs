@@ -176,8 +176,14 @@ fn another_user_can_neither_read_nor_write_nor_join_nor_take_over_a_flight() {
     assert_eq!(out.status.code(), Some(0), "the flight flew on: {}", String::from_utf8_lossy(&out.stderr));
     let left = Bus::files_of(&inst);
     assert!(left.is_empty(), "left behind: {left:?}");
-    let squats: Vec<PathBuf> = std::fs::read_dir("/dev/shm").unwrap().flatten().map(|e| e.path()).collect();
-    assert!(probe.owned(&squats).is_empty(), "the other user left files in /dev/shm");
+    // Nor anything of the other user's under this instance's names.
+    let ours: Vec<PathBuf> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| kestrel_runtime::ipc::instance_of_file(&p.file_name().unwrap().to_string_lossy()) == Some(inst.as_str()))
+        .collect();
+    assert!(probe.owned(&ours).is_empty(), "the other user left files of the instance in /dev/shm");
 }
 
 #[test]
