@@ -508,6 +508,16 @@ pub trait Stamped {
     fn header_mut(&mut self) -> &mut Header;
 }
 
+/// The last output sent again for tick `seq` whose input was rejected: the chain
+/// still needs that tick, so it goes out `HELD`, its stamp still the time of its data
+/// (so the consumer's watchdog sees how old it is). None before any output.
+pub fn held_for<T: Stamped + HasStatus + Copy>(last: Option<T>, seq: u64) -> Option<T> {
+    let mut o = last?;
+    o.header_mut().seq = seq;
+    *o.status_mut() |= status::HELD;
+    Some(o)
+}
+
 macro_rules! stamped {
     ($($t:ty),*) => {$(
         impl Stamped for $t {

@@ -184,6 +184,18 @@ pub fn read_metadata(bytes: &[u8]) -> Result<BTreeMap<String, BTreeMap<String, S
     Ok(out)
 }
 
+/// The scenario a log embeds (its `kestrel.run` metadata), with the run's length as
+/// flown (`steps`); `path` only names it in errors.
+pub fn embedded_config(path: &Path, metadata: &BTreeMap<String, BTreeMap<String, String>>) -> Result<Config, String> {
+    let run = metadata.get("kestrel.run").ok_or_else(|| format!("{}: no kestrel.run metadata", path.display()))?;
+    let toml = run.get("config_toml").ok_or_else(|| format!("{}: the log holds no config", path.display()))?;
+    let mut cfg = Config::parse(toml, Path::new(&format!("{} (embedded config)", path.display()))).map_err(|e| e.to_string())?;
+    if let Some(steps) = run.get("steps").and_then(|s| s.parse::<u64>().ok()) {
+        cfg.run.duration_s = steps as f64 * cfg.run.dt_s;
+    }
+    Ok(cfg)
+}
+
 /// A log, decoded.
 pub struct LogContents {
     pub cfg: Config,
@@ -238,15 +250,11 @@ impl LogContents {
     pub fn load(path: &Path) -> Result<LogContents, String> {
         let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let metadata = read_metadata(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
-        let run = metadata.get("kestrel.run").ok_or_else(|| format!("{}: no kestrel.run metadata", path.display()))?;
-        let toml = run.get("config_toml").ok_or_else(|| format!("{}: the log holds no config", path.display()))?;
-        let mut cfg = Config::parse(toml, Path::new(&format!("{} (embedded config)", path.display()))).map_err(|e| e.to_string())?;
-        if let Some(steps) = run.get("steps").and_then(|s| s.parse::<u64>().ok()) {
-            cfg.run.duration_s = steps as f64 * cfg.run.dt_s;
-        }
+        let cfg = embedded_config(path, &metadata)?;
+        let mode = metadata.get("kestrel.run").and_then(|r| r.get("mode")).cloned().unwrap_or_default();
         let mut c = LogContents {
             cfg,
-            mode: run.get("mode").cloned().unwrap_or_default(),
+            mode,
             truth: BTreeMap::new(),
             setpoint: BTreeMap::new(),
             actuator: BTreeMap::new(),

@@ -328,17 +328,9 @@ fn parse_stat_sched(stat: &str) -> io::Result<(i32, i32)> {
     Ok((field(41)?, field(40)?))
 }
 
-/// Parses a kernel CPU list such as `"0-1"`, `"1"` or `"0,2-3"`.
+/// A kernel CPU list such as `"0-1"`, `"1"` or `"0,2-3"` (common's parser).
 fn parse_cpu_list(list: &str) -> io::Result<Vec<usize>> {
-    let mut cpus = Vec::new();
-    for part in list.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-        let num = |s: &str| s.trim().parse::<usize>().map_err(|_| invalid("bad CPU list"));
-        match part.split_once('-') {
-            Some((a, b)) => cpus.extend(num(a)?..=num(b)?),
-            None => cpus.push(num(part)?),
-        }
-    }
-    Ok(cpus)
+    kestrel_common::config::parse_cpu_list(list).ok_or_else(|| invalid("bad CPU list"))
 }
 
 fn invalid(msg: &str) -> io::Error {

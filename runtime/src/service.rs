@@ -240,11 +240,18 @@ impl ServiceRuntime {
         }
     }
 
+    /// Whether `tick_status` will publish a status at `now_ns` (about once a second):
+    /// what goes into it need only be gathered then.
+    #[inline]
+    pub fn status_due(&self, now_ns: u64) -> bool {
+        now_ns.saturating_sub(self.last_status_ns) > 1_000_000_000
+    }
+
     /// Per-cycle bookkeeping: the status about once a second, the allocation count.
     #[inline]
     pub fn tick_status(&mut self, now_ns: u64) {
         self.steady_allocs.on_cycle(self.cycles);
-        if now_ns.saturating_sub(self.last_status_ns) > 1_000_000_000 {
+        if self.status_due(now_ns) {
             self.publish_status();
         }
     }

@@ -213,9 +213,12 @@ fn serve<T: Task>(
                 }
             }
         }
-        // The watchdogs' counts so far, for the status `kestrel topics` shows.
-        rt.faults = task.faults();
-        rt.live_rejected = ports.iter().map(|p| p.rejected()).sum();
+        // The watchdogs' counts so far, for the status `kestrel topics` shows: gathered
+        // only when a status goes out, not every tick.
+        if rt.status_due(wake) {
+            rt.faults = task.faults();
+            rt.live_rejected = ports.iter().map(|p| p.rejected()).sum();
+        }
         rt.tick_status(wake);
         rt.check_stop()?;
     }

@@ -256,8 +256,16 @@ pub fn segment_path(log: &Path, n: u32) -> PathBuf {
 /// The scenario's `kill` and `pause` faults, carried out on the wall clock from
 /// tick 0 (realtime runs only; `up` refuses them in lockstep).
 struct ProcessFaults {
-    /// (start s, end s, kind, service); started / ended flags.
-    faults: Vec<(f64, f64, FaultKind, ServiceKind, bool, bool)>,
+    faults: Vec<ProcessFault>,
+}
+
+struct ProcessFault {
+    start_s: f64,
+    end_s: f64,
+    kind: FaultKind,
+    service: ServiceKind,
+    started: bool,
+    ended: bool,
 }
 
 impl ProcessFaults {
@@ -267,27 +275,27 @@ impl ProcessFaults {
             .iter()
             .filter(|f| f.kind.on_process())
             .filter_map(|f| {
-                let k = ServiceKind::ALL.into_iter().find(|k| Some(k.name()) == f.service.as_deref())?;
-                Some((f.at_s, f.at_s + f.duration_s, f.kind, k, false, false))
+                let service = ServiceKind::ALL.into_iter().find(|k| Some(k.name()) == f.service.as_deref())?;
+                Some(ProcessFault { start_s: f.at_s, end_s: f.at_s + f.duration_s, kind: f.kind, service, started: false, ended: false })
             })
             .collect();
         Self { faults }
     }
 
     fn carry_out(&mut self, now_s: f64, children: &mut [Running]) {
-        for (start, end, kind, k, started, ended) in self.faults.iter_mut() {
-            let pid = children[*k as usize].child.id() as i32;
+        for f in self.faults.iter_mut() {
+            let pid = children[f.service as usize].child.id() as i32;
             let signal = |sig: i32| {
                 // SAFETY: signalling our own child by pid.
                 unsafe { libc::kill(pid, sig) };
             };
-            if !*started && now_s >= *start {
-                *started = true;
-                eprintln!("kestrel up: fault: {} of {} at {now_s:.3} s", kind.as_str(), k.name());
-                signal(if *kind == FaultKind::Kill { libc::SIGKILL } else { libc::SIGSTOP });
+            if !f.started && now_s >= f.start_s {
+                f.started = true;
+                eprintln!("kestrel up: fault: {} of {} at {now_s:.3} s", f.kind.as_str(), f.service.name());
+                signal(if f.kind == FaultKind::Kill { libc::SIGKILL } else { libc::SIGSTOP });
             }
-            if *kind == FaultKind::Pause && *started && !*ended && now_s >= *end {
-                *ended = true;
+            if f.kind == FaultKind::Pause && f.started && !f.ended && now_s >= f.end_s {
+                f.ended = true;
                 signal(libc::SIGCONT);
             }
         }

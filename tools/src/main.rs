@@ -301,12 +301,14 @@ fn main() -> ExitCode {
             if let Err(code) = check_writable("--json", json.as_deref()) {
                 return code;
             }
-            if let Some(c) = &config {
-                if let Err(code) = load(c, None) {
-                    return code;
-                }
-            }
-            match kestrel_tools::replay::replay(&log, config.as_deref()) {
+            let with = match &config {
+                Some(c) => match load(c, None) {
+                    Ok(cfg) => Some((cfg, c.display().to_string())),
+                    Err(code) => return code,
+                },
+                None => None,
+            };
+            match kestrel_tools::replay::replay(&log, with) {
                 Ok(r) => {
                     print!("{}", r.render());
                     if let Some(j) = json {

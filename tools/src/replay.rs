@@ -344,23 +344,22 @@ pub fn replay_chain(cfg: &Config, chain: &LoggedChain) -> (BTreeMap<u64, Attitud
     (setpoints, actuators)
 }
 
-/// `kestrel replay`: the log's chain through the tasks of `config` (the log's own
-/// scenario when None).
-pub fn replay(log: &Path, config: Option<&Path>) -> Result<ReplayReport, String> {
-    let contents = kestrel_flightlog::LogContents::load(log)?;
+/// `kestrel replay`: the log's chain through the tasks of `config` (already loaded,
+/// with the name to report it by), or of the scenario the log embeds when None.
+pub fn replay(log: &Path, config: Option<(Config, String)>) -> Result<ReplayReport, String> {
     let bytes = std::fs::read(log).map_err(|e| format!("{}: {e}", log.display()))?;
+    let metadata = kestrel_flightlog::read_metadata(&bytes).map_err(|e| format!("{}: {e}", log.display()))?;
+    let embedded = kestrel_flightlog::embedded_config(log, &metadata)?;
     let chain = LoggedChain::read(&bytes).map_err(|e| format!("{}: {e}", log.display()))?;
     if chain.nav.is_empty() || chain.imu.is_empty() {
         return Err(format!("{}: the log holds no nav/position or imu/sample to replay", log.display()));
     }
-    let (cfg, name) = match config {
-        None => (contents.cfg.clone(), "embedded (the log's own)".to_string()),
-        Some(p) => (Config::load(p).map_err(|e| e.to_string())?, p.display().to_string()),
-    };
+    let scenario = embedded.scenario.clone();
+    let (cfg, name) = config.unwrap_or((embedded, "embedded (the log's own)".to_string()));
     let (sp, act) = replay_chain(&cfg, &chain);
     let dt = cfg.run.dt_s;
     Ok(ReplayReport {
-        scenario: contents.cfg.scenario.clone(),
+        scenario,
         config: name,
         outputs: vec![
             compare(topology::ATTITUDE_SETPOINT.name, dt, &chain.setpoint, &sp),

@@ -2,19 +2,13 @@
 //! `file:line: field` where the problem has a line, before anything starts — no
 //! process of the instance, nothing in /dev/shm, no output file.
 
-use std::path::{Path, PathBuf};
+mod support;
+use support::{root, Scratch};
+
+
 use std::process::Command;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
 
-struct Scratch(PathBuf);
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 /// A config edit: replace `from` (which must be in case1.toml) by `to`, or append.
 enum Edit {
@@ -66,7 +60,7 @@ const CASES: &[(&str, Edit, Option<&str>)] = &[
 fn malformed_configs_exit_2_naming_file_line_and_field_and_start_nothing() {
     assert!(CASES.len() >= 25, "keep at least 25 cases");
     let src = std::fs::read_to_string(root().join("config/case1.toml")).unwrap();
-    let dir = Scratch(kestrel_runtime::rt::private_dir("kestrel-badinput").unwrap());
+    let dir = Scratch::new("badinput");
     for (i, (what, edit, field)) in CASES.iter().enumerate() {
         let text = match edit {
             Edit::Replace(from, to) => {

@@ -4,6 +4,9 @@
 //! once the setpoints are back. Every test runs its own instance, ends every child
 //! by its pid and checks that nothing is left behind.
 
+mod support;
+use support::{root, Scratch};
+
 use kestrel_common::samples::status;
 use kestrel_flightlog::LogContents;
 use serde_json::Value;
@@ -14,22 +17,7 @@ use std::time::{Duration, Instant};
 /// One topology at a time (2 cores; see topology.rs).
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
 
-/// A private scratch directory, removed on drop.
-struct Scratch(PathBuf);
-impl Scratch {
-    fn new(tag: &str) -> Self {
-        Scratch(kestrel_runtime::rt::private_dir(&format!("kestrel-faults-{tag}")).unwrap())
-    }
-}
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 /// case1 without its bounds (a faulted flight is not held to the paper's) and with
 /// the given window, in `dir`.
@@ -114,7 +102,7 @@ fn assert_clean(inst: &str) {
 #[test]
 fn a_killed_attitude_service_makes_the_plant_cut_to_idle_on_its_own() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("kill");
+    let dir = Scratch::new("faults-kill");
     let cfg = config(&dir.0, 1.0);
     let log = dir.0.join("kill.mcap");
     let inst = format!("fk{}", std::process::id());
@@ -151,7 +139,7 @@ fn a_killed_attitude_service_makes_the_plant_cut_to_idle_on_its_own() {
 #[test]
 fn a_paused_position_loop_trips_the_failsafe_attitude_which_is_left_after_resume() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("pause");
+    let dir = Scratch::new("faults-pause");
     let cfg = config(&dir.0, 1.0);
     let json = dir.0.join("run.json");
     let log = dir.0.join("pause.mcap");
@@ -202,7 +190,7 @@ fn a_paused_position_loop_trips_the_failsafe_attitude_which_is_left_after_resume
 #[test]
 fn a_second_up_of_a_flying_instance_fails_at_once_and_leaves_the_first_flying() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("lock");
+    let dir = Scratch::new("faults-lock");
     let cfg = config(&dir.0, 1.0);
     let inst = format!("fl{}", std::process::id());
     let mut first = spawn_up(&cfg, &inst, &["--duration", "4"]);
@@ -247,7 +235,7 @@ fn lockstep_with_fault(dir: &Path, tag: &str, kind: &str, topic: &str) -> (Optio
 #[test]
 fn bad_samples_on_every_input_topic_are_all_rejected_and_the_flight_goes_on_reproducibly() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("nan");
+    let dir = Scratch::new("faults-nan");
     // Each input topic and the service that consumes it.
     let cases = [
         ("rig/state", "rig", "nan"),
@@ -276,7 +264,7 @@ fn bad_samples_on_every_input_topic_are_all_rejected_and_the_flight_goes_on_repr
 #[test]
 fn twenty_launcher_kills_at_random_moments_never_stop_the_next_start() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("kill20");
+    let dir = Scratch::new("faults-kill20");
     let cfg = config(&dir.0, 1.0);
     let inst = format!("fr{}", std::process::id());
     // A deterministic "random" moment per cycle (no RNG dependency): 0 … 1.9 s after
@@ -315,7 +303,7 @@ fn twenty_launcher_kills_at_random_moments_never_stop_the_next_start() {
 #[test]
 fn scenario_faults_the_launcher_and_publishers_carry_out_in_realtime() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("scenario");
+    let dir = Scratch::new("faults-scenario");
     let mut s = std::fs::read_to_string(config(&dir.0, 1.0)).unwrap();
     // The position loop paused 0.5 s while hovering, the IMU stream dropped for
     // 0.1 s, then the logger killed: the flight must ride out all three.

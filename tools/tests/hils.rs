@@ -11,6 +11,9 @@
 //! Needs the service binaries beside the `kestrel` under test, fresh: `cargo build
 //! --workspace` first (as for tests/topology.rs).
 
+mod support;
+use support::{root, Scratch};
+
 use serde_json::Value;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -20,24 +23,9 @@ use std::time::{Duration, Instant};
 /// One topology at a time.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
-
-/// A private scratch directory (mkdtemp, 0700), removed by its exact path on drop.
-struct Scratch(PathBuf);
-impl Scratch {
-    fn new(tag: &str) -> Self {
-        Scratch(kestrel_runtime::rt::private_dir(&format!("kestrel-hils-{tag}")).unwrap())
-    }
-    fn port(&self) -> PathBuf {
-        self.0.join("mti")
-    }
-}
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// Where a test's emulated MTi links its pty.
+fn port_of(dir: &Scratch) -> PathBuf {
+    dir.0.join("mti")
 }
 
 fn instance(tag: &str) -> String {
@@ -48,7 +36,7 @@ fn instance(tag: &str) -> String {
 /// replacements, each of which must match).
 fn config(dir: &Scratch, edits: &[(&str, &str)]) -> PathBuf {
     let mut s = std::fs::read_to_string(root().join("config/case1_hils.toml")).unwrap();
-    s = s.replace("port = \"/tmp/kestrel-mti\"", &format!("port = \"{}\"", dir.port().display()));
+    s = s.replace("port = \"/tmp/kestrel-mti\"", &format!("port = \"{}\"", port_of(dir).display()));
     for (from, to) in edits {
         assert!(s.contains(from), "edit `{from}` matches nothing");
         s = s.replace(from, to);
@@ -73,7 +61,7 @@ impl Emulator {
             .arg("--config")
             .arg(cfg)
             .args(["--rig", "--instance", inst, "--link"])
-            .arg(dir.port())
+            .arg(port_of(dir))
             .args(extra)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -81,7 +69,7 @@ impl Emulator {
             .spawn()
             .unwrap();
         let t = Instant::now();
-        while std::fs::symlink_metadata(dir.port()).is_err() {
+        while std::fs::symlink_metadata(port_of(dir)).is_err() {
             assert!(t.elapsed() < Duration::from_secs(10), "the emulator made no link");
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -183,7 +171,7 @@ fn assert_clean(inst: &str) {
 #[test]
 fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_position_bounds_beside_the_all_emulated_run() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("case1");
+    let dir = Scratch::new("hils-case1");
     // 25 s: the circle is entered at 10 s and at full speed from 20 s. The attitude
     // bound is reported, not enforced here: in HILS the attitude is the MTi's
     // measurement, noise included (docs/design.md §6).
@@ -227,7 +215,7 @@ fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_position_bounds_beside_th
 #[test]
 fn line_noise_bad_checksums_and_split_frames_are_resynchronised_and_counted() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("noise");
+    let dir = Scratch::new("hils-noise");
     let cfg = config(&dir, &[("window_start_s = 30.0", "window_start_s = 1.0"), NO_BOUNDS]);
     let inst = instance("n");
     let emu = Emulator::start(&cfg, &dir, &inst, &["--garbage-every", "40", "--corrupt-every", "60", "--split-every", "25"]);
@@ -257,7 +245,7 @@ fn line_noise_bad_checksums_and_split_frames_are_resynchronised_and_counted() {
 #[test]
 fn a_device_that_stops_streaming_trips_the_attitude_imu_watchdog_and_the_run_reports_it() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("stop");
+    let dir = Scratch::new("hils-stop");
     let cfg = config(&dir, &[("window_start_s = 30.0", "window_start_s = 1.0"), NO_BOUNDS]);
     let inst = instance("s");
     let emu = Emulator::start(&cfg, &dir, &inst, &["--stop-after-s", "3"]);
@@ -285,7 +273,7 @@ fn a_device_that_stops_streaming_trips_the_attitude_imu_watchdog_and_the_run_rep
 #[test]
 fn an_unplugged_device_is_reported_held_and_the_motors_are_cut() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("unplug");
+    let dir = Scratch::new("hils-unplug");
     let cfg = config(&dir, &[("window_start_s = 30.0", "window_start_s = 1.0"), NO_BOUNDS]);
     let inst = instance("u");
     let emu = Emulator::start(&cfg, &dir, &inst, &["--close-after-s", "3"]);
@@ -336,7 +324,7 @@ fn noise_pty() -> (String, std::thread::JoinHandle<()>, kestrel_xsens::pty::Pty)
 #[test]
 fn a_missing_device_a_wrong_baud_or_lockstep_is_bad_input_before_anything_flies() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = Scratch::new("bad");
+    let dir = Scratch::new("hils-bad");
     let inst = instance("b");
     // No device at the port.
     let cfg = config(&dir, &[]);
@@ -350,7 +338,7 @@ fn a_missing_device_a_wrong_baud_or_lockstep_is_bad_input_before_anything_flies(
     // A line of noise (a wrong baud rate): no valid frame within the config timeout.
     let (path, noise, pty) = noise_pty();
     let cfg = config(&dir, &[("config_timeout_ms = 500", "config_timeout_ms = 100")]);
-    let s = std::fs::read_to_string(&cfg).unwrap().replace(&dir.port().display().to_string(), &path);
+    let s = std::fs::read_to_string(&cfg).unwrap().replace(&port_of(&dir).display().to_string(), &path);
     std::fs::write(&cfg, s).unwrap();
     let (code, text, _) = up(&cfg, &dir, &inst, &[], Duration::from_secs(20));
     drop(pty);

@@ -2,19 +2,13 @@
 //! a passing run and one whose bound breaks; and the example CI workflow in
 //! deploy/ci parses as YAML and uses only `kestrel` commands and flags that exist.
 
-use std::path::{Path, PathBuf};
+mod support;
+use support::{root, Scratch};
+
+use std::path::Path;
 use std::process::Command;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
 
-struct Scratch(PathBuf);
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 /// (tests, failures, [(name, failure message or "")]) as xml.etree reads them.
 fn read_junit(path: &Path) -> Option<(u64, u64, Vec<(String, String)>)> {
@@ -30,7 +24,7 @@ fn read_junit(path: &Path) -> Option<(u64, u64, Vec<(String, String)>)> {
 
 #[test]
 fn junit_reports_one_testcase_per_bound_and_fail_with_the_measured_value() {
-    let dir = Scratch(kestrel_runtime::rt::private_dir("kestrel-junit").unwrap());
+    let dir = Scratch::new("junit");
     let kestrel = env!("CARGO_BIN_EXE_kestrel");
     // Passing: case 1 on the simulator, six bounds.
     let pass = dir.0.join("pass.xml");

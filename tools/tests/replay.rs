@@ -1,19 +1,13 @@
 //! `kestrel replay`: a lockstep flight's log, faults included, reproduced bit for bit
 //! by today's code; a gain change shows where it first diverges.
 
-use std::path::{Path, PathBuf};
+mod support;
+use support::{root, Scratch};
+
+
 use std::process::Command;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
 
-struct Scratch(PathBuf);
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 fn kestrel(args: &[&str]) -> (Option<i32>, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_kestrel")).args(args).output().unwrap();
@@ -22,7 +16,7 @@ fn kestrel(args: &[&str]) -> (Option<i32>, String) {
 
 #[test]
 fn a_logged_flight_with_faults_replays_bit_for_bit_and_a_gain_change_is_located() {
-    let dir = Scratch(kestrel_runtime::rt::private_dir("kestrel-replay").unwrap());
+    let dir = Scratch::new("replay");
     let base = std::fs::read_to_string(root().join("config/case1.toml"))
         .unwrap()
         .replace("pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]", "")

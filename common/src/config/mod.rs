@@ -31,7 +31,7 @@ pub use plant::{Axis, Bump, PlantConfig, PlantMode, Profile, RealisticConfig, Si
 pub use rig::{RigBackend, RigConfig, MTI_BASE_RATE_HZ, SUPPORTED_BAUDS};
 pub use reference::{CircleRef, Figure8Ref, LiftConfig, ReferenceConfig, ReferenceKind, ReferencePath, StepRef};
 pub use run::{Mode, RunConfig, MAX_DURATION_S, MAX_STEPS};
-pub use sched::{CpuSel, SchedConfig, ServiceSched};
+pub use sched::{online_cpus, parse_cpu_list, CpuSel, SchedConfig, ServiceSched};
 pub use vehicle::VehicleConfig;
 
 use locate::{backticked, line_of, Locator};

@@ -145,8 +145,8 @@ pub fn online_cpus() -> Vec<usize> {
     parsed.filter(|v| !v.is_empty()).unwrap_or_else(|| (0..std::thread::available_parallelism().map_or(1, |n| n.get())).collect())
 }
 
-/// A kernel CPU list (`0-3,6`).
-fn parse_cpu_list(list: &str) -> Option<Vec<usize>> {
+/// A kernel CPU list (`0-3,6`), as /sys and /proc write them.
+pub fn parse_cpu_list(list: &str) -> Option<Vec<usize>> {
     let mut cpus = Vec::new();
     for part in list.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         match part.split_once('-') {

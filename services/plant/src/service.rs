@@ -121,8 +121,10 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
             e2e_ns,
             ..Default::default()
         });
-        rt.faults = FaultCounts { held_ticks, failsafe_entries: hold.cuts(), failsafe_ticks: ticks_cut, first_fault_tick };
-        rt.live_rejected = gate.rejected;
+        if rt.status_due(c1) {
+            rt.faults = FaultCounts { held_ticks, failsafe_entries: hold.cuts(), failsafe_ticks: ticks_cut, first_fault_tick };
+            rt.live_rejected = gate.rejected;
+        }
         rt.tick_status(c1);
     }
     rt.steady_allocs.freeze(rt.cycles);

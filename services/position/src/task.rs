@@ -2,7 +2,7 @@
 //! eq. (9) → ctrl/attitude_setpoint[k].
 
 use crate::PositionLoop;
-use kestrel_common::samples::{status, AttitudeSetpoint, NavPosition};
+use kestrel_common::samples::{AttitudeSetpoint, NavPosition};
 use kestrel_common::topology;
 use kestrel_runtime::ipc::IpcError;
 use kestrel_runtime::task::{Inputs, Task};
@@ -32,9 +32,6 @@ impl Task for PositionTask {
     /// output goes out again for it, `HELD`, its stamp still the time of its data (so
     /// the consumer's watchdog sees how old it is).
     fn on_rejected(&mut self, _port: usize, seq: u64, _now_ns: u64) -> Option<AttitudeSetpoint> {
-        let mut o = self.last?;
-        o.header.seq = seq;
-        o.status |= status::HELD;
-        Some(o)
+        kestrel_common::samples::held_for(self.last, seq)
     }
 }

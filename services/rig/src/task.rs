@@ -1,7 +1,7 @@
 //! The rig driver as a runtime task: rig/state[k] → the IMU model → imu/sample[k].
 
 use crate::EmulatedImu;
-use kestrel_common::samples::{status, ImuSample, RigState};
+use kestrel_common::samples::{ImuSample, RigState};
 use kestrel_common::topology;
 use kestrel_runtime::ipc::IpcError;
 use kestrel_runtime::task::{Inputs, Task};
@@ -31,9 +31,6 @@ impl Task for RigTask {
     /// output goes out again for it, `HELD`, its stamp still the time of its data (so
     /// the consumer's watchdog sees how old it is).
     fn on_rejected(&mut self, _port: usize, seq: u64, _now_ns: u64) -> Option<ImuSample> {
-        let mut o = self.last?;
-        o.header.seq = seq;
-        o.status |= status::HELD;
-        Some(o)
+        kestrel_common::samples::held_for(self.last, seq)
     }
 }

@@ -265,10 +265,7 @@ impl Task for XsensTask {
     /// Tick `seq`'s rig/state was rejected (a fault on the tick source): the last
     /// output again, `HELD`, its stamp still its data's.
     fn on_rejected(&mut self, _port: usize, seq: u64, _now_ns: u64) -> Option<ImuSample> {
-        let mut o = self.last?;
-        o.header.seq = seq;
-        o.status |= status::HELD;
-        Some(o)
+        kestrel_common::samples::held_for(self.last, seq)
     }
 
     fn faults(&self) -> FaultCounts {
