@@ -62,6 +62,9 @@ pub struct SerialLinkResult {
     pub max_age_ms: f64,
     /// The first tick published stale: the device stopped streaming (or fell behind).
     pub first_stale_tick: Option<u64>,
+    /// The start of a stale stretch that lasted to the run's end: the device fell
+    /// silent for good (None when the last tick's sample was fresh).
+    pub silent_from_tick: Option<u64>,
     /// The tick at which the device went away (hang-up, unplug), if it did.
     pub disconnected_at_tick: Option<u64>,
 }

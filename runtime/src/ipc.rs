@@ -539,6 +539,15 @@ impl<T: Sample> Pub<T> {
         }
         Ok(now)
     }
+
+    /// Connects subscribers that joined since the last send and hands them the
+    /// topic's history. iceoryx2 does this only inside a send, so on a topic that
+    /// is rarely sent (the launcher's control) a late observer would otherwise see
+    /// the last command only at the next one.
+    pub fn connect_late_subscribers(&self) {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        let _ = self.publisher.update_connections();
+    }
 }
 
 pub struct Sub<T: Sample> {

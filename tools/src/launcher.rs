@@ -380,6 +380,10 @@ fn supervise(
     let mut process_faults = ProcessFaults::new(cfg);
     loop {
         process_faults.carry_out(t0.elapsed().as_secs_f64(), children);
+        // An observer that joins mid-run (`kestrel mti-emulator`, `kestrel echo
+        // launcher/control`) gets the start from the control topic's history now,
+        // not at the stop.
+        control.connect_late_subscribers();
         if let Some(sent) = starting_logger {
             let mut running = false;
             while let Ok(Some(v)) = subs[ServiceKind::Logger as usize].try_recv() {

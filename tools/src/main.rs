@@ -233,15 +233,21 @@ enum Cmd {
         /// Every Nth frame in four pieces, 0.5 ms apart.
         #[arg(long)]
         split_every: Option<u64>,
-        /// Stop streaming S seconds after the run's start (--rig) or ours.
+        /// Stop streaming at run time S (--rig: the newest actuator command's tick time) or S seconds after our start.
         #[arg(long)]
         stop_after_s: Option<f64>,
-        /// Close the pty (an unplug) S seconds after the run's start (--rig) or ours.
+        /// Close the pty (an unplug) at run time S (--rig) or S seconds after our start.
         #[arg(long)]
         close_after_s: Option<f64>,
         /// End after S seconds [default: on SIGTERM/SIGINT].
         #[arg(long)]
         duration_s: Option<f64>,
+        /// Run the device loop at SCHED_FIFO priority P (1..=99), memory locked, as a
+        /// real MTi keeps its own clock whatever the host's load [default: normal
+        /// priority]. Below the flight services' priorities (74..80 by default), so
+        /// it never delays them.
+        #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+        priority: Option<i32>,
     },
     /// (internal) the echo side of `kestrel bench`'s ping-pong.
     #[command(name = "__pingpong-echo", hide = true)]
@@ -432,7 +438,7 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Cmd::MtiEmulator { config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s } => {
+        Cmd::MtiEmulator { config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s, priority } => {
             let cfg = match Config::load(&config) {
                 Ok(c) => c,
                 Err(e) => {
@@ -442,7 +448,7 @@ fn main() -> ExitCode {
             };
             let attitude_deg = [attitude_deg[0], attitude_deg[1], attitude_deg[2]];
             let opts = kestrel_tools::mti_emulator::EmulatorOptions {
-                config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s,
+                config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s, priority,
             };
             match kestrel_tools::mti_emulator::run(&opts, &cfg) {
                 Ok(r) => {

@@ -17,12 +17,16 @@
 //!   can clean the instance up; then it waits for the next run.
 //! * otherwise a fixed attitude (`--attitude-deg`), for tests.
 //!
-//! Faults for tests, counted from the run's start (`--rig`) or the emulator's:
+//! Faults for tests, counted on the run's clock with `--rig` (the tick time of the
+//! newest ctrl/actuator command, so neither the start lead nor this process running
+//! late moves them) or from the emulator's start otherwise:
 //! `--garbage-every N` (line noise before every Nth frame), `--corrupt-every N` (a bad
 //! checksum), `--split-every N` (the frame in pieces, 0.5 ms apart), `--stop-after-s S`
 //! (measuring but silent) and `--close-after-s S` (the master closes: an unplug).
 //!
-//! It never runs at real-time priority: a 2 kHz loop of absolute sleeps.
+//! A 2 kHz loop of absolute sleeps, at normal priority unless `--priority` asks for
+//! SCHED_FIFO (then memory locked too): a real device keeps its clock whatever the
+//! host's load, and a starved emulator shows up as a late IMU, not as a fault of ours.
 
 use kestrel_common::config::{Config, Mode, Profile};
 use kestrel_common::samples::{ActuatorCommand, RigState, RunCommand, RunControl};
@@ -63,6 +67,8 @@ pub struct EmulatorOptions {
     pub close_after_s: Option<f64>,
     /// End after this long (s); None: until SIGTERM/SIGINT.
     pub duration_s: Option<f64>,
+    /// SCHED_FIFO priority of the device loop; None: normal priority.
+    pub priority: Option<i32>,
 }
 
 /// What the emulator did, printed at its end.
@@ -198,6 +204,12 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
         let _ = out.flush();
     }
 
+    if let Some(p) = opts.priority {
+        let got = rt::apply(&rt::SchedRequest { cpu: None, fifo_priority: Some(p), mlockall: true, prefault_stack_bytes: 64 * 1024 });
+        for problem in &got.problems {
+            eprintln!("mti-emulator: {problem} (the device loop runs at normal priority)");
+        }
+    }
     let mount: Mount = mount_of(&cfg.rig);
     let mut dev = EmulatedMti::new(DEVICE_ID);
     let step_ns = 1_000_000_000 / (u64::from(DEFAULT_BASE_RATE_HZ) * STEPS_PER_DEVICE_TICK);
@@ -216,8 +228,12 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
     let mut writer = Writer { pending: VecDeque::new(), dropped: 0 };
     let mut report = EmulatorReport::default();
     let start = rt::mono_now_ns();
-    // Faults count from here: the run's t0 with --rig, our start otherwise.
+    // The rig moves from the run's t0 (wall clock) on.
     let mut fault_t0 = if opts.rig { None } else { Some(start) };
+    // Faults count on the run's own clock with --rig: the newest actuator command's
+    // tick time, so a start lead or this process running late on a loaded machine
+    // never moves a fault off its tick. Without --rig, from our start.
+    let mut run_ns: Option<u64> = None;
     let mut buf = [0u8; 1024];
     let mut stopped = false;
     let mut j: u64 = 0;
@@ -227,7 +243,11 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
         if rt::termination_requested() || opts.duration_s.is_some_and(|d| (t - start) as f64 * 1e-9 >= d) {
             break;
         }
-        let since_fault_t0 = fault_t0.map(|t0| t.saturating_sub(t0) as f64 * 1e-9);
+        let since_fault_t0 = if opts.rig {
+            run_ns.map(|ns| ns as f64 * 1e-9)
+        } else {
+            Some((t - start) as f64 * 1e-9)
+        };
         if opts.close_after_s.zip(since_fault_t0).is_some_and(|(c, s)| s >= c) {
             eprintln!("mti-emulator: unplugged (the pty closes) {:.3} s after the start", since_fault_t0.unwrap_or(0.0));
             break;
@@ -235,7 +255,11 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
         if !stopped && opts.stop_after_s.zip(since_fault_t0).is_some_and(|(c, s)| s >= c) {
             dev.stop_streaming();
             stopped = true;
-            eprintln!("mti-emulator: stopped streaming (still in measurement state)");
+            let wall = fault_t0.map_or(0.0, |t0| rt::mono_now_ns().saturating_sub(t0) as f64 * 1e-9);
+            eprintln!(
+                "mti-emulator: stopped streaming (still in measurement state) at run time {:.3} s, {wall:.3} s of wall clock after t0",
+                since_fault_t0.unwrap_or(0.0)
+            );
         }
 
         let n = read_host(fd, &mut buf);
@@ -270,11 +294,15 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
                             *running = true;
                             report.runs += 1;
                             fault_t0 = Some(if c.t0_mono_ns != 0 { c.t0_mono_ns } else { t });
+                            run_ns = Some(0);
                         } else if c.command == RunCommand::Stop as u32 {
                             leave = true;
                         }
                     }
                     while let Ok(Some(a)) = actuator.try_recv() {
+                        if *running {
+                            run_ns = Some(a.header.stamp_ns);
+                        }
                         *cmd = a;
                         report.actuators += 1;
                     }

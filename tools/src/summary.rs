@@ -328,8 +328,14 @@ impl RunSummary {
                 l.port, l.baud, l.device_id, l.frames, l.garbage_bytes, l.bad_checksum, l.truncated, l.oversize, l.unusable,
                 l.counter_gaps, l.stale_ticks, l.max_age_ms
             );
-            if let Some(k) = l.first_stale_tick {
-                let _ = writeln!(s, "imu link: the device fell silent: its sample stale from tick {k} on (held, the attitude loop's IMU watchdog takes over)");
+            match (l.silent_from_tick, l.first_stale_tick) {
+                (Some(k), _) => {
+                    let _ = writeln!(s, "imu link: the device fell silent: its sample stale from tick {k} to the end (held, the attitude loop's IMU watchdog takes over)");
+                }
+                (None, Some(k)) => {
+                    let _ = writeln!(s, "imu link: the device fell behind: {} ticks stale, the first at tick {k}", l.stale_ticks);
+                }
+                (None, None) => {}
             }
             if let Some(k) = l.disconnected_at_tick {
                 let _ = writeln!(s, "imu link: the device was disconnected (unplugged) at tick {k}");

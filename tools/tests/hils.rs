@@ -60,7 +60,9 @@ impl Emulator {
             .arg("mti-emulator")
             .arg("--config")
             .arg(cfg)
-            .args(["--rig", "--instance", inst, "--link"])
+            // At SCHED_FIFO 70, below the services: a real MTi keeps its own clock
+            // whatever else this shared machine runs.
+            .args(["--rig", "--priority", "70", "--instance", inst, "--link"])
             .arg(port_of(dir))
             .args(extra)
             .stdin(Stdio::null())
@@ -254,11 +256,13 @@ fn a_device_that_stops_streaming_trips_the_attitude_imu_watchdog_and_the_run_rep
     println!("{text}\n{emu_text}");
     assert_eq!(code, Some(0), "without bounds the faulted run completes: {text}");
     let link = &run["imu_link"];
-    let first_stale = f(link, &["first_stale_tick"]);
-    // The emulator's 3 s count from its own start of streaming, which is not tick 0
-    // (the launcher's start lead and the emulator's join both lie between): about
-    // ±100 ms of slack on this shared machine.
-    assert!((1_400.0..=1_600.0).contains(&first_stale), "silent from t = 3 s: stale from tick {first_stale}");
+    let silent = f(link, &["silent_from_tick"]);
+    // The emulator's 3 s are the run's own clock (the newest actuator command's tick):
+    // silent from tick ~1500 to the end, stale once the sample is older than
+    // `stale_ticks`. (A starved emulator may also have been late before: that is
+    // `first_stale_tick`, not this.)
+    assert!((1_480.0..=1_580.0).contains(&silent), "silent from t = 3 s: stale from tick {silent} to the end");
+    assert!(f(link, &["first_stale_tick"]) <= silent);
     assert!(f(link, &["stale_ticks"]) > 900.0, "held for the last 2 s: {link}");
     assert!(link["disconnected_at_tick"].is_null(), "silent, not unplugged");
     // The attitude loop cut the motors: IMU older than stale_ticks + imu_hold_ticks.

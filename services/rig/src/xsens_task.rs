@@ -50,6 +50,8 @@ struct Counts {
     ticks_without_sample: u64,
     max_age_ns: u64,
     first_stale_tick: Option<u64>,
+    /// The start of the stale stretch that is still running (None once fresh again).
+    stale_since_tick: Option<u64>,
     disconnected_at_tick: Option<u64>,
 }
 
@@ -248,6 +250,9 @@ impl Task for XsensTask {
             st |= status::HELD;
             self.counts.stale_ticks += 1;
             self.counts.first_stale_tick.get_or_insert(k);
+            self.counts.stale_since_tick.get_or_insert(k);
+        } else {
+            self.counts.stale_since_tick = None;
         }
         let link_st = if gone { st | status::FAILSAFE } else { st };
         let _ = self.link.send(self.link_sample(k, link_st, age_ns));
@@ -299,6 +304,7 @@ impl Task for XsensTask {
             ticks_without_sample: c.ticks_without_sample,
             max_age_ms: c.max_age_ns as f64 * 1e-6,
             first_stale_tick: c.first_stale_tick,
+            silent_from_tick: c.stale_since_tick,
             disconnected_at_tick: c.disconnected_at_tick,
         })
     }
