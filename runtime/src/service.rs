@@ -38,6 +38,10 @@ pub struct ServiceArgs {
     /// launcher restarts a dead logger into segment 1, 2, …).
     #[arg(long, default_value_t = 0)]
     pub segment: u32,
+    /// Rig only: open this serial device instead of `rig.port` (the launcher's own
+    /// emulated MTi, for `rig.port = "emulated"`).
+    #[arg(long)]
+    pub rig_port: Option<String>,
 }
 
 pub fn parse_mode(s: &str) -> Result<Mode, String> {
@@ -143,6 +147,9 @@ impl ServiceRuntime {
         }
         if let Some(d) = args.duration {
             cfg.run.duration_s = d;
+        }
+        if let Some(p) = &args.rig_port {
+            cfg.rig.port = Some(p.clone());
         }
         let fail = |e: IpcError| {
             eprintln!("{name}: error: {e}");

@@ -23,7 +23,8 @@ pub fn preflight(path: &Path, cfg: &Config, mode_flag: Option<&str>) -> Result<O
             _ => ConfigError::at_field(path, field, msg).to_string(),
         });
     }
-    if !cfg.xsens() {
+    // No device to check: `rig.port = "emulated"` is the launcher's own.
+    if !cfg.xsens() || cfg.emulated_mti() {
         return Ok(None);
     }
     // Open, configure, close: the rig service does it again at its start; a device

@@ -146,6 +146,27 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     record_scratch_in(&mut lock, &results_dir);
     let result_of = |k: ServiceKind| results_dir.join(format!("{}.json", k.name()));
 
+    // `rig.port = "emulated"`: our own MTi on a pty in the scratch directory, on its
+    // ball-joint rig, for this run only; the rig service opens it instead of rig.port.
+    let mut mti = None;
+    let mut rig_port = None;
+    if cfg.emulated_mti() {
+        match EmulatedMti::start(opts, cfg, &instance, &results_dir) {
+            Ok(m) => {
+                rig_port = Some(m.link.clone());
+                mti = Some(m);
+            }
+            Err(e) => {
+                drop(control);
+                drop(status_subs);
+                drop(bus);
+                Bus::remove_stale(&instance);
+                let _ = std::fs::remove_dir_all(&results_dir);
+                return Err(UpError::Failed(e, None));
+            }
+        }
+    }
+
     let mut children: Vec<Running> = Vec::new();
     let mode_s = mode.as_str();
     let command = |k: ServiceKind, bin: &Path, segment: u32| -> Command {
@@ -162,6 +183,9 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         if let (ServiceKind::Logger, Some(l)) = (k, &opts.log) {
             cmd.arg("--log").arg(segment_path(l, segment)).arg("--segment").arg(segment.to_string());
         }
+        if let (ServiceKind::Rig, Some(p)) = (k, &rig_port) {
+            cmd.arg("--rig-port").arg(p);
+        }
         cmd
     };
     for (k, bin) in ServiceKind::ALL.iter().zip(&binaries) {
@@ -169,6 +193,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             Ok(child) => children.push(Running { kind: *k, child, exited: None }),
             Err(e) => {
                 stop_all(&control, &mut children);
+                drop(mti.take());
                 let _ = std::fs::remove_dir_all(&results_dir);
                 return Err(UpError::Failed(format!("cannot start {}: {e}", bin.display()), None));
             }
@@ -183,8 +208,10 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         command(ServiceKind::Logger, &logger_bin, segment).spawn().map_err(|e| format!("cannot restart the logger: {e}"))
     };
     let outcome = supervise(opts, cfg, &control, &status_subs, &mut children, &mut respawn_logger);
-    // Whatever happened, every child is ended by its pid and reaped.
+    // Whatever happened, every child is ended by its pid and reaped; the emulated
+    // MTi last (its node must be gone before the instance's files are removed).
     stop_all(&control, &mut children);
+    drop(mti);
     drop(status_subs);
     drop(control);
     drop(bus);
@@ -475,6 +502,75 @@ fn sched_view(cfg: &Config, last: &[Option<ServiceStatus>], children: &[Running]
 }
 
 /// SIGTERM every live child by its pid, then SIGKILL what is left after 3 s; reap all.
+/// The launcher's own emulated MTi (`rig.port = "emulated"`): `kestrel mti-emulator
+/// --rig` on a pty linked in the run's private scratch directory, joined to the
+/// instance. Ended by its pid on drop (SIGTERM, SIGKILL after 2 s).
+struct EmulatedMti {
+    child: Child,
+    link: PathBuf,
+}
+
+impl EmulatedMti {
+    fn start(opts: &UpOptions, cfg: &Config, instance: &str, dir: &Path) -> Result<Self, String> {
+        let exe = std::env::current_exe().map_err(|e| format!("the emulated MTi: cannot find the kestrel binary: {e}"))?;
+        let link = dir.join("mti");
+        let mut cmd = Command::new(exe);
+        cmd.arg("mti-emulator")
+            .arg("--config")
+            .arg(&opts.config)
+            .args(["--rig", "--instance", instance, "--link"])
+            .arg(&link)
+            .stdin(Stdio::null())
+            .stderr(Stdio::inherit());
+        // Its end-of-run report goes to our stderr: stdout is the run's report.
+        if let Ok(fd) = std::os::fd::AsFd::as_fd(&std::io::stderr()).try_clone_to_owned() {
+            cmd.stdout(Stdio::from(fd));
+        }
+        if let Some(p) = emulator_priority(cfg) {
+            cmd.arg("--priority").arg(p.to_string());
+        }
+        let child = cmd.spawn().map_err(|e| format!("cannot start the emulated MTi: {e}"))?;
+        let mut m = EmulatedMti { child, link };
+        let t = Instant::now();
+        while std::fs::symlink_metadata(&m.link).is_err() {
+            if let Ok(Some(s)) = m.child.try_wait() {
+                return Err(format!("the emulated MTi {} before it opened its pty", describe(&s)));
+            }
+            if t.elapsed() > Duration::from_secs(5) {
+                return Err("the emulated MTi opened no pty within 5 s".into());
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(m)
+    }
+}
+
+impl Drop for EmulatedMti {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            // SAFETY: signalling our own child by its pid.
+            unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+            let t = Instant::now();
+            while matches!(self.child.try_wait(), Ok(None)) && t.elapsed() < Duration::from_secs(2) {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+    }
+}
+
+/// The emulated MTi's SCHED_FIFO priority: a real device keeps its own clock, so
+/// above anything at normal priority, but 4 below the lowest real-time service, so
+/// it never delays the flight. None when no service runs real-time.
+fn emulator_priority(cfg: &Config) -> Option<i32> {
+    [ServiceKind::Plant, ServiceKind::Rig, ServiceKind::Position, ServiceKind::Attitude]
+        .iter()
+        .filter_map(|k| cfg.sched.of(*k).priority)
+        .min()
+        .map(|p| (p - 4).max(1))
+}
+
 fn stop_all(control: &kestrel_runtime::ipc::Pub<RunControl>, children: &mut [Running]) {
     send_control(control, RunCommand::Stop);
     for c in children.iter_mut().filter(|c| c.exited.is_none()) {

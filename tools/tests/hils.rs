@@ -32,11 +32,17 @@ fn instance(tag: &str) -> String {
     format!("hils{tag}{}", std::process::id())
 }
 
-/// config/case1_hils.toml in `dir` with its port there, `edits` applied (text
-/// replacements, each of which must match).
+/// config/case1_hils.toml in `dir` with its port there (the test's own emulator),
+/// `edits` applied (text replacements, each of which must match).
 fn config(dir: &Scratch, edits: &[(&str, &str)]) -> PathBuf {
+    let port = format!("port = \"{}\"", port_of(dir).display());
+    config_with_port(dir, &[&[("port = \"emulated\"", port.as_str())], edits].concat())
+}
+
+/// config/case1_hils.toml in `dir` as it is (`rig.port = "emulated"`: `kestrel up`
+/// starts its own MTi), `edits` applied.
+fn config_with_port(dir: &Scratch, edits: &[(&str, &str)]) -> PathBuf {
     let mut s = std::fs::read_to_string(root().join("config/case1_hils.toml")).unwrap();
-    s = s.replace("port = \"/tmp/kestrel-mti\"", &format!("port = \"{}\"", port_of(dir).display()));
     for (from, to) in edits {
         assert!(s.contains(from), "edit `{from}` matches nothing");
         s = s.replace(from, to);
@@ -158,6 +164,14 @@ fn arr(v: &Value, key: &str) -> [f64; 3] {
 
 /// Nothing of the instance left: no process (the caller ended them), no files.
 fn assert_clean(inst: &str) {
+    // No process of the instance: neither a service nor an emulated MTi (`kestrel up`
+    // ends its own by the pid before it returns).
+    let me = format!("--instance\0{inst}\0");
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            assert!(!String::from_utf8_lossy(&cmd).contains(&me), "a process of {inst} is left: {}", String::from_utf8_lossy(&cmd));
+        }
+    }
     // The emulator removes the instance's files if it leaves last; give it a moment.
     let t = Instant::now();
     loop {
@@ -177,15 +191,16 @@ fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_position_bounds_beside_th
     // 25 s: the circle is entered at 10 s and at full speed from 20 s. The attitude
     // bound is reported, not enforced here: in HILS the attitude is the MTi's
     // measurement, noise included (docs/design.md §6).
-    let cfg = config(
+    // On the scenario's own `rig.port = "emulated"`: `kestrel up` runs the MTi.
+    let cfg = config_with_port(
         &dir,
         &[("window_start_s = 30.0", "window_start_s = 15.0"), ("att_err_max_deg = [0.5, 0.5, 0.5]", "")],
     );
     let inst = instance("c");
-    let emu = Emulator::start(&cfg, &dir, &inst, &[]);
     let (code, text, run) = up(&cfg, &dir, &inst, &["--duration", "25"], Duration::from_secs(90));
-    let emu_text = emu.stop();
-    println!("{text}\n{emu_text}");
+    println!("{text}");
+    assert!(text.contains("mti-emulator: joined instance"), "kestrel up started its emulated MTi: {text}");
+    assert!(text.contains("1 run(s)"), "the emulator ended with the run and said what it did: {text}");
     assert_eq!(code, Some(0), "the HILS run flies and keeps ±0.1 m: {text}");
     assert_eq!(run["mode"], "realtime");
     // The all-emulated run of the same scenario: `kestrel sim` (no serial device).

@@ -28,7 +28,7 @@ pub use fault::{FaultConfig, FaultKind, FAULT_TOPICS};
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
 pub use plant::{Axis, Bump, PlantConfig, PlantMode, Profile, RealisticConfig, Sinusoid};
-pub use rig::{RigBackend, RigConfig, MTI_BASE_RATE_HZ, SUPPORTED_BAUDS};
+pub use rig::{RigBackend, RigConfig, EMULATED_PORT, MTI_BASE_RATE_HZ, SUPPORTED_BAUDS};
 pub use reference::{CircleRef, Figure8Ref, LiftConfig, ReferenceConfig, ReferenceKind, ReferencePath, StepRef};
 pub use run::{Mode, RunConfig, MAX_DURATION_S, MAX_STEPS};
 pub use sched::{online_cpus, parse_cpu_list, CpuSel, SchedConfig, ServiceSched};
@@ -168,6 +168,11 @@ impl Config {
     /// Whether the rig reads a serial MTi (HILS).
     pub fn xsens(&self) -> bool {
         self.rig.backend == RigBackend::Xsens
+    }
+
+    /// The Xsens backend on the launcher's own emulated MTi (`rig.port = "emulated"`).
+    pub fn emulated_mti(&self) -> bool {
+        self.xsens() && self.rig.port.as_deref() == Some(rig::EMULATED_PORT)
     }
 
     /// The rig backend, the plant mode and the timing mode must agree: a real attitude

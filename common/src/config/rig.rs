@@ -37,6 +37,10 @@ impl fmt::Display for RigBackend {
 /// crate keeps the two equal.
 pub const SUPPORTED_BAUDS: [u32; 8] = [9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600];
 
+/// `rig.port = "emulated"`: no device; `kestrel up` starts `kestrel mti-emulator --rig`
+/// on a pty of its own for the run and points the rig service at it.
+pub const EMULATED_PORT: &str = "emulated";
+
 /// The MTi's internal base rate, Hz: an output rate must divide it (the device makes
 /// its rates by decimation; it refuses others with INVALID_PERIOD).
 pub const MTI_BASE_RATE_HZ: u32 = 400;
@@ -47,7 +51,8 @@ pub struct RigConfig {
     /// `emulated` (default) or `xsens`.
     #[serde(default = "d_backend")]
     pub backend: RigBackend,
-    /// The MTi's serial device, e.g. /dev/ttyUSB0 (required for `xsens`).
+    /// The MTi's serial device, e.g. /dev/ttyUSB0 (required for `xsens`), or
+    /// [`EMULATED_PORT`]: `kestrel up` starts an emulated MTi on its ball-joint rig.
     pub port: Option<String>,
     /// Line speed, one of [`SUPPORTED_BAUDS`] (default 921600).
     #[serde(default = "d_baud")]
