@@ -3,7 +3,7 @@
 //! and marks its own output `REJECTED_INPUT`. Pure and allocation-free.
 
 use crate::config::Config;
-use crate::samples::{ActuatorCommand, AttitudeSetpoint, ImuSample, NavPosition, RigState};
+use crate::samples::{ActuatorCommand, ArmCommand, ArmRequest, AttitudeSetpoint, ImuSample, NavPosition, RigState};
 
 /// Why a sample was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -100,9 +100,20 @@ impl Checked for AttitudeSetpoint {
     }
 }
 
+impl Checked for ArmRequest {
+    fn check(&self, _l: &InputLimits) -> Result<(), Reject> {
+        within(self.command == ArmCommand::Arm as u32 || self.command == ArmCommand::Disarm as u32)?;
+        within(self.all_services_running <= 1)
+    }
+}
+
 impl Checked for ActuatorCommand {
     fn check(&self, l: &InputLimits) -> Result<(), Reject> {
         finite(&self.motor_force_n)?;
+        // Not armed: every motor stopped, zero lift (below any f_min).
+        if self.status & crate::samples::status::DISARMED != 0 {
+            return within(self.motor_force_n == [0.0; 4]);
+        }
         // The mixer clamps to [f_min, f_max]; allow rounding at the edges.
         let tol = 1e-9 * l.f_max_n.max(1.0);
         within(self.motor_force_n.iter().all(|f| *f >= l.f_min_n - tol && *f <= l.f_max_n + tol))

@@ -49,9 +49,11 @@ pub mod status {
     pub const ON_GROUND: u32 = 1 << 5;
     /// The rig's ±limit on roll/pitch is active (plant only).
     pub const RIG_LIMIT: u32 = 1 << 6;
+    /// The motors are not armed: every motor commanded stopped (ctrl/actuator only).
+    pub const DISARMED: u32 = 1 << 7;
 
     /// Every bit with its name, for people reading a sample.
-    pub const NAMES: [(u32, &str); 7] = [
+    pub const NAMES: [(u32, &str); 8] = [
         (VALID, "VALID"),
         (SATURATED, "SATURATED"),
         (HELD, "HELD"),
@@ -59,6 +61,7 @@ pub mod status {
         (REJECTED_INPUT, "REJECTED_INPUT"),
         (ON_GROUND, "ON_GROUND"),
         (RIG_LIMIT, "RIG_LIMIT"),
+        (DISARMED, "DISARMED"),
     ];
 
     /// `VALID|SATURATED`, or `-` when no bit is set.
@@ -346,6 +349,85 @@ pub struct RunControl {
     pub t0_mono_ns: u64,
 }
 
+/// `kestrel arm` / `kestrel disarm` to the attitude service, topic `ctrl/arm_request`.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
+#[repr(C)]
+pub struct ArmRequest {
+    pub header: Header,
+    /// `ArmCommand as u32`.
+    pub command: u32,
+    /// 1 when the requester saw every service of the topology running (the preflight
+    /// check only it can make); the attitude service checks the IMU and the attitude.
+    pub all_services_running: u32,
+    /// Echoed in the [`ArmState`] that answers it.
+    pub request_id: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ArmCommand {
+    Arm = 1,
+    Disarm = 2,
+}
+
+/// The motors' arming state, topic `ctrl/arm_state`: sent by the attitude service at
+/// the start, on every change and in answer to every request.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
+#[repr(C)]
+pub struct ArmState {
+    pub header: Header,
+    /// `ArmStateKind as u32`.
+    pub state: u32,
+    /// The preflight checks the last refused request failed (`arm_refused::*` bits),
+    /// 0 when it was granted.
+    pub refused: u32,
+    /// The request answered (0: a change of the service's own, e.g. at the start).
+    pub request_id: u64,
+    /// Roll and pitch the arming check saw, rad.
+    pub tilt_rad: [f64; 2],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ArmStateKind {
+    Disarmed = 0,
+    Armed = 1,
+    /// The motor output lost its commands while armed: stopped, until re-armed.
+    SignalLost = 2,
+}
+
+impl ArmStateKind {
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(Self::Disarmed),
+            1 => Some(Self::Armed),
+            2 => Some(Self::SignalLost),
+            _ => None,
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Disarmed => "disarmed",
+            Self::Armed => "armed",
+            Self::SignalLost => "signal lost",
+        }
+    }
+}
+
+/// The preflight checks of [`ArmState::refused`].
+pub mod arm_refused {
+    pub const IMU_NOT_FRESH: u32 = 1 << 0;
+    pub const ATTITUDE_OUTSIDE_LIMITS: u32 = 1 << 1;
+    pub const SERVICES_NOT_RUNNING: u32 = 1 << 2;
+
+    pub const NAMES: [(u32, &str); 3] = [
+        (IMU_NOT_FRESH, "IMU data not fresh"),
+        (ATTITUDE_OUTSIDE_LIMITS, "attitude outside the arming limits"),
+        (SERVICES_NOT_RUNNING, "not every service running"),
+    ];
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]
 pub enum RunCommand {
@@ -417,6 +499,10 @@ log_sample!(ServiceStatus, "ServiceStatus", concat!(
     "uint32 cpu\nuint32 memory_locked\nuint32 sched_problems\nuint32 tid\n",
     "uint64 cycles\nuint64 deadline_misses\nuint64 samples_lost\n",
     "uint64 held_ticks\nuint64 failsafe_entries\nuint64 failsafe_ticks\nuint64 rejected_inputs\n"));
+log_sample!(ArmRequest, "ArmRequest", concat!(
+    "kestrel_msgs/Header header\nuint32 command\nuint32 all_services_running\nuint64 request_id\n"));
+log_sample!(ArmState, "ArmState", concat!(
+    "kestrel_msgs/Header header\nuint32 state\nuint32 refused\nuint64 request_id\nfloat64[2] tilt_rad\n"));
 log_sample!(RunControl, "RunControl", concat!(
     "kestrel_msgs/Header header\nuint32 command\nuint32 reserved\nuint64 t0_mono_ns\n"));
 
@@ -526,7 +612,7 @@ macro_rules! stamped {
         }
     )*};
 }
-stamped!(RigState, NavPosition, PlantTruth, ImuSample, ImuLink, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl);
+stamped!(RigState, NavPosition, PlantTruth, ImuSample, ImuLink, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl, ArmRequest, ArmState);
 
 #[cfg(test)]
 mod tests {
@@ -560,6 +646,8 @@ mod tests {
         assert_eq!(size_of::<ServiceStatus>(), 24 + 8 * 4 + 7 * 8);
         assert_eq!(size_of::<RunControl>(), 32 + 8);
         assert_eq!(size_of::<ImuLink>(), 32 + 11 * 8);
+        assert_eq!(size_of::<ArmRequest>(), 24 + 2 * 4 + 8);
+        assert_eq!(size_of::<ArmState>(), 24 + 2 * 4 + 8 + 2 * 8);
     }
 
     /// Bytes a ros2msg field list describes, checking CDR alignment field by field.
@@ -602,6 +690,8 @@ mod tests {
         check::<ServiceStatus>();
         check::<RunControl>();
         check::<ImuLink>();
+        check::<ArmRequest>();
+        check::<ArmState>();
     }
 
     #[test]

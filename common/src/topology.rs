@@ -113,6 +113,13 @@ pub const ACTUATOR: Topic<ActuatorCommand> =
 pub const LAUNCHER_CONTROL: Topic<RunControl> =
     Topic::new("launcher/control", Producer::Launcher, &ServiceKind::ALL, TopicClass::Control, false);
 
+/// `kestrel arm` / `kestrel disarm` (a tool, like the launcher) to the attitude loop,
+/// which owns the motors' arming. Logged: who armed when is part of the flight.
+pub const ARM_REQUEST: Topic<ArmRequest> =
+    Topic::new("ctrl/arm_request", Producer::Launcher, &[Attitude], TopicClass::Control, true);
+/// The arming state, from the attitude loop: on every change and every request.
+pub const ARM_STATE: Topic<ArmState> = Topic::new("ctrl/arm_state", Producer::Service(Attitude), &[], TopicClass::Diag, true);
+
 /// `diag/timing/<service>`: one [`TimingSample`] per loop cycle. The logger records
 /// the real-time services' timing (its own would only describe itself).
 pub const fn timing(kind: ServiceKind) -> Topic<TimingSample> {
@@ -163,6 +170,8 @@ pub fn for_each_topic(v: &mut impl TopicVisitor) {
         v.visit(status(k));
     }
     v.visit(IMU_LINK);
+    v.visit(ARM_REQUEST);
+    v.visit(ARM_STATE);
     v.visit(LAUNCHER_CONTROL);
 }
 

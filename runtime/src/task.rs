@@ -14,9 +14,9 @@ use crate::service::{Interrupt, ServiceRuntime};
 use kestrel_common::checks::{Checked, InputGate, InputLimits};
 use kestrel_common::inject::Injector;
 use kestrel_common::results::{FaultCounts, SerialLinkResult};
-use kestrel_common::samples::{status, Corrupt, HasStatus, Header, ServiceKind};
+use kestrel_common::samples::{status, ArmState, Corrupt, HasStatus, Header, ServiceKind};
 use kestrel_common::tick::TickClock;
-use kestrel_common::topology::{Sample, Topic};
+use kestrel_common::topology::{self, Sample, Topic};
 
 /// A service's logic as the runtime sees it.
 pub trait Task {
@@ -61,6 +61,16 @@ pub trait Task {
 
     /// A serial sensor link's figures, for the run's result (the rig's `xsens` backend).
     fn serial_link(&self) -> Option<SerialLinkResult> {
+        None
+    }
+
+    /// The task owns the motors' arming and publishes its state on ctrl/arm_state
+    /// (the attitude loop).
+    const ARM_STATE: bool = false;
+
+    /// The arming state to publish, when it has news: taken after every input and
+    /// timeout.
+    fn take_arm_state(&mut self) -> Option<ArmState> {
         None
     }
 }
@@ -135,12 +145,13 @@ impl<I: 'static> Inputs<'_, I> {
 /// rejected input carries `REJECTED_INPUT`.
 pub fn run_task<T: Task>(rt: &mut ServiceRuntime, mut task: T) -> Result<(), Interrupt> {
     let out = rt.bus.publisher(T::OUTPUT)?;
+    let arm_state = if T::ARM_STATE { Some(rt.bus.publisher(topology::ARM_STATE)?) } else { None };
     let mut ports = {
         let mut inputs = Inputs { bus: &rt.bus, kind: rt.kind, ports: Vec::new() };
         T::subscribe(&mut inputs)?;
         inputs.ports
     };
-    let r = serve(rt, &mut task, &out, &mut ports);
+    let r = serve(rt, &mut task, &out, arm_state.as_ref(), &mut ports);
     for p in &ports {
         rt.note_rejected(p.topic(), p.rejected());
     }
@@ -156,12 +167,22 @@ fn serve<T: Task>(
     rt: &mut ServiceRuntime,
     task: &mut T,
     out: &crate::ipc::Pub<T::Output>,
+    arm_state: Option<&crate::ipc::Pub<ArmState>>,
     ports: &mut [Box<dyn InputPort<T::Input>>],
 ) -> Result<(), Interrupt> {
+    let announce = |task: &mut T| -> Result<(), Interrupt> {
+        if let Some(p) = arm_state {
+            while let Some(s) = task.take_arm_state() {
+                p.send(s)?;
+            }
+        }
+        Ok(())
+    };
     let limits = InputLimits::from_config(&rt.cfg);
     let mut inject = Injector::<T::Output>::new(&rt.cfg, T::OUTPUT.name);
     rt.wait_start()?;
     task.on_start(rt.tick_clock().unwrap_or(TickClock::Lockstep));
+    announce(task)?;
     // The newest publish time among the inputs that led to the next output: when
     // that output's cycle was meant to start.
     let mut intended = 0u64;
@@ -213,6 +234,7 @@ fn serve<T: Task>(
                 }
             }
         }
+        announce(task)?;
         // The watchdogs' counts so far, for the status `kestrel topics` shows: gathered
         // only when a status goes out, not every tick.
         if rt.status_due(wake) {

@@ -17,6 +17,12 @@ pub struct Preflight {
 /// emulated backend (nothing to check). `mode_flag` is `--mode` when given, so that
 /// an override that breaks the combination is named as the argument it is.
 pub fn preflight(path: &Path, cfg: &Config, mode_flag: Option<&str>) -> Result<Option<Preflight>, String> {
+    if let Some((field, msg)) = cfg.motors.mode_conflict(cfg.run.mode == kestrel_common::config::Mode::Lockstep) {
+        return Err(match mode_flag {
+            Some(m) => format!("argument `--mode {m}`: {msg}"),
+            None => ConfigError::at_field(path, field, msg.to_string()).to_string(),
+        });
+    }
     if let Some((field, msg)) = cfg.hils_combination() {
         return Err(match (field, mode_flag) {
             ("run.mode", Some(m)) => format!("argument `--mode {m}`: {msg}"),

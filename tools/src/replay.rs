@@ -295,7 +295,7 @@ pub fn replay_chain(cfg: &Config, chain: &LoggedChain) -> (BTreeMap<u64, Attitud
         rejected: false,
     };
     let mut attitude = Driver {
-        task: AttitudeTask::from_config(cfg),
+        task: AttitudeTask::from_config(cfg, kestrel_attitude::motors::MotorStage::emulated(cfg).expect("a loaded config has a valid motor curve")),
         limits,
         inject: Injector::new(cfg, topology::ACTUATOR.name),
         rejected: false,

@@ -13,6 +13,7 @@ mod fault;
 mod gains;
 mod imu;
 mod locate;
+mod motors;
 mod plant;
 mod reference;
 mod rig;
@@ -27,6 +28,7 @@ pub use failsafe::FailsafeConfig;
 pub use fault::{FaultConfig, FaultKind, FAULT_TOPICS};
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
+pub use motors::{ArmingMode, MotorOutput, MotorsConfig};
 pub use plant::{Axis, Bump, PlantConfig, PlantMode, Profile, RealisticConfig, Sinusoid};
 pub use rig::{RigBackend, RigConfig, EMULATED_PORT, MTI_BASE_RATE_HZ, SUPPORTED_BAUDS};
 pub use reference::{CircleRef, Figure8Ref, LiftConfig, ReferenceConfig, ReferenceKind, ReferencePath, StepRef};
@@ -112,6 +114,10 @@ pub struct Config {
     /// Faults injected on purpose (none by default).
     #[serde(default)]
     pub fault: Vec<FaultConfig>,
+    /// Where the motor commands go and how the motors arm (default: the emulated
+    /// plant, armed from the start).
+    #[serde(default)]
+    pub motors: MotorsConfig,
 }
 
 impl Config {
@@ -246,6 +252,7 @@ impl Config {
         }
         self.sched.validate(v);
         self.failsafe.validate(v, self.vehicle.gravity_m_s2);
+        self.motors.validate(v, self.run.mode == Mode::Lockstep);
         for (i, f) in self.fault.iter().enumerate() {
             f.validate(v, i, self.run.duration_s);
         }

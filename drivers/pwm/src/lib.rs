@@ -26,5 +26,5 @@ mod sysfs;
 pub use arming::{ArmRefusal, ArmState, Arming, Preflight, PreflightCheck};
 pub use curve::{CurveError, MotorCurve};
 pub use driver::{DriverError, MotorDriver};
-pub use output::{ActuatorOutput, OutputError, Recorded, RecordingOutput};
+pub use output::{ActuatorOutput, NoMotors, OutputError, Recorded, RecordingOutput};
 pub use sysfs::{ChannelMap, PwmChannel, SysfsPwm, SysfsPwmConfig};

@@ -131,3 +131,40 @@ impl ActuatorOutput for RecordingOutput {
         self.safe_pulse_us
     }
 }
+
+/// A boxed output is an output: the attitude service picks its backend at start.
+impl<O: ActuatorOutput + ?Sized> ActuatorOutput for Box<O> {
+    fn apply(&mut self, pulses_us: &[u16; 4]) -> Result<(), OutputError> {
+        (**self).apply(pulses_us)
+    }
+
+    fn safe(&mut self) -> Result<(), OutputError> {
+        (**self).safe()
+    }
+
+    fn safe_pulse_us(&self) -> u16 {
+        (**self).safe_pulse_us()
+    }
+}
+
+/// No motors of its own: the emulated plant (or rig) reads ctrl/actuator and is the
+/// motors. Writes nothing, allocates nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NoMotors {
+    /// What [`ActuatorOutput::safe_pulse_us`] says (the curve's minimum).
+    pub safe_pulse_us: u16,
+}
+
+impl ActuatorOutput for NoMotors {
+    fn apply(&mut self, _pulses_us: &[u16; 4]) -> Result<(), OutputError> {
+        Ok(())
+    }
+
+    fn safe(&mut self) -> Result<(), OutputError> {
+        Ok(())
+    }
+
+    fn safe_pulse_us(&self) -> u16 {
+        self.safe_pulse_us
+    }
+}

@@ -3,6 +3,7 @@
 
 pub mod command_filter;
 pub mod mixer;
+pub mod motors;
 pub mod rise;
 pub mod task;
 

@@ -1,15 +1,38 @@
 //! The attitude service: imu/sample[k] + ctrl/attitude_setpoint[k] → command filter,
-//! RISE (or PD), mixer → ctrl/actuator[k].
+//! RISE (or PD), mixer → the motor stage (arming, `[motors]` output) → ctrl/actuator[k].
 
+use kestrel_attitude::motors::{MotorOutputBox, MotorStage};
 use kestrel_attitude::task::AttitudeTask;
+use kestrel_common::config::{Config, MotorOutput};
 use kestrel_common::samples::ServiceKind;
-use kestrel_runtime::service::ServiceRuntime;
+use kestrel_pwm::{ChannelMap, NoMotors, SysfsPwm, SysfsPwmConfig};
+use kestrel_runtime::service::{Interrupt, ServiceRuntime};
 use kestrel_runtime::task::run_task;
 use std::process::ExitCode;
 
 #[global_allocator]
 static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
+/// The `[motors]` output, opened before the start: a PWM channel that cannot be
+/// set up fails the start (before Ready), every channel at the minimum pulse.
+fn open_output(cfg: &Config) -> Result<MotorOutputBox, String> {
+    let m = &cfg.motors;
+    Ok(match m.output {
+        MotorOutput::Emulated => Box::new(NoMotors { safe_pulse_us: m.pulse_min_us }),
+        MotorOutput::SysfsPwm => {
+            let mut c = SysfsPwmConfig::new(ChannelMap::on_chip(m.pwm_chip, m.pwm_channels), m.pulse_min_us);
+            c.root = m.pwm_root.clone().into();
+            c.period_ns = m.pwm_period_ns;
+            Box::new(SysfsPwm::open(&c).map_err(|e| format!("motors.output = \"sysfs_pwm\": {e}"))?)
+        }
+    })
+}
+
 fn main() -> ExitCode {
-    ServiceRuntime::main(ServiceKind::Attitude, |rt| run_task(rt, AttitudeTask::from_config(&rt.cfg)))
+    ServiceRuntime::main(ServiceKind::Attitude, |rt| {
+        let motors = open_output(&rt.cfg).and_then(|o| MotorStage::new(&rt.cfg, o)).map_err(|e| Interrupt::Service(e.into()))?;
+        // On any return the task is dropped, and with it the output: the minimum
+        // pulse on every channel, then disabled.
+        run_task(rt, AttitudeTask::from_config(&rt.cfg, motors))
+    })
 }

@@ -15,12 +15,17 @@
 //! Once in failsafe, `recover_ticks` fresh pairs in a row bring the normal law back.
 //! These paths are beyond the paper; a healthy run never takes them, so its
 //! trajectory is the paper's law bit for bit.
+//!
+//! Every command then passes the motor stage ([`crate::motors`]): the arming
+//! (ctrl/arm_request in, ctrl/arm_state out) and the motor output. Armed at the start
+//! (the emulator's default), it changes nothing.
 
+use crate::motors::{ArmTransition, MotorStage};
 use crate::AttitudeLoop;
 use kestrel_common::config::Config;
 use kestrel_common::join::TickPair;
 use kestrel_common::results::FaultCounts;
-use kestrel_common::samples::{status, ActuatorCommand, AttitudeSetpoint, Header, ImuSample};
+use kestrel_common::samples::{status, ActuatorCommand, ArmRequest, ArmState, AttitudeSetpoint, Header, ImuSample};
 use kestrel_common::tick::TickClock;
 use kestrel_common::topology;
 use kestrel_runtime::ipc::IpcError;
@@ -30,6 +35,7 @@ use kestrel_runtime::task::{Inputs, Task};
 pub enum AttitudeInput {
     Imu(ImuSample),
     Setpoint(AttitudeSetpoint),
+    Arm(ArmRequest),
 }
 
 /// The watchdogs' settings, from `[failsafe]` and `[vehicle]`.
@@ -90,6 +96,9 @@ enum Mode {
 
 pub struct AttitudeTask {
     pub law: AttitudeLoop,
+    /// The law as at the start: arming starts it afresh from here.
+    law_at_start: AttitudeLoop,
+    pub motors: MotorStage,
     pair: TickPair<ImuSample, AttitudeSetpoint>,
     dogs: Watchdogs,
     clock: TickClock,
@@ -104,9 +113,11 @@ pub struct AttitudeTask {
 }
 
 impl AttitudeTask {
-    pub fn new(law: AttitudeLoop, dogs: Watchdogs) -> Self {
+    pub fn new(law: AttitudeLoop, dogs: Watchdogs, motors: MotorStage) -> Self {
         Self {
+            law_at_start: law.clone(),
             law,
+            motors,
             pair: TickPair::new(),
             dogs,
             clock: TickClock::Lockstep,
@@ -119,8 +130,21 @@ impl AttitudeTask {
         }
     }
 
-    pub fn from_config(cfg: &Config) -> Self {
-        Self::new(AttitudeLoop::from_config(cfg), Watchdogs::from_config(cfg))
+    /// The task on `cfg` with its motor output (the service opens it).
+    pub fn from_config(cfg: &Config, motors: MotorStage) -> Self {
+        Self::new(AttitudeLoop::from_config(cfg), Watchdogs::from_config(cfg), motors)
+    }
+
+    /// An arming request: checked on the newest IMU sample, fresh when it is at most
+    /// the fresh tolerance plus one tick old and the loop has attitude data.
+    fn on_arm(&mut self, r: &ArmRequest) {
+        let imu = self.pair.latest().0.copied();
+        let fresh = imu.is_some_and(|i| self.next_k.saturating_sub(self.data_tick(&i.header)) <= self.dogs.imu_fresh_ticks + 1)
+            && self.mode != Mode::MotorsSafe;
+        if self.motors.on_request(r, imu.map(|i| i.eta_rad), fresh) == ArmTransition::Armed {
+            // Nothing integrated on the ground carries into the flight.
+            self.law = self.law_at_start.clone();
+        }
     }
 
     fn fault(&mut self, k: u64) {
@@ -138,7 +162,8 @@ impl AttitudeTask {
         }
     }
 
-    fn emit(&mut self, cmd: ActuatorCommand) -> ActuatorCommand {
+    fn emit(&mut self, mut cmd: ActuatorCommand) -> ActuatorCommand {
+        self.motors.gate(&mut cmd);
         self.next_k = cmd.header.seq + 1;
         if cmd.status & status::FAILSAFE != 0 {
             self.counts.failsafe_ticks += 1;
@@ -236,7 +261,14 @@ impl Task for AttitudeTask {
 
     fn subscribe(inputs: &mut Inputs<'_, AttitudeInput>) -> Result<(), IpcError> {
         inputs.add(topology::IMU_SAMPLE, AttitudeInput::Imu)?;
-        inputs.add(topology::ATTITUDE_SETPOINT, AttitudeInput::Setpoint)
+        inputs.add(topology::ATTITUDE_SETPOINT, AttitudeInput::Setpoint)?;
+        inputs.add(topology::ARM_REQUEST, AttitudeInput::Arm)
+    }
+
+    const ARM_STATE: bool = true;
+
+    fn take_arm_state(&mut self) -> Option<ArmState> {
+        self.motors.take_state()
     }
 
     fn on_start(&mut self, clock: TickClock) {
@@ -255,6 +287,10 @@ impl Task for AttitudeTask {
                 self.pair.offer_b(s);
                 (s.header.seq, self.bad_imu == Some(s.header.seq))
             }
+            AttitudeInput::Arm(r) => {
+                self.on_arm(&r);
+                return None;
+            }
         };
         let paired = self.pair.take().is_some();
         if k < self.next_k || !(paired || other_bad) {
@@ -266,7 +302,11 @@ impl Task for AttitudeTask {
     }
 
     fn on_rejected(&mut self, port: usize, seq: u64, _now_ns: u64) -> Option<ActuatorCommand> {
-        // Port 0 is the IMU, port 1 the setpoint (the order of `subscribe`).
+        // Port 0 is the IMU, port 1 the setpoint, port 2 arming (the order of
+        // `subscribe`): a bad arming request is counted, and arms nothing.
+        if port == 2 {
+            return None;
+        }
         // Act once both halves of the tick are in, good or bad.
         let other_there = if port == 0 {
             self.bad_imu = Some(seq);
@@ -333,7 +373,7 @@ mod tests {
 
     /// A realtime task with tick 0 at T0.
     fn realtime(c: &Config) -> AttitudeTask {
-        let mut t = AttitudeTask::from_config(c);
+        let mut t = AttitudeTask::from_config(c, MotorStage::emulated(c).unwrap());
         t.on_start(TickClock::Realtime { t0_mono_ns: T0, dt_ns: DT });
         t
     }
@@ -341,7 +381,7 @@ mod tests {
     #[test]
     fn one_actuator_per_tick_from_the_inputs_of_that_tick() {
         let c = cfg();
-        let mut task = AttitudeTask::from_config(&c);
+        let mut task = AttitudeTask::from_config(&c, MotorStage::emulated(&c).unwrap());
         let mut reference = AttitudeLoop::from_config(&c);
         // Tick 0: the IMU first, then the setpoint completes the pair.
         assert!(task.on_input(AttitudeInput::Imu(imu(0)), 0).is_none());
@@ -447,7 +487,7 @@ mod tests {
     #[test]
     fn a_rejected_input_is_not_waited_for_even_in_lockstep() {
         let c = cfg();
-        let mut t = AttitudeTask::from_config(&c);
+        let mut t = AttitudeTask::from_config(&c, MotorStage::emulated(&c).unwrap());
         t.on_input(AttitudeInput::Imu(imu(0)), 0);
         t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
         // Tick 1: the IMU arrives, the setpoint fails its checks: act at once.
@@ -468,7 +508,7 @@ mod tests {
         let mut dogs = Watchdogs::from_config(&c);
         assert_eq!(dogs.imu_fresh_ticks, 0, "the emulated rig: only the tick's own sample");
         dogs.imu_fresh_ticks = 1;
-        let mut t = AttitudeTask::new(AttitudeLoop::from_config(&c), dogs);
+        let mut t = AttitudeTask::new(AttitudeLoop::from_config(&c), dogs, MotorStage::emulated(&c).unwrap());
         t.on_start(TickClock::Realtime { t0_mono_ns: T0, dt_ns: DT });
         let mut reference = AttitudeLoop::from_config(&c);
         // A 400 Hz device at 500 Hz ticks: tick 1 carries tick 0's sample (seq 1, stamp t_0).
