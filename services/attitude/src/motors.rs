@@ -193,7 +193,7 @@ mod tests {
     }
 
     fn hover() -> ActuatorCommand {
-        ActuatorCommand { thrust_n: 9.81, motor_force_n: [2.4525; 4], motor_speed_rad_s: [522.0; 4], status: status::VALID, ..Default::default() }
+        ActuatorCommand { thrust_n: 9.81, motor_force_n: [2.45; 4], motor_speed_rad_s: [521.75; 4], status: status::VALID, ..Default::default() }
     }
 
     fn arm(id: u64) -> ArmRequest {
@@ -247,7 +247,7 @@ mod tests {
         let mut cmd = hover();
         m.gate(&mut cmd);
         assert_eq!(cmd, hover());
-        // 2.4525 N: ω = √(f / k_f) = 522 rad/s of ω_max = √(8 / 9e-6) = 942.8: 1553 µs.
+        // 2.45 N: ω = √(f / k_f) = 521.7 rad/s of ω_max = √(8 / 9e-6) = 942.8: 1553 µs.
         assert_eq!(rec.0.lock().unwrap().last_pulses_us(), Some([1553; 4]));
         assert_eq!(m.on_request(&arm(11), level, true), ArmTransition::Other, "already armed");
 
