@@ -238,6 +238,11 @@ fn serve<T: Task>(
         // The watchdogs' counts so far, for the status `kestrel topics` shows: gathered
         // only when a status goes out, not every tick.
         if rt.status_due(wake) {
+            // A late `kestrel echo ctrl/arm_state` gets the current state now, not
+            // at the next change.
+            if let Some(p) = arm_state {
+                p.connect_late_subscribers();
+            }
             rt.faults = task.faults();
             rt.live_rejected = ports.iter().map(|p| p.rejected()).sum();
         }

@@ -351,6 +351,9 @@ fn supervise(
             if c.exited.is_none() {
                 if let Ok(Some(s)) = c.child.try_wait() {
                     c.exited = Some(s);
+                    if c.kind == ServiceKind::Attitude && !s.success() {
+                        cut_motors(cfg);
+                    }
                     if c.kind != ServiceKind::Plant || !s.success() {
                         return Err(format!("{} {} (pid {})", c.kind.name(), describe(&s), c.child.id()));
                     }
@@ -502,6 +505,19 @@ fn sched_view(cfg: &Config, last: &[Option<ServiceStatus>], children: &[Running]
 }
 
 /// SIGTERM every live child by its pid, then SIGKILL what is left after 3 s; reap all.
+/// The attitude service owns the motors and died: a SIGKILL leaves the PWM
+/// repeating its last pulse, so the supervisor writes the minimum pulse on every
+/// channel and disables them, at once (5 ms poll).
+fn cut_motors(cfg: &Config) {
+    if cfg.motors.output != kestrel_common::config::MotorOutput::SysfsPwm {
+        return;
+    }
+    match kestrel_pwm::force_safe(&kestrel_attitude::motors::sysfs_config(cfg)) {
+        Ok(()) => eprintln!("kestrel up: the attitude service died: every motor cut to {} µs, PWM disabled", cfg.motors.pulse_min_us),
+        Err(e) => eprintln!("kestrel up: the attitude service died and the motors could NOT be cut: {e}"),
+    }
+}
+
 /// The launcher's own emulated MTi (`rig.port = "emulated"`): `kestrel mti-emulator
 /// --rig` on a pty linked in the run's private scratch directory, joined to the
 /// instance. Ended by its pid on drop (SIGTERM, SIGKILL after 2 s).

@@ -1,6 +1,7 @@
 //! The `kestrel` tools as a library: the simulator, the metrics and the run summary,
 //! shared by the CLI, the integration tests and the benchmarks.
 
+pub mod arm;
 pub mod sim;
 pub mod summary;
 pub mod bench;

@@ -148,6 +148,19 @@ enum Cmd {
         #[arg(long, default_value_t = 1.0)]
         window: f64,
     },
+    /// Arm the motors of a running instance (`motors.arming = "command"`): granted
+    /// only when every preflight check passes (IMU fresh, roll and pitch within
+    /// motors.arm_max_tilt_deg, every service running). Exit 0 armed, 1 refused.
+    Arm {
+        #[arg(long, help = INSTANCE_HELP)]
+        instance: Option<String>,
+    },
+    /// Disarm the motors of a running instance: every motor to its minimum pulse at
+    /// once. Exit 0 when disarmed.
+    Disarm {
+        #[arg(long, help = INSTANCE_HELP)]
+        instance: Option<String>,
+    },
     /// Print a topic's samples (like `ros2 topic echo`).
     Echo {
         /// A topic name, e.g. ctrl/actuator (`kestrel topics` lists them).
@@ -370,6 +383,8 @@ fn main() -> ExitCode {
             print!("{}", kestrel_doctor::render_table(&results));
             ExitCode::from(kestrel_doctor::exit_code(&results) as u8)
         }
+        Cmd::Arm { instance } => arm_cmd(instance, kestrel_common::samples::ArmCommand::Arm),
+        Cmd::Disarm { instance } => arm_cmd(instance, kestrel_common::samples::ArmCommand::Disarm),
         Cmd::Topics { instance, window } => {
             let r = kestrel_tools::introspect::pick_instance(instance).and_then(|i| {
                 kestrel_tools::introspect::topics(&i, std::time::Duration::from_secs_f64(window.max(0.05))).map(|t| (i, t))
@@ -468,6 +483,26 @@ fn main() -> ExitCode {
                 ExitCode::from(1)
             }
         },
+    }
+}
+
+/// `kestrel arm` / `kestrel disarm`: the attitude loop's answer, exit 0 when granted.
+fn arm_cmd(instance: Option<String>, command: kestrel_common::samples::ArmCommand) -> ExitCode {
+    let r = kestrel_tools::introspect::pick_instance(instance)
+        .and_then(|i| kestrel_tools::arm::request(&i, command, std::time::Duration::from_millis(1000)));
+    match r {
+        Ok(a) => {
+            print!("{}", a.human(command));
+            if a.granted() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
     }
 }
 
@@ -805,6 +840,9 @@ fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::P
     }
     if !cfg.fault.is_empty() {
         println!("note: the scenario's [[fault]] entries act in `kestrel up` (the publishing services inject them), not here");
+    }
+    if cfg.motors.output != kestrel_common::config::MotorOutput::Emulated || cfg.motors.arming() != kestrel_common::config::ArmingMode::AtStart {
+        println!("note: `kestrel sim` has no motors and no one to arm them: it flies armed from tick 0 ([motors] is for `kestrel up`)");
     }
     let mut cfg = cfg;
     if cfg.xsens() || cfg.plant.mode == kestrel_common::config::PlantMode::Hils {

@@ -27,4 +27,4 @@ pub use arming::{ArmRefusal, ArmState, Arming, Preflight, PreflightCheck};
 pub use curve::{CurveError, MotorCurve};
 pub use driver::{DriverError, MotorDriver};
 pub use output::{ActuatorOutput, NoMotors, OutputError, Recorded, RecordingOutput};
-pub use sysfs::{ChannelMap, PwmChannel, SysfsPwm, SysfsPwmConfig};
+pub use sysfs::{force_safe, ChannelMap, PwmChannel, SysfsPwm, SysfsPwmConfig};

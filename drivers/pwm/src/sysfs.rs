@@ -135,6 +135,23 @@ fn duty_ns(pulse_us: u16) -> u64 {
     u64::from(pulse_us) * 1000
 }
 
+/// The supervisor's cut, for channels whose owner died without closing them (a
+/// SIGKILL leaves the kernel repeating the last pulse): the safe pulse, then
+/// `enable` = 0, on every channel of `cfg`; each is tried, the first error returned.
+/// Opens each attribute by path; for the launcher, not for a loop.
+pub fn force_safe(cfg: &SysfsPwmConfig) -> Result<(), OutputError> {
+    let mut first = None;
+    for c in &cfg.channels.motors {
+        let dir = cfg.root.join(format!("pwmchip{}/pwm{}", c.chip, c.channel));
+        for (attr, v) in [("duty_cycle", duty_ns(cfg.safe_pulse_us)), ("enable", 0)] {
+            if let Err(e) = write_value(&dir.join(attr), v) {
+                first.get_or_insert(e);
+            }
+        }
+    }
+    first.map_or(Ok(()), Err)
+}
+
 impl SysfsPwm {
     /// Opens the four channels: validates the configuration, exports every missing
     /// channel (and waits for it) before touching any, then per channel writes the

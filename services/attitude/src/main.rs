@@ -1,11 +1,11 @@
 //! The attitude service: imu/sample[k] + ctrl/attitude_setpoint[k] → command filter,
 //! RISE (or PD), mixer → the motor stage (arming, `[motors]` output) → ctrl/actuator[k].
 
-use kestrel_attitude::motors::{MotorOutputBox, MotorStage};
+use kestrel_attitude::motors::{sysfs_config, MotorOutputBox, MotorStage};
 use kestrel_attitude::task::AttitudeTask;
 use kestrel_common::config::{Config, MotorOutput};
 use kestrel_common::samples::ServiceKind;
-use kestrel_pwm::{ChannelMap, NoMotors, SysfsPwm, SysfsPwmConfig};
+use kestrel_pwm::{NoMotors, SysfsPwm};
 use kestrel_runtime::service::{Interrupt, ServiceRuntime};
 use kestrel_runtime::task::run_task;
 use std::process::ExitCode;
@@ -20,10 +20,7 @@ fn open_output(cfg: &Config) -> Result<MotorOutputBox, String> {
     Ok(match m.output {
         MotorOutput::Emulated => Box::new(NoMotors { safe_pulse_us: m.pulse_min_us }),
         MotorOutput::SysfsPwm => {
-            let mut c = SysfsPwmConfig::new(ChannelMap::on_chip(m.pwm_chip, m.pwm_channels), m.pulse_min_us);
-            c.root = m.pwm_root.clone().into();
-            c.period_ns = m.pwm_period_ns;
-            Box::new(SysfsPwm::open(&c).map_err(|e| format!("motors.output = \"sysfs_pwm\": {e}"))?)
+            Box::new(SysfsPwm::open(&sysfs_config(cfg)).map_err(|e| format!("motors.output = \"sysfs_pwm\": {e}"))?)
         }
     })
 }

@@ -41,6 +41,15 @@ pub struct MotorStage {
     pub first_output_error: Option<String>,
 }
 
+/// The sysfs PWM channels of `[motors]`.
+pub fn sysfs_config(cfg: &Config) -> kestrel_pwm::SysfsPwmConfig {
+    let m = &cfg.motors;
+    let mut c = kestrel_pwm::SysfsPwmConfig::new(kestrel_pwm::ChannelMap::on_chip(m.pwm_chip, m.pwm_channels), m.pulse_min_us);
+    c.root = m.pwm_root.clone().into();
+    c.period_ns = m.pwm_period_ns;
+    c
+}
+
 /// The motor curve of `[vehicle]` and `[motors]`.
 pub fn motor_curve(cfg: &Config) -> Result<MotorCurve, kestrel_pwm::CurveError> {
     let (v, m) = (&cfg.vehicle, &cfg.motors);

@@ -185,6 +185,14 @@ impl PlantEmulator {
             // Non-finite commands are treated as zero lift: the motor cannot do NaN.
             *f = if f.is_finite() { f.clamp(0.0, self.p.f_max_n) } else { 0.0 };
         }
+        // Beyond the paper: a vehicle whose motors are not armed rests on its legs on
+        // the ground, level as it stands, whatever d(t) does (armed commands, all
+        // the paper's runs, never take this path).
+        let resting = cmd.status & status::DISARMED != 0 && self.x[POS + 2] <= 0.0;
+        if resting {
+            self.x[RATE..RATE + 3].fill(0.0);
+        }
+        let hold_attitude = self.hils || resting;
         let n = self.p.substeps.max(1);
         let h = self.dt_s / n as f64;
         let t0 = self.t_s();
@@ -193,7 +201,7 @@ impl PlantEmulator {
             if self.p.motor_tau_s == 0.0 {
                 self.x[MOT..MOT + 4].copy_from_slice(&f_cmd);
             }
-            self.x = rk4(&self.p, &self.disturbance, &self.bumps, t, h, &self.x, &f_cmd, self.hils);
+            self.x = rk4(&self.p, &self.disturbance, &self.bumps, t, h, &self.x, &f_cmd, hold_attitude);
             self.constrain();
         }
         self.k += 1;
@@ -479,6 +487,22 @@ mod tests {
         }
         assert_eq!(p.state()[POS + 2], 0.0);
         assert_eq!(p.state()[VEL + 2], 0.0);
+    }
+
+    #[test]
+    fn a_disarmed_vehicle_rests_level_on_the_ground_but_an_armed_one_feels_the_torque() {
+        use kestrel_common::config::{Axis, Sinusoid};
+        let d = vec![Sinusoid { axis: Axis::Roll, amplitude_nm: 0.05, freq_hz: 0.5, phase_rad: 0.0 }];
+        let run = |st: u32| {
+            let mut p = PlantEmulator::new(ideal(), d.clone(), vec![], [0.0; NX], 2_000_000);
+            for _ in 0..500 {
+                p.publish();
+                p.apply(&ActuatorCommand { status: st, ..cmd([0.0; 4]) });
+            }
+            p.state()[ETA]
+        };
+        assert_eq!(run(status::DISARMED), 0.0, "on its legs: level");
+        assert!(run(status::VALID).abs() > 0.1, "armed at zero lift, d(t) turns it (the paper's model)");
     }
 
     #[test]

@@ -1,0 +1,263 @@
+//! Motor output with arming, end to end: `kestrel up` in realtime with
+//! `motors.output = "sysfs_pwm"` on a fake sysfs PWM tree in a private directory,
+//! `kestrel arm` / `kestrel disarm` against it, and the launcher's cut when the
+//! attitude service is killed. The exact values written are read back from the
+//! tree's `duty_cycle`, `period` and `enable` files. Every test has its own instance,
+//! ends every child by its pid and checks that nothing is left in /dev/shm. One
+//! topology at a time (2 cores).
+//!
+//! Needs the service binaries beside the `kestrel` under test, fresh: `cargo build
+//! --workspace` first (as for tests/topology.rs).
+
+mod support;
+use support::{root, Scratch};
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn kestrel() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_kestrel"))
+}
+
+/// A fake /sys/class/pwm: pwmchip0 with four exported channels (what the kernel
+/// shows once `export` has run), every attribute 0.
+fn fake_pwm(dir: &Path) -> PathBuf {
+    let root = dir.join("pwm");
+    for ch in 0..4 {
+        let d = root.join(format!("pwmchip0/pwm{ch}"));
+        std::fs::create_dir_all(&d).unwrap();
+        for a in ["period", "duty_cycle", "enable"] {
+            std::fs::write(d.join(a), "0\n").unwrap();
+        }
+    }
+    std::fs::write(root.join("pwmchip0/npwm"), "4\n").unwrap();
+    std::fs::write(root.join("pwmchip0/export"), "").unwrap();
+    root
+}
+
+/// The first line of each channel's attribute, as the kernel would read it.
+fn read_attr(pwm: &Path, attr: &str) -> [u64; 4] {
+    [0, 1, 2, 3].map(|ch| {
+        let s = std::fs::read_to_string(pwm.join(format!("pwmchip0/pwm{ch}/{attr}"))).unwrap();
+        s.lines().next().unwrap().trim().parse().unwrap()
+    })
+}
+
+/// config/case1.toml in realtime, errors from 1 s, no bounds, with `[motors]` on
+/// the fake tree plus `extra` lines in that table.
+fn config(dir: &Scratch, pwm: &Path, extra: &str) -> PathBuf {
+    let mut s = std::fs::read_to_string(root().join("config/case1.toml")).unwrap();
+    for (from, to) in [("window_start_s = 30.0", "window_start_s = 1.0"), ("mode = \"lockstep\"", "mode = \"realtime\"")] {
+        assert!(s.contains(from), "edit `{from}` matches nothing");
+        s = s.replacen(from, to, 1);
+    }
+    let b = s.find("[bounds]").expect("case1 has bounds");
+    let end = s[b + 1..].find("\n[").map_or(s.len(), |e| b + 1 + e);
+    s.replace_range(b..end, "");
+    s.push_str(&format!("\n[motors]\noutput = \"sysfs_pwm\"\narming = \"command\"\npwm_root = \"{}\"\n{extra}", pwm.display()));
+    let p = dir.0.join("motors.toml");
+    std::fs::write(&p, s).unwrap();
+    p
+}
+
+fn instance(tag: &str) -> String {
+    format!("mot{tag}{}", std::process::id())
+}
+
+/// `kestrel up` as a child, ended by its pid on drop.
+struct Up(Child);
+
+impl Up {
+    fn start(cfg: &Path, inst: &str, duration_s: u32) -> Up {
+        let child = kestrel()
+            .arg("up")
+            .arg(cfg)
+            .args(["--instance", inst, "--duration", &duration_s.to_string()])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        Up(child)
+    }
+
+    /// Its exit code and output, waiting at most `within`.
+    fn finish(mut self, within: Duration) -> (Option<i32>, String) {
+        let t = Instant::now();
+        let status = loop {
+            if let Some(s) = self.0.try_wait().unwrap() {
+                break s;
+            }
+            assert!(t.elapsed() < within, "kestrel up did not end within {within:?}");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let mut text = String::new();
+        self.0.stdout.take().unwrap().read_to_string(&mut text).unwrap();
+        self.0.stderr.take().unwrap().read_to_string(&mut text).unwrap();
+        (status.code(), text)
+    }
+}
+
+impl Drop for Up {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+/// Waits until the instance's attitude loop answers (it is Ready): `kestrel arm`
+/// before that would find no one to ask.
+fn wait_running(inst: &str) {
+    let t = Instant::now();
+    loop {
+        let out = kestrel().args(["topics", "--instance", inst, "--window", "0.2"]).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        if text.lines().any(|l| l.trim_start().starts_with("attitude") && l.contains("running")) {
+            return;
+        }
+        assert!(t.elapsed() < Duration::from_secs(20), "the instance never ran: {text}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn arm(inst: &str, verb: &str) -> Output {
+    kestrel().args([verb, "--instance", inst]).output().unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+/// The pid of the instance's attitude service, from /proc.
+fn attitude_pid(inst: &str) -> i32 {
+    let me = format!("--instance\0{inst}\0");
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            let c = String::from_utf8_lossy(&cmd);
+            if c.contains(&me) && c.split('\0').next().is_some_and(|exe| exe.ends_with("kestrel-attitude")) {
+                return e.file_name().to_string_lossy().parse().unwrap();
+            }
+        }
+    }
+    panic!("no attitude service of {inst}");
+}
+
+fn assert_clean(inst: &str) {
+    let t = Instant::now();
+    loop {
+        let files = kestrel_runtime::ipc::Bus::files_of(inst);
+        if files.is_empty() {
+            return;
+        }
+        assert!(t.elapsed() < Duration::from_secs(3), "shared memory left behind: {files:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn motors_stay_at_the_minimum_pulse_until_armed_spin_when_armed_and_a_disarm_or_a_killed_attitude_loop_cuts_them() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = Scratch::new("motors");
+    let pwm = fake_pwm(&dir.0);
+    let cfg = config(&dir, &pwm, "");
+    let inst = instance("a");
+    let up = Up::start(&cfg, &inst, 30);
+    wait_running(&inst);
+
+    // Opened at the safe pulse: 400 Hz, 1000 µs, enabled; disarmed, it stays there.
+    assert_eq!(read_attr(&pwm, "period"), [2_500_000; 4]);
+    assert_eq!(read_attr(&pwm, "enable"), [1; 4]);
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(read_attr(&pwm, "duty_cycle"), [1_000_000; 4], "disarmed: the minimum pulse");
+
+    // Level on its legs: every check passes.
+    let a = arm(&inst, "arm");
+    assert_eq!(a.status.code(), Some(0), "{}", text(&a));
+    assert!(text(&a).contains("motors armed"), "{}", text(&a));
+    std::thread::sleep(Duration::from_millis(300));
+    let d = read_attr(&pwm, "duty_cycle");
+    assert!(d.iter().all(|&x| x > 1_100_000 && x < 2_000_000), "armed and climbing: {d:?}");
+
+    // A disarm cuts at once: the pulses are the minimum when `disarm` returns.
+    let a = arm(&inst, "disarm");
+    assert_eq!(a.status.code(), Some(0), "{}", text(&a));
+    assert_eq!(read_attr(&pwm, "duty_cycle"), [1_000_000; 4], "cut at the disarm");
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(read_attr(&pwm, "duty_cycle"), [1_000_000; 4], "and it stays cut");
+
+    // Armed again, then the attitude loop is SIGKILLed: the kernel would go on
+    // repeating the last pulse; the launcher writes the minimum and disables.
+    let a = arm(&inst, "arm");
+    assert_eq!(a.status.code(), Some(0), "{}", text(&a));
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(read_attr(&pwm, "duty_cycle").iter().all(|&x| x > 1_100_000));
+    // SAFETY: a service of the instance this test started.
+    unsafe { libc::kill(attitude_pid(&inst), libc::SIGKILL) };
+    let t = Instant::now();
+    while read_attr(&pwm, "enable") != [0; 4] {
+        assert!(t.elapsed() < Duration::from_millis(500), "motors not cut within 0.5 s of the kill");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    println!("launcher's cut {:.0} ms after the SIGKILL", t.elapsed().as_secs_f64() * 1e3);
+    assert_eq!(read_attr(&pwm, "duty_cycle"), [1_000_000; 4]);
+    let (code, out) = up.finish(Duration::from_secs(20));
+    assert_eq!(code, Some(1), "a dead attitude loop fails the run: {out}");
+    assert!(out.contains("every motor cut to 1000 µs"), "{out}");
+    assert!(out.contains("attitude was killed by signal 9"), "{out}");
+    assert_clean(&inst);
+}
+
+#[test]
+fn arming_is_refused_with_every_failed_check_named_and_the_motors_never_move() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = Scratch::new("motors-refuse");
+    let pwm = fake_pwm(&dir.0);
+    // The IMU's noise alone tilts the reading past 0°.
+    let cfg = config(&dir, &pwm, "arm_max_tilt_deg = 0.0\n");
+    let inst = instance("r");
+    let up = Up::start(&cfg, &inst, 4);
+    wait_running(&inst);
+    let a = arm(&inst, "arm");
+    assert_eq!(a.status.code(), Some(1), "{}", text(&a));
+    let t = text(&a);
+    assert!(t.contains("arming refused: attitude outside the arming limits (roll"), "{t}");
+    assert!(t.contains("the motors stay disarmed"), "{t}");
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(read_attr(&pwm, "duty_cycle"), [1_000_000; 4]);
+    let (code, out) = up.finish(Duration::from_secs(20));
+    assert_eq!(code, Some(0), "{out}");
+    // Ended: every channel back to the minimum and disabled by the service itself.
+    assert_eq!(read_attr(&pwm, "duty_cycle"), [1_000_000; 4]);
+    assert_eq!(read_attr(&pwm, "enable"), [0; 4]);
+    assert_clean(&inst);
+
+    // Nothing to ask: exit 1, said; a bad name: exit 2.
+    let a = arm(&inst, "arm");
+    assert_eq!(a.status.code(), Some(1), "{}", text(&a));
+    assert!(text(&a).contains("is not running"), "{}", text(&a));
+    let a = arm("no/such", "arm");
+    assert_eq!(a.status.code(), Some(2), "{}", text(&a));
+}
+
+#[test]
+fn real_motors_in_lockstep_or_armed_by_the_config_are_bad_input_before_anything_starts() {
+    let dir = Scratch::new("motors-bad");
+    let pwm = fake_pwm(&dir.0);
+    let cfg = config(&dir, &pwm, "");
+    let out = kestrel().arg("up").arg(&cfg).args(["--mode", "lockstep", "--instance", &instance("b")]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("argument `--mode lockstep`") && text(&out).contains("sysfs_pwm"), "{}", text(&out));
+    let src = std::fs::read_to_string(&cfg).unwrap().replace("arming = \"command\"", "arming = \"at_start\"");
+    std::fs::write(&cfg, src).unwrap();
+    let out = kestrel().arg("up").arg(&cfg).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let t = text(&out);
+    assert!(t.contains("motors.toml:") && t.contains("motors.arming"), "file, line and field: {t}");
+    assert_eq!(read_attr(&pwm, "duty_cycle"), [0; 4], "nothing was written");
+}
