@@ -240,7 +240,8 @@ mod tests {
         names.sort();
         names.dedup();
         assert_eq!(names.len(), n);
-        assert_eq!(n, 6 + 5 + 5 + 1 + 1);
+        // 6 data, 5 timing, 5 status, the IMU link, arm request and state, control.
+        assert_eq!(n, 6 + 5 + 5 + 1 + 2 + 1);
     }
 
     #[test]
@@ -255,6 +256,9 @@ mod tests {
         // The HILS plant reads the measured attitude but is never woken by it.
         assert!(IMU_SAMPLE.read_by_service(Plant) && !IMU_SAMPLE.wakes_service(Plant));
         assert!(IMU_LINK.wakes.is_empty() && IMU_LINK.reads.is_empty());
+        // Arming reaches the attitude loop, which owns the motors; its answer wakes no one.
+        assert_eq!(ARM_REQUEST.wakes, &[Attitude]);
+        assert!(ARM_STATE.wakes.is_empty());
     }
 
     #[test]
@@ -300,7 +304,9 @@ mod tests {
                 "diag/timing/rig",
                 "diag/timing/position",
                 "diag/timing/attitude",
-                "diag/imu_link"
+                "diag/imu_link",
+                "ctrl/arm_request",
+                "ctrl/arm_state"
             ]
         );
     }

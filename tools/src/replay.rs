@@ -11,12 +11,14 @@
 //! how much, not the flight it would have flown. What it cannot replay is a decision
 //! a realtime run took on the clock (an output the attitude loop sent on a timeout
 //! because an input was late); those ticks are counted apart (`only_in_log`).
+//! `kestrel arm` / `disarm` requests are replayed where they arrived, between the
+//! IMU samples published before and after them.
 
 use kestrel_attitude::task::{AttitudeInput, AttitudeTask};
 use kestrel_common::checks::{InputGate, InputLimits};
 use kestrel_common::config::Config;
 use kestrel_common::inject::Injector;
-use kestrel_common::samples::{status, ActuatorCommand, AttitudeSetpoint, Header, ImuSample, NavPosition};
+use kestrel_common::samples::{status, ActuatorCommand, ArmRequest, AttitudeSetpoint, Header, ImuSample, NavPosition};
 use kestrel_common::topology;
 use kestrel_flightlog::{decode, read_log};
 use kestrel_position::task::PositionTask;
@@ -220,6 +222,8 @@ pub fn compare<T: Fields>(topic: &'static str, dt_s: f64, logged: &BTreeMap<u64,
 pub struct LoggedChain {
     pub nav: Vec<NavPosition>,
     pub imu: Vec<ImuSample>,
+    /// `kestrel arm` / `disarm` requests, in the order they were sent.
+    pub arm: Vec<ArmRequest>,
     pub setpoint: BTreeMap<u64, AttitudeSetpoint>,
     pub actuator: BTreeMap<u64, ActuatorCommand>,
 }
@@ -230,6 +234,7 @@ impl LoggedChain {
         read_log(bytes, |m| match m.topic {
             t if t == topology::NAV_POSITION.name => c.nav.extend(decode::<NavPosition>(m)),
             t if t == topology::IMU_SAMPLE.name => c.imu.extend(decode::<ImuSample>(m)),
+            t if t == topology::ARM_REQUEST.name => c.arm.extend(decode::<ArmRequest>(m)),
             t if t == topology::ATTITUDE_SETPOINT.name => {
                 if let Some(s) = decode::<AttitudeSetpoint>(m) {
                     c.setpoint.insert(s.header.seq, s);
@@ -320,10 +325,17 @@ pub fn replay_chain(cfg: &Config, chain: &LoggedChain) -> (BTreeMap<u64, Attitud
     };
     let imu_at = arrival(&mut chain.imu.iter().map(|s| s.header.seq));
     let sp_at = arrival(&mut setpoints.iter().map(|s| s.header.seq));
-    let (mut imu_gate, mut sp_gate) = (InputGate::default(), InputGate::default());
+    let (mut imu_gate, mut sp_gate, mut arm_gate) = (InputGate::default(), InputGate::default(), InputGate::default());
     let mut actuators = BTreeMap::new();
-    let (mut i, mut j) = (0, 0);
+    let (mut i, mut j, mut a) = (0, 0, 0);
     while i < chain.imu.len() || j < setpoints.len() {
+        // An arming request reached the loop between the IMU samples published
+        // before it and those after (by the publish clock).
+        while a < chain.arm.len() && chain.imu.get(i).is_none_or(|s| chain.arm[a].header.pub_mono_ns < s.header.pub_mono_ns) {
+            let r = chain.arm[a];
+            a += 1;
+            let _ = attitude.offer(&mut arm_gate, 2, r, r.header, AttitudeInput::Arm);
+        }
         // The rig's sample of a tick before the setpoint of the same tick: the order
         // the services publish in does not change a pairing, only which one completes it.
         let take_imu = j >= setpoints.len() || (i < chain.imu.len() && imu_at[i] <= sp_at[j]);
