@@ -78,6 +78,12 @@ pub struct EmulatorReport {
     pub runs: u64,
     pub bytes_dropped: u64,
     pub actuators: u64,
+    /// |η − η_d| max per axis over the last run's window (t ≥ run.window_start_s),
+    /// the rig's true attitude against what the attitude loop tracked (the η_d each
+    /// ctrl/actuator carries), deg: the attitude error without the sensor's noise.
+    pub truth_err_max_deg: [f64; 3],
+    /// Commands that went into it.
+    pub truth_err_samples: u64,
 }
 
 /// Where the rig's commands come from: the instance, once it flies.
@@ -287,6 +293,8 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
                     let mut leave = false;
                     while let Ok(Some(c)) = control.try_recv() {
                         if c.command == RunCommand::Start as u32 && !*running {
+                            report.truth_err_max_deg = [0.0; 3];
+                            report.truth_err_samples = 0;
                             // The rig at rest at t = 0 of the run, as the plant starts.
                             **rig = BallJointRig::from_config(cfg, step_ns);
                             *imu = EmulatedImu::from_config(cfg);
@@ -302,6 +310,18 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
                     while let Ok(Some(a)) = actuator.try_recv() {
                         if *running {
                             run_ns = Some(a.header.stamp_ns);
+                            if a.header.stamp_ns as f64 * 1e-9 >= cfg.run.window_start_s {
+                                let eta = rig.eta();
+                                for i in 0..3 {
+                                    let mut e = eta[i] - a.eta_d_rad[i];
+                                    if i == 2 {
+                                        // Yaw wraps: the shortest way round.
+                                        e = (e + core::f64::consts::PI).rem_euclid(2.0 * core::f64::consts::PI) - core::f64::consts::PI;
+                                    }
+                                    report.truth_err_max_deg[i] = report.truth_err_max_deg[i].max(e.abs().to_degrees());
+                                }
+                                report.truth_err_samples += 1;
+                            }
                         }
                         *cmd = a;
                         report.actuators += 1;
@@ -402,6 +422,14 @@ impl EmulatorReport {
         format!(
             "mti-emulator: {} MTData2 frames ({} corrupted, {} cut), {} noise bytes, {} replies; {} bytes dropped on a full line; {} run(s), {} actuator commands\n",
             d.mtdata2_frames, d.corrupted_frames, d.truncated_frames, d.garbage_bytes, d.reply_frames, self.bytes_dropped, self.runs, self.actuators
-        )
+        ) + &if self.truth_err_samples > 0 {
+            let e = self.truth_err_max_deg;
+            format!(
+                "mti-emulator: the rig's true attitude against η_d over the window: max {:.3} / {:.3} / {:.3} deg (φ / θ / ψ, {} commands; no sensor noise)\n",
+                e[0], e[1], e[2], self.truth_err_samples
+            )
+        } else {
+            String::new()
+        }
     }
 }

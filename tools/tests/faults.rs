@@ -58,6 +58,23 @@ fn wait_services(inst: &str) -> Vec<(String, i32)> {
     }
 }
 
+/// Until the instance flies (its first ctrl/actuator is out): the processes
+/// existing is not yet tick 0 on a loaded machine.
+fn wait_flying(inst: &str) {
+    let t = Instant::now();
+    loop {
+        let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+            .args(["echo", "ctrl/actuator", "--once", "--instance", inst])
+            .output()
+            .unwrap();
+        if out.status.success() {
+            return;
+        }
+        assert!(t.elapsed() < Duration::from_secs(20), "{inst} never flew");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 fn pid_of(procs: &[(String, i32)], exe: &str) -> i32 {
     procs.iter().find(|(n, _)| n == exe).unwrap_or_else(|| panic!("{exe} not running")).1
 }
@@ -108,7 +125,8 @@ fn a_killed_attitude_service_makes_the_plant_cut_to_idle_on_its_own() {
     let inst = format!("fk{}", std::process::id());
     let mut up = spawn_up(&cfg, &inst, &["--duration", "8", "--log", log.to_str().unwrap()]);
     let procs = wait_services(&inst);
-    std::thread::sleep(Duration::from_secs(2));
+    wait_flying(&inst);
+    std::thread::sleep(Duration::from_secs(1));
     // The launcher frozen: whatever follows, it cannot be what reacts.
     unsafe { libc::kill(up.id() as i32, libc::SIGSTOP) };
     unsafe { libc::kill(pid_of(&procs, "kestrel-attitude"), libc::SIGKILL) };
@@ -146,6 +164,7 @@ fn a_paused_position_loop_trips_the_failsafe_attitude_which_is_left_after_resume
     let inst = format!("fp{}", std::process::id());
     let mut up = spawn_up(&cfg, &inst, &["--duration", "14", "--json", json.to_str().unwrap(), "--log", log.to_str().unwrap()]);
     let procs = wait_services(&inst);
+    wait_flying(&inst);
     // Hovering at 1 m by t ≈ 6 s (the lift takes 5 s); pause the position loop 1 s.
     std::thread::sleep(Duration::from_secs(6));
     let pos = pid_of(&procs, "kestrel-position");
