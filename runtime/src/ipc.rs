@@ -215,6 +215,7 @@ pub enum Depth {
 pub struct Bus {
     node: Node<Svc>,
     mode: Mode,
+    instance: String,
 }
 
 impl Bus {
@@ -228,7 +229,34 @@ impl Bus {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
             .map_err(open_err("node", node_name))?;
-        Ok(Self { node, mode })
+        Ok(Self { node, mode, instance: instance.to_string() })
+    }
+
+    /// The futex inbox of `service` when the instance has them (`ipc.events =
+    /// "futex"`: the launcher creates every inbox before any service starts).
+    fn futex_inbox(&self, service: ServiceKind) -> Option<std::path::PathBuf> {
+        let p = crate::futex::path_of(&self.instance, service.name());
+        std::fs::symlink_metadata(&p).is_ok().then_some(p)
+    }
+
+    /// Which wake-ups this instance uses: "futex" or "unix_datagram".
+    pub fn events_of(instance: &str) -> &'static str {
+        let any = ServiceKind::ALL.iter().any(|k| std::fs::symlink_metadata(crate::futex::path_of(instance, k.name())).is_ok());
+        if any {
+            "futex"
+        } else {
+            "unix_datagram"
+        }
+    }
+
+    /// The launcher, for `ipc.events = "futex"`: every woken service's inbox, created
+    /// (exclusively, mode 0600) before any service starts.
+    pub fn create_futex_inboxes(instance: &str) -> Result<(), IpcError> {
+        for k in ServiceKind::ALL {
+            let p = crate::futex::path_of(instance, k.name());
+            crate::futex::create(&p).map_err(io_err("futex inbox"))?;
+        }
+        Ok(())
     }
 
     pub fn mode(&self) -> Mode {
@@ -294,9 +322,13 @@ impl Bus {
             .map_err(open_err("publisher", topic.name))?;
         let mut notifiers = Vec::with_capacity(topic.wakes.len());
         for w in topic.wakes {
+            if let Some(p) = self.futex_inbox(*w) {
+                notifiers.push(Wake::Futex(crate::futex::FutexWake::open(&p).map_err(io_err("futex inbox"))?));
+                continue;
+            }
             let inbox = self.inbox(*w)?;
             let n = inbox.notifier_builder().create().map_err(open_err("notifier", w.name()))?;
-            notifiers.push(Wake { inbox, notifier: n, reconnects: 0, backoff: 0 });
+            notifiers.push(Wake::Iox(IoxWake { inbox, notifier: n, reconnects: 0, backoff: 0 }));
         }
         Ok(Pub { publisher, notifiers: core::cell::RefCell::new(notifiers) })
     }
@@ -411,7 +443,9 @@ impl Bus {
                 // SAFETY: geteuid has no preconditions.
                 let me = unsafe { libc::geteuid() };
                 let in_shm = files_in(std::path::Path::new(SHM_DIR), instance).iter().any(|p| {
+                    // Our futex inboxes are the launcher's, not a node's: no evidence either.
                     !p.to_string_lossy().ends_with(".global_mgmt")
+                        && !p.to_string_lossy().ends_with(".futex")
                         && std::fs::symlink_metadata(p).is_ok_and(|m| m.uid() == me)
                 });
                 if ours || !in_shm {
@@ -448,8 +482,11 @@ impl Bus {
 
     /// This service's inbox listener.
     pub fn inbox_listener(&self, service: ServiceKind) -> Result<Inbox, IpcError> {
+        if let Some(p) = self.futex_inbox(service) {
+            return Ok(Inbox::Futex(crate::futex::FutexInbox::open(&p).map_err(io_err("futex inbox"))?));
+        }
         let listener = self.inbox(service)?.listener_builder().create().map_err(open_err("listener", service.name()))?;
-        Ok(Inbox { listener })
+        Ok(Inbox::Iox(listener))
     }
 
     /// Remove what SIGKILLed processes of this instance left behind.
@@ -477,8 +514,27 @@ pub struct Pub<T: Sample> {
     notifiers: core::cell::RefCell<Vec<Wake>>,
 }
 
-/// One consumer's inbox a publisher wakes, with the factory to reconnect it.
-struct Wake {
+/// One consumer's inbox a publisher wakes.
+enum Wake {
+    /// iceoryx2's event (unix datagram socket), with the factory to reconnect it.
+    Iox(IoxWake),
+    /// A futex word in shared memory (`ipc.events = "futex"`).
+    Futex(crate::futex::FutexWake),
+}
+
+impl Wake {
+    fn notify(&mut self) -> Result<(), IpcError> {
+        match self {
+            Wake::Iox(w) => w.notify(),
+            Wake::Futex(w) => {
+                w.notify();
+                Ok(())
+            }
+        }
+    }
+}
+
+struct IoxWake {
     inbox: iceoryx2::service::port_factory::event::PortFactory<Svc>,
     notifier: Notifier<Svc>,
     reconnects: u64,
@@ -487,7 +543,7 @@ struct Wake {
     backoff: u32,
 }
 
-impl Wake {
+impl IoxWake {
     /// Notify; if no listener was reached while the inbox has one, reconnect once.
     /// iceoryx2 0.10's notifier drops a connection whose send failed as
     /// "disconnected" and makes a new one only when the inbox's listener list
@@ -561,8 +617,12 @@ impl<T: Sample> Sub<T> {
     }
 }
 
-pub struct Inbox {
-    listener: Listener<Svc>,
+/// A service's inbox: what wakes it.
+pub enum Inbox {
+    /// iceoryx2's event listener (a unix datagram socket).
+    Iox(Listener<Svc>),
+    /// A futex word in shared memory (`ipc.events = "futex"`).
+    Futex(crate::futex::FutexInbox),
 }
 
 impl Inbox {
@@ -576,9 +636,13 @@ impl Inbox {
     /// profiler) is an early return with nothing to do, never an error: the caller's
     /// loop checks its inputs and deadlines and waits again.
     pub fn wait(&self, timeout: Duration) -> Result<bool, IpcError> {
+        let listener = match self {
+            Inbox::Futex(f) => return Ok(f.wait(timeout)),
+            Inbox::Iox(l) => l,
+        };
         // SAFETY: the descriptor stays valid as long as the listener (iceoryx2 says so
         // for the port's lifetime); ppoll reads one pollfd and the timespec.
-        let fd = unsafe { self.listener.file_descriptor().native_handle() };
+        let fd = unsafe { listener.file_descriptor().native_handle() };
         let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
         let ts = libc::timespec {
             tv_sec: timeout.as_secs() as libc::time_t,
@@ -592,7 +656,7 @@ impl Inbox {
         if rc == 0 {
             return Ok(false);
         }
-        match self.listener.try_wait(|_| {}) {
+        match listener.try_wait(|_| {}) {
             Ok(n) => Ok(n > 0),
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
             Err(e) => Err(io_err("try_wait")(e)),

@@ -7,6 +7,7 @@
 //! * [`alloc_count`]: the counting allocator behind the zero-allocation checks.
 
 pub mod alloc_count;
+pub mod futex;
 pub mod ipc;
 pub mod rt;
 pub mod service;

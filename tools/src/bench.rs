@@ -62,7 +62,16 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
     if let Some(p) = e_prio {
         cmd.args(["--priority", &p.to_string()]);
     }
-    let mut child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).spawn().map_err(|e| e.to_string())?;
+    if cfg.ipc.events == kestrel_common::config::EventsBackend::Futex {
+        Bus::create_futex_inboxes(&instance).map_err(|e| e.to_string())?;
+    }
+    let mut child = match cmd.stdin(Stdio::null()).stdout(Stdio::null()).spawn() {
+        Ok(c) => c,
+        Err(e) => {
+            Bus::remove_stale(&instance);
+            return Err(e.to_string());
+        }
+    };
     // Apply our scheduling on a thread of its own, so the caller's thread keeps its.
     let dt = cfg.dt_ns();
     // iceoryx2 ports stay on the thread that made them: the whole parent side lives
@@ -127,7 +136,11 @@ fn lat(h: &Histogram<u64>, scale: f64) -> serde_json::Value {
     json!({"p50": q(0.5), "p99": q(0.99), "p999": q(0.999), "max": h.max() as f64 * 1e-3 * scale})
 }
 
+/// Both event backends side by side in one run: per backend a lockstep flight
+/// (against the single-process sim), a realtime flight and the raw ping-pong; then
+/// the ratios futex / unix datagram.
 pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<serde_json::Value, String> {
+    use kestrel_common::config::EventsBackend;
     let mut c = cfg.clone();
     c.run.duration_s = lockstep_s;
     c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
@@ -143,57 +156,105 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         log: None,
         ready_timeout: Duration::from_secs(20),
     };
-    let mut cl = c.clone();
-    cl.run.mode = Mode::Lockstep;
-    let lock = up(&opts(Mode::Lockstep, lockstep_s), &cl).map_err(failed)?;
-    let mut cr = cfg.clone();
-    cr.run.mode = Mode::Realtime;
-    cr.run.duration_s = realtime_s;
-    cr.run.window_start_s = cr.run.window_start_s.min(realtime_s * 0.5);
-    let real = up(&opts(Mode::Realtime, realtime_s), &cr).map_err(failed)?;
-    let hop = pingpong(cfg, (realtime_s / cfg.run.dt_s) as u64)?;
-    let e2e = &real.ipc.as_ref().ok_or("no ipc block")?.e2e_latency_us;
-    let three_hops_p50 = hop.value_at_quantile(0.5) as f64 * 1e-3 * 3.0;
+    let mut backends = serde_json::Map::new();
+    for events in [EventsBackend::UnixDatagram, EventsBackend::Futex] {
+        // The launcher's config decides the instance's wake-ups (it creates the futex
+        // inboxes, or not); the services follow what it made.
+        let mut cl = c.clone();
+        cl.run.mode = Mode::Lockstep;
+        cl.ipc.events = events;
+        let lock = up(&opts(Mode::Lockstep, lockstep_s), &cl).map_err(failed)?;
+        let mut cr = cfg.clone();
+        cr.run.mode = Mode::Realtime;
+        cr.run.duration_s = realtime_s;
+        cr.run.window_start_s = cr.run.window_start_s.min(realtime_s * 0.5);
+        cr.ipc.events = events;
+        let real = up(&opts(Mode::Realtime, realtime_s), &cr).map_err(failed)?;
+        let hop = pingpong(&cr, (realtime_s / cfg.run.dt_s) as u64)?;
+        let e2e = &real.ipc.as_ref().ok_or("no ipc block")?.e2e_latency_us;
+        let three_hops_p50 = hop.value_at_quantile(0.5) as f64 * 1e-3 * 3.0;
+        backends.insert(
+            events.as_str().into(),
+            json!({
+                "lockstep": {
+                    "topology_realtime_factor": lock.realtime_factor,
+                    "topology_over_sim": lock.realtime_factor / sim.realtime_factor,
+                    "same_state_hash": lock.state_hash == sim.state_hash,
+                },
+                "realtime": {
+                    "deadline_misses": real.ipc.as_ref().map(|i| i.deadline_misses),
+                    "samples_lost": real.ipc.as_ref().map(|i| i.samples_lost),
+                    "e2e_latency_us": {"p50": e2e.p50, "p99": e2e.p99, "p999": e2e.p999, "max": e2e.max},
+                    "raw_hop_latency_us": lat(&hop, 1.0),
+                    "raw_three_hops_us": lat(&hop, 3.0),
+                    "e2e_p50_over_three_raw_hops": e2e.p50 / three_hops_p50,
+                },
+            }),
+        );
+    }
+    let (u, f) = (&backends["unix_datagram"], &backends["futex"]);
+    let ratio = |path: &[&str]| {
+        let get = |v: &serde_json::Value| path.iter().fold(v, |v, k| &v[*k]).as_f64().unwrap_or(f64::NAN);
+        get(f) / get(u)
+    };
+    let ratios = json!({
+        "lockstep_speed": ratio(&["lockstep", "topology_realtime_factor"]),
+        "e2e_p50": ratio(&["realtime", "e2e_latency_us", "p50"]),
+        "e2e_p99": ratio(&["realtime", "e2e_latency_us", "p99"]),
+        "raw_hop_p50": ratio(&["realtime", "raw_hop_latency_us", "p50"]),
+        "raw_hop_p99": ratio(&["realtime", "raw_hop_latency_us", "p99"]),
+    });
     Ok(json!({
-        "lockstep": {
-            "sim_time_s": lockstep_s,
-            "sim_realtime_factor": sim.realtime_factor,
-            "topology_realtime_factor": lock.realtime_factor,
-            "topology_over_sim": lock.realtime_factor / sim.realtime_factor,
-            "same_state_hash": lock.state_hash == sim.state_hash,
-        },
-        "realtime": {
-            "sim_time_s": realtime_s,
-            "deadline_misses": real.ipc.as_ref().map(|i| i.deadline_misses),
-            "samples_lost": real.ipc.as_ref().map(|i| i.samples_lost),
-            "e2e_latency_us": {"p50": e2e.p50, "p99": e2e.p99, "p999": e2e.p999, "max": e2e.max},
-            "raw_hop_latency_us": lat(&hop, 1.0),
-            "raw_three_hops_us": lat(&hop, 3.0),
-            "e2e_p50_over_three_raw_hops": e2e.p50 / three_hops_p50,
-        },
+        "lockstep_s": lockstep_s,
+        "realtime_s": realtime_s,
+        "sim_realtime_factor": sim.realtime_factor,
+        "backends": backends,
+        "futex_over_unix_datagram": ratios,
     }))
 }
 
 pub fn human(v: &serde_json::Value) -> String {
-    let l = &v["lockstep"];
-    let r = &v["realtime"];
     let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
-    let row = |name: &str, x: &serde_json::Value| {
-        format!("  {name:<34}{:>9.1}{:>9.1}{:>9.1}{:>9.1}\n", f(&x["p50"]), f(&x["p99"]), f(&x["p999"]), f(&x["max"]))
+    let b = &v["backends"];
+    let (u, x) = (&b["unix_datagram"], &b["futex"]);
+    let r = &v["futex_over_unix_datagram"];
+    let mut s = format!(
+        "lockstep, {} s simulated; single-process sim {:.0}× real time\n                                  unix_datagram      futex   futex / unix_datagram\n",
+        v["lockstep_s"], f(&v["sim_realtime_factor"])
+    );
+    s += &format!(
+        "  five-process topology           {:>10.0}×  {:>8.0}×   {:>8.2}\n",
+        f(&u["lockstep"]["topology_realtime_factor"]), f(&x["lockstep"]["topology_realtime_factor"]), f(&r["lockstep_speed"])
+    );
+    s += &format!(
+        "  topology / sim                  {:>11.3}  {:>9.3}\n  same state_hash as the sim       {:>11}  {:>9}\n",
+        f(&u["lockstep"]["topology_over_sim"]), f(&x["lockstep"]["topology_over_sim"]), u["lockstep"]["same_state_hash"], x["lockstep"]["same_state_hash"]
+    );
+    s += &format!("realtime, {} s at 500 Hz\n", v["realtime_s"]);
+    s += &format!(
+        "  deadline misses / samples lost  {:>6} / {:<4} {:>5} / {:<4}\n",
+        u["realtime"]["deadline_misses"], u["realtime"]["samples_lost"], x["realtime"]["deadline_misses"], x["realtime"]["samples_lost"]
+    );
+    s += "  latency [µs]                    p50     p99   p99.9     max │    p50     p99   p99.9     max\n";
+    let row = |name: &str, key: &str| {
+        let q = |v: &serde_json::Value, p: &str| f(&v["realtime"][key][p]);
+        format!(
+            "  {name:<30}{:>6.1}  {:>6.1}  {:>6.1}  {:>6.1} │ {:>6.1}  {:>6.1}  {:>6.1}  {:>6.1}\n",
+            q(u, "p50"), q(u, "p99"), q(u, "p999"), q(u, "max"), q(x, "p50"), q(x, "p99"), q(x, "p999"), q(x, "max")
+        )
     };
-    let mut s = String::new();
+    s += "                                  ────────── unix_datagram ────────  ─────────── futex ────────────\n";
+    s += &row("state → actuator (topology)", "e2e_latency_us");
+    s += &row("raw hop (ping-pong / 2)", "raw_hop_latency_us");
+    s += &row("three raw hops", "raw_three_hops_us");
     s += &format!(
-        "lockstep, {} s simulated: single-process sim {:.0}× real time, five-process topology {:.0}× real time\n  topology / sim = {:.3} (same state_hash: {})\n",
-        l["sim_time_s"], f(&l["sim_realtime_factor"]), f(&l["topology_realtime_factor"]), f(&l["topology_over_sim"]), l["same_state_hash"]
+        "  topology p50 / three raw hops   {:>6.2}                           {:>6.2}\n",
+        f(&u["realtime"]["e2e_p50_over_three_raw_hops"]), f(&x["realtime"]["e2e_p50_over_three_raw_hops"])
     );
     s += &format!(
-        "realtime, {} s at 500 Hz: {} deadline misses, {} samples lost\n  latency [µs]                           p50      p99    p99.9      max\n",
-        r["sim_time_s"], r["deadline_misses"], r["samples_lost"]
+        "futex / unix_datagram: lockstep speed {:.2}×; state → actuator p50 {:.2}, p99 {:.2}; raw hop p50 {:.2}, p99 {:.2}\n",
+        f(&r["lockstep_speed"]), f(&r["e2e_p50"]), f(&r["e2e_p99"]), f(&r["raw_hop_p50"]), f(&r["raw_hop_p99"])
     );
-    s += &row("state → actuator (topology)", &r["e2e_latency_us"]);
-    s += &row("raw iceoryx2 hop (ping-pong / 2)", &r["raw_hop_latency_us"]);
-    s += &row("three raw hops", &r["raw_three_hops_us"]);
-    s += &format!("  topology p50 / three raw hops p50 = {:.2}\n", f(&r["e2e_p50_over_three_raw_hops"]));
     s
 }
 

@@ -126,6 +126,15 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         Bus::remove_stale(&instance);
         return Err(UpError::Failed(e.to_string(), None));
     }
+    // `ipc.events = "futex"`: every inbox exists before any service opens a port, so
+    // each one finds the same wake-ups.
+    if cfg.ipc.events == kestrel_common::config::EventsBackend::Futex {
+        if let Err(e) = Bus::create_futex_inboxes(&instance) {
+            drop(bus);
+            Bus::remove_stale(&instance);
+            return Err(UpError::Failed(e.to_string(), None));
+        }
+    }
     let control = bus.publisher(topology::LAUNCHER_CONTROL).map_err(|e| UpError::Failed(e.to_string(), None))?;
     let mut status_subs: Vec<Sub<ServiceStatus>> = Vec::new();
     for k in ServiceKind::ALL {

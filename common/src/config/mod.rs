@@ -12,6 +12,7 @@ mod failsafe;
 mod fault;
 mod gains;
 mod imu;
+mod ipc;
 mod locate;
 mod motors;
 mod plant;
@@ -28,6 +29,7 @@ pub use failsafe::FailsafeConfig;
 pub use fault::{FaultConfig, FaultKind, FAULT_TOPICS};
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
+pub use ipc::{EventsBackend, IpcConfig};
 pub use motors::{ArmingMode, MotorOutput, MotorsConfig};
 pub use plant::{Axis, Bump, PlantConfig, PlantMode, Profile, RealisticConfig, Sinusoid};
 pub use rig::{RigBackend, RigConfig, EMULATED_PORT, MTI_BASE_RATE_HZ, SUPPORTED_BAUDS};
@@ -118,6 +120,9 @@ pub struct Config {
     /// plant, armed from the start).
     #[serde(default)]
     pub motors: MotorsConfig,
+    /// How the processes wake each other (`kestrel up`).
+    #[serde(default)]
+    pub ipc: IpcConfig,
 }
 
 impl Config {
