@@ -139,9 +139,14 @@ fn lockstep_case1_flies_in_five_processes_like_sim() {
     }
     assert_eq!(v["ipc"]["deadline_misses"], 0);
     assert_eq!(v["ipc"]["samples_lost"], 0);
-    // Lossless logging: every data topic holds every tick.
+    // Lossless logging: every data topic (the control chain's) holds every tick.
+    let data: Vec<&str> = kestrel_common::topology::topic_infos()
+        .into_iter()
+        .filter(|t| t.class == kestrel_common::topology::TopicClass::Data)
+        .map(|t| t.name)
+        .collect();
     for (topic, received, lost) in topic_counts(&v) {
-        if !topic.starts_with("diag/") {
+        if data.contains(&topic.as_str()) {
             assert_eq!((received, lost), (70_000, 0), "{topic}");
         }
     }
@@ -466,8 +471,10 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
         assert!(text.contains("kestrel_msgs/Header header") && text.contains("MSG: kestrel_msgs/Header"), "{text}");
         seen.insert(ch.topic.clone());
     }
-    // The 10 topics a run writes, and diag/imu_link, whose channel an emulated-rig run opens empty.
-    assert_eq!(seen.len(), 11, "{seen:?}");
+    // The 10 topics a run writes, the arming pair (ctrl/arm_state's start, and
+    // ctrl/arm_request, open empty without a `kestrel arm`), and diag/imu_link, whose
+    // channel an emulated-rig run opens empty.
+    assert_eq!(seen.len(), 13, "{seen:?}");
     let mut decoded = std::collections::BTreeMap::<String, u64>::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
@@ -481,6 +488,7 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
             "kestrel_msgs/msg/AttitudeSetpoint" => from_cdr::<AttitudeSetpoint>(&m.data).map(|s| s.header.seq),
             "kestrel_msgs/msg/ActuatorCommand" => from_cdr::<ActuatorCommand>(&m.data).map(|s| s.header.seq),
             "kestrel_msgs/msg/TimingSample" => from_cdr::<TimingSample>(&m.data).map(|s| s.header.seq),
+            "kestrel_msgs/msg/ArmState" => from_cdr::<ArmState>(&m.data).map(|s| s.header.seq),
             other => panic!("unknown schema {other}"),
         };
         let seq = ok.unwrap_or_else(|| panic!("{name} on {} did not decode", m.channel.topic));

@@ -268,7 +268,9 @@ impl Task for AttitudeTask {
     const ARM_STATE: bool = true;
 
     fn take_arm_state(&mut self) -> Option<ArmState> {
-        self.motors.take_state()
+        // Stamped with the tick the loop owes next: where it lands in the log.
+        let header = Header::at_tick(self.next_k, self.dogs.dt_ns);
+        self.motors.take_state().map(|s| ArmState { header, ..s })
     }
 
     fn on_start(&mut self, clock: TickClock) {
