@@ -227,15 +227,14 @@ pub fn human(v: &serde_json::Value) -> String {
         f(&u["lockstep"]["topology_realtime_factor"]), f(&x["lockstep"]["topology_realtime_factor"]), f(&r["lockstep_speed"])
     );
     s += &format!(
-        "  topology / sim                  {:>11.3}  {:>9.3}\n  same state_hash as the sim       {:>11}  {:>9}\n",
+        "  topology / sim                  {:>11.3}  {:>9.3}\n  same state_hash as the sim      {:>11}  {:>9}\n",
         f(&u["lockstep"]["topology_over_sim"]), f(&x["lockstep"]["topology_over_sim"]), u["lockstep"]["same_state_hash"], x["lockstep"]["same_state_hash"]
     );
     s += &format!("realtime, {} s at 500 Hz\n", v["realtime_s"]);
     s += &format!(
-        "  deadline misses / samples lost  {:>6} / {:<4} {:>5} / {:<4}\n",
+        "  deadline misses / samples lost {:>7} / {:<5} {:>4} / {}\n",
         u["realtime"]["deadline_misses"], u["realtime"]["samples_lost"], x["realtime"]["deadline_misses"], x["realtime"]["samples_lost"]
     );
-    s += "  latency [µs]                    p50     p99   p99.9     max │    p50     p99   p99.9     max\n";
     let row = |name: &str, key: &str| {
         let q = |v: &serde_json::Value, p: &str| f(&v["realtime"][key][p]);
         format!(
@@ -243,7 +242,8 @@ pub fn human(v: &serde_json::Value) -> String {
             q(u, "p50"), q(u, "p99"), q(u, "p999"), q(u, "max"), q(x, "p50"), q(x, "p99"), q(x, "p999"), q(x, "max")
         )
     };
-    s += "                                  ────────── unix_datagram ────────  ─────────── futex ────────────\n";
+    s += "                                ──────── unix_datagram ────────   ──────────── futex ────────────\n";
+    s += "  latency [µs]                   p50     p99   p99.9     max │    p50     p99   p99.9     max\n";
     s += &row("state → actuator (topology)", "e2e_latency_us");
     s += &row("raw hop (ping-pong / 2)", "raw_hop_latency_us");
     s += &row("three raw hops", "raw_three_hops_us");

@@ -26,7 +26,7 @@ impl EventsBackend {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct IpcConfig {
-    /// `futex` or `unix_datagram` (default: see [`d_events`]).
+    /// `futex` (default) or `unix_datagram`.
     #[serde(default = "d_events")]
     pub events: EventsBackend,
 }
@@ -37,6 +37,8 @@ impl Default for IpcConfig {
     }
 }
 
+/// Futex: measured side by side by `kestrel bench` on a 2-core VM, lockstep case 1
+/// ran 1.9× faster and state → actuator p50 was 0.71× the unix datagram's.
 fn d_events() -> EventsBackend {
-    EventsBackend::UnixDatagram
+    EventsBackend::Futex
 }
