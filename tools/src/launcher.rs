@@ -647,6 +647,7 @@ fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64
         logger.s_hat_final,
     );
     s.ipc = Some(IpcSummary {
+        events: cfg.ipc.events.as_str(),
         deadline_misses: plant_r.deadline_misses,
         samples_lost: logger.samples_lost,
         e2e_latency_us: plant.e2e_latency_us,

@@ -90,6 +90,8 @@ pub struct Verdict {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct IpcSummary {
+    /// The wake-ups the instance used: "futex" or "unix_datagram" (`ipc.events`).
+    pub events: &'static str,
     pub deadline_misses: u64,
     pub samples_lost: u64,
     /// state[k] published → actuator[k] received by the plant.

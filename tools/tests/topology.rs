@@ -393,10 +393,15 @@ fn two_instances_fly_side_by_side() {
     let (a, b) = (instance("sa"), instance("sb"));
     let ja = tmp(&a).join("run.json");
     let jb = tmp(&b).join("run.json");
+    // b on iceoryx2's unix-datagram wake-ups, a on the default futex ones: the same
+    // flight, neither seeing the other's.
+    let cfg_b = tmp(&b).join("case2_pd_unix_datagram.toml");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(&cfg_b, format!("{text}\n[ipc]\nevents = \"unix_datagram\"\n")).unwrap();
     let run = |inst: &str, j: &Path| {
         Command::new(env!("CARGO_BIN_EXE_kestrel"))
             .arg("up")
-            .arg(&cfg)
+            .arg(if inst == b { &cfg_b } else { &cfg })
             .args(["--instance", inst, "--duration", "31", "--json"])
             .arg(j)
             .stdout(Stdio::null())
@@ -411,6 +416,7 @@ fn two_instances_fly_side_by_side() {
     let _ = std::fs::remove_dir_all(tmp(&a));
     let _ = std::fs::remove_dir_all(tmp(&b));
     assert_eq!(va["state_hash"], vb["state_hash"]);
+    assert_eq!((va["ipc"]["events"].as_str(), vb["ipc"]["events"].as_str()), (Some("futex"), Some("unix_datagram")));
     assert_eq!(va["ipc"]["samples_lost"], 0);
     assert_clean(&a);
     assert_clean(&b);
