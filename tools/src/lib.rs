@@ -2,6 +2,7 @@
 //! shared by the CLI, the integration tests and the benchmarks.
 
 pub mod arm;
+pub mod budget;
 pub mod sim;
 pub mod summary;
 pub mod bench;

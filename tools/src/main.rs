@@ -148,6 +148,15 @@ enum Cmd {
         #[arg(long, default_value_t = 1.0)]
         window: f64,
     },
+    /// A timing budget from a flight log: per service its worst-case response time
+    /// (fixed-priority response-time analysis per CPU, on the log's measured cycle
+    /// times), and the state → actuator chain bound against the tick, with the margin.
+    Budget {
+        /// A realtime flight's MCAP log (`kestrel up --mode realtime --log …`).
+        log: PathBuf,
+        #[arg(long, help = JSON_HELP)]
+        json: Option<PathBuf>,
+    },
     /// Arm the motors of a running instance (`motors.arming = "command"`): granted
     /// only when every preflight check passes (IMU fresh, roll and pitch within
     /// motors.arm_max_tilt_deg, every service running). Exit 0 armed, 1 refused.
@@ -383,6 +392,32 @@ fn main() -> ExitCode {
             print!("{}", kestrel_doctor::render_table(&results));
             ExitCode::from(kestrel_doctor::exit_code(&results) as u8)
         }
+        Cmd::Budget { log, json } => {
+            let c = match kestrel_flightlog::LogContents::load(&log) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: {}: {e}", log.display());
+                    return ExitCode::from(2);
+                }
+            };
+            match kestrel_tools::budget::budget(&c.cfg, &c.timing) {
+                Ok(b) => {
+                    print!("{}", kestrel_tools::budget::human(&b));
+                    if let Err(code) = write_json(json.as_deref(), &b) {
+                        return code;
+                    }
+                    if b.margin_ns.is_some_and(|m| m >= 0) {
+                        ExitCode::SUCCESS
+                    } else {
+                        ExitCode::from(1)
+                    }
+                }
+                Err(e) => {
+                    eprintln!("error: {}: {e}", log.display());
+                    ExitCode::from(2)
+                }
+            }
+        }
         Cmd::Arm { instance } => arm_cmd(instance, kestrel_common::samples::ArmCommand::Arm),
         Cmd::Disarm { instance } => arm_cmd(instance, kestrel_common::samples::ArmCommand::Disarm),
         Cmd::Topics { instance, window } => {
@@ -568,7 +603,7 @@ fn write_failure_json(j: Option<&std::path::Path>, cfg: &Config, error: &str) {
     }
 }
 
-fn write_json(j: Option<&std::path::Path>, summary: &RunSummary) -> Result<(), ExitCode> {
+fn write_json<T: serde::Serialize>(j: Option<&std::path::Path>, summary: &T) -> Result<(), ExitCode> {
     if let Some(j) = j {
         let text = serde_json::to_string_pretty(summary).expect("summary serialises");
         if let Err(e) = std::fs::write(j, text + "\n") {
