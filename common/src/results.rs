@@ -32,6 +32,17 @@ pub struct ServiceResult {
     /// The serial IMU link (the rig with `rig.backend = "xsens"` only; absent otherwise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub serial: Option<SerialLinkResult>,
+    /// The process's context switches over its life (getrusage): what each cycle
+    /// costs the scheduler.
+    pub context_switches: ContextSwitches,
+}
+
+/// Voluntary (it waited) and involuntary (it was preempted) context switches.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContextSwitches {
+    pub voluntary: u64,
+    pub involuntary: u64,
 }
 
 /// What the rig's serial backend saw of the MTi over a run (from the run's start).
@@ -201,6 +212,7 @@ mod tests {
             plant: None,
             logger: None,
             serial: None,
+            context_switches: ContextSwitches { voluntary: 3, involuntary: 1 },
         };
         let text = serde_json::to_string(&r).unwrap();
         assert_eq!(serde_json::from_str::<ServiceResult>(&text).unwrap(), r);

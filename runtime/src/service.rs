@@ -408,6 +408,7 @@ impl ServiceRuntime {
             plant: self.plant_result.take(),
             logger: self.logger_result.take(),
             serial: self.serial_result.take(),
+            context_switches: context_switches(),
         }
     }
 
@@ -495,4 +496,14 @@ pub mod testing {
         let out = Command::new(binary).arg("--bogus").output().expect("runs");
         assert_eq!(out.status.code(), Some(2), "unknown argument");
     }
+}
+
+/// This process's context switches so far (getrusage RUSAGE_SELF).
+fn context_switches() -> kestrel_common::results::ContextSwitches {
+    // SAFETY: getrusage fills the struct we pass; zeroed is a valid rusage.
+    let mut u: libc::rusage = unsafe { core::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return Default::default();
+    }
+    kestrel_common::results::ContextSwitches { voluntary: u.ru_nvcsw as u64, involuntary: u.ru_nivcsw as u64 }
 }

@@ -173,15 +173,27 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         let hop = pingpong(&cr, (realtime_s / cfg.run.dt_s) as u64)?;
         let e2e = &real.ipc.as_ref().ok_or("no ipc block")?.e2e_latency_us;
         let three_hops_p50 = hop.value_at_quantile(0.5) as f64 * 1e-3 * 3.0;
+        // Context switches per cycle, voluntary + involuntary, of each service.
+        let switches = |s: &crate::summary::RunSummary| -> serde_json::Value {
+            let mut m = serde_json::Map::new();
+            for k in ServiceKind::REALTIME {
+                let c = s.services.as_ref().map(|v| &v[k.name()]["context_switches_per_cycle"]);
+                let total = c.map_or(f64::NAN, |c| c["voluntary"].as_f64().unwrap_or(f64::NAN) + c["involuntary"].as_f64().unwrap_or(f64::NAN));
+                m.insert(k.name().into(), json!(total));
+            }
+            serde_json::Value::Object(m)
+        };
         backends.insert(
             events.as_str().into(),
             json!({
                 "lockstep": {
+                    "context_switches_per_cycle": switches(&lock),
                     "topology_realtime_factor": lock.realtime_factor,
                     "topology_over_sim": lock.realtime_factor / sim.realtime_factor,
                     "same_state_hash": lock.state_hash == sim.state_hash,
                 },
                 "realtime": {
+                    "context_switches_per_cycle": switches(&real),
                     "deadline_misses": real.ipc.as_ref().map(|i| i.deadline_misses),
                     "samples_lost": real.ipc.as_ref().map(|i| i.samples_lost),
                     "e2e_latency_us": {"p50": e2e.p50, "p99": e2e.p99, "p999": e2e.p999, "max": e2e.max},
@@ -230,7 +242,15 @@ pub fn human(v: &serde_json::Value) -> String {
         "  topology / sim                  {:>11.3}  {:>9.3}\n  same state_hash as the sim      {:>11}  {:>9}\n",
         f(&u["lockstep"]["topology_over_sim"]), f(&x["lockstep"]["topology_over_sim"]), u["lockstep"]["same_state_hash"], x["lockstep"]["same_state_hash"]
     );
+    let sw = |mode: &str| {
+        let row = |b: &serde_json::Value| {
+            ServiceKind::REALTIME.iter().map(|k| format!("{} {:.2}", k.name(), f(&b[mode]["context_switches_per_cycle"][k.name()]))).collect::<Vec<_>>().join(", ")
+        };
+        format!("  context switches per cycle: unix_datagram {}\n                              futex         {}\n", row(u), row(x))
+    };
+    s += &sw("lockstep");
     s += &format!("realtime, {} s at 500 Hz\n", v["realtime_s"]);
+    s += &sw("realtime");
     s += &format!(
         "  deadline misses / samples lost {:>7} / {:<5} {:>4} / {}\n",
         u["realtime"]["deadline_misses"], u["realtime"]["samples_lost"], x["realtime"]["deadline_misses"], x["realtime"]["samples_lost"]

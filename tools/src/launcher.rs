@@ -254,6 +254,11 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         if let (Some(m), Ok(r)) = (ready_info.get_mut(k.name()), r) {
             m["steady_state"] = json!(r.steady_state);
             m["deadline_misses"] = json!(r.deadline_misses);
+            let per = |n: u64| if r.cycles > 0 { n as f64 / r.cycles as f64 } else { 0.0 };
+            m["context_switches_per_cycle"] = json!({
+                "voluntary": per(r.context_switches.voluntary),
+                "involuntary": per(r.context_switches.involuntary),
+            });
         }
     }
     let assembled = assemble(cfg, &results, wall_s, ready_info).map(|mut s| {
