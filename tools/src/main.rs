@@ -775,7 +775,13 @@ fn print_log_line(path: &std::path::Path, summary: &RunSummary) {
     let written = summary.log.as_ref().map_or(path.to_path_buf(), |l| PathBuf::from(&l.path));
     let bytes = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
     let messages = summary.log.as_ref().map_or(0, |l| l.messages);
-    println!("log: {} ({:.1} MB, {messages} messages; open it in Foxglove, or `kestrel report` it)", written.display(), bytes as f64 / 1e6);
+    // What a long flight will need on disk, at this log's rate.
+    let per_hour = if summary.sim_time_s > 0.0 { bytes as f64 / 1e9 * 3600.0 / summary.sim_time_s } else { 0.0 };
+    println!(
+        "log: {} ({:.1} MB, {messages} messages, {per_hour:.2} GB per flight-hour; open it in Foxglove, or `kestrel report` it)",
+        written.display(),
+        bytes as f64 / 1e6
+    );
     if let Some(e) = summary.log.as_ref().and_then(|l| l.error.as_deref()) {
         println!("log: incomplete: {e}");
     }
