@@ -18,6 +18,8 @@ pub struct ServiceResult {
     pub cycles: u64,
     /// Outputs published after their tick's deadline t_k+1 (realtime only).
     pub deadline_misses: u64,
+    /// Ticks its output skipped: never published, so never in anyone's buffer.
+    pub skipped_ticks: u64,
     /// Input samples rejected, per topic (non-finite, out of range, not moving
     /// forward); topics with none are left out.
     pub rejected_inputs: BTreeMap<String, u64>,
@@ -206,6 +208,7 @@ mod tests {
             service: "rig".into(),
             cycles: 5,
             deadline_misses: 0,
+            skipped_ticks: 0,
             rejected_inputs: BTreeMap::new(),
             faults: FaultCounts::default(),
             steady_state: None,

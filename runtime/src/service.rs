@@ -110,6 +110,10 @@ pub struct ServiceRuntime {
     control: Sub<RunControl>,
     pub cycles: u64,
     pub deadline_misses: u64,
+    /// Ticks this service's output skipped (a late cycle publishes for the tick due
+    /// now, not the ones it missed): what a reader sees as lost, but never sent.
+    pub skipped_ticks: u64,
+    last_output_seq: Option<u64>,
     pub samples_lost: u64,
     /// Allocations of the steady-state loop (the binary installs the counter).
     pub steady_allocs: crate::alloc_count::SteadyStateAllocs,
@@ -177,6 +181,8 @@ impl ServiceRuntime {
             control,
             cycles: 0,
             deadline_misses: 0,
+            skipped_ticks: 0,
+            last_output_seq: None,
             samples_lost: 0,
             steady_allocs: Default::default(),
             state: ServiceState::Starting,
@@ -285,6 +291,10 @@ impl ServiceRuntime {
         let t_pub = out.send(o)?;
         self.cycles += 1;
         let h = *o.header();
+        if let Some(last) = self.last_output_seq {
+            self.skipped_ticks += h.seq.saturating_sub(last + 1);
+        }
+        self.last_output_seq = Some(h.seq);
         let mut status = 0;
         if self.deadline_ns(h.seq).is_some_and(|d| t_pub > d) {
             self.deadline_misses += 1;
@@ -397,6 +407,7 @@ impl ServiceRuntime {
             service: self.name().to_string(),
             cycles: self.cycles,
             deadline_misses: self.deadline_misses,
+            skipped_ticks: self.skipped_ticks,
             rejected_inputs: std::mem::take(&mut self.rejected_inputs),
             faults: self.faults,
             steady_state: self.steady_allocs.report(self.cycles).map(|r| SteadyState {

@@ -651,10 +651,20 @@ fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64
         wall_s,
         logger.s_hat_final,
     );
+    // What the logger saw missing, split: ticks a late producer never published,
+    // and samples a full buffer dropped.
+    let mut ticks_skipped = 0;
+    for t in topology::topic_infos().into_iter().filter(|t| t.class == topology::TopicClass::Data) {
+        let (topology::Producer::Service(k), Some(c)) = (t.producer, logger.topics.get(t.name)) else { continue };
+        let skipped = results[k as usize].as_ref().map_or(0, |r| r.skipped_ticks);
+        ticks_skipped += skipped.min(c.lost);
+    }
     s.ipc = Some(IpcSummary {
         events: cfg.ipc.events.as_str(),
         deadline_misses: plant_r.deadline_misses,
         samples_lost: logger.samples_lost,
+        ticks_skipped,
+        samples_dropped: logger.samples_lost.saturating_sub(ticks_skipped),
         e2e_latency_us: plant.e2e_latency_us,
         wall_s,
         realtime_factor: s.realtime_factor,

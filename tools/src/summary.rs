@@ -93,7 +93,13 @@ pub struct IpcSummary {
     /// The wake-ups the instance used: "futex" or "unix_datagram" (`ipc.events`).
     pub events: &'static str,
     pub deadline_misses: u64,
+    /// Sequence gaps the logger saw on the data topics: `ticks_skipped` +
+    /// `samples_dropped`.
     pub samples_lost: u64,
+    /// Of those, ticks a late producer never published (it went on with the tick due).
+    pub ticks_skipped: u64,
+    /// And samples that were sent but a full buffer dropped.
+    pub samples_dropped: u64,
     /// state[k] published → actuator[k] received by the plant.
     pub e2e_latency_us: LatencyUs,
     pub wall_s: f64,
@@ -298,8 +304,18 @@ impl RunSummary {
             let l = &i.e2e_latency_us;
             let _ = writeln!(
                 s,
-                "ipc: {} deadline misses, {} samples lost; state→actuator latency p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
-                i.deadline_misses, i.samples_lost, l.p50, l.p99, l.p999, l.max
+                "ipc: {} deadline misses, {} samples lost{}; state→actuator latency p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+                i.deadline_misses,
+                i.samples_lost,
+                if i.samples_lost > 0 {
+                    format!(" ({} ticks skipped by a late producer, {} dropped by a full buffer)", i.ticks_skipped, i.samples_dropped)
+                } else {
+                    String::new()
+                },
+                l.p50,
+                l.p99,
+                l.p999,
+                l.max
             );
         }
         if let Some(f) = &self.faults {

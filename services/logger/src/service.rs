@@ -148,6 +148,9 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     while matches!(drain(&mut channels, &mut rec), Ok(n) if n > 0) {}
     let mut topics = BTreeMap::new();
     let mut lost = 0;
+    // The run's last tick: a realtime attitude loop's watchdog can still answer
+    // after the plant's end, and the others' tails are not lost for it.
+    let last_tick = rt.cfg.steps().saturating_sub(1);
     for c in channels.iter_mut() {
         let data = c.class() == TopicClass::Data;
         let name = c.name();
@@ -156,7 +159,7 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         // its tail.
         if data {
             if let Some(m) = rec.max_data_seq() {
-                t.finish(m);
+                t.finish(m.min(last_tick));
             }
             lost += t.lost;
         }
