@@ -12,7 +12,7 @@
 //! --workspace` first (as for tests/topology.rs).
 
 mod support;
-use support::{root, Scratch};
+use support::{assert_clean, root, Scratch};
 
 use serde_json::Value;
 use std::io::Read;
@@ -160,28 +160,6 @@ fn f(v: &Value, path: &[&str]) -> f64 {
 
 fn arr(v: &Value, key: &str) -> [f64; 3] {
     [0, 1, 2].map(|i| v[key][i].as_f64().unwrap_or_else(|| panic!("{key} in {v}")))
-}
-
-/// Nothing of the instance left: no process (the caller ended them), no files.
-fn assert_clean(inst: &str) {
-    // No process of the instance: neither a service nor an emulated MTi (`kestrel up`
-    // ends its own by the pid before it returns).
-    let me = format!("--instance\0{inst}\0");
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
-            assert!(!String::from_utf8_lossy(&cmd).contains(&me), "a process of {inst} is left: {}", String::from_utf8_lossy(&cmd));
-        }
-    }
-    // The emulator removes the instance's files if it leaves last; give it a moment.
-    let t = Instant::now();
-    loop {
-        let files = kestrel_runtime::ipc::Bus::files_of(inst);
-        if files.is_empty() {
-            return;
-        }
-        assert!(t.elapsed() < Duration::from_secs(3), "shared memory left behind: {files:?}");
-        std::thread::sleep(Duration::from_millis(50));
-    }
 }
 
 #[test]

@@ -10,7 +10,7 @@
 //! --workspace` first (as for tests/topology.rs).
 
 mod support;
-use support::{root, Scratch};
+use support::{assert_clean, root, Scratch};
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -134,30 +134,13 @@ fn text(o: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
 }
 
-/// The pid of the instance's attitude service, from /proc.
+/// The pid of the instance's attitude service.
 fn attitude_pid(inst: &str) -> i32 {
-    let me = format!("--instance\0{inst}\0");
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
-            let c = String::from_utf8_lossy(&cmd);
-            if c.contains(&me) && c.split('\0').next().is_some_and(|exe| exe.ends_with("kestrel-attitude")) {
-                return e.file_name().to_string_lossy().parse().unwrap();
-            }
-        }
-    }
-    panic!("no attitude service of {inst}");
-}
-
-fn assert_clean(inst: &str) {
-    let t = Instant::now();
-    loop {
-        let files = kestrel_runtime::ipc::Bus::files_of(inst);
-        if files.is_empty() {
-            return;
-        }
-        assert!(t.elapsed() < Duration::from_secs(3), "shared memory left behind: {files:?}");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    support::processes_of(inst)
+        .into_iter()
+        .find(|(_, c)| c.split('\0').next().is_some_and(|exe| exe.ends_with("kestrel-attitude")))
+        .unwrap_or_else(|| panic!("no attitude service of {inst}"))
+        .0
 }
 
 #[test]

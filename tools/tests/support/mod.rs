@@ -25,3 +25,35 @@ impl Drop for Scratch {
         let _ = std::fs::remove_dir_all(&self.0);
     }
 }
+
+/// The processes whose command line carries `--instance <inst>`: (pid, command line).
+pub fn processes_of(inst: &str) -> Vec<(i32, String)> {
+    let me = format!("--instance\0{inst}\0");
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            let c = String::from_utf8_lossy(&cmd).to_string();
+            if c.contains(&me) {
+                out.push((pid, c));
+            }
+        }
+    }
+    out
+}
+
+/// Nothing of the instance left: no process (the caller ended its own), and, within
+/// 3 s (the last process out removes them), no files.
+pub fn assert_clean(inst: &str) {
+    let left = processes_of(inst);
+    assert!(left.is_empty(), "processes of {inst} left: {left:?}");
+    let t = std::time::Instant::now();
+    loop {
+        let files = kestrel_runtime::ipc::Bus::files_of(inst);
+        if files.is_empty() {
+            return;
+        }
+        assert!(t.elapsed() < std::time::Duration::from_secs(3), "shared memory left behind: {files:?}");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
