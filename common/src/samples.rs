@@ -499,12 +499,12 @@ log_sample!(ServiceStatus, "ServiceStatus", concat!(
     "uint32 cpu\nuint32 memory_locked\nuint32 sched_problems\nuint32 tid\n",
     "uint64 cycles\nuint64 deadline_misses\nuint64 samples_lost\n",
     "uint64 held_ticks\nuint64 failsafe_entries\nuint64 failsafe_ticks\nuint64 rejected_inputs\n"));
-log_sample!(ArmRequest, "ArmRequest", concat!(
-    "kestrel_msgs/Header header\nuint32 command\nuint32 all_services_running\nuint64 request_id\n"));
-log_sample!(ArmState, "ArmState", concat!(
-    "kestrel_msgs/Header header\nuint32 state\nuint32 refused\nuint64 request_id\nfloat64[2] tilt_rad\n"));
-log_sample!(RunControl, "RunControl", concat!(
-    "kestrel_msgs/Header header\nuint32 command\nuint32 reserved\nuint64 t0_mono_ns\n"));
+log_sample!(ArmRequest, "ArmRequest",
+    "kestrel_msgs/Header header\nuint32 command\nuint32 all_services_running\nuint64 request_id\n");
+log_sample!(ArmState, "ArmState",
+    "kestrel_msgs/Header header\nuint32 state\nuint32 refused\nuint64 request_id\nfloat64[2] tilt_rad\n");
+log_sample!(RunControl, "RunControl",
+    "kestrel_msgs/Header header\nuint32 command\nuint32 reserved\nuint64 t0_mono_ns\n");
 
 /// The 4-byte CDR encapsulation header of a little-endian plain CDR payload.
 pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];

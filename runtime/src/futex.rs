@@ -226,7 +226,7 @@ mod tests {
         // sees EINTR.
         unsafe {
             let mut sa: libc::sigaction = core::mem::zeroed();
-            sa.sa_sigaction = nothing as usize;
+            sa.sa_sigaction = nothing as *const () as usize;
             libc::sigaction(libc::SIGUSR1, &sa, core::ptr::null_mut());
         }
         let f = fresh("c");

@@ -328,7 +328,7 @@ impl Bus {
             }
             let inbox = self.inbox(*w)?;
             let n = inbox.notifier_builder().create().map_err(open_err("notifier", w.name()))?;
-            notifiers.push(Wake::Iox(IoxWake { inbox, notifier: n, reconnects: 0, backoff: 0 }));
+            notifiers.push(Wake::Iox(Box::new(IoxWake { inbox, notifier: n, reconnects: 0, backoff: 0 })));
         }
         Ok(Pub { publisher, notifiers: core::cell::RefCell::new(notifiers) })
     }
@@ -486,7 +486,7 @@ impl Bus {
             return Ok(Inbox::Futex(crate::futex::FutexInbox::open(&p).map_err(io_err("futex inbox"))?));
         }
         let listener = self.inbox(service)?.listener_builder().create().map_err(open_err("listener", service.name()))?;
-        Ok(Inbox::Iox(listener))
+        Ok(Inbox::Iox(Box::new(listener)))
     }
 
     /// Remove what SIGKILLed processes of this instance left behind.
@@ -516,8 +516,9 @@ pub struct Pub<T: Sample> {
 
 /// One consumer's inbox a publisher wakes.
 enum Wake {
-    /// iceoryx2's event (unix datagram socket), with the factory to reconnect it.
-    Iox(IoxWake),
+    /// iceoryx2's event (unix datagram socket), with the factory to reconnect it
+    /// (boxed: its factory is large; made once, at the publisher's creation).
+    Iox(Box<IoxWake>),
     /// A futex word in shared memory (`ipc.events = "futex"`).
     Futex(crate::futex::FutexWake),
 }
@@ -619,8 +620,8 @@ impl<T: Sample> Sub<T> {
 
 /// A service's inbox: what wakes it.
 pub enum Inbox {
-    /// iceoryx2's event listener (a unix datagram socket).
-    Iox(Listener<Svc>),
+    /// iceoryx2's event listener (a unix datagram socket; boxed, made once at start).
+    Iox(Box<Listener<Svc>>),
     /// A futex word in shared memory (`ipc.events = "futex"`).
     Futex(crate::futex::FutexInbox),
 }

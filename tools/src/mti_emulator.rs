@@ -312,13 +312,13 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
                             run_ns = Some(a.header.stamp_ns);
                             if a.header.stamp_ns as f64 * 1e-9 >= cfg.run.window_start_s {
                                 let eta = rig.eta();
-                                for i in 0..3 {
-                                    let mut e = eta[i] - a.eta_d_rad[i];
+                                for (i, (m, (e, d))) in report.truth_err_max_deg.iter_mut().zip(eta.iter().zip(a.eta_d_rad)).enumerate() {
+                                    let mut err = e - d;
                                     if i == 2 {
                                         // Yaw wraps: the shortest way round.
-                                        e = (e + core::f64::consts::PI).rem_euclid(2.0 * core::f64::consts::PI) - core::f64::consts::PI;
+                                        err = (err + core::f64::consts::PI).rem_euclid(2.0 * core::f64::consts::PI) - core::f64::consts::PI;
                                     }
-                                    report.truth_err_max_deg[i] = report.truth_err_max_deg[i].max(e.abs().to_degrees());
+                                    *m = m.max(err.abs().to_degrees());
                                 }
                                 report.truth_err_samples += 1;
                             }

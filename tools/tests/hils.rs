@@ -175,7 +175,22 @@ fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_position_bounds_beside_th
         &[("window_start_s = 30.0", "window_start_s = 15.0"), ("att_err_max_deg = [0.5, 0.5, 0.5]", "")],
     );
     let inst = instance("c");
-    let (code, text, run) = up(&cfg, &dir, &inst, &["--duration", "25"], Duration::from_secs(90));
+    // A pty's bytes reach the rig through a kernel worker at normal priority: on a
+    // loaded shared machine it can hold the IMU back for tens of ms, and the IMU
+    // watchdog then rightly cuts the motors. Such a run measures the host, not the
+    // topology: flown once more (said), never more than that.
+    let mut attempt = 0;
+    let (code, text, run) = loop {
+        attempt += 1;
+        let r = up(&cfg, &dir, &inst, &["--duration", "25"], Duration::from_secs(90));
+        let stale = r.2["imu_link"]["stale_ticks"].as_f64().unwrap_or(0.0);
+        if attempt == 1 && stale > 20.0 {
+            println!("{}\nthe host starved the emulated serial line ({stale} stale ticks): flying once more", r.1);
+            assert_clean(&inst);
+            continue;
+        }
+        break r;
+    };
     println!("{text}");
     assert!(text.contains("mti-emulator: joined instance"), "kestrel up started its emulated MTi: {text}");
     assert!(text.contains("1 run(s)"), "the emulator ended with the run and said what it did: {text}");
