@@ -5,7 +5,7 @@
 //! For each real-time service the log gives its cycles (`diag/timing/<service>`):
 //! * C, its execution demand per tick: its largest compute time (the step) plus the
 //!   p99.9 of the rest of its cycle (wake → publish less the step: reading inputs,
-//!   publishing). The rest includes whatever preempted it on a shared CPU, so the
+//!   publishing). `--quantile Q` takes the Q-quantile instead of the max. The rest includes whatever preempted it on a shared CPU, so the
 //!   analysis counts some interference twice: pessimistic, never optimistic.
 //! * J, its release jitter: the largest wake-up latency (wake − intended: the tick
 //!   deadline for the plant, the input's publish time for the others, so it holds
@@ -77,6 +77,8 @@ pub struct ServiceBudget {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Budget {
+    /// Which quantile of the measurements stood for the worst case (1: the max).
+    pub quantile: f64,
     pub services: Vec<ServiceBudget>,
     /// max(J + R) of rig and position, plus J + R of attitude; None if one diverges.
     pub chain_bound_ns: Option<u64>,
@@ -93,7 +95,21 @@ const CHAIN: [ServiceKind; 4] = [ServiceKind::Plant, ServiceKind::Rig, ServiceKi
 
 /// The budget of a flight: the scenario it flew (CPUs, priorities, the tick) and its
 /// timing samples per `diag/timing/<service>`.
-pub fn budget(cfg: &Config, timing: &HashMap<String, Vec<TimingSample>>) -> Result<Budget, String> {
+/// The q-quantile of `v` (q = 1: the max), 0 when empty.
+fn quantile(mut v: Vec<u64>, q: f64) -> u64 {
+    if v.is_empty() {
+        return 0;
+    }
+    v.sort_unstable();
+    let i = ((v.len() as f64 * q).ceil() as usize).clamp(1, v.len()) - 1;
+    v[i]
+}
+
+/// `quantile`: which of the measured compute times and release jitters stand for
+/// the worst case — 1.0, the max (a hard budget), or e.g. 0.999 (what the flight
+/// needs 999 ticks in 1000, on a machine whose rare spikes are not the control
+/// loop's).
+pub fn budget(cfg: &Config, timing: &HashMap<String, Vec<TimingSample>>, quantile_q: f64) -> Result<Budget, String> {
     let t_ns = cfg.dt_ns();
     let mut tasks = Vec::new();
     let mut extra = Vec::new();
@@ -104,16 +120,14 @@ pub fn budget(cfg: &Config, timing: &HashMap<String, Vec<TimingSample>>) -> Resu
             format!("{} runs at normal priority in this scenario: a response-time analysis needs SCHED_FIFO priorities ([sched])", k.name())
         })?;
         let cpu = kestrel_runtime::service::cpu_of(k, cfg).unwrap_or_else(|| kestrel_runtime::service::auto_cpu_of(k));
-        let compute_max = samples.iter().map(|s| s.compute_ns).max().unwrap_or(0);
-        let mut io: Vec<u64> = samples
+        let compute_max = quantile(samples.iter().map(|s| s.compute_ns).collect(), quantile_q);
+        let io: Vec<u64> = samples
             .iter()
             .filter(|s| s.publish_ns >= s.wake_ns)
             .map(|s| (s.publish_ns - s.wake_ns).saturating_sub(s.compute_ns))
             .collect();
-        io.sort_unstable();
-        let io_p999 = io.get(((io.len() as f64 * 0.999) as usize).min(io.len().saturating_sub(1))).copied().unwrap_or(0);
-        let c = compute_max + io_p999;
-        let j = samples.iter().filter(|s| s.intended_ns > 0).map(|s| s.wake_ns.saturating_sub(s.intended_ns)).max().unwrap_or(0);
+        let c = compute_max + quantile(io, quantile_q.min(0.999));
+        let j = quantile(samples.iter().filter(|s| s.intended_ns > 0).map(|s| s.wake_ns.saturating_sub(s.intended_ns)).collect(), quantile_q);
         tasks.push(RtTask { name: k.name().into(), cpu, priority: prio, c_ns: c, t_ns, d_ns: t_ns, j_ns: j });
         extra.push((compute_max, samples.len()));
     }
@@ -155,13 +169,14 @@ pub fn budget(cfg: &Config, timing: &HashMap<String, Vec<TimingSample>>) -> Resu
         .zip(extra)
         .map(|((task, response_ns), (compute_max_ns, cycles))| ServiceBudget { task, compute_max_ns, cycles, response_ns })
         .collect();
-    Ok(Budget { services, chain_bound_ns: chain, deadline_ns: t_ns, margin_ns: margin, e2e_max_measured_ns: e2e_max, advice })
+    Ok(Budget { quantile: quantile_q, services, chain_bound_ns: chain, deadline_ns: t_ns, margin_ns: margin, e2e_max_measured_ns: e2e_max, advice })
 }
 
 pub fn human(b: &Budget) -> String {
     let us = |ns: u64| ns as f64 * 1e-3;
-    let mut s = String::from(
-        "timing budget (fixed-priority response-time analysis per CPU, period = deadline = the tick)\n  service     cpu  prio   cycles  compute max   C (+ I/O p99.9)   J (release)   R (worst case)   R ≤ D\n",
+    let q = if b.quantile >= 1.0 { "max".to_string() } else { format!("p{}", b.quantile * 100.0) };
+    let mut s = format!(
+        "timing budget (fixed-priority response-time analysis per CPU, period = deadline = the tick; C and J at their {q})\n  service     cpu  prio   cycles  compute {q:<4}  C (+ I/O)         J (release)   R (worst case)   R ≤ D\n",
     );
     for v in &b.services {
         let t = &v.task;

@@ -154,6 +154,10 @@ enum Cmd {
     Budget {
         /// A realtime flight's MCAP log (`kestrel up --mode realtime --log …`).
         log: PathBuf,
+        /// The quantile of the measured compute times and release jitters that
+        /// stands for the worst case: 1 (the max, a hard budget) or e.g. 0.999.
+        #[arg(long, default_value_t = 1.0)]
+        quantile: f64,
         #[arg(long, help = JSON_HELP)]
         json: Option<PathBuf>,
     },
@@ -392,7 +396,11 @@ fn main() -> ExitCode {
             print!("{}", kestrel_doctor::render_table(&results));
             ExitCode::from(kestrel_doctor::exit_code(&results) as u8)
         }
-        Cmd::Budget { log, json } => {
+        Cmd::Budget { log, quantile, json } => {
+            if !(quantile > 0.5 && quantile <= 1.0) {
+                eprintln!("error: argument `--quantile {quantile}`: must be in (0.5, 1]");
+                return ExitCode::from(2);
+            }
             let c = match kestrel_flightlog::LogContents::load(&log) {
                 Ok(c) => c,
                 Err(e) => {
@@ -400,7 +408,7 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
-            match kestrel_tools::budget::budget(&c.cfg, &c.timing) {
+            match kestrel_tools::budget::budget(&c.cfg, &c.timing, quantile) {
                 Ok(b) => {
                     print!("{}", kestrel_tools::budget::human(&b));
                     if let Err(code) = write_json(json.as_deref(), &b) {
