@@ -36,11 +36,29 @@ pub struct IiGains {
     /// `paper` (eq. (29)) or `exact`; see [`BetaForm`] (default paper).
     #[serde(default = "d_beta")]
     pub beta: BetaForm,
+    /// Beyond the paper: also estimate a constant acceleration bias per axis (an
+    /// unknown payload, a thrust-curve error), regressor 1 beside φ = −ξ̇/m, in the
+    /// I&I form of eqs. (27)–(29) (docs/design.md §1.3). Off by default: the paper's law.
+    #[serde(default)]
+    pub estimate_thrust_bias: bool,
+    /// γ_b, the adaptation gain of that bias estimate, 1/s (default [0.5, 0.5, 1.0]);
+    /// used only with `estimate_thrust_bias`.
+    #[serde(default = "d_gamma_bias")]
+    pub gamma_bias: [f64; 3],
 }
 
 impl Default for IiGains {
     fn default() -> Self {
-        Self { alpha: d_alpha(), k_chi: d_kchi(), epsilon: d_eps(), gamma: d_gamma(), s_hat0: [0.0; 3], beta: d_beta() }
+        Self {
+            alpha: d_alpha(),
+            k_chi: d_kchi(),
+            epsilon: d_eps(),
+            gamma: d_gamma(),
+            s_hat0: [0.0; 3],
+            beta: d_beta(),
+            estimate_thrust_bias: false,
+            gamma_bias: d_gamma_bias(),
+        }
     }
 }
 
@@ -49,6 +67,7 @@ fn d_kchi() -> [f64; 3] { [0.8, 0.8, 0.6] }
 fn d_eps() -> [f64; 3] { [0.5, 0.5, 0.5] }
 fn d_gamma() -> [f64; 3] { [2.0, 2.0, 8.0] }
 fn d_beta() -> BetaForm { BetaForm::Paper }
+fn d_gamma_bias() -> [f64; 3] { [0.5, 0.5, 1.0] }
 
 /// The RISE inner-loop gains (Section III-B, eqs. (30), (35)), per axis φ, θ, ψ, and
 /// the command filter that gives η_d and η̇_d.
@@ -74,6 +93,11 @@ pub struct RiseGains {
     /// Damping ratio of that filter (default 1.0, critical).
     #[serde(default = "d_filter_zeta")]
     pub filter_zeta: f64,
+    /// Beyond the paper: a boundary layer on the sgn(r2) of eq. (35), per axis, rad/s:
+    /// sgn(r2) becomes sat(r2/δ), so the robust term is linear within ±δ and the yaw
+    /// limit cycle against the motor lag dies out (docs/design.md §1.5). 0 on an axis
+    /// keeps the paper's sgn there. Absent (the default): the paper's sgn on every axis.
+    pub sgn_boundary_layer: Option<[f64; 3]>,
 }
 
 impl Default for RiseGains {
@@ -85,6 +109,7 @@ impl Default for RiseGains {
             big_gamma: d_big_gamma(),
             filter_omega_rad_s: d_filter_omega(),
             filter_zeta: d_filter_zeta(),
+            sgn_boundary_layer: None,
         }
     }
 }
@@ -132,6 +157,7 @@ impl IiGains {
         v.pos_arr("position.epsilon", &self.epsilon);
         v.pos_arr("position.gamma", &self.gamma);
         v.finite_arr("position.s_hat0", &self.s_hat0);
+        v.pos_arr("position.gamma_bias", &self.gamma_bias);
     }
 }
 
@@ -146,6 +172,9 @@ impl RiseGains {
         v.check("attitude.filter_omega_rad_s", self.filter_omega_rad_s * dt_s < 0.5,
             "must be well below the tick rate (ω·dt < 0.5)");
         v.pos("attitude.filter_zeta", self.filter_zeta);
+        if let Some(d) = &self.sgn_boundary_layer {
+            v.nonneg_arr("attitude.sgn_boundary_layer", d);
+        }
     }
 }
 

@@ -21,6 +21,9 @@ pub struct RiseAttitudeController {
     big_gamma: Vec3,
     r2_0: Option<Vec3>,
     w: Vec3,
+    /// Beyond the paper (`attitude.sgn_boundary_layer`): δ per axis; None, or 0 on an
+    /// axis, is the paper's sgn.
+    boundary_layer: Option<Vec3>,
 }
 
 /// Attitude errors r1 and ṙ1, with the yaw error wrapped to (−π, π].
@@ -40,6 +43,7 @@ impl RiseAttitudeController {
             big_gamma: g.big_gamma.into(),
             r2_0: None,
             w: Vec3::zeros(),
+            boundary_layer: g.sgn_boundary_layer.map(Vec3::from),
         }
     }
 
@@ -57,7 +61,13 @@ impl RiseAttitudeController {
         for i in 0..3 {
             let kr1 = self.k_r[i] + 1.0;
             tau[i] = TAU_0 - kr1 * (r2[i] - r2_0[i]) - self.w[i];
-            self.w[i] += dt_s * (kr1 * self.big_lambda[i] * r2[i] + 2.0 * self.big_gamma[i] * sgn(r2[i]));
+            let robust = match self.boundary_layer {
+                // Beyond the paper: sat(r2/δ) in place of sgn(r2), linear within ±δ, so the
+                // 2Γ term no longer switches every tick against the motor lag (docs/design.md §1.5).
+                Some(d) if d[i] > 0.0 => (r2[i] / d[i]).clamp(-1.0, 1.0),
+                _ => sgn(r2[i]),
+            };
+            self.w[i] += dt_s * (kr1 * self.big_lambda[i] * r2[i] + 2.0 * self.big_gamma[i] * robust); // (35)
         }
         tau
     }
@@ -93,6 +103,7 @@ mod tests {
             big_gamma: [1.0, 1.0, 1.5],
             filter_omega_rad_s: 40.0,
             filter_zeta: 1.0,
+            sgn_boundary_layer: None,
         }
     }
 

@@ -12,6 +12,36 @@ pub struct OuterOutput {
     /// ŝ used in this tick's v.
     pub s_hat: Vec3,
     pub beta: Vec3,
+    /// b̂ + β_b, the acceleration bias this tick's v cancels, m/s²
+    /// (`position.estimate_thrust_bias`; zero with the paper's law).
+    pub bias_m_s2: Vec3,
+}
+
+/// Beyond the paper (`position.estimate_thrust_bias`): the estimate of a constant
+/// acceleration bias b per axis, ξ̈ = v + φ s + b (eq. 10 with a second regressor, 1).
+///
+/// Same immersion-and-invariance construction as eqs. (13)–(18), (27)–(29), with
+/// θ = (s, b) and regressor w = (φ, 1):
+///
+/// ```text
+/// ζ_b = b̂ − b + β_b,     β_b = γ_b χ2                         (cf. 13, 29)
+/// v   = −k_χ χ2 − ε χ1 − φ (ŝ + β) − (b̂ + β_b) − ρ            (cf. 28)
+/// b̂̇  = −γ_b [ v + φ (ŝ + β) + (b̂ + β_b) + ρ ]                  (cf. 27)
+/// ŝ̇  = −γ φ [ v + φ (ŝ + β) + (b̂ + β_b) (+ ρ for β = paper) ]  (27, the b term added)
+/// ```
+///
+/// Since χ̇2 = ξ̈ + ρ, β_b = γ_b χ2 has dβ_b/dt = γ_b (ξ̈ + ρ) exactly (the regressor 1
+/// has no derivative to neglect, unlike eq. (29)'s φ), so wherever v is realised
+/// ζ̇_b = −γ_b (φ ζ_s + ζ_b); with `beta = "exact"` also ζ̇_s = −γ φ (φ ζ_s + ζ_b), i.e.
+/// ζ̇ = −Γ w wᵀ ζ and V = ζᵀ Γ⁻¹ ζ has V̇ = −2 (wᵀζ)² ≤ 0: the estimator of eq. (18)
+/// for the extended regressor (a unit test checks it). In the closed loop,
+/// χ̇2 = −k_χ χ2 − ε χ1 − wᵀζ, and b̂ + β_b = γ_b χ2 + γ_b ∫(k_χ χ2 + ε χ1) dt: the
+/// bias term is the integral action the paper's law lacks, which leaves the static
+/// error Δm g /(m k_p) under an unknown payload.
+#[derive(Debug, Clone)]
+struct BiasEstimate {
+    gamma: Vec3,
+    b_hat: Vec3,
 }
 
 #[derive(Debug, Clone)]
@@ -23,6 +53,8 @@ pub struct IiPositionController {
     mass_kg: f64,
     beta_form: BetaForm,
     s_hat: Vec3,
+    /// None: the paper's law, bit for bit.
+    bias: Option<BiasEstimate>,
 }
 
 impl IiPositionController {
@@ -35,11 +67,17 @@ impl IiPositionController {
             mass_kg,
             beta_form: g.beta,
             s_hat: g.s_hat0.into(),
+            bias: g.estimate_thrust_bias.then(|| BiasEstimate { gamma: g.gamma_bias.into(), b_hat: Vec3::zeros() }),
         }
     }
 
     pub fn s_hat(&self) -> Vec3 {
         self.s_hat
+    }
+
+    /// b̂, the integrated part of the bias estimate (`position.estimate_thrust_bias`).
+    pub fn b_hat(&self) -> Option<Vec3> {
+        self.bias.as_ref().map(|b| b.b_hat)
     }
 
     /// One tick: v from eq. (28), then ŝ advanced over dt by eq. (27) (explicit
@@ -49,6 +87,8 @@ impl IiPositionController {
         let mut v = Vec3::zeros();
         let mut beta = Vec3::zeros();
         let mut s_dot = Vec3::zeros();
+        let mut bias_m_s2 = Vec3::zeros();
+        let mut b_dot = Vec3::zeros();
         for i in 0..3 {
             let chi1 = pos[i] - r.pos[i]; // (11)
             let chi1_dot = vel[i] - r.vel[i];
@@ -57,24 +97,43 @@ impl IiPositionController {
             let rho = self.alpha[i] * chi1_dot - r.acc[i]; // ρ of (12)
             let g = self.gamma[i];
             let s = self.s_hat[i];
-            match self.beta_form {
-                BetaForm::Paper => {
+            match (&self.bias, self.beta_form) {
+                (None, BetaForm::Paper) => {
                     // Which one runs: eq. (29), the paper's practical β = γ φ χ2.
                     beta[i] = g * phi * chi2;
                     v[i] = -self.k_chi[i] * chi2 - self.eps[i] * chi1 - phi * (s + beta[i]) - rho; // (28)
                     s_dot[i] = -g * phi * (v[i] + phi * (s + beta[i]) + rho); // (27)
                 }
-                BetaForm::Exact => {
+                (None, BetaForm::Exact) => {
                     // The exact integral of ∂β/∂ξ̇ = γφ: β = −γ ξ̇²/(2m); its update has
                     // no ρ term, and gives ζ̇ = −γ φ² ζ when v is realised (eq. (18); docs/design.md §1).
                     beta[i] = -g * vel[i] * vel[i] / (2.0 * m);
                     v[i] = -self.k_chi[i] * chi2 - self.eps[i] * chi1 - phi * (s + beta[i]) - rho;
                     s_dot[i] = -g * phi * (v[i] + phi * (s + beta[i]));
                 }
+                (Some(b), form) => {
+                    // Beyond the paper: the bias term of `BiasEstimate`, beside eqs. (27)–(29).
+                    let gb = b.gamma[i];
+                    beta[i] = match form {
+                        BetaForm::Paper => g * phi * chi2, // (29)
+                        BetaForm::Exact => -g * vel[i] * vel[i] / (2.0 * m),
+                    };
+                    bias_m_s2[i] = b.b_hat[i] + gb * chi2; // b̂ + β_b, β_b = γ_b χ2
+                    v[i] = -self.k_chi[i] * chi2 - self.eps[i] * chi1 - phi * (s + beta[i]) - bias_m_s2[i] - rho; // (28) + bias
+                    let innovation = v[i] + phi * (s + beta[i]) + bias_m_s2[i];
+                    s_dot[i] = match form {
+                        BetaForm::Paper => -g * phi * (innovation + rho), // (27) + bias
+                        BetaForm::Exact => -g * phi * innovation,
+                    };
+                    b_dot[i] = -gb * (innovation + rho); // ρ: dβ_b/dt = γ_b (ξ̈ + ρ)
+                }
             }
         }
-        let out = OuterOutput { v, s_hat: self.s_hat, beta };
+        let out = OuterOutput { v, s_hat: self.s_hat, beta, bias_m_s2 };
         self.s_hat += s_dot * dt_s;
+        if let Some(b) = &mut self.bias {
+            b.b_hat += b_dot * dt_s;
+        }
         out
     }
 }
@@ -95,7 +154,7 @@ impl PdPositionController {
         let chi1 = pos - r.pos;
         let chi1_dot = vel - r.vel;
         let v = -self.k_p.component_mul(&chi1) - self.k_d.component_mul(&chi1_dot);
-        OuterOutput { v, s_hat: Vec3::zeros(), beta: Vec3::zeros() }
+        OuterOutput { v, s_hat: Vec3::zeros(), beta: Vec3::zeros(), bias_m_s2: Vec3::zeros() }
     }
 }
 
@@ -111,6 +170,8 @@ mod tests {
             gamma: [2.0, 2.0, 8.0],
             s_hat0: [0.0; 3],
             beta,
+            estimate_thrust_bias: false,
+            gamma_bias: [0.5, 0.5, 1.0],
         }
     }
 
@@ -198,6 +259,81 @@ mod tests {
             }
         }
         assert!(err < 5e-3, "tracking error {err}");
+    }
+
+    /// The outer-loop subsystem with a constant bias, ξ̈ = v + φ s + b, integrated
+    /// exactly over a tick with v held; the controller estimates the bias with
+    /// `beta`'s form. Returns V = ζ_sᵀγ⁻¹ζ_s + ζ_bᵀγ_b⁻¹ζ_b per tick, and the position
+    /// error at the end.
+    fn run_with_bias(beta: BetaForm, s_true: Vec3, b_true: Vec3, dt: f64, steps: usize) -> (Vec<f64>, Vec3, Vec3) {
+        let m = 1.0;
+        let mut g = gains(beta);
+        g.estimate_thrust_bias = true;
+        let mut c = IiPositionController::new(&g, m);
+        let mut pos = Vec3::new(0.3, -0.2, 0.1);
+        let mut vel = Vec3::new(1.0, -0.5, 0.4);
+        let (gamma, gamma_b): (Vec3, Vec3) = (g.gamma.into(), g.gamma_bias.into());
+        let mut vs = Vec::new();
+        let mut r = RefPoint { pos: Vec3::zeros(), vel: Vec3::zeros(), acc: Vec3::zeros(), yaw_rad: 0.0 };
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let w = 0.5;
+            r = RefPoint {
+                pos: Vec3::new((w * t).sin(), (w * t).cos(), 1.0),
+                vel: Vec3::new(w * (w * t).cos(), -w * (w * t).sin(), 0.0),
+                acc: Vec3::new(-w * w * (w * t).sin(), -w * w * (w * t).cos(), 0.0),
+                yaw_rad: 0.0,
+            };
+            let out = c.step(&pos, &vel, &r, dt);
+            let zs = out.s_hat - s_true + out.beta;
+            let zb = out.bias_m_s2 - b_true; // ζ_b = b̂ + β_b − b
+            vs.push(zs.component_div(&gamma).dot(&zs) + zb.component_div(&gamma_b).dot(&zb));
+            for i in 0..3 {
+                let a = s_true[i] / m;
+                let e = (-a * dt).exp();
+                let v_inf = (out.v[i] + b_true[i]) / a;
+                let vel1 = v_inf + (vel[i] - v_inf) * e;
+                pos[i] += v_inf * dt + (vel[i] - v_inf) * (1.0 - e) / a;
+                vel[i] = vel1;
+            }
+        }
+        (vs, pos - r.pos, c.b_hat().expect("bias estimated"))
+    }
+
+    #[test]
+    fn bias_estimator_is_an_ii_estimator_with_the_extended_regressor() {
+        // With β exact, ζ̇ = −Γ w wᵀ ζ (w = (φ, 1)): V never increases (to the O(dt²)
+        // of the tick discretisation) and decays.
+        let (s_true, b_true) = (Vec3::new(0.3, 0.2, 0.4), Vec3::new(0.2, -0.1, -1.5));
+        let (vs, e, _) = run_with_bias(BetaForm::Exact, s_true, b_true, 1e-4, 200_000);
+        for k in 1..vs.len() {
+            assert!(vs[k] <= vs[k - 1] * (1.0 + 1e-6) + 1e-12, "V rose at tick {k}: {} → {}", vs[k - 1], vs[k]);
+        }
+        assert!(vs[vs.len() - 1] < 0.05 * vs[0], "V {} vs {}", vs[vs.len() - 1], vs[0]);
+        // χ̇2 = −k_χ χ2 − ε χ1 − wᵀζ with wᵀζ square-integrable: the error, 1.4 m at the
+        // start, is small after 20 s.
+        assert!(e.norm() < 0.05, "tracking error {e:?}");
+    }
+
+    #[test]
+    fn bias_estimate_removes_the_static_error_of_an_unknown_payload() {
+        // A 30 % heavier vehicle at hover is, to the outer loop, b_z = −0.3 g/1.3: the
+        // paper's law keeps a static error b/k_p; the bias estimate removes it.
+        let (s_true, b_true) = (Vec3::new(0.013, 0.013, 0.013), Vec3::new(0.0, 0.0, -0.3 * 9.8 / 1.3));
+        let (_, e, b_hat) = run_with_bias(BetaForm::Paper, s_true, b_true, 2e-3, 60_000);
+        assert!(e.norm() < 1e-3, "with the bias estimate: error {e}");
+        assert!((b_hat.z - b_true.z).abs() < 0.02 * b_true.z.abs(), "b̂ {b_hat} vs b {b_true}");
+        // The paper's law on the same plant: ξ̈ = v + φ s + b.
+        let mut c = IiPositionController::new(&gains(BetaForm::Paper), 1.0);
+        let (mut pos, mut vel) = (Vec3::new(0.0, 0.0, 1.0), Vec3::zeros());
+        let r = RefPoint { pos: Vec3::new(0.0, 0.0, 1.0), vel: Vec3::zeros(), acc: Vec3::zeros(), yaw_rad: 0.0 };
+        for _ in 0..60_000 {
+            let out = c.step(&pos, &vel, &r, 2e-3);
+            vel += (out.v - s_true.component_mul(&vel) + b_true) * 2e-3;
+            pos += vel * 2e-3;
+        }
+        let static_err = (pos.z - 1.0).abs();
+        assert!(static_err > 0.5, "the paper's law should keep a static error, got {static_err}");
     }
 
     #[test]
