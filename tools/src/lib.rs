@@ -13,6 +13,7 @@ pub mod replay;
 pub mod junit;
 pub mod hils;
 pub mod mti_emulator;
+pub mod sweep;
 
 /// A tool's failure, with the exit code it means.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -40,6 +40,7 @@ type DynResult = Result<(), Box<dyn Error>>;
 type Pts = Vec<(f64, f64)>;
 
 /// One line of a panel.
+#[derive(Clone)]
 struct Series {
     label: String,
     color: RGBColor,
@@ -418,6 +419,202 @@ fn draw_xy(path: &Path, title: &str, c: &LogContents) -> DynResult {
         .y_label_formatter(&|v| format_tick(*v, y.1 - y.0))
         .draw()?;
     draw_series(&mut chart, &series)?;
+    root.present()?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------- kestrel sweep
+
+/// One run of a sweep, as its figures need it.
+#[derive(Debug, Clone)]
+pub struct SweepRun {
+    pub finite: bool,
+    pub pos_err_max_m: [f64; 3],
+    pub att_err_max_deg: [f64; 3],
+    /// Kept every bound of the scenario.
+    pub passed: bool,
+    /// Its draws, one per perturbed parameter.
+    pub values: Vec<f64>,
+}
+
+/// What `kestrel sweep` draws.
+#[derive(Debug, Clone)]
+pub struct SweepFigures {
+    pub title: String,
+    pub pos_bound_m: Option<[f64; 3]>,
+    pub att_bound_deg: Option<[f64; 3]>,
+    /// The perturbed parameters (their field, and their label with "(scale)" where the
+    /// draw is a factor), in the order of `SweepRun::values`.
+    pub params: Vec<(String, String)>,
+    pub runs: Vec<SweepRun>,
+}
+
+/// The sweep's figure files: the two CDFs, then one per parameter
+/// (`param_<field>.png`, the field's non-alphanumerics as `_`).
+pub const SWEEP_CDFS: [&str; 2] = ["cdf_position_error.png", "cdf_attitude_error.png"];
+
+/// The file of the scatter figure of the parameter perturbing `field`.
+pub fn sweep_param_figure(field: &str) -> String {
+    let mut slug = String::new();
+    for c in field.chars() {
+        let c = if c.is_ascii_alphanumeric() { c } else { '_' };
+        if !(c == '_' && slug.ends_with('_')) {
+            slug.push(c);
+        }
+    }
+    format!("param_{}.png", slug.trim_matches('_'))
+}
+
+/// Draw a sweep's figures into `out_dir`: the CDF of each axis's max position and
+/// attitude error against the bounds, and per perturbed parameter the max errors
+/// against its draw, runs that broke a bound in red. Diverged runs are left out of
+/// the drawing (the CDFs count them, so they end below 1) and named in the titles.
+pub fn sweep_figures(out_dir: &Path, f: &SweepFigures) -> Result<Vec<PathBuf>, String> {
+    register_font()?;
+    let mut written = Vec::new();
+    let diverged = f.runs.iter().filter(|r| !r.finite).count();
+    let note = if diverged > 0 { format!(" ({diverged} diverged, not drawn)") } else { String::new() };
+    let figs: [(&str, &str, [&str; 3], [f64; 3], Option<[f64; 3]>, fn(&SweepRun) -> [f64; 3]); 2] = [
+        (SWEEP_CDFS[0], "position", XYZ, [0.0; 3], f.pos_bound_m, |r| r.pos_err_max_m),
+        (SWEEP_CDFS[1], "attitude", ANGLES, [0.0; 3], f.att_bound_deg, |r| r.att_err_max_deg),
+    ];
+    for (name, what, axes, _, bound, get) in figs {
+        let unit = if what == "position" { "m" } else { "deg" };
+        let path = out_dir.join(name);
+        let series: Vec<Series> = (0..3)
+            .map(|i| {
+                let mut v: Vec<f64> = f.runs.iter().filter(|r| r.finite).map(|r| get(r)[i]).filter(|x| x.is_finite()).collect();
+                v.sort_by(f64::total_cmp);
+                let n = f.runs.len().max(1) as f64;
+                let mut pts = vec![(0.0, 0.0)];
+                for (k, x) in v.iter().enumerate() {
+                    pts.push((*x, k as f64 / n));
+                    pts.push((*x, (k + 1) as f64 / n));
+                }
+                Series { label: format!("max |e_{}|", axes[i]), color: PALETTE[i], dashed: false, pts }
+            })
+            .collect();
+        let title = format!("CDF of the max {what} error — {}{note}", f.title);
+        draw_cdf(&path, &title, &format!("max {what} error per run [{unit}]"), &series, bound, unit).map_err(|e| format!("{}: {e}", path.display()))?;
+        written.push(path);
+    }
+    for (i, (field, _)) in f.params.iter().enumerate() {
+        let path = out_dir.join(sweep_param_figure(field));
+        draw_param_scatter(&path, f, i, &note).map_err(|e| format!("{}: {e}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+fn draw_cdf(path: &Path, title: &str, x_desc: &str, series: &[Series], bound: Option<[f64; 3]>, unit: &str) -> DynResult {
+    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, (FONT, 18))?;
+    let mut hi = series.iter().flat_map(|s| s.pts.iter().map(|p| p.0)).fold(0.0, f64::max);
+    if let Some(b) = bound {
+        hi = hi.max(b.iter().cloned().fold(0.0, f64::max));
+    }
+    let hi = if hi > 0.0 { hi * 1.05 } else { 1.0 };
+    let mut chart = ChartBuilder::on(&root)
+        .margin(10)
+        .margin_right(20)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..hi, 0.0..1.02)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc("share of runs ≤ x")
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(205, 205, 205))
+        .x_label_formatter(&|v| format_tick(*v, hi))
+        .y_label_formatter(&|v| format_tick(*v, 1.0))
+        .draw()?;
+    let mut all: Vec<Series> = series.to_vec();
+    if let Some(b) = bound {
+        let mut seen: Vec<f64> = Vec::new();
+        for x in b {
+            if !seen.contains(&x) {
+                seen.push(x);
+                all.push(Series { label: format!("bound {x} {unit}"), color: RGBColor(90, 90, 90), dashed: true, pts: vec![(x, 0.0), (x, 1.02)] });
+            }
+        }
+    }
+    draw_series(&mut chart, &all)?;
+    root.present()?;
+    Ok(())
+}
+
+fn draw_param_scatter(path: &Path, f: &SweepFigures, i: usize, note: &str) -> DynResult {
+    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(&format!("Max errors against {} — {}{note}", f.params[i].1, f.title), (FONT, 18))?;
+    let areas = root.split_evenly((2, 1));
+    let runs: Vec<&SweepRun> = f.runs.iter().filter(|r| r.finite).collect();
+    let xs: Vec<f64> = runs.iter().map(|r| r.values[i]).collect();
+    let (mut x0, mut x1) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
+    if !(x0.is_finite() && x1.is_finite()) {
+        (x0, x1) = (0.0, 1.0);
+    }
+    let pad = if x1 > x0 { 0.03 * (x1 - x0) } else { (x0.abs() * 0.1).max(1e-3) };
+    let (x0, x1) = (x0 - pad, x1 + pad);
+    let panels: [(&str, fn(&SweepRun) -> [f64; 3], Option<[f64; 3]>); 2] = [
+        ("max position error [m]", |r| r.pos_err_max_m, f.pos_bound_m),
+        ("max attitude error [deg]", |r| r.att_err_max_deg, f.att_bound_deg),
+    ];
+    for (n, ((y_desc, get, bound), area)) in panels.into_iter().zip(areas.iter()).enumerate() {
+        let ys: Vec<f64> = runs.iter().map(|r| get(r).iter().cloned().fold(0.0, f64::max)).collect();
+        let lim = bound.map(|b| b.iter().cloned().fold(f64::INFINITY, f64::min));
+        let top = ys.iter().cloned().filter(|y| y.is_finite()).fold(lim.unwrap_or(0.0), f64::max);
+        let top = if top > 0.0 { top * 1.08 } else { 1.0 };
+        let mut chart = ChartBuilder::on(area)
+            .margin_left(10)
+            .margin_right(20)
+            .margin_top(4)
+            .margin_bottom(4)
+            .x_label_area_size(if n == 1 { 40 } else { 20 })
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1, 0.0..top)?;
+        let (fx, fy) = (|v: &f64| format_tick(*v, x1 - x0), |v: &f64| format_tick(*v, top));
+        let mut mesh = chart.configure_mesh();
+        mesh.y_desc(y_desc)
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .bold_line_style(RGBColor(205, 205, 205))
+            .y_labels(5)
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy);
+        if n == 1 {
+            mesh.x_desc(f.params[i].1.as_str());
+        }
+        mesh.draw()?;
+        for (pass, color, label) in [(true, ACTUAL, "kept every bound"), (false, DESIRED, "broke a bound")] {
+            let pts: Vec<(f64, f64)> = runs.iter().zip(&ys).filter(|(r, y)| r.passed == pass && y.is_finite()).map(|(r, y)| (r.values[i], *y)).collect();
+            if pts.is_empty() {
+                continue;
+            }
+            chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 2, color.filled())))?
+                .label(label)
+                .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+        }
+        if let Some(l) = lim {
+            chart
+                .draw_series(DashedLineSeries::new([(x0, l), (x1, l)], 8, 5, RGBColor(90, 90, 90).stroke_width(1)))?
+                .label(format!("smallest bound {l}"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(90, 90, 90).stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FONT, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(150, 150, 150))
+            .draw()?;
+    }
     root.present()?;
     Ok(())
 }

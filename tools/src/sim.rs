@@ -12,6 +12,18 @@ use kestrel_plant::{PlantEmulator, PlantOutputs};
 use kestrel_position::PositionLoop;
 use kestrel_rig::EmulatedImu;
 
+/// One process has no serial device: a HILS scenario (`rig.backend = "xsens"`,
+/// `plant.mode = "hils"`) flies all emulated in `kestrel sim` and `kestrel sweep`.
+/// Returns whether it changed the scenario.
+pub fn all_emulated(cfg: &mut Config) -> bool {
+    if cfg.xsens() || cfg.plant.mode == kestrel_common::config::PlantMode::Hils {
+        cfg.rig.backend = kestrel_common::config::RigBackend::Emulated;
+        cfg.plant.mode = kestrel_common::config::PlantMode::Emulated;
+        return true;
+    }
+    false
+}
+
 /// Everything published in one tick.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct TickSamples {

@@ -63,8 +63,10 @@ pub struct ParamSpec {
     /// Upper bound of the draw (required).
     pub high: f64,
     /// `normal` only: its mean (required there).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub mean: Option<f64>,
     /// `normal` only: its standard deviation (required there).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub sigma: Option<f64>,
     /// The draw multiplies the scenario's value instead of replacing it (default false).
     #[serde(default)]
