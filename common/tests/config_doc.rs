@@ -83,9 +83,22 @@ fn schema_fields() -> BTreeSet<String> {
         .collect()
 }
 
-/// The page's field rows: first cell a backticked path → the default cell.
-fn documented() -> BTreeMap<String, String> {
+/// The heading of the page's last part, the perturbation file of `kestrel sweep`.
+const PERTURB_HEADING: &str = "# The perturbation file";
+
+/// The page's scenario part (before [`PERTURB_HEADING`]) and its perturbation part.
+fn page_parts() -> (String, String) {
     let page = std::fs::read_to_string(root().join("docs/config.md")).expect("docs/config.md");
+    let at = page.find(&format!("\n{PERTURB_HEADING}")).expect("docs/config.md documents the perturbation file");
+    (page[..at].to_string(), page[at..].to_string())
+}
+
+/// The scenario part's field rows: first cell a backticked path → the default cell.
+fn documented() -> BTreeMap<String, String> {
+    rows_of(&page_parts().0)
+}
+
+fn rows_of(page: &str) -> BTreeMap<String, String> {
     let mut rows = BTreeMap::new();
     for line in page.lines() {
         let cells: Vec<&str> = line.split(" | ").map(|c| c.trim_matches(|ch| ch == '|' || ch == ' ')).collect();
@@ -150,4 +163,23 @@ fn every_shipped_config_parses() {
         }
     }
     assert!(n >= 3, "only {n} configs in config/");
+}
+
+#[test]
+fn the_perturbation_file_is_documented_field_for_field() {
+    use kestrel_common::config::{Dist, ParamSpec, PerturbFile};
+    // Every optional key set, so every key serializes.
+    let full = PerturbFile {
+        seed: 1,
+        param: vec![ParamSpec { field: "plant.mass_kg".into(), dist: Dist::Normal, low: 0.8, high: 1.2, mean: Some(1.0), sigma: Some(0.1), scale: true }],
+    };
+    let mut schema = BTreeMap::new();
+    leaves(&serde_json::to_value(&full).expect("a perturbation file serializes"), "", &mut schema);
+    let doc = rows_of(&page_parts().1);
+    let (s, d): (BTreeSet<&String>, BTreeSet<&String>) = (schema.keys().collect(), doc.keys().collect());
+    assert_eq!(s, d, "docs/config.md's perturbation table against PerturbFile");
+    // The defaults written as values are the schema's.
+    let defaults: PerturbFile = toml::from_str("").expect("an empty file parses (its check is another matter)");
+    assert_eq!(doc["seed"], format!("`{}`", defaults.seed));
+    assert_eq!(doc["param[].scale"], "`false`");
 }

@@ -256,9 +256,10 @@ fn bumps(list: &[Bump], t: f64) -> [f64; 4] {
 /// ẋ of eq. (1) with the rotor lifts as state (first-order lag toward the command).
 /// With `hold_attitude` (HILS) the rotation's derivatives are zero: η comes from the
 /// IMU, and only the translation of eq. (1) is integrated.
-fn deriv(p: &PlantParams, dist: &[Sinusoid], bl: &[Bump], t: f64, x: &State, f_cmd: &[f64; 4], hold_attitude: bool) -> State {
+/// `d` and `b` are d(t) and the bump forces at the stage's time (the caller evaluates
+/// them once per distinct time: RK4's two midpoint stages share theirs).
+fn deriv(p: &PlantParams, d: &[f64; 3], b: &[f64; 4], x: &State, f_cmd: &[f64; 4], hold_attitude: bool) -> State {
     let mut dx = [0.0; NX];
-    let b = bumps(bl, t);
     let mut f = [0.0; 4];
     for i in 0..4 {
         f[i] = x[MOT + i] + b[i];
@@ -281,7 +282,6 @@ fn deriv(p: &PlantParams, dist: &[Sinusoid], bl: &[Bump], t: f64, x: &State, f_c
     if x[POS + 2] <= 0.0 && x[VEL + 2] <= 0.0 && dx[VEL + 2] < 0.0 {
         dx[VEL + 2] = 0.0;
     }
-    let d = disturbance(dist, t);
     let j = &p.inertia_kg_m2;
     let l = p.arm_m;
     dx[RATE] = (-k[3] * l * x[RATE] + d[0] + l * tau1) / j[0];
@@ -298,10 +298,14 @@ fn deriv(p: &PlantParams, dist: &[Sinusoid], bl: &[Bump], t: f64, x: &State, f_c
 
 #[allow(clippy::too_many_arguments)]
 fn rk4(p: &PlantParams, d: &[Sinusoid], b: &[Bump], t: f64, h: f64, x: &State, f_cmd: &[f64; 4], hold_attitude: bool) -> State {
-    let k1 = deriv(p, d, b, t, x, f_cmd, hold_attitude);
-    let k2 = deriv(p, d, b, t + 0.5 * h, &axpy(x, 0.5 * h, &k1), f_cmd, hold_attitude);
-    let k3 = deriv(p, d, b, t + 0.5 * h, &axpy(x, 0.5 * h, &k2), f_cmd, hold_attitude);
-    let k4 = deriv(p, d, b, t + h, &axpy(x, h, &k3), f_cmd, hold_attitude);
+    // d(t) is most of a tick's cost (a sine per term per stage): the two midpoint
+    // stages evaluate it once, with the very same arguments, so the result is the same.
+    let (t_mid, t_end) = (t + 0.5 * h, t + h);
+    let (d_mid, b_mid) = (disturbance(d, t_mid), bumps(b, t_mid));
+    let k1 = deriv(p, &disturbance(d, t), &bumps(b, t), x, f_cmd, hold_attitude);
+    let k2 = deriv(p, &d_mid, &b_mid, &axpy(x, 0.5 * h, &k1), f_cmd, hold_attitude);
+    let k3 = deriv(p, &d_mid, &b_mid, &axpy(x, 0.5 * h, &k2), f_cmd, hold_attitude);
+    let k4 = deriv(p, &disturbance(d, t_end), &bumps(b, t_end), &axpy(x, h, &k3), f_cmd, hold_attitude);
     let mut out = *x;
     for i in 0..NX {
         out[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
