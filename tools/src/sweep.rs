@@ -193,7 +193,11 @@ impl Sweep {
             self.plan.config, self.plan.perturb, self.runs, self.perturb.file.seed
         );
         for (p, x) in self.perturb.params.iter().zip(self.draw(k)) {
-            let how = if p.spec.scale { format!("× {x:?}") } else { format!("= {x:?}") };
+            let how = match (p.spec.scale, p.integer()) {
+                (true, _) => format!("× {x:?}"),
+                (false, true) => format!("= {}", x as u64),
+                (false, false) => format!("= {x:?}"),
+            };
             head.push_str(&format!("# {} {how}\n", p.spec.field));
         }
         Ok(head + "\n" + &text)
