@@ -290,11 +290,14 @@ enum Cmd {
         #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
         priority: Option<i32>,
     },
-    /// A Monte Carlo robustness study on the single-process simulator: N runs of a
-    /// scenario, each with the perturbation file's fields drawn from (its seed, the
-    /// run), on every core; prints the pass rate per bound, p50/p95/max of each error
-    /// and the worst runs, and writes results.csv, summary.json and PNG figures into
-    /// --out. `kestrel sweep merge DIR…` combines the --shard slices of one sweep.
+    /// A Monte Carlo robustness study: N perturbed runs of the single-process sim.
+    ///
+    /// Each run flies the scenario with the perturbation file's plant and IMU fields
+    /// drawn from (its seed, the run) alone, on every core; prints the pass rate per
+    /// bound, p50/p95/max of each error and the worst runs, and writes results.csv,
+    /// summary.json, sweep.json and PNG figures into --out. Exits 0 when every run
+    /// flew (the pass rates are the answer). `kestrel sweep merge DIR…` combines the
+    /// --shard slices of one sweep.
     #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
     Sweep {
         #[command(subcommand)]

@@ -449,6 +449,9 @@ pub struct SweepFigures {
     pub runs: Vec<SweepRun>,
 }
 
+/// One run's three max errors (position or attitude).
+type RunErrors = fn(&SweepRun) -> [f64; 3];
+
 /// The sweep's figure files: the two CDFs, then one per parameter
 /// (`param_<field>.png`, the field's non-alphanumerics as `_`).
 pub const SWEEP_CDFS: [&str; 2] = ["cdf_position_error.png", "cdf_attitude_error.png"];
@@ -474,11 +477,9 @@ pub fn sweep_figures(out_dir: &Path, f: &SweepFigures) -> Result<Vec<PathBuf>, S
     let mut written = Vec::new();
     let diverged = f.runs.iter().filter(|r| !r.finite).count();
     let note = if diverged > 0 { format!(" ({diverged} diverged, not drawn)") } else { String::new() };
-    let figs: [(&str, &str, [&str; 3], [f64; 3], Option<[f64; 3]>, fn(&SweepRun) -> [f64; 3]); 2] = [
-        (SWEEP_CDFS[0], "position", XYZ, [0.0; 3], f.pos_bound_m, |r| r.pos_err_max_m),
-        (SWEEP_CDFS[1], "attitude", ANGLES, [0.0; 3], f.att_bound_deg, |r| r.att_err_max_deg),
-    ];
-    for (name, what, axes, _, bound, get) in figs {
+    let (pos, att): (RunErrors, RunErrors) = (|r| r.pos_err_max_m, |r| r.att_err_max_deg);
+    let figs = [(SWEEP_CDFS[0], "position", XYZ, f.pos_bound_m, pos), (SWEEP_CDFS[1], "attitude", ANGLES, f.att_bound_deg, att)];
+    for (name, what, axes, bound, get) in figs {
         let unit = if what == "position" { "m" } else { "deg" };
         let path = out_dir.join(name);
         let series: Vec<Series> = (0..3)
@@ -560,7 +561,7 @@ fn draw_param_scatter(path: &Path, f: &SweepFigures, i: usize, note: &str) -> Dy
     }
     let pad = if x1 > x0 { 0.03 * (x1 - x0) } else { (x0.abs() * 0.1).max(1e-3) };
     let (x0, x1) = (x0 - pad, x1 + pad);
-    let panels: [(&str, fn(&SweepRun) -> [f64; 3], Option<[f64; 3]>); 2] = [
+    let panels: [(&str, RunErrors, Option<[f64; 3]>); 2] = [
         ("max position error [m]", |r| r.pos_err_max_m, f.pos_bound_m),
         ("max attitude error [deg]", |r| r.att_err_max_deg, f.att_bound_deg),
     ];

@@ -160,7 +160,7 @@ impl Sweep {
                     Dist::Uniform => s.low + (s.high - s.low) * rng.random::<f64>(),
                     Dist::LogUniform => (s.low.ln() + (s.high.ln() - s.low.ln()) * rng.random::<f64>()).exp().clamp(s.low, s.high),
                     Dist::Normal => {
-                        let (m, sd) = (s.mean.unwrap_or(0.5 * (s.low + s.high)), s.sigma.unwrap_or(0.0));
+                        let (m, sd) = (s.mean.expect("checked: normal has a mean"), s.sigma.expect("checked: normal has a sigma"));
                         // Truncated by rejection: validation keeps the mean inside and
                         // [low, high] ≥ σ wide, so each try is accepted with p ≥ 19 %.
                         loop {
@@ -748,6 +748,8 @@ pub struct Progress {
     last: Option<Instant>,
     last_decile: u64,
     tty: bool,
+    /// The last line (all runs done) is out.
+    finished: bool,
 }
 
 impl Default for Progress {
@@ -759,17 +761,19 @@ impl Default for Progress {
 impl Progress {
     pub fn new() -> Self {
         use std::io::IsTerminal;
-        Progress { t0: Instant::now(), last: None, last_decile: 0, tty: std::io::stderr().is_terminal() }
+        Progress { t0: Instant::now(), last: None, last_decile: 0, tty: std::io::stderr().is_terminal(), finished: false }
     }
 
     pub fn update(&mut self, done: u64, total: u64) {
-        let now = Instant::now();
-        let due = self.last.is_none_or(|l| now - l >= Duration::from_millis(if self.tty { 200 } else { 60_000 }));
-        let decile = if total == 0 { 10 } else { done * 10 / total };
-        if !(due || decile > self.last_decile || done == total) {
+        if self.finished {
             return;
         }
-        if !self.tty && !(decile > self.last_decile || due) {
+        let now = Instant::now();
+        let every = Duration::from_millis(if self.tty { 200 } else { 60_000 });
+        let due = self.last.is_none_or(|l| now - l >= every);
+        let decile = (done * 10).checked_div(total).unwrap_or(10);
+        self.finished = done == total;
+        if !(due || decile > self.last_decile || self.finished) {
             return;
         }
         self.last = Some(now);
@@ -780,7 +784,7 @@ impl Progress {
         let line = format!("sweep: {done}/{total} runs ({:.0} %), {el:.1} s, {:.1} runs/s, {eta}", 100.0 * done as f64 / total.max(1) as f64, done as f64 / el.max(1e-9));
         if self.tty {
             eprint!("\r{line}\x1b[K");
-            if done == total {
+            if self.finished {
                 eprintln!();
             }
         } else {
