@@ -5,7 +5,7 @@
 //! by its pid and checks that nothing is left behind.
 
 mod support;
-use support::{root, Scratch};
+use support::{root, wait_flying, Scratch};
 
 use kestrel_common::samples::status;
 use kestrel_flightlog::LogContents;
@@ -55,23 +55,6 @@ fn wait_services(inst: &str) -> Vec<(String, i32)> {
         }
         assert!(t.elapsed() < Duration::from_secs(20), "services of {inst} never all ran: {v:?}");
         std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-/// Until the instance flies (its first ctrl/actuator is out): the processes
-/// existing is not yet tick 0 on a loaded machine.
-fn wait_flying(inst: &str) {
-    let t = Instant::now();
-    loop {
-        let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))
-            .args(["echo", "ctrl/actuator", "--once", "--instance", inst])
-            .output()
-            .unwrap();
-        if out.status.success() {
-            return;
-        }
-        assert!(t.elapsed() < Duration::from_secs(20), "{inst} never flew");
-        std::thread::sleep(Duration::from_millis(50));
     }
 }
 

@@ -2,6 +2,8 @@
 //! Every test runs its own instance (its own iceoryx2 prefix), ends every child by
 //! its pid, and checks that nothing is left behind.
 
+mod support;
+
 use kestrel_common::config::Config;
 use kestrel_common::samples::ServiceKind;
 use kestrel_tools::sim::Simulation;
@@ -525,7 +527,8 @@ fn a_sigkilled_logger_is_restarted_into_a_second_segment_and_both_read_as_one_lo
         .spawn()
         .unwrap();
     let procs = wait_services(&inst);
-    std::thread::sleep(Duration::from_secs(3));
+    support::wait_flying(&inst);
+    std::thread::sleep(Duration::from_secs(2));
     let (_, logger) = procs.iter().find(|(n, _)| n == "kestrel-logger").unwrap();
     unsafe { libc::kill(*logger, libc::SIGKILL) };
     // The flight goes on; the launcher restarts the logger into killed.1.mcap.

@@ -57,3 +57,20 @@ pub fn assert_clean(inst: &str) {
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
 }
+
+/// Until the instance flies (its first ctrl/actuator is out): the processes
+/// existing is not yet tick 0 on a loaded machine.
+pub fn wait_flying(inst: &str) {
+    let t = std::time::Instant::now();
+    loop {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_kestrel"))
+            .args(["echo", "ctrl/actuator", "--once", "--instance", inst])
+            .output()
+            .unwrap();
+        if out.status.success() {
+            return;
+        }
+        assert!(t.elapsed() < std::time::Duration::from_secs(20), "{inst} never flew");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
