@@ -38,7 +38,7 @@ impl Default for IpcConfig {
 }
 
 /// Futex: measured side by side by `kestrel bench` on a 2-core VM, lockstep case 1
-/// ran 1.9× faster and state → actuator p50 was 0.71× the unix datagram's.
+/// ran 2.0× faster and state → actuator p50 was 0.60× the unix datagram's.
 fn d_events() -> EventsBackend {
     EventsBackend::Futex
 }
