@@ -79,6 +79,33 @@ impl McapRecorder {
         Ok(id)
     }
 
+    /// Declare a channel of another encoding (the 3D view's protobuf messages):
+    /// schema name, schema encoding and data, message encoding.
+    pub fn raw_channel(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+    ) -> Result<u16, LogError> {
+        let (name, encoding, data) = schema;
+        let s = self.writer.add_schema(name, encoding, data).map_err(|e| LogError(format!("schema {name}: {e}")))?;
+        self.writer
+            .add_channel(s, topic, message_encoding, &BTreeMap::new())
+            .map_err(|e| LogError(format!("channel {topic}: {e}")))
+    }
+
+    /// One already-encoded message on a [`Self::raw_channel`].
+    pub fn record_raw(&mut self, channel: u16, data: &[u8], sequence: u32, log_time_ns: u64) -> Result<(), LogError> {
+        self.writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader { channel_id: channel, sequence, log_time: log_time_ns, publish_time: log_time_ns },
+                data,
+            )
+            .map_err(|e| LogError(format!("write: {e}")))?;
+        self.messages += 1;
+        Ok(())
+    }
+
     pub fn record<T: LogSample>(&mut self, channel: u16, s: &T, log_time_ns: u64) -> Result<(), LogError> {
         to_cdr(s, &mut self.buf);
         let h = s.header();

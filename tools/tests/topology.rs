@@ -472,17 +472,24 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
     let mut seen = std::collections::BTreeSet::new();
     for ch in summary.channels.values() {
         let schema = ch.schema.as_ref().expect("every channel has a schema");
+        seen.insert(ch.topic.clone());
+        // The 3D view: the Foxglove SDK's protobuf well-known types.
+        if ch.topic == "/tf" || ch.topic == "/scene" {
+            assert_eq!((schema.encoding.as_str(), ch.message_encoding.as_str()), ("protobuf", "protobuf"));
+            let want = if ch.topic == "/tf" { "foxglove.FrameTransform" } else { "foxglove.SceneUpdate" };
+            assert_eq!(schema.name, want);
+            continue;
+        }
         assert_eq!(schema.encoding, "ros2msg");
         assert_eq!(ch.message_encoding, "cdr");
         assert!(schema.name.starts_with("kestrel_msgs/msg/"), "{}", schema.name);
         let text = std::str::from_utf8(&schema.data).unwrap();
         assert!(text.contains("kestrel_msgs/Header header") && text.contains("MSG: kestrel_msgs/Header"), "{text}");
-        seen.insert(ch.topic.clone());
     }
     // The 10 topics a run writes, the arming pair (ctrl/arm_state's start, and
     // ctrl/arm_request, open empty without a `kestrel arm`), and diag/imu_link, whose
-    // channel an emulated-rig run opens empty.
-    assert_eq!(seen.len(), 13, "{seen:?}");
+    // channel an emulated-rig run opens empty; and the 3D view's /tf and /scene.
+    assert_eq!(seen.len(), 15, "{seen:?}");
     let mut decoded = std::collections::BTreeMap::<String, u64>::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
@@ -497,6 +504,19 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
             "kestrel_msgs/msg/ActuatorCommand" => from_cdr::<ActuatorCommand>(&m.data).map(|s| s.header.seq),
             "kestrel_msgs/msg/TimingSample" => from_cdr::<TimingSample>(&m.data).map(|s| s.header.seq),
             "kestrel_msgs/msg/ArmState" => from_cdr::<ArmState>(&m.data).map(|s| s.header.seq),
+            // The view's stamps are the truth's: seq is its own count of messages.
+            "foxglove.FrameTransform" => {
+                use foxglove::Decode;
+                let tf = foxglove::messages::FrameTransform::decode(&m.data[..]).expect("/tf decodes");
+                assert_eq!(tf.timestamp.unwrap().total_nanos(), m.log_time, "/tf stamp = log time (simulated)");
+                Some(m.sequence as u64)
+            }
+            "foxglove.SceneUpdate" => {
+                use foxglove::Decode;
+                let s = foxglove::messages::SceneUpdate::decode(&m.data[..]).expect("/scene decodes");
+                assert!(s.entities.iter().any(|e| e.id == "airframe"));
+                Some(m.sequence as u64)
+            }
             other => panic!("unknown schema {other}"),
         };
         let seq = ok.unwrap_or_else(|| panic!("{name} on {} did not decode", m.channel.topic));
@@ -504,6 +524,11 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
         *decoded.entry(m.channel.topic.clone()).or_insert(0) += 1;
     }
     assert_eq!(decoded["plant/truth"], 20_000);
+    // The logger, 3D view included, allocates nothing in its loop.
+    let ss = &v["services"]["logger"]["steady_state"];
+    assert_eq!(ss["own_allocations"], 0, "the logger allocates in its loop: {ss}");
+    // 40 s of the 3D view: the transform at 50 Hz, the scene once a second.
+    assert_eq!((decoded["/tf"], decoded["/scene"]), (2_000, 40));
     let _ = std::fs::remove_dir_all(tmp("log"));
 }
 

@@ -12,6 +12,7 @@ mod failsafe;
 mod fault;
 mod gains;
 mod imu;
+mod ground;
 mod ipc;
 mod locate;
 mod motors;
@@ -30,6 +31,7 @@ pub use failsafe::FailsafeConfig;
 pub use fault::{FaultConfig, FaultKind, FAULT_TOPICS};
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
+pub use ground::GroundConfig;
 pub use ipc::{EventsBackend, IpcConfig};
 pub use motors::{ArmingMode, MotorOutput, MotorsConfig};
 pub use perturb::{Dist, Leaf, Param, ParamSpec, PerturbFile, Perturbation};
@@ -125,6 +127,9 @@ pub struct Config {
     /// How the processes wake each other (`kestrel up`).
     #[serde(default)]
     pub ipc: IpcConfig,
+    /// The ground link's per-topic rates and client backlog (`kestrel bridge`).
+    #[serde(default)]
+    pub ground: GroundConfig,
 }
 
 impl Config {
@@ -260,6 +265,7 @@ impl Config {
         self.sched.validate(v);
         self.failsafe.validate(v, self.vehicle.gravity_m_s2);
         self.motors.validate(v, self.run.mode == Mode::Lockstep);
+        self.ground.validate(v);
         for (i, f) in self.fault.iter().enumerate() {
             f.validate(v, i, self.run.duration_s);
         }

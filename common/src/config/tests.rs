@@ -237,3 +237,19 @@ fn hils_needs_the_xsens_backend_and_realtime_and_xsens_needs_hils() {
     let e = err(&hils("").replace("mode = \"hils\"\n", ""));
     assert_eq!(e.field.as_deref(), Some("rig.backend"), "{e}");
 }
+
+#[test]
+fn ground_rates_default_to_every_sample_and_name_a_bad_topic_or_rate() {
+    let c = Config::parse(MIN, Path::new("t.toml")).unwrap();
+    assert_eq!((c.ground.rate_of("plant/truth"), c.ground.client_backlog), (0.0, 1024));
+    let src = format!("{MIN}[ground]\nrate_hz = {{ \"plant/truth\" = 50.0, \"/tf\" = 20.0 }}\ndefault_rate_hz = 100.0\n");
+    let c = Config::parse(&src, Path::new("t.toml")).unwrap();
+    assert_eq!((c.ground.rate_of("plant/truth"), c.ground.rate_of("/tf"), c.ground.rate_of("ctrl/actuator")), (50.0, 20.0, 100.0));
+    let src = format!("{MIN}[ground]\nrate_hz = {{ \"plant/truthh\" = 50.0 }}\n");
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("ground.rate_hz.plant/truthh"));
+    assert_eq!(e.line, Some(line_of(&src, "plant/truthh")), "{e}");
+    assert!(e.message.contains("unknown topic") && e.message.contains("plant/truth,"), "{e}");
+    let src = format!("{MIN}[ground]\nrate_hz = {{ \"plant/truth\" = -1.0 }}\n");
+    assert!(err(&src).message.contains("must be ≥ 0"));
+}

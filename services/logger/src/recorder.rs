@@ -6,7 +6,9 @@ use kestrel_common::join::TickJoin;
 use kestrel_common::metrics::Metrics;
 use kestrel_common::results::{LogFileResult, LoggerResult, TopicCounts};
 use kestrel_common::topology::{Sample, Topic, TopicClass};
+use kestrel_common::samples::PlantTruth;
 use kestrel_flightlog::McapRecorder;
+use kestrel_scene::{SceneView, ViewMessage, ViewRates};
 use std::collections::BTreeMap;
 
 /// What a log's log time is: the tick's simulated time in lockstep (a lockstep run is
@@ -33,24 +35,53 @@ pub struct Recorder {
     join: TickJoin,
     s_hat_final: [f64; 3],
     max_data_seq: Option<u64>,
+    /// The 3D view (`/tf`, `/scene`) drawn from plant/truth, with its two channels.
+    scene: Option<SceneChannels>,
+}
+
+struct SceneChannels {
+    view: SceneView,
+    tf: u16,
+    scene: u16,
+    seq: [u32; 2],
+}
+
+impl SceneChannels {
+    fn open(cfg: &Config, log: &mut McapRecorder) -> Result<Self, kestrel_flightlog::LogError> {
+        let (t, s) = (kestrel_scene::tf_schema(), kestrel_scene::scene_schema());
+        let tf = log.raw_channel(kestrel_scene::TF_TOPIC, (&t.name, &t.encoding, t.data), "protobuf")?;
+        let scene = log.raw_channel(kestrel_scene::SCENE_TOPIC, (&s.name, &s.encoding, s.data), "protobuf")?;
+        Ok(Self { view: SceneView::new(cfg, ViewRates::default()), tf, scene, seq: [0; 2] })
+    }
 }
 
 impl Recorder {
     pub fn new(cfg: &Config, log: Option<(McapRecorder, String)>) -> Self {
-        let (log, log_path) = match log {
+        let (mut log, log_path) = match log {
             Some((l, p)) => (Some(l), Some(p)),
             None => (None, None),
+        };
+        let mut log_error = None;
+        let scene = match log.as_mut().map(|l| SceneChannels::open(cfg, l)) {
+            Some(Ok(s)) => Some(s),
+            Some(Err(e)) => {
+                log_error = Some(e.to_string());
+                log = None;
+                None
+            }
+            None => None,
         };
         Self {
             log,
             log_path,
-            log_error: None,
+            log_error,
             simulated_time: log_time_basis(cfg.run.mode) == "simulated",
             messages: 0,
             metrics: Metrics::new(cfg),
             join: TickJoin::new(),
             s_hat_final: [0.0; 3],
             max_data_seq: None,
+            scene,
         }
     }
 
@@ -80,9 +111,37 @@ impl Recorder {
                 Err(e) => self.stop_logging(e.to_string()),
             }
         }
+        if let Some(truth) = (s as &dyn std::any::Any).downcast_ref::<PlantTruth>() {
+            self.record_view(truth, receive_ns);
+        }
         if let Some(j) = self.join.offer(s) {
             self.metrics.update(&j.truth, &j.setpoint, &j.actuator);
             self.s_hat_final = j.setpoint.s_hat;
+        }
+    }
+
+    /// The 3D view's messages that are due at this truth sample.
+    fn record_view(&mut self, truth: &PlantTruth, receive_ns: u64) {
+        let (Some(sc), Some(log)) = (&mut self.scene, &mut self.log) else { return };
+        let simulated = self.simulated_time;
+        let (mut written, mut failed) = (0, None);
+        let (tf, scene, seq) = (sc.tf, sc.scene, &mut sc.seq);
+        sc.view.offer(truth, |m, stamp_ns| {
+            let (ch, i, bytes) = match m {
+                ViewMessage::Tf(b) => (tf, 0, b),
+                ViewMessage::Scene(b) => (scene, 1, b),
+            };
+            match log.record_raw(ch, bytes, seq[i], if simulated { stamp_ns } else { receive_ns }) {
+                Ok(()) => {
+                    seq[i] = seq[i].wrapping_add(1);
+                    written += 1;
+                }
+                Err(e) => failed = Some(e.to_string()),
+            }
+        });
+        self.messages += written;
+        if let Some(e) = failed {
+            self.stop_logging(e);
         }
     }
 
