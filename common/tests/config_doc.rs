@@ -60,7 +60,8 @@ fn schema_configs() -> Vec<Config> {
 fn leaves(v: &Value, path: &str, out: &mut BTreeMap<String, Value>) {
     let join = |k: &str| if path.is_empty() { k.to_string() } else { format!("{path}.{k}") };
     match v {
-        Value::Object(m) => m.iter().for_each(|(k, x)| leaves(x, &join(k), out)),
+        // An empty table (a map field left at its default) is a field of its own.
+        Value::Object(m) if !m.is_empty() => m.iter().for_each(|(k, x)| leaves(x, &join(k), out)),
         Value::Array(a) if a.iter().any(Value::is_object) => a.iter().for_each(|x| leaves(x, &format!("{path}[]"), out)),
         _ => {
             out.entry(path.to_string()).or_insert_with(|| v.clone());
