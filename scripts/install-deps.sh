@@ -20,6 +20,11 @@ fi
 if ! python3 -c "import mcap, zstandard" >/dev/null 2>&1; then
   python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "mcap==1.6.0" "zstandard>=0.22"
 fi
+# The live link's independent client: `websockets` speaks foxglove.websocket.v1 to
+# `kestrel bridge`, and mcap-ros2-support's CDR decoder (not ours) reads its messages.
+if ! python3 -c "import websockets, mcap_ros2.decoder" >/dev/null 2>&1; then
+  python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "websockets>=13" "mcap-ros2-support==0.6.0"
+fi
 # PyYAML: the test that the example CI workflow (deploy/ci) is valid YAML.
 if ! python3 -c "import yaml" >/dev/null 2>&1; then
   python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "pyyaml>=6"

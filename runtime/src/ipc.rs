@@ -362,6 +362,20 @@ impl Bus {
     /// `kestrel topics`), with the number of publishers it has. On a lossless
     /// (lockstep) topic a slow observer slows the chain: drain it promptly.
     pub fn observer<T: Sample>(&self, topic: Topic<T>) -> Result<(Sub<T>, usize), IpcError> {
+        self.observer_buffered(topic, 256)
+    }
+
+    /// An observer (see [`Self::observer`]) with a consumer's or the recorder's
+    /// buffer: the ground link's, which must absorb its own scheduling delays.
+    pub fn observer_with_depth<T: Sample>(&self, topic: Topic<T>, depth: Depth) -> Result<(Sub<T>, usize), IpcError> {
+        let q = qos(self.mode, topic.class);
+        self.observer_buffered(topic, match depth {
+            Depth::Consumer => q.consumer_depth,
+            Depth::Recorder => q.recorder_depth,
+        })
+    }
+
+    fn observer_buffered<T: Sample>(&self, topic: Topic<T>, buffer: usize) -> Result<(Sub<T>, usize), IpcError> {
         let name = ServiceName::new(topic.name).map_err(open_err("topic name", topic.name))?;
         let svc = self
             .node
@@ -370,7 +384,7 @@ impl Bus {
             .open()
             .map_err(open_err("topic", topic.name))?;
         let publishers = svc.dynamic_config().number_of_publishers();
-        let subscriber = svc.subscriber_builder().buffer_size(256).create().map_err(open_err("subscriber", topic.name))?;
+        let subscriber = svc.subscriber_builder().buffer_size(buffer).create().map_err(open_err("subscriber", topic.name))?;
         Ok((Sub { subscriber }, publishers))
     }
 

@@ -154,6 +154,7 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         duration: Some(d),
         instance: None,
         log: None,
+        foxglove: None,
         ready_timeout: Duration::from_secs(20),
     };
     let mut backends = serde_json::Map::new();

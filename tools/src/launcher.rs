@@ -25,6 +25,8 @@ pub struct UpOptions {
     pub instance: Option<String>,
     /// Record every topic to this MCAP file (the logger service writes it).
     pub log: Option<PathBuf>,
+    /// Serve the flight live on this address (`kestrel bridge` beside the topology).
+    pub foxglove: Option<std::net::SocketAddr>,
     /// How long the services may take to connect.
     pub ready_timeout: Duration,
 }
@@ -152,7 +154,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     let results_dir = rt::user_runtime_dir()
         .and_then(|base| rt::private_dir_in(&base, &format!("up-{instance}")))
         .map_err(|e| UpError::Failed(format!("scratch directory: {e}"), None))?;
-    record_scratch_in(&mut lock, &results_dir);
+    record_scratch_in(&mut lock, &results_dir, &opts.config);
     let result_of = |k: ServiceKind| results_dir.join(format!("{}.json", k.name()));
 
     // `rig.port = "emulated"`: our own MTi on a pty in the scratch directory, on its
@@ -209,6 +211,26 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         }
     }
 
+    // `--foxglove`: the ground link, at normal priority off the real-time CPUs. It
+    // opens its observers before tick 0 (the run starts once it listens), and a link
+    // that cannot listen (a port in use) stops the run before anything flies.
+    let mut link = None;
+    if let Some(addr) = opts.foxglove {
+        match GroundLink::start(opts, &instance, addr, &results_dir) {
+            Ok(l) => link = Some(l),
+            Err(e) => {
+                stop_all(&control, &mut children);
+                drop(mti.take());
+                drop(status_subs);
+                drop(control);
+                drop(bus);
+                Bus::remove_stale(&instance);
+                let _ = std::fs::remove_dir_all(&results_dir);
+                return Err(e);
+            }
+        }
+    }
+
     // A dead logger is started again into the next segment of the log. Its dead
     // node's ports go first, so no publisher keeps waiting on its full buffer.
     let logger_bin = binaries[ServiceKind::Logger as usize].clone();
@@ -220,6 +242,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     // Whatever happened, every child is ended by its pid and reaped; the emulated
     // MTi last (its node must be gone before the instance's files are removed).
     stop_all(&control, &mut children);
+    let ground_link = link.map(GroundLink::finish);
     drop(mti);
     drop(status_subs);
     drop(control);
@@ -265,6 +288,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         if !restarts.is_empty() {
             s.logger_restarts = Some(restarts);
         }
+        s.ground_link = ground_link.flatten();
         s
     });
     match (assembled, died.is_empty()) {
@@ -536,8 +560,90 @@ fn cut_motors(cfg: &Config) {
 /// --rig` on a pty linked in the run's private scratch directory, joined to the
 /// instance. Ended by its pid on drop (SIGTERM, SIGKILL after 2 s).
 struct EmulatedMti {
-    child: Child,
+    child: AuxProcess,
     link: PathBuf,
+}
+
+/// A process the launcher starts beside the services (the emulated MTi, the ground
+/// link): ended by its pid on drop, SIGTERM first, SIGKILL after 2 s, and reaped.
+struct AuxProcess(Child);
+
+impl Drop for AuxProcess {
+    fn drop(&mut self) {
+        let c = &mut self.0;
+        if let Ok(None) = c.try_wait() {
+            // SAFETY: signalling our own child by its pid.
+            unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+            let t = Instant::now();
+            while matches!(c.try_wait(), Ok(None)) && t.elapsed() < Duration::from_secs(2) {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let _ = c.kill();
+        }
+        let _ = c.wait();
+    }
+}
+
+/// `kestrel up --foxglove`: `kestrel bridge` on the instance, its report in the
+/// scratch directory.
+struct GroundLink {
+    child: AuxProcess,
+    report: PathBuf,
+}
+
+impl GroundLink {
+    /// Started, and listening: its `ws://` line seen (forwarded to our stderr).
+    fn start(opts: &UpOptions, instance: &str, addr: std::net::SocketAddr, dir: &Path) -> Result<Self, UpError> {
+        use std::io::BufRead;
+        let exe = std::env::current_exe().map_err(|e| UpError::Failed(format!("the ground link: {e}"), None))?;
+        let report = dir.join("bridge.json");
+        let mut cmd = Command::new(exe);
+        cmd.arg("bridge")
+            .arg(addr.to_string())
+            .args(["--instance", instance, "--with-parent", "--config"])
+            .arg(&opts.config)
+            .arg("--json")
+            .arg(&report)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit());
+        if !addr.ip().is_loopback() {
+            cmd.arg("--allow-remote");
+        }
+        let mut child = cmd.spawn().map_err(|e| UpError::Failed(format!("cannot start the ground link: {e}"), None))?;
+        let stdout = child.stdout.take().expect("piped");
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
+                eprintln!("{line}");
+                if line.contains("ws://") {
+                    let _ = tx.send(());
+                }
+            }
+        });
+        let mut child = AuxProcess(child);
+        let t = Instant::now();
+        loop {
+            if rx.recv_timeout(Duration::from_millis(20)).is_ok() {
+                return Ok(Self { child, report });
+            }
+            if let Ok(Some(s)) = child.0.try_wait() {
+                let msg = format!("the ground link (`--foxglove {addr}`) {} before it listened", describe(&s));
+                return Err(if s.code() == Some(2) { UpError::Input(msg) } else { UpError::Failed(msg, None) });
+            }
+            if t.elapsed() > Duration::from_secs(15) {
+                return Err(UpError::Failed("the ground link did not listen within 15 s".into(), None));
+            }
+        }
+    }
+
+    /// Ended (the run is over), and what it did.
+    fn finish(self) -> Option<Value> {
+        let GroundLink { child, report } = self;
+        drop(child);
+        let text = std::fs::read_to_string(&report).ok()?;
+        serde_json::from_str(&text).ok()
+    }
 }
 
 impl EmulatedMti {
@@ -560,10 +666,10 @@ impl EmulatedMti {
             cmd.arg("--priority").arg(p.to_string());
         }
         let child = cmd.spawn().map_err(|e| format!("cannot start the emulated MTi: {e}"))?;
-        let mut m = EmulatedMti { child, link };
+        let mut m = EmulatedMti { child: AuxProcess(child), link };
         let t = Instant::now();
         while std::fs::symlink_metadata(&m.link).is_err() {
-            if let Ok(Some(s)) = m.child.try_wait() {
+            if let Ok(Some(s)) = m.child.0.try_wait() {
                 return Err(format!("the emulated MTi {} before it opened its pty", describe(&s)));
             }
             if t.elapsed() > Duration::from_secs(5) {
@@ -572,21 +678,6 @@ impl EmulatedMti {
             std::thread::sleep(Duration::from_millis(5));
         }
         Ok(m)
-    }
-}
-
-impl Drop for EmulatedMti {
-    fn drop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            // SAFETY: signalling our own child by its pid.
-            unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-            let t = Instant::now();
-            while matches!(self.child.try_wait(), Ok(None)) && t.elapsed() < Duration::from_secs(2) {
-                std::thread::sleep(Duration::from_millis(5));
-            }
-            let _ = self.child.kill();
-        }
-        let _ = self.child.wait();
     }
 }
 
@@ -698,17 +789,31 @@ fn remove_scratch_named_in(lock: &mut std::fs::File) {
     if lock.seek(std::io::SeekFrom::Start(0)).is_err() || lock.read_to_string(&mut text).is_err() {
         return;
     }
-    let recorded = PathBuf::from(text.trim());
+    let recorded = PathBuf::from(text.lines().next().unwrap_or("").trim());
     let Ok(base) = rt::user_runtime_dir() else { return };
     if recorded.parent() == Some(base.as_path()) && recorded.is_dir() && !recorded.is_symlink() {
         let _ = std::fs::remove_dir_all(&recorded);
     }
 }
 
-/// Record this run's scratch directory in the instance's lock file.
-fn record_scratch_in(lock: &mut std::fs::File, dir: &Path) {
+/// Record this run's scratch directory in the instance's lock file, and the
+/// scenario it flies (where `kestrel bridge --instance` finds it).
+fn record_scratch_in(lock: &mut std::fs::File, dir: &Path, config: &Path) {
     use std::io::{Seek, Write};
     let _ = lock.set_len(0);
     let _ = lock.seek(std::io::SeekFrom::Start(0));
-    let _ = writeln!(lock, "{}", dir.display());
+    let config = std::fs::canonicalize(config).unwrap_or_else(|_| config.to_path_buf());
+    let _ = writeln!(lock, "{}\n{}", dir.display(), config.display());
+}
+
+/// The scenario a running instance's `kestrel up` was given (from its lock file).
+pub fn instance_scenario(instance: &str) -> Result<PathBuf, String> {
+    let base = rt::user_runtime_dir().map_err(|e| format!("the runtime directory: {e}"))?;
+    let path = base.join(format!("instance-{instance}.lock"));
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("instance `{instance}`: {}: {e}", path.display()))?;
+    text.lines()
+        .nth(1)
+        .filter(|l| !l.is_empty())
+        .map(PathBuf::from)
+        .ok_or_else(|| format!("instance `{instance}`: its launcher recorded no scenario"))
 }

@@ -120,6 +120,37 @@ enum Cmd {
         instance: Option<String>,
         #[arg(long, help = JUNIT_HELP)]
         junit: Option<PathBuf>,
+        /// Serve the flight live to Foxglove (`kestrel bridge` beside the topology)
+        /// on ADDR:PORT [default when given alone: 127.0.0.1:8765].
+        #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_ADDR)]
+        foxglove: Option<String>,
+        /// Let --foxglove bind a non-loopback address (the protocol has no
+        /// authentication: anyone who reaches it sees the flight).
+        #[arg(long)]
+        allow_remote: bool,
+    },
+    /// Serve a running topology live over the Foxglove WebSocket protocol: every
+    /// logged topic (the log's schemas), /tf and /scene (the 3D view). Connect
+    /// Foxglove to ws://ADDR:PORT and import config/foxglove-layout.json.
+    Bridge {
+        /// Where to listen [default: 127.0.0.1:8765, loopback only].
+        #[arg(value_name = "ADDR:PORT", default_value = kestrel_bridge::DEFAULT_ADDR)]
+        addr: String,
+        #[arg(long, help = INSTANCE_HELP)]
+        instance: Option<String>,
+        /// The scenario the instance flies [default: the one its `kestrel up` was given].
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Bind a non-loopback address (the protocol has no authentication).
+        #[arg(long)]
+        allow_remote: bool,
+        /// Write what the link did (clients, messages offered per topic, slow-client
+        /// reports, peak memory) as JSON to this file at the end.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// End with the parent process (how `kestrel up --foxglove` starts it).
+        #[arg(long, hide = true)]
+        with_parent: bool,
     },
     /// Measure side by side: the lockstep topology against `kestrel sim`, and the
     /// realtime state→actuator latency against a raw iceoryx2 ping-pong.
@@ -349,7 +380,19 @@ fn main() -> ExitCode {
         Cmd::Sweep { cmd: Some(SweepCmd::Merge { dirs, out }), .. } => sweep_merge(&dirs, &out),
         Cmd::Sweep { cmd: None, args } => sweep(args),
         Cmd::Sim { config, duration, json, junit } => sim(&config, duration, json.as_deref(), junit.as_deref()),
-        Cmd::Up { config, mode, duration, json, log, instance, junit } => up(config, mode, duration, json, log, instance, junit),
+        Cmd::Up { config, mode, duration, json, log, instance, junit, foxglove, allow_remote } => {
+            let foxglove = match foxglove.map(|a| kestrel_bridge::parse_addr(&a, allow_remote)).transpose() {
+                Ok(a) => a,
+                Err(e) => {
+                    eprintln!("error: argument `--foxglove`: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            up(config, mode, duration, json, log, instance, junit, foxglove)
+        }
+        Cmd::Bridge { addr, instance, config, allow_remote, json, with_parent } => {
+            bridge(&addr, instance, config, allow_remote, json, with_parent)
+        }
         Cmd::Bench { config, lockstep_s, realtime_s, json, against, runs } => {
             let cfg = match load(&config, None) {
                 Ok(c) => c,
@@ -863,6 +906,56 @@ fn print_log_line(path: &std::path::Path, summary: &RunSummary) {
     }
 }
 
+/// `kestrel bridge`: attach the ground link to a running instance.
+fn bridge(addr: &str, instance: Option<String>, config: Option<PathBuf>, allow_remote: bool, json: Option<PathBuf>, with_parent: bool) -> ExitCode {
+    if with_parent {
+        kestrel_runtime::rt::die_with_parent();
+    }
+    let addr = match kestrel_bridge::parse_addr(addr, allow_remote) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("error: argument `ADDR:PORT`: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Err(code) = check_writable("--json", json.as_deref()) {
+        return code;
+    }
+    let instance = match kestrel_tools::introspect::pick_instance(instance) {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return e.exit_code();
+        }
+    };
+    let config = match config.map_or_else(|| launcher::instance_scenario(&instance), Ok) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}; name it with --config");
+            return ExitCode::from(2);
+        }
+    };
+    let cfg = match load(&config, None) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    match kestrel_bridge::run(&kestrel_bridge::BridgeOptions { instance, cfg, addr, json }) {
+        Ok(r) => {
+            eprintln!("{}", kestrel_bridge::link::human(&r));
+            ExitCode::SUCCESS
+        }
+        Err(kestrel_bridge::link::BridgeError::Input(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+        Err(kestrel_bridge::link::BridgeError::Failed(e)) => {
+            eprintln!("kestrel bridge failed: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn up(
     config: PathBuf,
     mode: Option<kestrel_common::config::Mode>,
@@ -871,6 +964,7 @@ fn up(
     log: Option<PathBuf>,
     instance: Option<String>,
     junit: Option<PathBuf>,
+    foxglove: Option<std::net::SocketAddr>,
 ) -> ExitCode {
     let mut cfg = match load(&config, duration) {
         Ok(c) => c,
@@ -900,7 +994,7 @@ fn up(
         }
     }
     let suite = format!("kestrel up {}", cfg.scenario);
-    let opts = UpOptions { config, mode, duration, instance, log, ready_timeout: std::time::Duration::from_secs(20) };
+    let opts = UpOptions { config, mode, duration, instance, log, foxglove, ready_timeout: std::time::Duration::from_secs(20) };
     match launcher::up(&opts, &cfg) {
         Ok(summary) => {
             print!("{}", summary.human(&cfg));

@@ -41,6 +41,10 @@ pub struct RunSummary {
     /// `kestrel up --log` only: the MCAP file the logger wrote.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub log: Option<kestrel_common::results::LogFileResult>,
+    /// `kestrel up --foxglove` only: what the ground link did (clients, messages
+    /// offered per topic, slow-client reports, peak memory).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground_link: Option<serde_json::Value>,
     /// `kestrel up` only: loggers that died and were restarted into a new segment.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub logger_restarts: Option<Vec<LoggerRestart>>,
@@ -143,6 +147,7 @@ impl RunSummary {
             log_faults: None,
             log: None,
             logger_restarts: None,
+            ground_link: None,
             services: None,
             imu_link: None,
         }

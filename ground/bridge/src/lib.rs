@@ -1,0 +1,15 @@
+//! The ground link: a running topology's topics served live over the Foxglove
+//! WebSocket protocol (`foxglove.websocket.v1`, the Foxglove SDK's server), with the
+//! log's channels, schemas and CDR bytes, so the layout that opens a log opens a
+//! live flight; and the 3D view of [`kestrel_scene`].
+//!
+//! Outside the real-time set: normal priority, off the real-time CPUs. It reads the
+//! topics on its own thread, whatever its clients do; a client's queue is bounded
+//! and drops its oldest messages when the client falls behind, so no client can
+//! slow the flight.
+
+pub mod addr;
+pub mod link;
+
+pub use addr::{parse_addr, DEFAULT_ADDR};
+pub use link::{run, BridgeOptions, BridgeReport};

@@ -1,0 +1,419 @@
+//! The ground-link process: observers on the bus, one Foxglove channel per logged
+//! topic (the log's `ros2msg` schema and CDR bytes), `/tf` and `/scene` from the
+//! plant's truth, the SDK's WebSocket server, and an account of what it did.
+
+use foxglove::websocket::{ChannelView, Client, ServerListener};
+use foxglove::{ChannelBuilder, Context, FoxgloveError, PartialMetadata, RawChannel, Schema, WebSocketServer};
+use kestrel_common::config::Config;
+use kestrel_common::samples::{to_cdr, PlantTruth, RunCommand};
+use kestrel_common::topology::{self, Sample, Topic, TopicVisitor};
+use kestrel_runtime::ipc::{Bus, Depth, IpcError, Sub};
+use kestrel_runtime::rt;
+use kestrel_scene::{RateGate, SceneView, ViewMessage, ViewRates};
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+pub struct BridgeOptions {
+    pub instance: String,
+    /// The scenario the instance flies (the reference path and the airframe).
+    pub cfg: Config,
+    pub addr: SocketAddr,
+    /// Where to write the [`BridgeReport`] as JSON at the end.
+    pub json: Option<PathBuf>,
+}
+
+/// What the link did, printed at the end (and written with `--json`).
+#[derive(Debug, Default, serde::Serialize)]
+pub struct BridgeReport {
+    pub instance: String,
+    /// ws://ADDR:PORT it served.
+    pub url: String,
+    pub clients_connected: u64,
+    pub subscriptions: u64,
+    /// Per topic: samples read from the bus.
+    pub read: BTreeMap<String, u64>,
+    /// Per topic: messages handed to the server while a client was subscribed
+    /// (after the rate limit).
+    pub offered: BTreeMap<String, u64>,
+    /// Messages queued per client before its oldest are dropped.
+    pub client_backlog: usize,
+    /// The SDK's reports that a client's queue was full and its oldest messages
+    /// were dropped (it reports at most once every 30 s, and does not count the
+    /// messages: a client's drop count is what it was offered less what it received).
+    pub slow_client_reports: u64,
+    /// Clients the server dropped (a full control queue, a failed handshake).
+    pub clients_dropped: u64,
+    /// The link's peak resident memory, KiB.
+    pub max_rss_kib: u64,
+    /// The CPUs it ran on (the real-time services' CPUs excluded where possible).
+    pub cpus: Vec<usize>,
+    pub wall_s: f64,
+}
+
+/// What went wrong, for the exit code.
+#[derive(Debug)]
+pub enum BridgeError {
+    /// Bad input (an address that cannot be bound, a port in use): exit 2.
+    Input(String),
+    /// Anything else: exit 1.
+    Failed(String),
+}
+
+impl std::fmt::Display for BridgeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BridgeError::Input(m) | BridgeError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<IpcError> for BridgeError {
+    fn from(e: IpcError) -> Self {
+        BridgeError::Failed(e.to_string())
+    }
+}
+
+/// The SDK's reports, counted where they bear on the flight's account.
+static SLOW_CLIENT: AtomicU64 = AtomicU64::new(0);
+static DROPPED_CLIENT: AtomicU64 = AtomicU64::new(0);
+
+struct SdkLog;
+
+impl log::Log for SdkLog {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        m.level() <= log::Level::Info && m.target().starts_with("foxglove")
+    }
+    fn log(&self, r: &log::Record) {
+        if !self.enabled(r.metadata()) {
+            return;
+        }
+        let text = r.args().to_string();
+        if text.contains("outbox for client") {
+            SLOW_CLIENT.fetch_add(1, Ordering::Relaxed);
+        } else if text.starts_with("Dropping client") || text.contains("disconnecting") {
+            DROPPED_CLIENT.fetch_add(1, Ordering::Relaxed);
+        } else if r.level() > log::Level::Warn {
+            // The SDK's routine info (client connected, subscribed…) stays quiet.
+            return;
+        }
+        eprintln!("kestrel bridge: foxglove: {text}");
+    }
+    fn flush(&self) {}
+}
+
+/// Clients and subscriptions, from the server's callbacks.
+#[derive(Default)]
+struct Counts {
+    clients: AtomicU64,
+    subscriptions: AtomicU64,
+}
+
+impl ServerListener for Counts {
+    fn on_client_connect(&self) {
+        self.clients.fetch_add(1, Ordering::Relaxed);
+    }
+    fn on_subscribe(&self, _client: Client, _channel: ChannelView) {
+        self.subscriptions.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// One topic forwarded: its observer, its channel, its rate limit.
+struct Forward<T: Sample> {
+    topic: &'static str,
+    sub: Sub<T>,
+    channel: Arc<RawChannel>,
+    gate: RateGate,
+    buf: Vec<u8>,
+    read: u64,
+    offered: u64,
+}
+
+/// A [`Forward`] of any sample type.
+trait Pump {
+    /// Everything buffered, forwarded; how many samples.
+    fn pump(&mut self, view: &mut ViewChannels) -> Result<u64, IpcError>;
+    fn counts(&self) -> (&'static str, u64, u64);
+}
+
+impl<T: Sample> Pump for Forward<T> {
+    fn pump(&mut self, view: &mut ViewChannels) -> Result<u64, IpcError> {
+        let mut n = 0;
+        while let Some(s) = self.sub.try_recv()? {
+            n += 1;
+            self.read += 1;
+            let stamp_ns = s.header().stamp_ns;
+            if let Some(truth) = (&s as &dyn std::any::Any).downcast_ref::<PlantTruth>() {
+                view.offer(truth);
+            }
+            // The gate runs whether or not anyone listens, so a client that joins
+            // sees the same decimation as one that was there from the start.
+            if self.gate.pass(stamp_ns) && self.channel.has_sinks() {
+                to_cdr(&s, &mut self.buf);
+                // Log time = the tick's time, in both modes: a live plot's time axis
+                // is the flight's.
+                self.channel.log_with_meta(&self.buf, PartialMetadata { log_time: Some(stamp_ns) });
+                self.offered += 1;
+            }
+        }
+        Ok(n)
+    }
+    fn counts(&self) -> (&'static str, u64, u64) {
+        (self.topic, self.read, self.offered)
+    }
+}
+
+/// The 3D view and its two channels.
+struct ViewChannels {
+    view: SceneView,
+    tf: Arc<RawChannel>,
+    scene: Arc<RawChannel>,
+    offered: [u64; 2],
+}
+
+impl ViewChannels {
+    fn offer(&mut self, truth: &PlantTruth) {
+        let (tf, scene, offered) = (&self.tf, &self.scene, &mut self.offered);
+        self.view.offer(truth, |m, stamp_ns| {
+            let (ch, i, bytes) = match m {
+                ViewMessage::Tf(b) => (tf, 0, b),
+                ViewMessage::Scene(b) => (scene, 1, b),
+            };
+            if ch.has_sinks() {
+                ch.log_with_meta(bytes, PartialMetadata { log_time: Some(stamp_ns) });
+                offered[i] += 1;
+            }
+        });
+    }
+}
+
+struct OpenForwards<'a> {
+    bus: &'a Bus,
+    ctx: &'a Arc<Context>,
+    cfg: &'a Config,
+    out: Vec<Box<dyn Pump>>,
+    error: Option<BridgeError>,
+}
+
+impl TopicVisitor for OpenForwards<'_> {
+    fn visit<T: Sample>(&mut self, topic: Topic<T>) {
+        if !topic.logged || self.error.is_some() {
+            return;
+        }
+        // The recorder's depth: in lockstep, where a full buffer holds the chain back,
+        // it absorbs seconds of this thread being descheduled.
+        let sub = match self.bus.observer_with_depth(topic, Depth::Recorder) {
+            Ok((s, _)) => s,
+            Err(e) => {
+                self.error = Some(e.into());
+                return;
+            }
+        };
+        let channel = ChannelBuilder::new(topic.name)
+            .context(self.ctx)
+            .message_encoding("cdr")
+            .schema(Schema::new(T::SCHEMA_NAME, "ros2msg", T::schema().into_bytes()))
+            .build_raw();
+        match channel {
+            Ok(channel) => self.out.push(Box::new(Forward {
+                topic: topic.name,
+                sub,
+                channel,
+                gate: RateGate::new(self.cfg.ground.rate_of(topic.name)),
+                buf: Vec::with_capacity(512),
+                read: 0,
+                offered: 0,
+            })),
+            Err(e) => self.error = Some(BridgeError::Failed(format!("channel {}: {e}", topic.name))),
+        }
+    }
+}
+
+fn view_channel(ctx: &Arc<Context>, topic: &str, s: kestrel_scene::ViewSchema) -> Result<Arc<RawChannel>, BridgeError> {
+    ChannelBuilder::new(topic)
+        .context(ctx)
+        .message_encoding("protobuf")
+        .schema(Schema::new(s.name, s.encoding, s.data))
+        .build_raw()
+        .map_err(|e| BridgeError::Failed(format!("channel {topic}: {e}")))
+}
+
+/// Off the real-time services' CPUs where another is allowed: the whole process
+/// (the SDK's threads inherit it). The CPUs it may run on.
+fn place_off_realtime(cfg: &Config) -> Vec<usize> {
+    use kestrel_common::samples::ServiceKind;
+    let allowed = rt::allowed_cpus();
+    let rt_cpus: Vec<usize> = ServiceKind::REALTIME
+        .iter()
+        .filter(|k| cfg.sched.of(**k).priority.is_some())
+        .filter_map(|k| kestrel_runtime::service::cpu_of(*k, cfg))
+        .collect();
+    let mine: Vec<usize> = allowed.iter().copied().filter(|c| !rt_cpus.contains(c)).collect();
+    if mine.is_empty() || mine.len() == allowed.len() {
+        return allowed;
+    }
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes within it;
+    // sched_setaffinity reads the size we pass.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &c in &mine {
+            libc::CPU_SET(c, &mut set);
+        }
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return allowed;
+        }
+    }
+    mine
+}
+
+fn max_rss_kib() -> u64 {
+    // SAFETY: getrusage fills the struct we pass.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } == 0 {
+        u.ru_maxrss.max(0) as u64
+    } else {
+        0
+    }
+}
+
+/// How long the link waits for a starting topology's topics.
+const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// How often the link drains the bus: a few ticks' worth, far inside the buffers.
+const DRAIN_PERIOD: Duration = Duration::from_millis(2);
+
+/// Serve `opts.instance` until it stops (or we are told to). Prints
+/// `kestrel bridge: … ws://ADDR:PORT` on stdout once clients can connect.
+pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
+    let _ = log::set_logger(&SdkLog).map(|()| log::set_max_level(log::LevelFilter::Info));
+    let cpus = place_off_realtime(&opts.cfg);
+    rt::install_termination_handler();
+    let bus = Bus::open(&opts.instance, &format!("bridge-{}", std::process::id()), opts.cfg.run.mode)?;
+    let (control, _) = bus.observer(topology::LAUNCHER_CONTROL)?;
+    // The topics exist once their publishers do: a link started beside a topology
+    // that is still starting waits for them (a few seconds at most).
+    let (ctx, mut forwards) = {
+        let t = Instant::now();
+        loop {
+            let ctx = Context::new();
+            let mut open = OpenForwards { bus: &bus, ctx: &ctx, cfg: &opts.cfg, out: Vec::new(), error: None };
+            topology::for_each_topic(&mut open);
+            let OpenForwards { out, error, .. } = open;
+            match error {
+                None => break (ctx, out),
+                Some(e) if t.elapsed() > OPEN_TIMEOUT || rt::termination_requested() => return Err(e),
+                Some(_) => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+    };
+    let g = &opts.cfg.ground;
+    let view_rate = |topic: &str, default: f64| g.rate_hz.get(topic).copied().unwrap_or(default);
+    let d = ViewRates::default();
+    let rates = ViewRates {
+        tf_hz: view_rate(kestrel_scene::TF_TOPIC, d.tf_hz),
+        scene_hz: view_rate(kestrel_scene::SCENE_TOPIC, d.scene_hz),
+        ..d
+    };
+    let mut view = ViewChannels {
+        view: SceneView::new(&opts.cfg, rates),
+        tf: view_channel(&ctx, kestrel_scene::TF_TOPIC, kestrel_scene::tf_schema())?,
+        scene: view_channel(&ctx, kestrel_scene::SCENE_TOPIC, kestrel_scene::scene_schema())?,
+        offered: [0; 2],
+    };
+
+    let counts = Arc::new(Counts::default());
+    let server = WebSocketServer::new()
+        .context(&ctx)
+        .name(format!("kestrel {}", opts.instance))
+        .bind(opts.addr.ip().to_string(), opts.addr.port())
+        .message_backlog_size(g.client_backlog)
+        .listener(counts.clone())
+        .start_blocking()
+        .map_err(|e| match e {
+            FoxgloveError::Bind(io) => BridgeError::Input(format!("cannot listen on {}: {io}", opts.addr)),
+            other => BridgeError::Failed(format!("the WebSocket server: {other}")),
+        })?;
+    let host = match opts.addr {
+        SocketAddr::V6(a) => format!("[{}]", a.ip()),
+        SocketAddr::V4(a) => a.ip().to_string(),
+    };
+    let url = format!("ws://{host}:{}", server.port());
+    {
+        use std::io::Write;
+        let mut out = std::io::stdout();
+        let _ = writeln!(out, "kestrel bridge: instance `{}` live on {url} (Foxglove: Open connection → Foxglove WebSocket)", opts.instance);
+        let _ = out.flush();
+    }
+
+    let t0 = Instant::now();
+    let mut last_alive_check = Instant::now();
+    let outcome = loop {
+        let mut stop = false;
+        match control.try_recv() {
+            Ok(Some(c)) if c.command == RunCommand::Stop as u32 => stop = true,
+            Ok(_) => {}
+            Err(e) => break Err(e.into()),
+        }
+        if let Err(e) = forwards.iter_mut().try_for_each(|f| f.pump(&mut view).map(drop)) {
+            break Err(e.into());
+        }
+        if stop || rt::termination_requested() {
+            break Ok(());
+        }
+        if last_alive_check.elapsed() > Duration::from_secs(1) {
+            last_alive_check = Instant::now();
+            if !Bus::instance_alive(&opts.instance) {
+                break Ok(());
+            }
+        }
+        std::thread::sleep(DRAIN_PERIOD);
+    };
+    server.stop().wait_blocking();
+
+    let mut report = BridgeReport {
+        instance: opts.instance.clone(),
+        url,
+        clients_connected: counts.clients.load(Ordering::Relaxed),
+        subscriptions: counts.subscriptions.load(Ordering::Relaxed),
+        client_backlog: g.client_backlog,
+        slow_client_reports: SLOW_CLIENT.load(Ordering::Relaxed),
+        clients_dropped: DROPPED_CLIENT.load(Ordering::Relaxed),
+        max_rss_kib: max_rss_kib(),
+        cpus,
+        wall_s: t0.elapsed().as_secs_f64(),
+        ..Default::default()
+    };
+    for f in &forwards {
+        let (t, read, offered) = f.counts();
+        report.read.insert(t.to_string(), read);
+        report.offered.insert(t.to_string(), offered);
+    }
+    report.offered.insert(kestrel_scene::TF_TOPIC.into(), view.offered[0]);
+    report.offered.insert(kestrel_scene::SCENE_TOPIC.into(), view.offered[1]);
+    if let Some(p) = &opts.json {
+        let text = serde_json::to_string_pretty(&report).map_err(|e| BridgeError::Failed(e.to_string()))?;
+        std::fs::write(p, text + "\n").map_err(|e| BridgeError::Failed(format!("{}: {e}", p.display())))?;
+    }
+    outcome.map(|()| report)
+}
+
+/// The end-of-run lines of `kestrel bridge`.
+pub fn human(r: &BridgeReport) -> String {
+    let offered: u64 = r.offered.values().sum();
+    let read: u64 = r.read.values().sum();
+    let mut s = format!(
+        "kestrel bridge: {} client(s), {} subscription(s) over {:.1} s; read {read} samples, offered {offered} messages to subscribed clients",
+        r.clients_connected, r.subscriptions, r.wall_s
+    );
+    if r.slow_client_reports > 0 || r.clients_dropped > 0 {
+        s += &format!(
+            "\nkestrel bridge: a client fell behind ({} report(s)): its queue of {} messages dropped its oldest; {} client(s) dropped",
+            r.slow_client_reports, r.client_backlog, r.clients_dropped
+        );
+    }
+    s += &format!("\nkestrel bridge: peak memory {:.1} MiB, on CPU(s) {:?}", r.max_rss_kib as f64 / 1024.0, r.cpus);
+    s
+}
