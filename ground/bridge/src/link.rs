@@ -371,8 +371,6 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
         }
         std::thread::sleep(DRAIN_PERIOD);
     };
-    server.stop().wait_blocking();
-
     let mut report = BridgeReport {
         instance: opts.instance.clone(),
         url,
@@ -393,10 +391,19 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
     }
     report.offered.insert(kestrel_scene::TF_TOPIC.into(), view.offered[0]);
     report.offered.insert(kestrel_scene::SCENE_TOPIC.into(), view.offered[1]);
-    if let Some(p) = &opts.json {
+    let written = opts.json.as_ref().map_or(Ok(()), |p| {
         let text = serde_json::to_string_pretty(&report).map_err(|e| BridgeError::Failed(e.to_string()))?;
-        std::fs::write(p, text + "\n").map_err(|e| BridgeError::Failed(format!("{}: {e}", p.display())))?;
-    }
+        std::fs::write(p, text + "\n").map_err(|e| BridgeError::Failed(format!("{}: {e}", p.display())))
+    });
+    // A client that stopped reading holds its connection's task in a socket write:
+    // the server gets a second to close, and the process ends either way.
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        server.stop().wait_blocking();
+        let _ = tx.send(());
+    });
+    let _ = rx.recv_timeout(Duration::from_secs(1));
+    written?;
     outcome.map(|()| report)
 }
 
