@@ -56,3 +56,16 @@ fn every_plotted_path_exists_in_the_schemas() {
     }
     assert!(n >= 20, "only {n} plotted paths");
 }
+
+#[test]
+fn the_3d_panel_shows_the_logged_view_and_follows_the_body_frame() {
+    let text = std::fs::read_to_string(kestrel_tests::repo_root().join("config/foxglove-layout.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let panel = &v["configById"]["3D!vehicle"];
+    // The names the logger and the ground link give the view (kestrel-scene).
+    assert_eq!(panel["followTf"], "body");
+    assert_eq!(panel["topics"]["/scene"]["visible"], true);
+    assert!(panel["transforms"]["frame:world"].is_object());
+    assert!(text.contains("\"3D!vehicle\""), "the panel is placed in the layout");
+    assert!(serde_json::to_string(&v["layout"]).unwrap().contains("3D!vehicle"));
+}
