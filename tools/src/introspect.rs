@@ -366,6 +366,46 @@ pub fn service_statuses(instance: &str, window: Duration) -> Result<Vec<(Service
     Ok(subs.into_iter().map(|(k, _, s)| (k, s)).collect())
 }
 
+/// `kestrel topics --watch`: both tables, measured in one window (the services'
+/// statuses on a thread beside the topics), redrawn each window until Ctrl-C or the
+/// instance ends.
+pub fn watch_tables(instance: &str, window: Duration) -> Result<(), CliError> {
+    use std::io::{IsTerminal, Write};
+    kestrel_runtime::rt::install_termination_handler();
+    let tty = std::io::stdout().is_terminal();
+    // The services publish their status about once a second.
+    let status_window = window.max(Duration::from_millis(1100));
+    loop {
+        let inst = instance.to_string();
+        let statuses = std::thread::spawn(move || service_statuses(&inst, status_window));
+        let topics = topics(instance, window)?;
+        let st = statuses.join().map_err(|_| CliError::Failed("the status reader panicked".into()))??;
+        let mut out = std::io::stdout().lock();
+        let screen = format!(
+            "{}kestrel topics --watch: instance `{instance}` (every {:.1} s; Ctrl-C to stop)\n\n{}\n{}",
+            if tty { "\x1b[H\x1b[2J" } else { "" },
+            window.as_secs_f64(),
+            human_topics(&topics),
+            human_services(&st)
+        );
+        // A closed pipe ends the watch.
+        if out.write_all(screen.as_bytes()).and_then(|_| out.flush()).is_err() {
+            return Ok(());
+        }
+        drop(out);
+        if kestrel_runtime::rt::termination_requested() {
+            return Ok(());
+        }
+        if !Bus::instance_alive(instance) {
+            // Our own readers may have outlived the launcher's cleanup: what they
+            // kept of the dead instance goes (nothing of a live one is touched).
+            Bus::remove_stale(instance);
+            println!("instance `{instance}` has ended");
+            return Ok(());
+        }
+    }
+}
+
 /// The services table `kestrel topics` prints under the topics: state, deadline
 /// misses and the watchdogs' faults block, live.
 pub fn human_services(st: &[(ServiceKind, Option<ServiceStatus>)]) -> String {

@@ -219,6 +219,10 @@ enum Cmd {
         /// Seconds to measure rates over (≥ 0.05).
         #[arg(long, default_value_t = 1.0)]
         window: f64,
+        /// Refresh the tables every window until Ctrl-C or the instance ends (like
+        /// PX4's `uorb top`).
+        #[arg(long)]
+        watch: bool,
     },
     /// A timing budget from a flight log: per service its worst-case response time
     /// (fixed-priority response-time analysis per CPU, on the log's measured cycle
@@ -529,7 +533,20 @@ fn main() -> ExitCode {
         }
         Cmd::Arm { instance } => arm_cmd(instance, kestrel_common::samples::ArmCommand::Arm),
         Cmd::Disarm { instance } => arm_cmd(instance, kestrel_common::samples::ArmCommand::Disarm),
-        Cmd::Topics { instance, window } => {
+        Cmd::Topics { instance, window, watch: true } => match kestrel_tools::introspect::pick_instance(instance) {
+            Ok(i) => match kestrel_tools::introspect::watch_tables(&i, std::time::Duration::from_secs_f64(window.max(0.05))) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    e.exit_code()
+                }
+            },
+            Err(e) => {
+                eprintln!("error: {e}");
+                e.exit_code()
+            }
+        },
+        Cmd::Topics { instance, window, watch: false } => {
             let r = kestrel_tools::introspect::pick_instance(instance).and_then(|i| {
                 kestrel_tools::introspect::topics(&i, std::time::Duration::from_secs_f64(window.max(0.05))).map(|t| (i, t))
             });

@@ -247,3 +247,41 @@ fn a_bad_address_a_remote_one_not_asked_for_and_a_port_in_use_exit_2_before_anyt
     assert!(!String::from_utf8_lossy(&out.stdout).contains("state_hash"), "nothing flew");
     assert_clean(&inst);
 }
+
+#[test]
+fn topics_watch_redraws_both_tables_until_the_instance_ends() {
+    let _one = serial();
+    let dir = Scratch::new("watch");
+    let inst = format!("lw{}", std::process::id());
+    let f = Flight::start(&inst, &short_case1(&dir.0), &["--mode", "realtime", "--duration", "5"]);
+    let watch = kestrel().args(["topics", "--watch", "--window", "0.5", "--instance", &inst]).output().unwrap();
+    let (code, _, err) = f.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{err}");
+    let text = String::from_utf8_lossy(&watch.stdout);
+    assert!(watch.status.success(), "{}", String::from_utf8_lossy(&watch.stderr));
+    // Redrawn about once a second for the flight's seconds, then it says the end.
+    let frames = text.matches("kestrel topics --watch: instance").count();
+    assert!(frames >= 2, "{frames} frames:\n{text}");
+    assert!(text.contains("plant/truth") && text.contains("running"), "{text}");
+    assert!(text.trim_end().ends_with(&format!("instance `{inst}` has ended")), "{text}");
+    assert_clean(&inst);
+}
+
+#[test]
+fn kestrel_bridge_attaches_to_a_running_instance_finds_its_scenario_and_ends_with_it() {
+    let _one = serial();
+    let dir = Scratch::new("attach");
+    let inst = format!("la{}", std::process::id());
+    let json = dir.0.join("bridge.json");
+    let f = Flight::start(&inst, &short_case1(&dir.0), &["--mode", "realtime", "--duration", "5"]);
+    // No --config: the scenario is the one the instance's `kestrel up` recorded.
+    let attached = kestrel().args(["bridge", "127.0.0.1:0", "--instance", &inst, "--json"]).arg(&json).output().unwrap();
+    let (code, _, err) = f.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{err}");
+    let out = String::from_utf8_lossy(&attached.stdout);
+    assert_eq!(attached.status.code(), Some(0), "{}", String::from_utf8_lossy(&attached.stderr));
+    assert!(out.contains(&format!("instance `{inst}` live on ws://127.0.0.1:")), "{out}");
+    let r = run_json(&json);
+    assert!(r["read"]["plant/truth"].as_u64().unwrap() > 100, "{r}");
+    assert_clean(&inst);
+}

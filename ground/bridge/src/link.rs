@@ -403,6 +403,14 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
         let _ = tx.send(());
     });
     let _ = rx.recv_timeout(Duration::from_secs(1));
+    // Attached to an instance that has ended: what our own node kept of it goes
+    // (`remove_stale` touches nothing while any node of it lives).
+    drop(forwards);
+    drop(control);
+    drop(bus);
+    if !Bus::instance_alive(&opts.instance) {
+        Bus::remove_stale(&opts.instance);
+    }
     written?;
     outcome.map(|()| report)
 }
