@@ -217,13 +217,77 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         "raw_hop_p50": ratio(&["realtime", "raw_hop_latency_us", "p50"]),
         "raw_hop_p99": ratio(&["realtime", "raw_hop_latency_us", "p99"]),
     });
+    let load = load_runs(config, cfg, realtime_s)?;
     Ok(json!({
         "lockstep_s": lockstep_s,
         "realtime_s": realtime_s,
         "sim_realtime_factor": sim.realtime_factor,
         "backends": backends,
         "futex_over_unix_datagram": ratios,
+        "load": load,
     }))
+}
+
+/// What the flight's observers cost the real-time loops: realtime case 1 on the
+/// default wake-ups, one after another in one run, plain, with `--log`, and with the
+/// ground link and a client that subscribes to every channel and reads nothing.
+fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<serde_json::Value, String> {
+    let dir = rt::private_dir("kestrel-bench-load").map_err(|e| format!("scratch directory: {e}"))?;
+    let result = (|| {
+        let mut c = cfg.clone();
+        c.run.mode = Mode::Realtime;
+        c.run.duration_s = realtime_s;
+        c.run.window_start_s = c.run.window_start_s.min(realtime_s * 0.5);
+        let mut out = serde_json::Map::new();
+        for variant in ["plain", "log", "stalled_client"] {
+            let log = (variant == "log").then(|| dir.join("bench.mcap"));
+            // A free loopback port for the link (bound, read, released).
+            let link = if variant == "stalled_client" {
+                let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| format!("a free port: {e}"))?;
+                Some(l.local_addr().map_err(|e| e.to_string())?)
+            } else {
+                None
+            };
+            let opts = UpOptions {
+                config: config.to_path_buf(),
+                mode: Some(Mode::Realtime),
+                duration: Some(realtime_s),
+                instance: None,
+                log: log.clone(),
+                foxglove: link,
+                ready_timeout: Duration::from_secs(20),
+            };
+            let client = link.map(crate::stalled_client::StalledClient::start);
+            let run = up(&opts, &c);
+            let subscribed = client.map(|c| c.finish()).transpose()?;
+            let run = run.map_err(|e| match e {
+                UpError::Input(m) | UpError::Failed(m, _) => m,
+            })?;
+            let ipc = run.ipc.as_ref().ok_or("no ipc block")?;
+            let e2e = &ipc.e2e_latency_us;
+            let mut v = json!({
+                "deadline_misses": ipc.deadline_misses,
+                "ticks_skipped": ipc.ticks_skipped,
+                "samples_dropped": ipc.samples_dropped,
+                "e2e_latency_us": {"p50": e2e.p50, "p99": e2e.p99, "p999": e2e.p999, "max": e2e.max},
+            });
+            if let Some(l) = &log {
+                let bytes = std::fs::metadata(l).map(|m| m.len()).unwrap_or(0);
+                v["log_mb_per_s"] = json!(bytes as f64 / 1e6 / realtime_s);
+            }
+            if let (Some(n), Some(g)) = (subscribed, &run.ground_link) {
+                let offered: u64 = g["offered"].as_object().map_or(0, |m| m.values().filter_map(|x| x.as_u64()).sum());
+                v["client_channels"] = json!(n);
+                v["offered"] = json!(offered);
+                v["slow_client_reports"] = g["slow_client_reports"].clone();
+                v["bridge_max_rss_mib"] = json!(g["max_rss_kib"].as_f64().unwrap_or(f64::NAN) / 1024.0);
+            }
+            out.insert(variant.into(), v);
+        }
+        Ok(serde_json::Value::Object(out))
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
 }
 
 pub fn human(v: &serde_json::Value) -> String {
@@ -275,6 +339,26 @@ pub fn human(v: &serde_json::Value) -> String {
     s += &format!(
         "futex / unix_datagram: lockstep speed {:.2}×; state → actuator p50 {:.2}, p99 {:.2}; raw hop p50 {:.2}, p99 {:.2}\n",
         f(&r["lockstep_speed"]), f(&r["e2e_p50"]), f(&r["e2e_p99"]), f(&r["raw_hop_p50"]), f(&r["raw_hop_p99"])
+    );
+    let l = &v["load"];
+    s += &format!("what observing costs the loops: realtime, {} s each, futex, one after another\n", v["realtime_s"]);
+    s += "                                         misses  skipped  dropped   state → actuator p50 / p99 / p99.9 / max [µs]\n";
+    for (key, name) in [("plain", "no logger, no link"), ("log", "--log"), ("stalled_client", "--foxglove, a client reading nothing")] {
+        let x = &l[key];
+        let e = &x["e2e_latency_us"];
+        s += &format!(
+            "  {name:<38}{:>7}  {:>7}  {:>7}   {:>6.1} / {:>6.1} / {:>6.1} / {:>7.1}\n",
+            x["deadline_misses"], x["ticks_skipped"], x["samples_dropped"], f(&e["p50"]), f(&e["p99"]), f(&e["p999"]), f(&e["max"])
+        );
+    }
+    let p = |k: &str, q: &str| f(&l[k]["e2e_latency_us"][q]) / f(&l["plain"]["e2e_latency_us"][q]);
+    s += &format!(
+        "  against none: --log p50 {:.2}, p99 {:.2}; stalled client p50 {:.2}, p99 {:.2}\n",
+        p("log", "p50"), p("log", "p99"), p("stalled_client", "p50"), p("stalled_client", "p99")
+    );
+    s += &format!(
+        "  the log grew {:.2} MB/s; the link offered the client {} messages, on {} channels; the SDK reported it slow {} time(s); the link peaked at {:.1} MiB\n",
+        f(&l["log"]["log_mb_per_s"]), l["stalled_client"]["offered"], l["stalled_client"]["client_channels"], l["stalled_client"]["slow_client_reports"], f(&l["stalled_client"]["bridge_max_rss_mib"])
     );
     s
 }

@@ -1,0 +1,85 @@
+//! A Foxglove WebSocket client that subscribes to every channel and then reads
+//! nothing: the worst a ground station can do to the link. `kestrel bench` flies
+//! realtime with one connected, beside a flight without.
+
+use std::net::{SocketAddr, TcpStream};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tungstenite::client::IntoClientRequest;
+use tungstenite::Message;
+
+pub struct StalledClient {
+    stop: Arc<AtomicBool>,
+    handle: std::thread::JoinHandle<Result<usize, String>>,
+}
+
+impl StalledClient {
+    /// Connects (retrying until the link listens, up to 20 s) on a thread of its own.
+    pub fn start(addr: SocketAddr) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        Self { stop, handle: std::thread::spawn(move || run(addr, &s)) }
+    }
+
+    /// Disconnects; how many channels it had subscribed to.
+    pub fn finish(self) -> Result<usize, String> {
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle.join().map_err(|_| "the stalled client panicked".to_string())?
+    }
+}
+
+fn run(addr: SocketAddr, stop: &AtomicBool) -> Result<usize, String> {
+    let t = Instant::now();
+    let stream = loop {
+        match TcpStream::connect(addr) {
+            Ok(s) => break s,
+            Err(_) if t.elapsed() < Duration::from_secs(20) && !stop.load(Ordering::Relaxed) => {
+                std::thread::sleep(Duration::from_millis(20))
+            }
+            Err(e) => return Err(format!("the stalled client could not connect to {addr}: {e}")),
+        }
+    };
+    // A small receive buffer: the kernel holds little, so the server's queue fills.
+    let size: libc::c_int = 4096;
+    // SAFETY: setsockopt on a socket we own, with a c_int of the size we pass.
+    unsafe {
+        use std::os::fd::AsRawFd;
+        libc::setsockopt(
+            stream.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            &size as *const libc::c_int as *const libc::c_void,
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(500)));
+    let mut req = format!("ws://{addr}/").into_client_request().map_err(|e| e.to_string())?;
+    req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().expect("a header value"));
+    let (mut ws, _) = tungstenite::client::client(req, stream).map_err(|e| format!("handshake: {e}"))?;
+    // The advertised channels (they may come in several messages).
+    let mut ids = Vec::new();
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(5) {
+        match ws.read() {
+            Ok(Message::Text(text)) => {
+                let v: serde_json::Value = serde_json::from_str(text.as_str()).unwrap_or_default();
+                if v["op"] == "advertise" {
+                    ids.extend(v["channels"].as_array().into_iter().flatten().filter_map(|c| c["id"].as_u64()));
+                }
+            }
+            Ok(_) => {}
+            Err(_) if !ids.is_empty() => break,
+            Err(_) => {}
+        }
+    }
+    let subs: Vec<serde_json::Value> =
+        ids.iter().enumerate().map(|(i, id)| serde_json::json!({"id": i + 1, "channelId": id})).collect();
+    ws.send(Message::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into()))
+        .map_err(|e| format!("subscribe: {e}"))?;
+    // And now read nothing.
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Ok(ids.len())
+}
