@@ -131,7 +131,11 @@ fn an_independent_client_receives_the_logged_channels_live_and_their_values_equa
     let log = dir.0.join("case1.mcap");
     let json = dir.0.join("run.json");
     let inst = format!("lv{}", std::process::id());
-    let f = Flight::start(&inst, &root().join("config/case1.toml"), &["--log", log.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    // plant/truth capped at 50 Hz for the client, as for a remote one.
+    let cfg = dir.0.join("case1_rate.toml");
+    let text = std::fs::read_to_string(root().join("config/case1.toml")).unwrap() + "\n[ground]\nrate_hz = { \"plant/truth\" = 50.0 }\n";
+    std::fs::write(&cfg, text).unwrap();
+    let f = Flight::start(&inst, &cfg, &["--log", log.to_str().unwrap(), "--json", json.to_str().unwrap()]);
     let client = py.args(["check", &f.url]).arg(&log).output().unwrap();
     let (code, _, err) = f.finish(Duration::from_secs(120));
     assert_eq!(code, Some(0), "{err}");
@@ -153,6 +157,10 @@ fn an_independent_client_receives_the_logged_channels_live_and_their_values_equa
         assert_eq!(v["matched"][t].as_u64(), Some(received), "{t}: {}", v["mismatched"]);
     }
     assert_eq!(v["mismatched"].as_array().map(Vec::len), Some(0));
+    // The rate limit: plant/truth at most every 10th tick (50 Hz of 500), the others
+    // unlimited.
+    assert!(v["min_seq_step"]["plant/truth"].as_u64().unwrap() >= 10, "{}", v["min_seq_step"]);
+    assert_eq!(v["min_seq_step"]["ctrl/actuator"].as_u64(), Some(1), "{}", v["min_seq_step"]);
     // The run reports the link; the flight is the one `kestrel sim` flies.
     let run = run_json(&json);
     assert_eq!(run["ground_link"]["clients_connected"], 1, "{}", run["ground_link"]);
@@ -170,13 +178,23 @@ fn a_client_that_never_reads_is_decimated_the_flight_completes_and_the_drops_are
     let json = dir.0.join("run.json");
     let inst = format!("ls{}", std::process::id());
     let f = Flight::start(&inst, &root().join("config/case1.toml"), &["--json", json.to_str().unwrap()]);
-    // Reads nothing for 60 s: the whole lockstep flight (a few seconds) passes first.
-    let mut client = py.args(["stall", &f.url, "60"]).stdout(Stdio::null()).spawn().unwrap();
+    // Reads nothing until the whole lockstep flight is over.
+    let mut client = py.args(["stall", &f.url]).stdin(Stdio::piped()).stdout(Stdio::piped()).spawn().unwrap();
     let (code, stdout, err) = f.finish(Duration::from_secs(120));
     assert_eq!(code, Some(0), "a stalled client does not stop the flight: {err}");
-    // The client, still asleep, is ended by its pid.
-    let _ = client.kill();
-    let _ = client.wait();
+    // Now it reads what is left for it, until the closed connection ends.
+    {
+        use std::io::Write;
+        let _ = client.stdin.take().unwrap().write_all(b"go\n");
+    }
+    let t = Instant::now();
+    while client.try_wait().unwrap().is_none() && t.elapsed() < Duration::from_secs(40) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    if client.try_wait().unwrap().is_none() {
+        let _ = client.kill();
+    }
+    let late = json_line(&client.wait_with_output().unwrap());
     let run = run_json(&json);
     let g = &run["ground_link"];
     println!("{g}\n{err}");
@@ -184,6 +202,9 @@ fn a_client_that_never_reads_is_decimated_the_flight_completes_and_the_drops_are
     // The whole flight's samples were offered; the client's queue held at most its
     // backlog, so the rest was dropped, and the SDK said so.
     assert!(offered > 100_000, "offered {offered}");
+    let received = late["received"].as_u64().unwrap();
+    println!("the stalled client was offered {offered} messages and received {received}: {} dropped", offered - received.min(offered));
+    assert!(received < offered / 10, "a client that read nothing got {received} of {offered}");
     assert!(g["slow_client_reports"].as_u64().unwrap() >= 1, "{g}");
     assert!(err.contains("fell behind"), "{err}");
     // Memory stays bounded: the queue, not the flight, sets it (700 000 samples of

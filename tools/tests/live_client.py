@@ -6,8 +6,9 @@ decoding with mcap-ros2-support's CDR decoder: none of Kestrel's code.
 
   live_client.py check URL LOG    subscribe to every ros2msg channel, collect until the
                                   server closes, then compare with the run's MCAP log
-  live_client.py stall URL SECS   subscribe to everything, read nothing for SECS, then
-                                  count what is still delivered until the server closes
+  live_client.py stall URL        subscribe to everything, read nothing until a line
+                                  arrives on stdin, then count what is still delivered
+                                  until the server closes
   live_client.py garbage URL      send malformed JSON, then see whether the server still
                                   answers a second, well-behaved client
 
@@ -120,18 +121,20 @@ async def check(url, log):
         "schemas": {t: list(s) for t, s in schemas.items()},
         "received": {t: len(v) for t, v in live.items()},
         "seq_range": {t: [min(v), max(v)] if v else None for t, v in live.items()},
+        "min_seq_step": {t: min(b - a for a, b in zip(sorted(v), sorted(v)[1:])) if len(v) > 1 else None for t, v in live.items()},
         "matched": matched,
         "mismatched": mismatched,
     }))
 
 
-async def stall(url, secs):
+async def stall(url):
     # max_queue=1: the library stops reading the socket once one message waits, so
     # the server's writes back up into its own per-client queue.
     async with websockets.connect(url, subprotocols=SUBPROTOCOLS, max_size=None, max_queue=1) as ws:
         _info, channels = await handshake(ws)
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i + 1, "channelId": cid} for i, cid in enumerate(channels)]}))
-        await asyncio.sleep(secs)
+        # Asleep until told (the flight has ended), reading nothing meanwhile.
+        await asyncio.get_running_loop().run_in_executor(None, sys.stdin.readline)
         received, closed = 0, "no"
         try:
             while True:
@@ -173,7 +176,7 @@ if __name__ == "__main__":
     if cmd == "check":
         asyncio.run(check(url, sys.argv[3]))
     elif cmd == "stall":
-        asyncio.run(stall(url, float(sys.argv[3])))
+        asyncio.run(stall(url))
     elif cmd == "garbage":
         asyncio.run(garbage(url))
     else:
