@@ -37,9 +37,15 @@ impl std::fmt::Display for LogError {
 
 impl McapRecorder {
     pub fn create(path: &Path) -> Result<Self, LogError> {
+        Self::create_with(path, 0)
+    }
+
+    /// With the chunks' zstd level (0: zstd's default).
+    pub fn create_with(path: &Path, zstd_level: u32) -> Result<Self, LogError> {
         let file = File::create(path).map_err(|e| LogError(format!("{}: {e}", path.display())))?;
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(zstd_level)
             .profile("ros2")
             .library(concat!("kestrel ", env!("CARGO_PKG_VERSION")))
             // Chunks are closed by `flush` every second and at 1 MiB, whichever first.

@@ -697,3 +697,23 @@ fn topics_and_echo_see_a_live_topology() {
     let _ = std::fs::remove_dir_all(tmp("intro"));
     assert_clean(&inst);
 }
+
+#[test]
+fn log_decimation_thins_the_file_but_not_the_accounting_or_the_run() {
+    let _one = serial();
+    let inst = instance("dec");
+    let log = tmp("dec").join("thin.mcap");
+    let bounds = "pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]";
+    let cfg = config_with("dec", "case1", &[(bounds, &format!("{bounds}\n\n[log]\nzstd_level = 1\ndecimate = {{ \"diag/timing/rig\" = 10, \"imu/sample\" = 4 }}"))]);
+    let (out, v) = up(&cfg, &inst, &["--duration", "40", "--log", log.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0));
+    let c = kestrel_flightlog::LogContents::load(&log).unwrap();
+    assert_eq!(c.counts.get("diag/timing/rig").copied(), Some(2_000), "one in ten of 20 000");
+    assert_eq!(c.counts.get("imu/sample").copied(), Some(5_000));
+    assert_eq!(c.counts.get("plant/truth").copied(), Some(20_000), "the others whole");
+    // The logger read every sample: its accounting and the run's figures are whole.
+    assert_eq!(c.metadata["kestrel.sequence"]["diag/timing/rig"], "received=20000 lost=0 gaps=0 out_of_order=0");
+    let r = kestrel_tools::report::summarize(&c);
+    assert_eq!(v["state_hash"].as_str().unwrap(), r.state_hash);
+    let _ = std::fs::remove_dir_all(tmp("dec"));
+}

@@ -14,6 +14,7 @@ mod gains;
 mod imu;
 mod ground;
 mod ipc;
+mod log;
 mod locate;
 mod motors;
 mod perturb;
@@ -33,6 +34,7 @@ pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
 pub use ground::GroundConfig;
 pub use ipc::{EventsBackend, IpcConfig};
+pub use log::LogConfig;
 pub use motors::{ArmingMode, MotorOutput, MotorsConfig};
 pub use perturb::{Dist, Leaf, Param, ParamSpec, PerturbFile, Perturbation};
 pub use plant::{Axis, Bump, PlantConfig, PlantMode, Profile, RealisticConfig, Sinusoid};
@@ -130,6 +132,9 @@ pub struct Config {
     /// The ground link's per-topic rates and client backlog (`kestrel bridge`).
     #[serde(default)]
     pub ground: GroundConfig,
+    /// The flight log's compression and per-topic decimation (`kestrel up --log`).
+    #[serde(default)]
+    pub log: LogConfig,
 }
 
 impl Config {
@@ -266,6 +271,7 @@ impl Config {
         self.failsafe.validate(v, self.vehicle.gravity_m_s2);
         self.motors.validate(v, self.run.mode == Mode::Lockstep);
         self.ground.validate(v);
+        self.log.validate(v);
         for (i, f) in self.fault.iter().enumerate() {
             f.validate(v, i, self.run.duration_s);
         }

@@ -253,3 +253,18 @@ fn ground_rates_default_to_every_sample_and_name_a_bad_topic_or_rate() {
     let src = format!("{MIN}[ground]\nrate_hz = {{ \"plant/truth\" = -1.0 }}\n");
     assert!(err(&src).message.contains("must be ≥ 0"));
 }
+
+#[test]
+fn log_decimation_names_a_topic_that_is_not_logged_and_the_level_is_bounded() {
+    let c = Config::parse(MIN, Path::new("t.toml")).unwrap();
+    assert_eq!((c.log.zstd_level, c.log.keep_one_in("plant/truth")), (0, 1));
+    let src = format!("{MIN}[log]\nzstd_level = 9\ndecimate = {{ \"diag/timing/rig\" = 10 }}\n");
+    let c = Config::parse(&src, Path::new("t.toml")).unwrap();
+    assert_eq!((c.log.zstd_level, c.log.keep_one_in("diag/timing/rig")), (9, 10));
+    let src = format!("{MIN}[log]\ndecimate = {{ \"diag/status/plant\" = 10 }}\n");
+    let e = err(&src);
+    assert_eq!(e.field.as_deref(), Some("log.decimate.diag/status/plant"), "{e}");
+    assert!(e.message.contains("not a logged topic"), "{e}");
+    let e = err(&format!("{MIN}[log]\nzstd_level = 25\n"));
+    assert_eq!(e.field.as_deref(), Some("log.zstd_level"));
+}

@@ -30,6 +30,8 @@ struct Channel<T: Sample> {
     topic: Topic<T>,
     sub: Sub<T>,
     mcap: Option<u16>,
+    /// `[log] decimate`: the file keeps the ticks that are multiples of this.
+    keep_one_in: u64,
     seq: SeqTracker,
 }
 
@@ -47,8 +49,11 @@ impl<T: Sample> Drain for Channel<T> {
         let mut n = 0;
         while n < max as u64 {
             let Some(s) = self.sub.try_recv()? else { break };
-            self.seq.observe(s.header().seq);
-            rec.record(&self.topic, self.mcap, &s, mono_now_ns());
+            let seq = s.header().seq;
+            self.seq.observe(seq);
+            // A decimated tick is read, counted and joined, not written.
+            let mcap = if seq % self.keep_one_in == 0 { self.mcap } else { None };
+            rec.record(&self.topic, mcap, &s, mono_now_ns());
             n += 1;
         }
         Ok(n)
@@ -67,6 +72,7 @@ impl<T: Sample> Drain for Channel<T> {
 /// Opens a channel for every logged topic of the table.
 struct OpenChannels<'a> {
     bus: &'a Bus,
+    log: &'a kestrel_common::config::LogConfig,
     rec: &'a mut Recorder,
     channels: Vec<Box<dyn Drain>>,
     error: Option<IpcError>,
@@ -80,7 +86,8 @@ impl TopicVisitor for OpenChannels<'_> {
         match self.bus.subscriber(topic, Depth::Recorder) {
             Ok(sub) => {
                 let mcap = self.rec.channel(topic);
-                self.channels.push(Box::new(Channel { topic, sub, mcap, seq: SeqTracker::default() }));
+                let keep_one_in = self.log.keep_one_in(topic.name);
+                self.channels.push(Box::new(Channel { topic, sub, mcap, keep_one_in, seq: SeqTracker::default() }));
             }
             Err(e) => self.error = Some(e),
         }
@@ -90,7 +97,7 @@ impl TopicVisitor for OpenChannels<'_> {
 pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
     let log = match rt.args.log.clone() {
         Some(path) => {
-            let mut l = McapRecorder::create(&path).map_err(|e| Interrupt::Service(Box::new(e)))?;
+            let mut l = McapRecorder::create_with(&path, rt.cfg.log.zstd_level).map_err(|e| Interrupt::Service(Box::new(e)))?;
             l.metadata("kestrel.run", run_metadata(rt)).map_err(|e| Interrupt::Service(Box::new(e)))?;
             // Which part of the run this file holds: a logger restarted mid-flight
             // continues into segment 1, 2, … (`kestrel report` reads them together).
@@ -101,7 +108,8 @@ pub fn run(rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         None => None,
     };
     let mut rec = Recorder::new(&rt.cfg, log);
-    let mut open = OpenChannels { bus: &rt.bus, rec: &mut rec, channels: Vec::new(), error: None };
+    let log_cfg = rt.cfg.log.clone();
+    let mut open = OpenChannels { bus: &rt.bus, log: &log_cfg, rec: &mut rec, channels: Vec::new(), error: None };
     topology::for_each_topic(&mut open);
     let OpenChannels { mut channels, error, .. } = open;
     if let Some(e) = error {
