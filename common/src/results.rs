@@ -37,6 +37,9 @@ pub struct ServiceResult {
     /// The process's context switches over its life (getrusage): what each cycle
     /// costs the scheduler.
     pub context_switches: ContextSwitches,
+    /// The process's CPU time over its life, user + system (getrusage), s.
+    #[serde(default)]
+    pub cpu_time_s: f64,
 }
 
 /// Voluntary (it waited) and involuntary (it was preempted) context switches.
@@ -216,6 +219,7 @@ mod tests {
             logger: None,
             serial: None,
             context_switches: ContextSwitches { voluntary: 3, involuntary: 1 },
+            cpu_time_s: 0.25,
         };
         let text = serde_json::to_string(&r).unwrap();
         assert_eq!(serde_json::from_str::<ServiceResult>(&text).unwrap(), r);

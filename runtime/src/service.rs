@@ -420,6 +420,7 @@ impl ServiceRuntime {
             logger: self.logger_result.take(),
             serial: self.serial_result.take(),
             context_switches: context_switches(),
+            cpu_time_s: cpu_time_s(),
         }
     }
 
@@ -507,6 +508,17 @@ pub mod testing {
         let out = Command::new(binary).arg("--bogus").output().expect("runs");
         assert_eq!(out.status.code(), Some(2), "unknown argument");
     }
+}
+
+/// This process's CPU time so far, user + system (getrusage RUSAGE_SELF), s.
+fn cpu_time_s() -> f64 {
+    // SAFETY: getrusage fills the struct we pass; zeroed is a valid rusage.
+    let mut u: libc::rusage = unsafe { core::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return 0.0;
+    }
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    s(u.ru_utime) + s(u.ru_stime)
 }
 
 /// This process's context switches so far (getrusage RUSAGE_SELF).

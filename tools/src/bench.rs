@@ -363,6 +363,118 @@ pub fn human(v: &serde_json::Value) -> String {
     s
 }
 
+/// `kestrel bench --scale`: lockstep throughput (ticks/s, summed) of 1, 2 and 4
+/// instances flying side by side, each a `kestrel up` of its own; then one instance
+/// with `--log`: the logger's CPU, the MB/s it wrote and the zstd ratio, against one
+/// topology's data rate, and how many topologies flying in real time one logger
+/// keeps up with (its CPU seconds per flight second, on one core).
+pub fn scale(config: &Path, lockstep_s: f64) -> Result<serde_json::Value, String> {
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find the kestrel binary: {e}"))?;
+    let dir = rt::private_dir("kestrel-bench-scale").map_err(|e| format!("scratch directory: {e}"))?;
+    let result = (|| {
+        // The scenario with its error window inside the flight, as the other benches
+        // fly it, written out for the `kestrel up`s.
+        let mut c = Config::load(config).map_err(|e| e.to_string())?;
+        c.run.duration_s = lockstep_s;
+        c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
+        let config = dir.join("scenario.toml");
+        std::fs::write(&config, toml::to_string(&c).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+        let config = config.as_path();
+        let spawn = |tag: &str, log: Option<&Path>| -> Result<(std::process::Child, std::path::PathBuf), String> {
+            let json = dir.join(format!("{tag}.json"));
+            let mut cmd = Command::new(&exe);
+            cmd.arg("up")
+                .arg(config)
+                .args(["--mode", "lockstep", "--duration", &lockstep_s.to_string(), "--instance"])
+                .arg(format!("bs{}-{tag}", std::process::id()))
+                .arg("--json")
+                .arg(&json)
+                .stdout(Stdio::null())
+                .stderr(Stdio::null());
+            if let Some(l) = log {
+                cmd.arg("--log").arg(l);
+            }
+            let child = cmd.spawn().map_err(|e| format!("cannot start kestrel up: {e}"))?;
+            Ok((child, json))
+        };
+        let read = |json: &Path| -> Result<serde_json::Value, String> {
+            let text = std::fs::read_to_string(json).map_err(|e| format!("{}: {e}", json.display()))?;
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))
+        };
+        let mut rows = Vec::new();
+        for n in [1usize, 2, 4] {
+            let mut runs = Vec::new();
+            for i in 0..n {
+                runs.push(spawn(&format!("{n}-{i}"), None)?);
+            }
+            let mut per_instance = Vec::new();
+            for (mut child, json) in runs {
+                let status = child.wait().map_err(|e| e.to_string())?;
+                let v = read(&json)?;
+                if !status.success() && v.is_null() {
+                    return Err(format!("an instance of {n} failed ({status})"));
+                }
+                let wall = v["ipc"]["wall_s"].as_f64().unwrap_or(f64::NAN);
+                per_instance.push(v["steps"].as_f64().unwrap_or(f64::NAN) / wall);
+            }
+            let total: f64 = per_instance.iter().sum();
+            rows.push(json!({"instances": n, "ticks_per_s": total, "per_instance_ticks_per_s": per_instance}));
+        }
+        // The logger on one topology.
+        let log = dir.join("scale.mcap");
+        let (mut child, json) = spawn("log", Some(&log))?;
+        child.wait().map_err(|e| e.to_string())?;
+        let v = read(&json)?;
+        let file_bytes = std::fs::metadata(&log).map_err(|e| format!("{}: {e}", log.display()))?.len() as f64;
+        let bytes = std::fs::read(&log).map_err(|e| e.to_string())?;
+        let mut raw = 0u64;
+        kestrel_flightlog::read_log(&bytes, |m| raw += m.data.len() as u64).map_err(|e| e.to_string())?;
+        let wall = v["ipc"]["wall_s"].as_f64().unwrap_or(f64::NAN);
+        let cpu = v["services"]["logger"]["cpu_time_s"].as_f64().unwrap_or(f64::NAN);
+        let cpu_per_flight_s = cpu / lockstep_s;
+        Ok(json!({
+            "lockstep_s": lockstep_s,
+            "instances": rows,
+            "logger": {
+                "cpu_time_s": cpu,
+                "cpu_pct_of_one_core": 100.0 * cpu / wall,
+                "wall_s": wall,
+                "written_mb_per_wall_s": file_bytes / 1e6 / wall,
+                "data_mb_per_flight_s": raw as f64 / 1e6 / lockstep_s,
+                "file_mb_per_flight_s": file_bytes / 1e6 / lockstep_s,
+                "zstd_ratio": raw as f64 / file_bytes,
+                "cpu_s_per_flight_s": cpu_per_flight_s,
+                "realtime_topologies_one_logger_keeps_up_with": (1.0 / cpu_per_flight_s).floor(),
+            },
+        }))
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+pub fn human_scale(v: &serde_json::Value) -> String {
+    let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
+    let mut s = format!("lockstep, {} s simulated each, instances side by side
+  instances   ticks/s (summed)   per instance
+", v["lockstep_s"]);
+    let one = f(&v["instances"][0]["ticks_per_s"]);
+    for r in v["instances"].as_array().into_iter().flatten() {
+        let per: Vec<String> = r["per_instance_ticks_per_s"].as_array().into_iter().flatten().map(|x| format!("{:.0}", f(x))).collect();
+        s += &format!("  {:>9}   {:>10.0} ({:.2}×)   {}
+", r["instances"], f(&r["ticks_per_s"]), f(&r["ticks_per_s"]) / one, per.join(", "));
+    }
+    let l = &v["logger"];
+    s += &format!(
+        "the logger on one topology (lockstep, --log)
+  data {:.3} MB per flight second, file {:.3} MB (zstd ratio {:.1}); it wrote {:.1} MB/s at {:.0}% of one core
+  {:.3} CPU s per flight second: one logger keeps up with {} topologies flying in real time
+",
+        f(&l["data_mb_per_flight_s"]), f(&l["file_mb_per_flight_s"]), f(&l["zstd_ratio"]), f(&l["written_mb_per_wall_s"]),
+        f(&l["cpu_pct_of_one_core"]), f(&l["cpu_s_per_flight_s"]), f(&l["realtime_topologies_one_logger_keeps_up_with"])
+    );
+    s
+}
+
 /// One lockstep `kestrel up` of the binary `kestrel`: its realtime factor and state hash.
 fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Result<(f64, String), String> {
     let dir = rt::private_dir("kestrel-bench").map_err(|e| format!("scratch directory: {e}"))?;

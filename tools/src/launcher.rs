@@ -278,6 +278,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             m["steady_state"] = json!(r.steady_state);
             m["deadline_misses"] = json!(r.deadline_misses);
             let per = |n: u64| if r.cycles > 0 { n as f64 / r.cycles as f64 } else { 0.0 };
+            m["cpu_time_s"] = json!(r.cpu_time_s);
             m["context_switches_per_cycle"] = json!({
                 "voluntary": per(r.context_switches.voluntary),
                 "involuntary": per(r.context_switches.involuntary),

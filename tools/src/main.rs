@@ -173,6 +173,11 @@ enum Cmd {
         /// With --against: runs of each build (≥ 1).
         #[arg(long, default_value_t = 5)]
         runs: u32,
+        /// Instead: cost as the work grows: lockstep ticks/s of 1, 2 and 4 instances
+        /// side by side, and the logger's CPU, MB/s and zstd ratio against one
+        /// topology's data rate.
+        #[arg(long, conflicts_with = "against")]
+        scale: bool,
     },
     /// The run metrics and state_hash from a log alone (the log embeds its scenario).
     Report {
@@ -397,7 +402,7 @@ fn main() -> ExitCode {
         Cmd::Bridge { addr, instance, config, allow_remote, json, with_parent } => {
             bridge(&addr, instance, config, allow_remote, json, with_parent)
         }
-        Cmd::Bench { config, lockstep_s, realtime_s, json, against, runs } => {
+        Cmd::Bench { config, lockstep_s, realtime_s, json, against, runs, scale } => {
             let cfg = match load(&config, None) {
                 Ok(c) => c,
                 Err(code) => return code,
@@ -408,11 +413,18 @@ fn main() -> ExitCode {
             }
             let result = match &against {
                 Some(dir) => kestrel_tools::bench::against(&config, dir, runs, lockstep_s),
+                None if scale => kestrel_tools::bench::scale(&config, lockstep_s),
                 None => kestrel_tools::bench::bench(&config, &cfg, lockstep_s, realtime_s),
             };
             match result {
                 Ok(v) => {
-                    print!("{}", if against.is_some() { kestrel_tools::bench::human_against(&v) } else { kestrel_tools::bench::human(&v) });
+                    print!("{}", if against.is_some() {
+                        kestrel_tools::bench::human_against(&v)
+                    } else if scale {
+                        kestrel_tools::bench::human_scale(&v)
+                    } else {
+                        kestrel_tools::bench::human(&v)
+                    });
                     if let Some(j) = json {
                         if let Err(e) = std::fs::write(&j, serde_json::to_string_pretty(&v).unwrap_or_default()) {
                             eprintln!("error: cannot write {}: {e}", j.display());
