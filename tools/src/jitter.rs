@@ -605,6 +605,234 @@ impl SideBySide {
     }
 }
 
+/// One wake-up of the in-flight probe: its absolute deadline and how late it woke.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProbeWake {
+    pub deadline_ns: u64,
+    pub late_ns: u64,
+}
+
+/// The bare loop of [`probe`], run *during* a flight for `duration_ns`: its deadlines
+/// are `phase_ns + (k + ½)·period`, half a tick out of phase with the plant's, so the
+/// two never contend for the CPU at the same instant (the chain runs in the first
+/// few hundred µs of a tick); at a priority below every real-time service, so it
+/// never delays the flight. Returns each wake-up (allocated up front: no allocation
+/// in the loop).
+pub fn probe_beside(cpu: Option<usize>, fifo_priority: Option<i32>, period_ns: u64, phase_ns: u64, duration_ns: u64) -> (ProbeReport, Vec<ProbeWake>) {
+    let (period, cycles) = probe_bounds(period_ns, duration_ns / period_ns.max(1));
+    let base = ProbeReport { period_ns: period, requested_cpu: cpu, requested_priority: fifo_priority, ..Default::default() };
+    let worker = base.clone();
+    let spawned = std::thread::Builder::new().name("kestrel-probe".into()).spawn(move || {
+        let mut r = worker;
+        let mut wakes = Vec::with_capacity(cycles as usize);
+        let sched = rt::apply(&SchedRequest { cpu, fifo_priority, mlockall: false, prefault_stack_bytes: 64 * 1024 });
+        r.policy = sched.policy_name().to_string();
+        r.priority = sched.priority;
+        r.cpu = sched.cpu;
+        r.problems = sched.problems;
+        let mut h = new_hist();
+        // The first deadline half a tick after a tick of the plant, in the future.
+        let now = mono_now_ns();
+        let half = period / 2;
+        let k = now.saturating_sub(phase_ns) / period + 1;
+        let mut deadline = phase_ns + k * period + half;
+        for _ in 0..cycles {
+            rt::sleep_until_ns(deadline);
+            let woke = mono_now_ns();
+            let late = woke.saturating_sub(deadline);
+            h.saturating_record(late);
+            wakes.push(ProbeWake { deadline_ns: deadline, late_ns: late });
+            r.cycles += 1;
+            deadline += period;
+            if woke >= deadline {
+                let missed = (woke - deadline) / period + 1;
+                r.overruns += missed;
+                deadline += missed * period;
+            }
+        }
+        r.wake_latency_us = Percentiles::of(&h);
+        (r, wakes)
+    });
+    match spawned.map(|h| h.join()) {
+        Ok(Ok(r)) => r,
+        Ok(Err(_)) => (ProbeReport { problems: vec!["the probe thread panicked".into()], ..base }, Vec::new()),
+        Err(e) => (ProbeReport { problems: vec![format!("spawning the probe thread failed: {e}")], ..base }, Vec::new()),
+    }
+}
+
+/// One window of the same-window comparison.
+#[derive(Debug, Clone, Serialize)]
+pub struct WindowRow {
+    /// Start, s from the first window's.
+    pub start_s: f64,
+    /// The plant's timer wake-ups (wake − its absolute deadline).
+    pub plant_wake_us: Percentiles,
+    /// The bare loop's, in the same window.
+    pub probe_wake_us: Percentiles,
+    /// cyclictest's run in this window, when it ran.
+    pub cyclictest: Option<CyclictestStats>,
+    /// The plant's ticks whose actuator missed the deadline.
+    pub deadline_misses: u64,
+    /// The bare loop's wake-ups later than a whole tick: what the machine took away.
+    pub probe_over_tick: u64,
+}
+
+/// The plant's timing samples and the probe's wake-ups, cut into windows of
+/// `window_ns` from `start_ns` (a sample belongs to the window of its deadline).
+pub fn same_window_rows(
+    plant: &[TimingSample],
+    probe: &[ProbeWake],
+    cyclictest: &[(u64, CyclictestStats)],
+    start_ns: u64,
+    window_ns: u64,
+    tick_ns: u64,
+) -> Vec<WindowRow> {
+    let end = probe.iter().map(|w| w.deadline_ns).chain(plant.iter().map(|t| t.intended_ns)).max().unwrap_or(start_ns);
+    let n = (end.saturating_sub(start_ns) / window_ns.max(1) + 1) as usize;
+    let index = |t: u64| (t >= start_ns).then(|| ((t - start_ns) / window_ns) as usize).filter(|i| *i < n);
+    let mut ph: Vec<Histogram<u64>> = (0..n).map(|_| new_hist()).collect();
+    let mut bh: Vec<Histogram<u64>> = (0..n).map(|_| new_hist()).collect();
+    let mut misses = vec![0u64; n];
+    let mut over = vec![0u64; n];
+    for t in plant {
+        if let Some(i) = index(t.intended_ns) {
+            ph[i].saturating_record(t.wake_ns.saturating_sub(t.intended_ns));
+            misses[i] += u64::from(t.status & timing_status::DEADLINE_MISS != 0);
+        }
+    }
+    for w in probe {
+        if let Some(i) = index(w.deadline_ns) {
+            bh[i].saturating_record(w.late_ns);
+            over[i] += u64::from(w.late_ns > tick_ns);
+        }
+    }
+    (0..n)
+        .filter(|i| !ph[*i].is_empty() && !bh[*i].is_empty())
+        .map(|i| WindowRow {
+            start_s: (i as u64 * window_ns) as f64 * 1e-9,
+            plant_wake_us: Percentiles::of(&ph[i]),
+            probe_wake_us: Percentiles::of(&bh[i]),
+            cyclictest: cyclictest.iter().find(|(t, _)| index(*t) == Some(i)).map(|(_, c)| *c),
+            deadline_misses: misses[i],
+            probe_over_tick: over[i],
+        })
+        .collect()
+}
+
+/// `kestrel jitter --probe` on a flying topology: its loops and a bare loop (and
+/// cyclictest, when installed), measured in the same windows.
+#[derive(Debug, Clone, Serialize)]
+pub struct SameWindow {
+    pub window_s: f64,
+    pub probe: ProbeReport,
+    pub rows: Vec<WindowRow>,
+    /// Over the whole listen: the plant's wake-up p99 over the bare loop's.
+    pub plant_p99_over_probe_p99: f64,
+    pub deadline_misses: u64,
+    pub probe_over_tick: u64,
+    pub cyclictest: Option<String>,
+}
+
+/// Listens to `instance` for `listen` while the bare loop runs beside it (and
+/// cyclictest, in consecutive runs of one window each), on the plant's CPU below
+/// every real-time service. The timing streams it heard, and the comparison.
+pub fn same_window(
+    instance: &str,
+    listen: Duration,
+    window: Duration,
+    cpu: Option<usize>,
+    fifo_priority: Option<i32>,
+) -> Result<(HashMap<String, Vec<TimingSample>>, SameWindow), crate::CliError> {
+    // The plant's phase and tick, from its first samples.
+    let first = crate::introspect::collect_timing(instance, Duration::from_millis(200))?;
+    let plant_topic = topology::timing(ServiceKind::Plant).name;
+    let tick = crate::introspect::tick_period_ns(&first).unwrap_or(2_000_000);
+    let phase = first.get(plant_topic).and_then(|v| v.last()).map(|t| t.intended_ns).unwrap_or_else(mono_now_ns);
+    let listen_ns = listen.as_nanos() as u64;
+    let window_ns = (window.as_nanos() as u64).max(tick);
+    let start = mono_now_ns();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let (timing, (probe, wakes), cyclic) = std::thread::scope(|s| {
+        let cyc = s.spawn(|| {
+            let mut runs = Vec::new();
+            let mut note = None;
+            while mono_now_ns() + window_ns <= start + listen_ns && !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let at = mono_now_ns();
+                match cyclictest(cpu, fifo_priority, tick / 1000, window_ns / tick) {
+                    None => {
+                        note = Some("not installed (rt-tests)".to_string());
+                        break;
+                    }
+                    Some(CyclictestReport { stats: Some(c), command, .. }) => {
+                        note = Some(command);
+                        runs.push((at, c));
+                    }
+                    Some(CyclictestReport { command, error, .. }) => {
+                        note = Some(format!("{command} failed: {}", error.unwrap_or_default()));
+                        break;
+                    }
+                }
+            }
+            (runs, note)
+        });
+        let probe = s.spawn(|| probe_beside(cpu, fifo_priority, tick, phase, listen_ns));
+        let timing = crate::introspect::collect_timing(instance, listen);
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        (timing, probe.join().unwrap_or_default(), cyc.join().unwrap_or_default())
+    });
+    let timing = timing?;
+    let plant: &[TimingSample] = timing.get(plant_topic).map_or(&[], |v| v.as_slice());
+    let rows = same_window_rows(plant, &wakes, &cyclic.0, start, window_ns, tick);
+    let mut ph = new_hist();
+    for t in plant {
+        ph.saturating_record(t.wake_ns.saturating_sub(t.intended_ns));
+    }
+    let plant_p99 = if ph.is_empty() { f64::NAN } else { ph.value_at_quantile(0.99) as f64 * 1e-3 };
+    let report = SameWindow {
+        window_s: window_ns as f64 * 1e-9,
+        plant_p99_over_probe_p99: plant_p99 / probe.wake_latency_us.p99,
+        deadline_misses: rows.iter().map(|r| r.deadline_misses).sum(),
+        probe_over_tick: rows.iter().map(|r| r.probe_over_tick).sum(),
+        cyclictest: cyclic.1,
+        probe,
+        rows,
+    };
+    Ok((timing, report))
+}
+
+impl SameWindow {
+    pub fn human(&self) -> String {
+        let p = &self.probe;
+        let mut out = format!(
+            "same windows of {:.1} s: the plant's timer wake-up beside a bare loop ({}, half a tick out of phase) [µs]\n",
+            self.window_s,
+            sched_label(&p.policy, p.priority, p.cpu)
+        );
+        out += "   window │ plant  p50    p99  p99.9     max │ bare  p50    p99  p99.9     max │ cyclictest avg    max │ misses  bare > tick\n";
+        for r in &self.rows {
+            let (a, b) = (&r.plant_wake_us, &r.probe_wake_us);
+            let c = r.cyclictest.map_or("                    ".to_string(), |c| format!("{:>14.0} {:>6.0}", c.avg_us, c.max_us));
+            let _ = writeln!(
+                out,
+                "  {:>5.1} s │ {:>10.1} {:>6.1} {:>6.1} {:>7.1} │ {:>9.1} {:>6.1} {:>6.1} {:>7.1} │ {c} │ {:>6} {:>12}",
+                r.start_s, a.p50, a.p99, a.p999, a.max, b.p50, b.p99, b.p999, b.max, r.deadline_misses, r.probe_over_tick
+            );
+        }
+        let _ = writeln!(
+            out,
+            "over the listen: plant p99 / bare-loop p99 = {:.2} (aim ≤ 1.5); deadline misses {} against {} bare-loop wake-ups later than a tick",
+            self.plant_p99_over_probe_p99, self.deadline_misses, self.probe_over_tick
+        );
+        if let Some(c) = &self.cyclictest {
+            let _ = writeln!(out, "cyclictest: {c}");
+        }
+        for pr in &p.problems {
+            let _ = writeln!(out, "  scheduling: {pr}");
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -729,6 +957,29 @@ mod tests {
         // 5 µs buckets gather 3 and 7 µs apart: rows 0 and 5.
         let h5 = text_histogram(&timing(vec![("plant", (0..4).map(|k| sample(k, T0, T0 + [3, 4, 7, 9][k as usize] * 1000, 0, 0, 0, 0)).collect())]), 5, 100);
         assert!(h5.contains("\n000000 000002\n000005 000002\n"), "{h5}");
+    }
+
+    #[test]
+    fn same_window_rows_put_each_sample_in_the_window_of_its_deadline() {
+        // Two 1 s windows: the plant late by 10 µs then 500 µs with a miss; the probe
+        // late by 5 µs, then once by more than a tick.
+        let w = 1_000_000_000;
+        let mut plant = Vec::new();
+        let mut probe = Vec::new();
+        for k in 0..1000u64 {
+            let t = T0 + k * DT;
+            let late = if t < T0 + w { 10_000 } else { 500_000 };
+            let status = if k == 700 { timing_status::DEADLINE_MISS } else { 0 };
+            plant.push(sample(k, t, t + late, 0, 0, 0, status));
+            probe.push(ProbeWake { deadline_ns: t + DT / 2, late_ns: if k == 900 { 3 * DT } else { 5_000 } });
+        }
+        let rows = same_window_rows(&plant, &probe, &[], T0, w, DT);
+        assert_eq!(rows.len(), 2);
+        assert!(close(rows[0].plant_wake_us.p99, 10.0) && close(rows[1].plant_wake_us.p50, 500.0), "{rows:?}");
+        assert!(close(rows[0].probe_wake_us.max, 5.0));
+        assert_eq!((rows[0].deadline_misses, rows[1].deadline_misses), (0, 1));
+        assert_eq!((rows[0].probe_over_tick, rows[1].probe_over_tick), (0, 1));
+        assert_eq!(rows[1].start_s, 1.0);
     }
 
     #[test]

@@ -771,6 +771,12 @@ fn jitter(
     json: Option<PathBuf>,
 ) -> ExitCode {
     use kestrel_tools::jitter;
+    // Live with --probe: the bare loop runs *during* the flight, in the same windows.
+    if probe && log.is_none() {
+        if let Ok(inst) = kestrel_tools::introspect::pick_instance(instance.clone()) {
+            return jitter_same_window(&inst, window, json);
+        }
+    }
     // The timing streams, the tick period and the plant's scheduling; None: nothing
     // to report on (only the probe runs).
     let mut realtime_log = false;
@@ -836,6 +842,38 @@ fn jitter(
         v["probe"] = serde_json::to_value(&side).unwrap_or_default();
     }
     write_value(json.as_deref(), &v)
+}
+
+/// `kestrel jitter --probe` on a flying instance: the plant's timer wake-ups and a
+/// bare timer loop on the plant's CPU (below every real-time service, half a tick
+/// out of phase), with cyclictest when installed, in the same 1 s windows.
+fn jitter_same_window(instance: &str, window: f64, json: Option<PathBuf>) -> ExitCode {
+    use kestrel_common::samples::ServiceKind;
+    let sched = kestrel_common::config::SchedConfig::default();
+    let cpu = match &sched.plant.cpu {
+        kestrel_common::config::CpuSel::Index(c) => Some(*c),
+        kestrel_common::config::CpuSel::Name(_) => Some(kestrel_runtime::service::auto_cpu_of(ServiceKind::Plant)),
+    };
+    let lowest = ServiceKind::REALTIME.iter().filter_map(|k| sched.of(*k).priority).min();
+    let below = lowest.map(|p| (p - 1).max(1));
+    let listen = std::time::Duration::from_secs_f64(window.clamp(1.0, 60.0));
+    match kestrel_tools::jitter::same_window(instance, listen, std::time::Duration::from_secs(1), cpu, below) {
+        Ok((timing, same)) => {
+            let dt = kestrel_tools::introspect::tick_period_ns(&timing).unwrap_or(2_000_000);
+            let report = kestrel_tools::jitter::analyze_timing(&timing, dt);
+            print!("{}", report.human());
+            print!("{}", same.human());
+            let v = serde_json::json!({
+                "jitter": serde_json::to_value(&report).unwrap_or_default(),
+                "same_window": serde_json::to_value(&same).unwrap_or_default(),
+            });
+            write_value(json.as_deref(), &v)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
+    }
 }
 
 fn verdict(cfg: &Config, summary: &RunSummary) -> ExitCode {

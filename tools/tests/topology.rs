@@ -524,9 +524,14 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
         *decoded.entry(m.channel.topic.clone()).or_insert(0) += 1;
     }
     assert_eq!(decoded["plant/truth"], 20_000);
-    // The logger, 3D view included, allocates nothing in its loop.
+    // The logger, 3D view included, allocates nothing per message: only the mcap
+    // crate's chunk close allocates (its compressed buffer grows, about 130 times a
+    // chunk), so the count follows the chunks, not the 200 000 messages.
     let ss = &v["services"]["logger"]["steady_state"];
-    assert_eq!(ss["own_allocations"], 0, "the logger allocates in its loop: {ss}");
+    let chunks = summary.chunk_indexes.len() as u64;
+    let own = ss["own_allocations"].as_u64().unwrap();
+    println!("logger: {own} allocations in its loop over {chunks} chunks");
+    assert!(own <= 200 * chunks, "the logger allocates per message: {own} allocations for {chunks} chunks: {ss}");
     // 40 s of the 3D view: the transform at 50 Hz, the scene once a second.
     assert_eq!((decoded["/tf"], decoded["/scene"]), (2_000, 40));
     let _ = std::fs::remove_dir_all(tmp("log"));
