@@ -706,8 +706,10 @@ pub fn same_window_rows(
             over[i] += u64::from(w.late_ns > tick_ns);
         }
     }
+    // A window the listen only began or ended in (under half its ticks) says little.
+    let half = window_ns / tick_ns.max(1) / 2;
     (0..n)
-        .filter(|i| !ph[*i].is_empty() && !bh[*i].is_empty())
+        .filter(|i| ph[*i].len() >= half && bh[*i].len() >= half)
         .map(|i| WindowRow {
             start_s: (i as u64 * window_ns) as f64 * 1e-9,
             plant_wake_us: Percentiles::of(&ph[i]),

@@ -306,3 +306,30 @@ fn kestrel_bridge_attaches_to_a_running_instance_finds_its_scenario_and_ends_wit
     assert!(r["read"]["plant/truth"].as_u64().unwrap() > 100, "{r}");
     assert_clean(&inst);
 }
+
+#[test]
+fn jitter_probe_on_a_flying_instance_measures_the_bare_loop_in_the_same_windows() {
+    let _one = serial();
+    let dir = Scratch::new("jit");
+    let inst = format!("lj{}", std::process::id());
+    let json = dir.0.join("jitter.json");
+    let f = Flight::start(&inst, &short_case1(&dir.0), &["--mode", "realtime", "--duration", "8"]);
+    support::wait_flying(&inst);
+    let out = kestrel().args(["jitter", "--probe", "--window", "4", "--instance", &inst, "--json"]).arg(&json).output().unwrap();
+    let (code, _, err) = f.finish(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{err}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("same windows of 1.0 s") && text.contains("plant p99 / bare-loop p99"), "{text}");
+    let v = run_json(&json);
+    let rows = v["same_window"]["rows"].as_array().unwrap();
+    assert!(rows.len() >= 3, "{text}");
+    for r in rows {
+        // Both loops woke about 500 times in each whole window.
+        assert!(r["plant_wake_us"]["count"].as_u64().unwrap() >= 250, "{r}");
+        assert!(r["probe_wake_us"]["count"].as_u64().unwrap() >= 250, "{r}");
+    }
+    // Below every real-time service (the default plant 80 … attitude 74).
+    assert!(v["same_window"]["probe"]["requested_priority"].as_i64().unwrap() < 74);
+    assert_clean(&inst);
+}
