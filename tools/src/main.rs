@@ -834,6 +834,9 @@ fn jitter(
             kestrel_common::config::CpuSel::Name(_) => Some(kestrel_runtime::service::auto_cpu_of(kestrel_common::samples::ServiceKind::Plant)),
         };
         let cycles = ((probe_s.clamp(0.1, 60.0) * 1e9) as u64 / dt).max(1);
+        if log.is_some() {
+            println!("note: the log's flight is over, so the bare loop runs now, not in its windows; `kestrel jitter --probe` on a flying instance compares them window by window");
+        }
         // A lockstep log's loops never slept on a timer: beside a bare timer loop they
         // would compare nothing.
         let beside = if lockstep_log { None } else { report.as_ref() };
