@@ -248,17 +248,26 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<serde_json:
             } else {
                 None
             };
+            let instance = format!("bl{}{}", std::process::id(), &variant[..1]);
             let opts = UpOptions {
                 config: config.to_path_buf(),
                 mode: Some(Mode::Realtime),
                 duration: Some(realtime_s),
-                instance: None,
+                instance: Some(instance.clone()),
                 log: log.clone(),
                 foxglove: link,
                 ready_timeout: Duration::from_secs(20),
             };
             let client = link.map(crate::stalled_client::StalledClient::start);
+            // The plain flight also has the machine's floor measured beside it, in the
+            // same windows (`kestrel jitter --probe`'s method).
+            let probe = (variant == "plain" && realtime_s >= 4.0).then(|| {
+                let inst = instance.clone();
+                let cfg = c.clone();
+                std::thread::spawn(move || same_window_beside(&inst, &cfg, realtime_s - 2.5))
+            });
             let run = up(&opts, &c);
+            let same = probe.and_then(|h| h.join().ok()).flatten();
             let subscribed = client.map(|c| c.finish()).transpose()?;
             let run = run.map_err(|e| match e {
                 UpError::Input(m) | UpError::Failed(m, _) => m,
@@ -271,6 +280,15 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<serde_json:
                 "samples_dropped": ipc.samples_dropped,
                 "e2e_latency_us": {"p50": e2e.p50, "p99": e2e.p99, "p999": e2e.p999, "max": e2e.max},
             });
+            if let Some(w) = same {
+                v["same_window"] = json!({
+                    "plant_p99_over_probe_p99": w.plant_p99_over_probe_p99,
+                    "deadline_misses": w.deadline_misses,
+                    "probe_over_tick": w.probe_over_tick,
+                    "windows": w.rows.len(),
+                    "probe_wake_us": w.probe.wake_latency_us,
+                });
+            }
             if let Some(l) = &log {
                 let bytes = std::fs::metadata(l).map(|m| m.len()).unwrap_or(0);
                 v["log_mb_per_s"] = json!(bytes as f64 / 1e6 / realtime_s);
@@ -288,6 +306,23 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<serde_json:
     })();
     let _ = std::fs::remove_dir_all(&dir);
     result
+}
+
+/// [`crate::jitter::same_window`] on `instance` once it flies, for `listen_s`, the
+/// bare loop on the plant's CPU below every real-time service; None if it never flew.
+fn same_window_beside(instance: &str, cfg: &Config, listen_s: f64) -> Option<crate::jitter::SameWindow> {
+    let t = std::time::Instant::now();
+    while crate::introspect::collect_timing(instance, Duration::from_millis(100)).is_err() {
+        if t.elapsed() > Duration::from_secs(20) {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let cpu = kestrel_runtime::service::cpu_of(ServiceKind::Plant, cfg);
+    let below = ServiceKind::REALTIME.iter().filter_map(|k| cfg.sched.of(*k).priority).min().map(|p| (p - 1).max(1));
+    crate::jitter::same_window(instance, Duration::from_secs_f64(listen_s.max(1.0)), Duration::from_secs(1), cpu, below)
+        .ok()
+        .map(|(_, w)| w)
 }
 
 pub fn human(v: &serde_json::Value) -> String {
@@ -349,6 +384,13 @@ pub fn human(v: &serde_json::Value) -> String {
         s += &format!(
             "  {name:<38}{:>7}  {:>7}  {:>7}   {:>6.1} / {:>6.1} / {:>6.1} / {:>7.1}\n",
             x["deadline_misses"], x["ticks_skipped"], x["samples_dropped"], f(&e["p50"]), f(&e["p99"]), f(&e["p999"]), f(&e["max"])
+        );
+    }
+    let w = &l["plain"]["same_window"];
+    if w.is_object() {
+        s += &format!(
+            "  the plain flight beside a bare loop in the same {} windows: plant wake-up p99 / bare-loop p99 = {:.2} (aim ≤ 1.5); deadline misses {} against {} bare-loop wake-ups later than a tick\n",
+            w["windows"], f(&w["plant_p99_over_probe_p99"]), w["deadline_misses"], w["probe_over_tick"]
         );
     }
     let p = |k: &str, q: &str| f(&l[k]["e2e_latency_us"][q]) / f(&l["plain"]["e2e_latency_us"][q]);
