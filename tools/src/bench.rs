@@ -330,6 +330,8 @@ pub fn human(v: &serde_json::Value) -> String {
     let b = &v["backends"];
     let (u, x) = (&b["unix_datagram"], &b["futex"]);
     let r = &v["futex_over_unix_datagram"];
+    // A count, padded like a number (a JSON value's Display ignores widths).
+    let n = |x: &serde_json::Value| x.as_u64().map_or("-".to_string(), |v| v.to_string());
     let mut s = format!(
         "lockstep, {} s simulated; single-process sim {:.0}× real time\n                                  unix_datagram      futex   futex / unix_datagram\n",
         v["lockstep_s"], f(&v["sim_realtime_factor"])
@@ -340,7 +342,7 @@ pub fn human(v: &serde_json::Value) -> String {
     );
     s += &format!(
         "  topology / sim                  {:>11.3}  {:>9.3}\n  same state_hash as the sim      {:>11}  {:>9}\n",
-        f(&u["lockstep"]["topology_over_sim"]), f(&x["lockstep"]["topology_over_sim"]), u["lockstep"]["same_state_hash"], x["lockstep"]["same_state_hash"]
+        f(&u["lockstep"]["topology_over_sim"]), f(&x["lockstep"]["topology_over_sim"]), u["lockstep"]["same_state_hash"].to_string(), x["lockstep"]["same_state_hash"].to_string()
     );
     let sw = |mode: &str| {
         let row = |b: &serde_json::Value| {
@@ -353,7 +355,7 @@ pub fn human(v: &serde_json::Value) -> String {
     s += &sw("realtime");
     s += &format!(
         "  deadline misses / samples lost {:>7} / {:<5} {:>4} / {}\n",
-        u["realtime"]["deadline_misses"], u["realtime"]["samples_lost"], x["realtime"]["deadline_misses"], x["realtime"]["samples_lost"]
+        n(&u["realtime"]["deadline_misses"]), n(&u["realtime"]["samples_lost"]), n(&x["realtime"]["deadline_misses"]), n(&x["realtime"]["samples_lost"])
     );
     let row = |name: &str, key: &str| {
         let q = |v: &serde_json::Value, p: &str| f(&v["realtime"][key][p]);
@@ -383,7 +385,7 @@ pub fn human(v: &serde_json::Value) -> String {
         let e = &x["e2e_latency_us"];
         s += &format!(
             "  {name:<38}{:>7}  {:>7}  {:>7}   {:>6.1} / {:>6.1} / {:>6.1} / {:>7.1}\n",
-            x["deadline_misses"], x["ticks_skipped"], x["samples_dropped"], f(&e["p50"]), f(&e["p99"]), f(&e["p999"]), f(&e["max"])
+            n(&x["deadline_misses"]), n(&x["ticks_skipped"]), n(&x["samples_dropped"]), f(&e["p50"]), f(&e["p99"]), f(&e["p999"]), f(&e["max"])
         );
     }
     let w = &l["plain"]["same_window"];

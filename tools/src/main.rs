@@ -381,6 +381,10 @@ enum Cmd {
         #[arg(long)]
         priority: Option<i32>,
     },
+    /// (internal) `kestrel bench`'s Foxglove client that subscribes to everything and
+    /// reads nothing, for SECONDS.
+    #[command(name = "__stalled-client", hide = true)]
+    StalledClient { addr: std::net::SocketAddr, seconds: f64 },
 }
 
 fn main() -> ExitCode {
@@ -646,6 +650,20 @@ fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("error: {e}");
                     e.exit_code()
+                }
+            }
+        }
+        Cmd::StalledClient { addr, seconds } => {
+            let c = kestrel_tools::stalled_client::StalledClient::start(addr);
+            std::thread::sleep(std::time::Duration::from_secs_f64(seconds.max(0.0)));
+            match c.finish() {
+                Ok(n) => {
+                    println!("subscribed to {n} channels and read nothing");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
                 }
             }
         }
