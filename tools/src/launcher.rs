@@ -243,7 +243,13 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     // MTi last (its node must be gone before the instance's files are removed).
     stop_all(&control, &mut children);
     let ground_link = link.map(GroundLink::finish);
+    // The emulated rig's report is written as it ends.
+    let had_mti = mti.is_some();
     drop(mti);
+    let rig_truth: Option<crate::summary::RigTruth> = had_mti
+        .then(|| std::fs::read_to_string(results_dir.join("rig-truth.json")).ok())
+        .flatten()
+        .and_then(|t| serde_json::from_str(&t).ok());
     drop(status_subs);
     drop(control);
     drop(bus);
@@ -290,6 +296,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             s.logger_restarts = Some(restarts);
         }
         s.ground_link = ground_link.flatten();
+        s.rig_truth = rig_truth;
         s
     });
     match (assembled, died.is_empty()) {
@@ -657,6 +664,8 @@ impl EmulatedMti {
             .arg(&opts.config)
             .args(["--rig", "--instance", instance, "--link"])
             .arg(&link)
+            .arg("--json")
+            .arg(dir.join("rig-truth.json"))
             .stdin(Stdio::null())
             .stderr(Stdio::inherit());
         // Its end-of-run report goes to our stderr: stdout is the run's report.

@@ -355,6 +355,10 @@ enum Cmd {
         /// it never delays them.
         #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
         priority: Option<i32>,
+        /// With --rig: write the rig's true attitude error over the window (max per
+        /// axis, deg) as JSON to this file at the end.
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
     /// A Monte Carlo robustness study: N perturbed runs of the single-process sim.
     ///
@@ -630,7 +634,7 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Cmd::MtiEmulator { config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s, priority } => {
+        Cmd::MtiEmulator { config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s, priority, json } => {
             let cfg = match Config::load(&config) {
                 Ok(c) => c,
                 Err(e) => {
@@ -645,6 +649,10 @@ fn main() -> ExitCode {
             match kestrel_tools::mti_emulator::run(&opts, &cfg) {
                 Ok(r) => {
                     eprint!("{}", r.human());
+                    if r.truth_err_samples > 0 {
+                        let v = serde_json::json!({"att_err_max_deg": r.truth_err_max_deg, "samples": r.truth_err_samples});
+                        return write_value(json.as_deref(), &v);
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e) => {

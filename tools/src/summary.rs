@@ -56,6 +56,19 @@ pub struct RunSummary {
     /// saw it (frames, resynchronisations, counter gaps, stale ticks, unplug).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub imu_link: Option<kestrel_common::results::SerialLinkResult>,
+    /// HILS on the launcher's emulated rig only: the rig's true attitude against η_d
+    /// over the window (no sensor noise), what the attitude bounds are checked on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rig_truth: Option<RigTruth>,
+}
+
+/// The emulated rig's true attitude error over the window (`kestrel mti-emulator
+/// --rig --json`).
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
+pub struct RigTruth {
+    pub att_err_max_deg: [f64; 3],
+    /// ctrl/actuator commands in the window.
+    pub samples: u64,
 }
 
 /// A logger that died mid-run and was started again into the next log segment.
@@ -150,6 +163,7 @@ impl RunSummary {
             ground_link: None,
             services: None,
             imu_link: None,
+            rig_truth: None,
         }
     }
 
@@ -189,7 +203,13 @@ impl RunSummary {
             per_axis(["x", "y", "z"].map(|a| format!("|e_{a}| max")), &self.pos_err_max_m, lim, " m", 4, paper_pos);
         }
         if let Some(lim) = &b.att_err_max_deg {
-            per_axis(["roll", "pitch", "yaw"].map(|a| format!("{a} error max")), &self.att_err_max_deg, lim, "°", 3, paper_att);
+            // HILS on the emulated rig: the vehicle's true attitude is known, and the
+            // bound is the vehicle's (as the all-emulated run's is on the plant's
+            // truth); the IMU's measured error, its noise included, is reported beside.
+            match &self.rig_truth {
+                Some(t) => per_axis(["roll", "pitch", "yaw"].map(|a| format!("{a} error max (rig)")), &t.att_err_max_deg, lim, "°", 3, paper_att),
+                None => per_axis(["roll", "pitch", "yaw"].map(|a| format!("{a} error max")), &self.att_err_max_deg, lim, "°", 3, paper_att),
+            }
         }
         if let Some(c) = &self.case3 {
             let secs = |x: Option<f64>, none: &str| x.map_or(none.to_string(), |v| format!("{v:.2} s"));
@@ -268,6 +288,10 @@ impl RunSummary {
         row(&mut s, "position rms", &self.pos_err_rms_m, "m");
         row(&mut s, "attitude max", &self.att_err_max_deg, "deg");
         row(&mut s, "attitude rms", &self.att_err_rms_deg, "deg");
+        if let Some(t) = &self.rig_truth {
+            row(&mut s, "attitude max, rig", &t.att_err_max_deg, "deg");
+            let _ = writeln!(s, "  (HILS: the rows above are the MTi's measured attitude, its noise included; \"rig\" is the emulated rig's true attitude, which the bounds are checked on)");
+        }
         if cfg.controller == ControllerKind::RiseIi {
             let k = &cfg.plant.drag;
             let _ = writeln!(

@@ -163,17 +163,15 @@ fn arr(v: &Value, key: &str) -> [f64; 3] {
 }
 
 #[test]
-fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_position_bounds_beside_the_all_emulated_run() {
+fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_papers_bounds_beside_the_all_emulated_run() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = Scratch::new("hils-case1");
     // 25 s: the circle is entered at 10 s and at full speed from 20 s. The attitude
-    // bound is reported, not enforced here: in HILS the attitude is the MTi's
-    // measurement, noise included (docs/design.md §6).
+    // bound is checked on the emulated rig's true attitude (the vehicle's, as the
+    // all-emulated run's is on the plant's truth); the MTi's measured error, its noise
+    // included, is reported beside it.
     // On the scenario's own `rig.port = "emulated"`: `kestrel up` runs the MTi.
-    let cfg = config_with_port(
-        &dir,
-        &[("window_start_s = 30.0", "window_start_s = 15.0"), ("att_err_max_deg = [0.5, 0.5, 0.5]", "")],
-    );
+    let cfg = config_with_port(&dir, &[("window_start_s = 30.0", "window_start_s = 15.0")]);
     let inst = instance("c");
     // A pty's bytes reach the rig through a kernel worker at normal priority: on a
     // loaded shared machine it can hold the IMU back for tens of ms, and the IMU
@@ -195,7 +193,10 @@ fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_position_bounds_beside_th
     println!("{text}");
     assert!(text.contains("mti-emulator: joined instance"), "kestrel up started its emulated MTi: {text}");
     assert!(text.contains("1 run(s)"), "the emulator ended with the run and said what it did: {text}");
-    assert_eq!(code, Some(0), "the HILS run flies and keeps ±0.1 m: {text}");
+    assert_eq!(code, Some(0), "the HILS run flies and keeps ±0.1 m and, on the rig's true attitude, ±0.5°: {text}");
+    let truth = arr(&run["rig_truth"], "att_err_max_deg");
+    assert!(run["rig_truth"]["samples"].as_u64().unwrap() > 4_000, "{}", run["rig_truth"]);
+    assert!(text.contains("attitude max, rig"), "{text}");
     assert_eq!(run["mode"], "realtime");
     // The all-emulated run of the same scenario: `kestrel sim` (no serial device).
     let out = Command::new(env!("CARGO_BIN_EXE_kestrel")).arg("sim").arg(&cfg).args(["--duration", "25", "--json"]).arg(dir.0.join("sim.json")).output().unwrap();
@@ -204,13 +205,15 @@ fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_position_bounds_beside_th
     let sim: Value = serde_json::from_str(&std::fs::read_to_string(dir.0.join("sim.json")).unwrap()).unwrap();
     let (hp, ha, sp, sa) = (arr(&run, "pos_err_max_m"), arr(&run, "att_err_max_deg"), arr(&sim, "pos_err_max_m"), arr(&sim, "att_err_max_deg"));
     println!("errors on t ≥ 15 s, max      position x / y / z (m)          attitude φ / θ / ψ (deg)");
-    println!("  HILS (emulated MTi + rig)  {:.4} {:.4} {:.4}          {:.3} {:.3} {:.3}", hp[0], hp[1], hp[2], ha[0], ha[1], ha[2]);
+    println!("  HILS (emulated MTi + rig)  {:.4} {:.4} {:.4}          {:.3} {:.3} {:.3} (the MTi's)", hp[0], hp[1], hp[2], ha[0], ha[1], ha[2]);
+    println!("                                                          {:.3} {:.3} {:.3} (the rig's truth)", truth[0], truth[1], truth[2]);
     println!("  all emulated (sim)         {:.4} {:.4} {:.4}          {:.3} {:.3} {:.3}", sp[0], sp[1], sp[2], sa[0], sa[1], sa[2]);
     for i in 0..3 {
         assert!(hp[i] <= 0.1, "position axis {i}: {} m beyond the paper's ±0.1 m", hp[i]);
         // The measured attitude carries the MTi's σ 0.1° noise on top of the tracking
         // error: within twice the paper's bound, and reported beside it.
         assert!(ha[i] <= 1.0, "attitude axis {i}: {}°", ha[i]);
+        assert!(truth[i] <= 0.5, "attitude axis {i}: the rig's true error {}° beyond the paper's ±0.5°", truth[i]);
     }
     // The serial link: about 400 Hz for 25 s, every sample there.
     let link = &run["imu_link"];
