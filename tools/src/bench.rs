@@ -498,21 +498,16 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<serde_json::Value, String
 
 pub fn human_scale(v: &serde_json::Value) -> String {
     let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
-    let mut s = format!("lockstep, {} s simulated each, instances side by side
-  instances   ticks/s (summed)   per instance
-", v["lockstep_s"]);
+    let mut s = format!("lockstep, {} s simulated each, instances side by side\n  instances   ticks/s (summed)   per instance\n", v["lockstep_s"]);
     let one = f(&v["instances"][0]["ticks_per_s"]);
     for r in v["instances"].as_array().into_iter().flatten() {
         let per: Vec<String> = r["per_instance_ticks_per_s"].as_array().into_iter().flatten().map(|x| format!("{:.0}", f(x))).collect();
-        s += &format!("  {:>9}   {:>10.0} ({:.2}×)   {}
-", r["instances"], f(&r["ticks_per_s"]), f(&r["ticks_per_s"]) / one, per.join(", "));
+        let n = r["instances"].as_u64().unwrap_or(0);
+        s += &format!("  {n:>9}   {:>10.0} ({:.2}×)   {}\n", f(&r["ticks_per_s"]), f(&r["ticks_per_s"]) / one, per.join(", "));
     }
     let l = &v["logger"];
     s += &format!(
-        "the logger on one topology (lockstep, --log)
-  data {:.3} MB per flight second, file {:.3} MB (zstd ratio {:.1}); it wrote {:.1} MB/s at {:.0}% of one core
-  {:.3} CPU s per flight second: one logger keeps up with {} topologies flying in real time
-",
+        "the logger on one topology (lockstep, --log)\n  data {:.3} MB per flight second, file {:.3} MB (zstd ratio {:.1}); it wrote {:.1} MB/s at {:.0}% of one core\n  {:.3} CPU s per flight second: one logger keeps up with {:.0} topologies flying in real time\n",
         f(&l["data_mb_per_flight_s"]), f(&l["file_mb_per_flight_s"]), f(&l["zstd_ratio"]), f(&l["written_mb_per_wall_s"]),
         f(&l["cpu_pct_of_one_core"]), f(&l["cpu_s_per_flight_s"]), f(&l["realtime_topologies_one_logger_keeps_up_with"])
     );
