@@ -358,39 +358,7 @@ fn probe_bounds(period_ns: u64, cycles: u64) -> (u64, u64) {
 /// Takes `cycles × period_ns` (bounded by [`PROBE_MAX_NS`]).
 pub fn probe(cpu: Option<usize>, fifo_priority: Option<i32>, period_ns: u64, cycles: u64) -> ProbeReport {
     let (period, cycles) = probe_bounds(period_ns, cycles);
-    let base = ProbeReport { period_ns: period, requested_cpu: cpu, requested_priority: fifo_priority, ..Default::default() };
-    let worker = base.clone();
-    let spawned = std::thread::Builder::new().name("kestrel-probe".into()).spawn(move || {
-        let mut r = worker;
-        let sched = rt::apply(&SchedRequest { cpu, fifo_priority, mlockall: false, prefault_stack_bytes: 64 * 1024 });
-        r.policy = sched.policy_name().to_string();
-        r.priority = sched.priority;
-        r.cpu = sched.cpu;
-        r.problems = sched.problems;
-        let mut h = new_hist();
-        let mut deadline = mono_now_ns() + period;
-        for _ in 0..cycles {
-            rt::sleep_until_ns(deadline);
-            let now = mono_now_ns();
-            h.saturating_record(now.saturating_sub(deadline));
-            r.cycles += 1;
-            deadline += period;
-            // Skip deadlines already past rather than chase them back to back: a
-            // SCHED_FIFO thread that never sleeps would starve a core.
-            if now >= deadline {
-                let missed = (now - deadline) / period + 1;
-                r.overruns += missed;
-                deadline += missed * period;
-            }
-        }
-        r.wake_latency_us = Percentiles::of(&h);
-        r
-    });
-    match spawned.map(|h| h.join()) {
-        Ok(Ok(r)) => r,
-        Ok(Err(_)) => ProbeReport { problems: vec!["the probe thread panicked".into()], ..base },
-        Err(e) => ProbeReport { problems: vec![format!("spawning the probe thread failed: {e}")], ..base },
-    }
+    probe_beside(cpu, fifo_priority, period, mono_now_ns(), cycles * period).0
 }
 
 fn sched_label(policy: &str, priority: i32, cpu: Option<usize>) -> String {

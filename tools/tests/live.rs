@@ -119,6 +119,14 @@ fn json_line(out: &Output) -> Value {
     serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("client output {e}: {}", String::from_utf8_lossy(&out.stdout)))
 }
 
+/// `kestrel sim` of case 1: the state hash every lockstep flight of it must have.
+fn sim_hash(dir: &Scratch) -> Value {
+    let json = dir.0.join("sim.json");
+    let sim = kestrel().arg("sim").arg(root().join("config/case1.toml")).arg("--json").arg(&json).output().unwrap();
+    assert!(sim.status.success());
+    run_json(&json)["state_hash"].clone()
+}
+
 fn run_json(p: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
@@ -164,9 +172,7 @@ fn an_independent_client_receives_the_logged_channels_live_and_their_values_equa
     // The run reports the link; the flight is the one `kestrel sim` flies.
     let run = run_json(&json);
     assert_eq!(run["ground_link"]["clients_connected"], 1, "{}", run["ground_link"]);
-    let sim = kestrel().arg("sim").arg(root().join("config/case1.toml")).arg("--json").arg(dir.0.join("sim.json")).output().unwrap();
-    assert!(sim.status.success());
-    assert_eq!(run["state_hash"], run_json(&dir.0.join("sim.json"))["state_hash"], "the link changed the flight");
+    assert_eq!(run["state_hash"], sim_hash(&dir), "the link changed the flight");
     assert_clean(&inst);
 }
 
@@ -212,9 +218,7 @@ fn a_client_that_never_reads_is_decimated_the_flight_completes_and_the_drops_are
     let rss_mib = g["max_rss_kib"].as_u64().unwrap() as f64 / 1024.0;
     assert!(rss_mib < 64.0, "the bridge grew to {rss_mib:.1} MiB");
     assert!(stdout.contains("state_hash"), "{stdout}");
-    let sim = kestrel().arg("sim").arg(root().join("config/case1.toml")).arg("--json").arg(dir.0.join("sim.json")).output().unwrap();
-    assert!(sim.status.success());
-    assert_eq!(run["state_hash"], run_json(&dir.0.join("sim.json"))["state_hash"], "the stalled client changed the flight");
+    assert_eq!(run["state_hash"], sim_hash(&dir), "the stalled client changed the flight");
     assert_clean(&inst);
 }
 
