@@ -312,14 +312,16 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<serde_json:
 /// bare loop on the plant's CPU below every real-time service; None if it never flew.
 fn same_window_beside(instance: &str, cfg: &Config, listen_s: f64) -> Option<crate::jitter::SameWindow> {
     let t = std::time::Instant::now();
-    while crate::introspect::collect_timing(instance, Duration::from_millis(100)).is_err() {
+    // Opening a node on an instance not yet launched would make the launcher take it
+    // for a running one: wait, creating nothing, until it is alive.
+    while !Bus::instance_alive(instance) || crate::introspect::collect_timing(instance, Duration::from_millis(100)).is_err() {
         if t.elapsed() > Duration::from_secs(20) {
             return None;
         }
         std::thread::sleep(Duration::from_millis(50));
     }
     let cpu = kestrel_runtime::service::cpu_of(ServiceKind::Plant, cfg);
-    let below = ServiceKind::REALTIME.iter().filter_map(|k| cfg.sched.of(*k).priority).min().map(|p| (p - 1).max(1));
+    let below = crate::jitter::priority_below(ServiceKind::REALTIME.iter().filter_map(|k| cfg.sched.of(*k).priority).min());
     crate::jitter::same_window(instance, Duration::from_secs_f64(listen_s.max(1.0)), Duration::from_secs(1), cpu, below)
         .ok()
         .map(|(_, w)| w)
@@ -448,16 +450,32 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<serde_json::Value, String
         let mut rows = Vec::new();
         for n in [1usize, 2, 4] {
             let mut runs = Vec::new();
+            let mut spawned = Ok(());
             for i in 0..n {
-                runs.push(spawn(&format!("{n}-{i}"), None)?);
+                match spawn(&format!("{n}-{i}"), None) {
+                    Ok(r) => runs.push(r),
+                    Err(e) => {
+                        spawned = Err(e);
+                        break;
+                    }
+                }
             }
+            // Every child started is waited for (ended by its pid first if the rest
+            // could not start), so none outlives the bench.
+            if spawned.is_err() {
+                for (c, _) in runs.iter_mut() {
+                    let _ = c.kill();
+                }
+            }
+            let statuses: Vec<_> = runs.iter_mut().map(|(c, _)| c.wait()).collect();
+            spawned?;
             let mut per_instance = Vec::new();
-            for (mut child, json) in runs {
-                let status = child.wait().map_err(|e| e.to_string())?;
-                let v = read(&json)?;
-                if !status.success() && v.is_null() {
+            for ((_, json), status) in runs.iter().zip(statuses) {
+                let status = status.map_err(|e| e.to_string())?;
+                if !status.success() {
                     return Err(format!("an instance of {n} failed ({status})"));
                 }
+                let v = read(json)?;
                 let wall = v["ipc"]["wall_s"].as_f64().unwrap_or(f64::NAN);
                 per_instance.push(v["steps"].as_f64().unwrap_or(f64::NAN) / wall);
             }
@@ -467,7 +485,10 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<serde_json::Value, String
         // The logger on one topology.
         let log = dir.join("scale.mcap");
         let (mut child, json) = spawn("log", Some(&log))?;
-        child.wait().map_err(|e| e.to_string())?;
+        let status = child.wait().map_err(|e| e.to_string())?;
+        if !status.success() {
+            return Err(format!("the logged instance failed ({status})"));
+        }
         let v = read(&json)?;
         let file_bytes = std::fs::metadata(&log).map_err(|e| format!("{}: {e}", log.display()))?.len() as f64;
         let bytes = std::fs::read(&log).map_err(|e| e.to_string())?;

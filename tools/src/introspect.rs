@@ -378,13 +378,25 @@ pub fn watch_tables(instance: &str, window: Duration) -> Result<(), CliError> {
     loop {
         let inst = instance.to_string();
         let statuses = std::thread::spawn(move || service_statuses(&inst, status_window));
-        let topics = topics(instance, window)?;
-        let st = statuses.join().map_err(|_| CliError::Failed("the status reader panicked".into()))??;
+        let measured = topics(instance, window);
+        let st = statuses.join().map_err(|_| CliError::Failed("the status reader panicked".into()))?;
+        // The instance may end between two redraws: that is the watch's end, not an error.
+        let (topics, st) = match (measured, st) {
+            (Ok(t), Ok(s)) => (t, s),
+            (Err(e), _) | (_, Err(e)) => {
+                if Bus::instance_alive(instance) {
+                    return Err(e);
+                }
+                Bus::remove_stale(instance);
+                println!("instance `{instance}` has ended");
+                return Ok(());
+            }
+        };
         let mut out = std::io::stdout().lock();
         let screen = format!(
             "{}kestrel topics --watch: instance `{instance}` (every {:.1} s; Ctrl-C to stop)\n\n{}\n{}",
             if tty { "\x1b[H\x1b[2J" } else { "" },
-            window.as_secs_f64(),
+            status_window.as_secs_f64(),
             human_topics(&topics),
             human_services(&st)
         );

@@ -573,6 +573,12 @@ impl SideBySide {
     }
 }
 
+/// The in-flight probe's SCHED_FIFO priority: one below the lowest real-time
+/// service's; normal priority when that is already 1 (or nothing runs real-time).
+pub fn priority_below(lowest: Option<i32>) -> Option<i32> {
+    lowest.filter(|p| *p > 1).map(|p| p - 1)
+}
+
 /// One wake-up of the in-flight probe: its absolute deadline and how late it woke.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProbeWake {

@@ -238,7 +238,19 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         let _ = Bus::cleanup_dead_nodes(&instance);
         command(ServiceKind::Logger, &logger_bin, segment).spawn().map_err(|e| format!("cannot restart the logger: {e}"))
     };
-    let outcome = supervise(opts, cfg, &control, &status_subs, &mut children, &mut respawn_logger);
+    // The ground link is not critical: if it ends, its dead node's ports go at once
+    // (in lockstep its full buffers would otherwise hold every publisher back), and
+    // the flight goes on without it.
+    let mut watch_link = || {
+        if let Some(l) = link.as_mut() {
+            if let Ok(Some(s)) = l.child.0.try_wait() {
+                eprintln!("kestrel up: the ground link {}; the flight goes on without it", describe(&s));
+                let _ = Bus::cleanup_dead_nodes(&instance);
+                link = None;
+            }
+        }
+    };
+    let outcome = supervise(opts, cfg, &control, &status_subs, &mut children, &mut respawn_logger, &mut watch_link);
     // Whatever happened, every child is ended by its pid and reaped; the emulated
     // MTi last (its node must be gone before the instance's files are removed).
     stop_all(&control, &mut children);
@@ -250,6 +262,9 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         .then(|| std::fs::read_to_string(results_dir.join("rig-truth.json")).ok())
         .flatten()
         .and_then(|t| serde_json::from_str(&t).ok());
+    if had_mti && rig_truth.is_none() {
+        eprintln!("kestrel up: the emulated rig reported no true attitude: the attitude bounds are checked on the MTi's measurement");
+    }
     drop(status_subs);
     drop(control);
     drop(bus);
@@ -388,6 +403,7 @@ fn supervise(
     subs: &[Sub<ServiceStatus>],
     children: &mut [Running],
     respawn_logger: &mut dyn FnMut(u32) -> Result<Child, String>,
+    watch_link: &mut dyn FnMut(),
 ) -> Result<(f64, Value, Vec<LoggerRestart>), String> {
     let n = ServiceKind::ALL.len();
     let mut last: Vec<Option<ServiceStatus>> = vec![None; n];
@@ -489,6 +505,7 @@ fn supervise(
             restarts.push(LoggerRestart { segment, died: why, at_wall_s: t0.elapsed().as_secs_f64(), log });
         }
         check_children(children)?;
+        watch_link();
         let plant = &children[ServiceKind::Plant as usize];
         if plant.exited.is_some() {
             break;

@@ -878,13 +878,17 @@ fn jitter(
 /// out of phase), with cyclictest when installed, in the same 1 s windows.
 fn jitter_same_window(instance: &str, window: f64, json: Option<PathBuf>) -> ExitCode {
     use kestrel_common::samples::ServiceKind;
-    let sched = kestrel_common::config::SchedConfig::default();
+    // The instance's own scheduling (the scenario its launcher recorded), else the
+    // defaults.
+    let sched = launcher::instance_scenario(instance)
+        .ok()
+        .and_then(|p| Config::load(&p).ok())
+        .map_or_else(kestrel_common::config::SchedConfig::default, |c| c.sched);
     let cpu = match &sched.plant.cpu {
         kestrel_common::config::CpuSel::Index(c) => Some(*c),
         kestrel_common::config::CpuSel::Name(_) => Some(kestrel_runtime::service::auto_cpu_of(ServiceKind::Plant)),
     };
-    let lowest = ServiceKind::REALTIME.iter().filter_map(|k| sched.of(*k).priority).min();
-    let below = lowest.map(|p| (p - 1).max(1));
+    let below = kestrel_tools::jitter::priority_below(ServiceKind::REALTIME.iter().filter_map(|k| sched.of(*k).priority).min());
     let listen = std::time::Duration::from_secs_f64(window.clamp(1.0, 60.0));
     match kestrel_tools::jitter::same_window(instance, listen, std::time::Duration::from_secs(1), cpu, below) {
         Ok((timing, same)) => {

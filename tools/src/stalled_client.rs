@@ -70,7 +70,9 @@ fn run(addr: SocketAddr, stop: &AtomicBool) -> Result<usize, String> {
             }
             Ok(_) => {}
             Err(_) if !ids.is_empty() => break,
-            Err(_) => {}
+            // A read timeout: the advertisements may still come.
+            Err(tungstenite::Error::Io(e)) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(e) => return Err(format!("before any channel was advertised: {e}")),
         }
     }
     let subs: Vec<serde_json::Value> =

@@ -17,7 +17,8 @@ pub struct GroundConfig {
     /// a remote client (0: every sample). Keys: the topology's topics, `/tf`, `/scene`.
     #[serde(default)]
     pub rate_hz: BTreeMap<String, f64>,
-    /// The rate of every topic `rate_hz` does not name (0: every sample).
+    /// The rate of every topology topic `rate_hz` does not name (0: every sample);
+    /// `/tf` and `/scene` keep the view's own rates (50 Hz, 1 Hz) unless named.
     #[serde(default)]
     pub default_rate_hz: f64,
     /// Messages queued per client; past it, the oldest are dropped (a slow client
@@ -43,14 +44,13 @@ impl GroundConfig {
     }
 
     pub(super) fn validate(&self, v: &mut Validator) {
-        let topics = crate::topology::topic_infos();
+        // What the link serves: the logged topics and the view's.
+        let mut served: Vec<&str> = crate::topology::topic_infos().iter().filter(|t| t.logged).map(|t| t.name).collect();
+        served.extend(VIEW_TOPICS);
         for (name, hz) in &self.rate_hz {
             let field = format!("ground.rate_hz.{name}");
-            let known = topics.iter().any(|t| t.name == name) || VIEW_TOPICS.contains(&name.as_str());
-            if !known {
-                let mut all: Vec<&str> = topics.iter().map(|t| t.name).collect();
-                all.extend(VIEW_TOPICS);
-                v.fail(&field, &format!("unknown topic `{name}`; the topics are: {}", all.join(", ")));
+            if !served.contains(&name.as_str()) {
+                v.fail(&field, &format!("unknown topic `{name}`: the link serves {}", served.join(", ")));
             }
             v.nonneg(&field, *hz);
         }

@@ -250,6 +250,9 @@ fn ground_rates_default_to_every_sample_and_name_a_bad_topic_or_rate() {
     assert_eq!(e.field.as_deref(), Some("ground.rate_hz.plant/truthh"));
     assert_eq!(e.line, Some(line_of(&src, "plant/truthh")), "{e}");
     assert!(e.message.contains("unknown topic") && e.message.contains("plant/truth,"), "{e}");
+    // Served topics only: a status topic is not.
+    let e = err(&format!("{MIN}[ground]\nrate_hz = {{ \"diag/status/plant\" = 5.0 }}\n"));
+    assert_eq!(e.field.as_deref(), Some("ground.rate_hz.diag/status/plant"), "{e}");
     let src = format!("{MIN}[ground]\nrate_hz = {{ \"plant/truth\" = -1.0 }}\n");
     assert!(err(&src).message.contains("must be ≥ 0"));
 }

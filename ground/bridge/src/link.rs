@@ -279,6 +279,11 @@ fn max_rss_kib() -> u64 {
     }
 }
 
+/// Whether no `kestrel up` holds the instance's lock any more (we take and drop it).
+fn launcher_gone(instance: &str) -> bool {
+    rt::lock_exclusive(&format!("instance-{instance}")).is_ok()
+}
+
 /// How long the link waits for a starting topology's topics.
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -363,9 +368,12 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
         if stop || rt::termination_requested() {
             break Ok(());
         }
+        // A launcher killed before its Stop: its instance lock is free (our own node
+        // keeps the instance "alive" in iceoryx2's eyes, so that cannot tell).
         if last_alive_check.elapsed() > Duration::from_secs(1) {
             last_alive_check = Instant::now();
-            if !Bus::instance_alive(&opts.instance) {
+            if launcher_gone(&opts.instance) {
+                eprintln!("kestrel bridge: the instance's launcher is gone");
                 break Ok(());
             }
         }

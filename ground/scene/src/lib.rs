@@ -26,6 +26,11 @@ pub const BODY_FRAME: &str = "body";
 pub const TF_TOPIC: &str = "/tf";
 pub const SCENE_TOPIC: &str = "/scene";
 
+/// The flown path a scene carries: its last this many seconds.
+pub const FLOWN_PATH_S: f64 = 120.0;
+/// The most points of the reference path a scene carries.
+pub const REFERENCE_POINTS: usize = 2001;
+
 /// How often each part of the view is sent, on the samples' stamps. The transform
 /// at 50 Hz is smooth to the eye and a tenth of the 500 Hz truth; the scene (whole
 /// paths, tens of kB at the end of a flight) once a second, with the reference
@@ -190,6 +195,8 @@ pub struct SceneView {
     scene_gate: RateGate,
     path_gate: RateGate,
     scenes_sent: u32,
+    /// Points kept on the flown path.
+    path_capacity: usize,
     tf: FrameTransform,
     /// Airframe and flown path (index 0, 1); the reference path apart (sent less often).
     scene: SceneUpdate,
@@ -200,25 +207,27 @@ pub struct SceneView {
 impl SceneView {
     pub fn new(cfg: &Config, rates: ViewRates) -> Self {
         let duration_s = cfg.run.duration_s;
-        let path_points = |hz: f64| ((duration_s * hz).ceil() as usize).saturating_add(2);
-        // The whole reference, sampled at the path rate (at least 10 Hz).
-        let ref_hz = rates.path_hz.max(10.0);
+        // The whole reference at 10 Hz, at most REFERENCE_POINTS of it (a long
+        // flight's is sampled more sparsely).
         let gen = ReferenceGenerator::from_config(&cfg.reference);
-        let mut reference = line(Color { r: 0.1, g: 0.75, b: 0.3, a: 0.9 }, path_points(ref_hz));
-        let n = (duration_s * ref_hz).ceil() as usize;
+        let n = ((duration_s * rates.path_hz.max(10.0)).ceil() as usize).clamp(1, REFERENCE_POINTS - 1);
+        let mut reference = line(Color { r: 0.1, g: 0.75, b: 0.3, a: 0.9 }, n + 1);
         for i in 0..=n {
-            let t = (i as f64 / ref_hz).min(duration_s);
+            let t = duration_s * i as f64 / n as f64;
             let p = gen.at(t).pos;
             reference.points.push(Point3 { x: p[0], y: p[1], z: p[2] });
         }
-        let path_capacity = path_points(rates.path_hz.max(1.0));
+        // The flown path of the last FLOWN_PATH_S: a scene stays tens of kB however
+        // long the flight.
+        let path_capacity = ((duration_s.min(FLOWN_PATH_S) * rates.path_hz.max(1.0)).ceil() as usize).saturating_add(2);
         let flown = || line(Color { r: 0.95, g: 0.6, b: 0.1, a: 1.0 }, path_capacity);
         let scene = |flown| SceneUpdate { deletions: Vec::new(), entities: vec![airframe(cfg.plant.arm_m), path_entity("flown_path", flown)] };
         let mut with_reference = scene(flown());
         with_reference.entities.push(path_entity("reference_path", reference));
         // Reserve the largest message once: encoding never grows the buffer.
         let mut full = with_reference.clone();
-        full.entities[1].lines[0].points = vec![Point3::default(); path_capacity];
+        // Non-zero points: proto3 leaves zeros out, and the reserve must be a real path's.
+        full.entities[1].lines[0].points = vec![Point3 { x: -1234.5, y: 2345.6, z: -345.7 }; path_capacity];
         let buf = Vec::with_capacity(prost_len(&full) + 1024);
         let scene = scene(flown());
         Self {
@@ -227,6 +236,7 @@ impl SceneView {
             scene_gate: RateGate::new(rates.scene_hz),
             path_gate: RateGate::new(rates.path_hz),
             scenes_sent: 0,
+            path_capacity,
             tf: FrameTransform {
                 timestamp: Some(stamp(0)),
                 parent_frame_id: WORLD_FRAME.into(),
@@ -253,8 +263,9 @@ impl SceneView {
             let point = Point3 { x: p[0], y: p[1], z: p[2] };
             for s in [&mut self.scene, &mut self.with_reference] {
                 let pts = &mut s.entities[1].lines[0].points;
-                // Past the reserve (a run longer than configured): keep the newest.
-                if pts.len() == pts.capacity() {
+                // The last FLOWN_PATH_S only (and a run longer than configured):
+                // the oldest point goes.
+                if pts.len() >= self.path_capacity {
                     pts.remove(0);
                 }
                 pts.push(point);

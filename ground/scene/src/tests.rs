@@ -98,3 +98,34 @@ fn schemas_are_the_sdks_protobuf_descriptors() {
     assert!(!tf.data.is_empty());
     assert_eq!(scene_schema().name, "foxglove.SceneUpdate");
 }
+
+#[test]
+fn a_long_flight_keeps_the_last_two_minutes_of_path_and_a_bounded_reference() {
+    let mut cfg = case1();
+    cfg.run.duration_s = 3600.0;
+    let mut view = SceneView::new(&cfg, ViewRates { scene_hz: 1.0 / 140.0, ..ViewRates::default() });
+    let dt = cfg.dt_ns();
+    let mut last = None;
+    // 150 s of truth at 500 Hz; the scenes of t = 0 and t = 140 s.
+    for k in 0..75_000 {
+        view.offer(&truth(k, dt), |m, _| {
+            if let ViewMessage::Scene(b) = m {
+                last = Some(SceneUpdate::decode(b).unwrap());
+            }
+        });
+    }
+    let s = last.unwrap();
+    let flown = &s.entities[1].lines[0].points;
+    assert_eq!(flown.len(), (FLOWN_PATH_S * 10.0) as usize + 2, "the last 120 s at 10 Hz");
+    assert!((flown.last().unwrap().x - 140.0).abs() < 1e-9, "the newest point is the scene's");
+    assert!((flown[0].x - (140.0 - 120.1)).abs() < 1e-9, "the oldest is 120 s back: {}", flown[0].x);
+    // The reference (in the first scene) is sampled at most REFERENCE_POINTS times.
+    let mut view = SceneView::new(&cfg, ViewRates::default());
+    let mut first = None;
+    view.offer(&truth(0, dt), |m, _| {
+        if let ViewMessage::Scene(b) = m {
+            first = Some(SceneUpdate::decode(b).unwrap());
+        }
+    });
+    assert_eq!(first.unwrap().entities[2].lines[0].points.len(), REFERENCE_POINTS);
+}
