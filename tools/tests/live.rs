@@ -337,3 +337,22 @@ fn jitter_probe_on_a_flying_instance_measures_the_bare_loop_in_the_same_windows(
     assert!(v["same_window"]["probe"]["requested_priority"].as_i64().unwrap() < 74);
     assert_clean(&inst);
 }
+
+#[test]
+fn a_ground_link_killed_mid_flight_is_cleared_and_the_lockstep_flight_completes_unchanged() {
+    let _one = serial();
+    let dir = Scratch::new("killlink");
+    let json = dir.0.join("run.json");
+    let inst = format!("lk{}", std::process::id());
+    let f = Flight::start(&inst, &root().join("config/case1.toml"), &["--json", json.to_str().unwrap()]);
+    support::wait_flying(&inst);
+    let (pid, _) = support::processes_of(&inst).into_iter().find(|(_, c)| c.contains("\0bridge\0")).expect("the ground link runs");
+    // SAFETY: signalling a process this test's flight started.
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let (code, _, err) = f.finish(Duration::from_secs(120));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("the ground link was killed by signal 9; the flight goes on without it"), "{err}");
+    // Its full lossless buffers were cleared: the lockstep flight is the simulator's.
+    assert_eq!(run_json(&json)["state_hash"], sim_hash(&dir));
+    assert_clean(&inst);
+}
