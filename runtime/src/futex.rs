@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
-/// The shared page: [generation, waiters].
+/// The shared page: [generation, waiters, wake_at].
 const LEN: usize = 4096;
 
 /// Where an instance's futex inbox for `service` lives.
@@ -80,6 +80,13 @@ impl Mapping {
         // SAFETY: as above, offset 4.
         unsafe { &*(self.ptr.add(4) as *const AtomicU32) }
     }
+
+    /// The generation at which the sleeping waiter wants to be woken (see
+    /// [`FutexInbox::wait_for`]).
+    fn wake_at(&self) -> &AtomicU32 {
+        // SAFETY: as above, offset 8.
+        unsafe { &*(self.ptr.add(8) as *const AtomicU32) }
+    }
 }
 
 impl Drop for Mapping {
@@ -131,21 +138,44 @@ impl FutexInbox {
 
     /// Blocks until notified or `timeout`; true when notified since the last call.
     pub fn wait(&self, timeout: Duration) -> bool {
+        self.wait_for(1, timeout)
+    }
+
+    /// Blocks until `n` notifies have come since the last call, or `timeout`, or a
+    /// signal; true when notified at all since the last call. A consumer that needs
+    /// both of its inputs asks for 2 and sleeps through the first: the notifier only
+    /// wakes it once the generation reaches its `wake_at`. Fewer come in time: the
+    /// timeout, as for one.
+    pub fn wait_for(&self, n: u32, timeout: Duration) -> bool {
         let g = self.map.generation();
         let seen = self.seen.get();
+        let reached = |now: u32| now.wrapping_sub(seen) >= n.max(1);
         let now = g.load(Ordering::SeqCst);
-        if now != seen {
+        if reached(now) {
             self.seen.set(now);
             return true;
         }
-        // Counted before the last look at the generation (both SeqCst, as the
-        // notifier's add and its look at the count): one of us sees the other.
+        let deadline = std::time::Instant::now() + timeout;
+        // Published before the waiter count (all SeqCst, as the notifier's add and
+        // its looks at the count and at wake_at): one of us sees the other.
+        self.map.wake_at().store(seen.wrapping_add(n.max(1)), Ordering::SeqCst);
         self.map.waiters().fetch_add(1, Ordering::SeqCst);
-        let ts = libc::timespec { tv_sec: timeout.as_secs() as libc::time_t, tv_nsec: timeout.subsec_nanos() as libc::c_long };
-        if g.load(Ordering::SeqCst) == seen {
-            // 0: woken; EAGAIN: it moved before we slept; ETIMEDOUT; EINTR: a signal.
-            // Each is answered by the generation below.
-            let _ = futex(g, libc::FUTEX_WAIT, seen, Some(&ts));
+        loop {
+            let cur = g.load(Ordering::SeqCst);
+            if reached(cur) {
+                break;
+            }
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            let ts = libc::timespec { tv_sec: left.as_secs() as libc::time_t, tv_nsec: left.subsec_nanos() as libc::c_long };
+            // 0: woken; EAGAIN: it moved before we slept (look again); ETIMEDOUT;
+            // EINTR: a signal, an early return.
+            let rc = futex(g, libc::FUTEX_WAIT, cur, Some(&ts));
+            if rc != 0 && std::io::Error::last_os_error().raw_os_error() == Some(libc::EINTR) {
+                break;
+            }
         }
         self.map.waiters().fetch_sub(1, Ordering::SeqCst);
         let now = g.load(Ordering::SeqCst);
@@ -164,11 +194,16 @@ impl FutexWake {
         Ok(FutexWake { map: Mapping::open(path, false)? })
     }
 
-    /// Advances the generation; wakes the waiter only if one sleeps.
+    /// Advances the generation; wakes the waiter only if one sleeps and the
+    /// generation reached the one it asked for.
     pub fn notify(&self) {
-        self.map.generation().fetch_add(1, Ordering::SeqCst);
+        let g = self.map.generation().fetch_add(1, Ordering::SeqCst).wrapping_add(1);
         if self.map.waiters().load(Ordering::SeqCst) > 0 {
-            let _ = futex(self.map.generation(), libc::FUTEX_WAKE, i32::MAX as u32, None);
+            // Reached, on the wrapping counter: within half its range past wake_at.
+            let due = g.wrapping_sub(self.map.wake_at().load(Ordering::SeqCst)) < 1 << 31;
+            if due {
+                let _ = futex(self.map.generation(), libc::FUTEX_WAKE, i32::MAX as u32, None);
+            }
         }
     }
 }
@@ -241,6 +276,36 @@ mod tests {
         assert!(!inbox.wait(Duration::from_secs(5)), "interrupted, not notified");
         assert!(t.elapsed() < Duration::from_secs(4), "returned at the signal");
         h.join().unwrap();
+    }
+
+    #[test]
+    fn a_waiter_for_two_sleeps_through_the_first_notify_and_wakes_at_the_second() {
+        let f = fresh("e");
+        let inbox = FutexInbox::open(&f.0).unwrap();
+        let p = f.0.clone();
+        let woke = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let w = woke.clone();
+        let h = std::thread::spawn(move || {
+            let wake = FutexWake::open(&p).unwrap();
+            std::thread::sleep(Duration::from_millis(50));
+            wake.notify();
+            std::thread::sleep(Duration::from_millis(100));
+            // Still asleep after the first notify.
+            let early = w.load(std::sync::atomic::Ordering::SeqCst);
+            wake.notify();
+            early
+        });
+        let t = Instant::now();
+        assert!(inbox.wait_for(2, Duration::from_secs(5)));
+        woke.store(true, std::sync::atomic::Ordering::SeqCst);
+        let waited = t.elapsed();
+        assert!(!h.join().unwrap(), "woken by the first of two notifies");
+        assert!(waited >= Duration::from_millis(140) && waited < Duration::from_secs(4), "{waited:?}");
+        // One short of two within the timeout: the timeout, reporting the one.
+        FutexWake::open(&f.0).unwrap().notify();
+        let t = Instant::now();
+        assert!(inbox.wait_for(2, Duration::from_millis(30)));
+        assert!(t.elapsed() >= Duration::from_millis(30));
     }
 
     #[test]

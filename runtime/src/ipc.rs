@@ -651,8 +651,15 @@ impl Inbox {
     /// profiler) is an early return with nothing to do, never an error: the caller's
     /// loop checks its inputs and deadlines and waits again.
     pub fn wait(&self, timeout: Duration) -> Result<bool, IpcError> {
+        self.wait_for(1, timeout)
+    }
+
+    /// [`Self::wait`] for `n` notifies: the futex inbox sleeps until the n-th (a task
+    /// that needs both its inputs is not woken by the first); iceoryx2's events wake
+    /// at the first, as for one.
+    pub fn wait_for(&self, n: u32, timeout: Duration) -> Result<bool, IpcError> {
         let listener = match self {
-            Inbox::Futex(f) => return Ok(f.wait(timeout)),
+            Inbox::Futex(f) => return Ok(f.wait_for(n, timeout)),
             Inbox::Iox(l) => l,
         };
         // SAFETY: the descriptor stays valid as long as the listener (iceoryx2 says so

@@ -331,11 +331,16 @@ impl ServiceRuntime {
     /// [`WAIT_SLICE`] at most; true when woken. A signal that cuts the wait short is
     /// not an error.
     pub fn wait_until(&self, until_ns: Option<u64>) -> Result<bool, Interrupt> {
+        self.wait_until_for(until_ns, 1)
+    }
+
+    /// [`Self::wait_until`] for `n` arrivals (see [`crate::task::Task::inputs_awaited`]).
+    pub fn wait_until_for(&self, until_ns: Option<u64>, n: u32) -> Result<bool, Interrupt> {
         let slice = match until_ns {
             Some(t) => Duration::from_nanos(t.saturating_sub(mono_now_ns())).min(WAIT_SLICE),
             None => WAIT_SLICE,
         };
-        Ok(self.inbox.wait(slice)?)
+        Ok(self.inbox.wait_for(n, slice)?)
     }
 
     /// Non-blocking look at the launcher's word; Err(Stop) once stop was said or a

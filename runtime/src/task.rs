@@ -42,6 +42,14 @@ pub trait Task {
         None
     }
 
+    /// How many arrivals the task awaits before it can act: a task that joins two
+    /// inputs of a tick and has neither says 2, and the futex inbox lets it sleep
+    /// through the first. Never more than will surely come (the timeout still
+    /// bounds the wait); 1 is always safe.
+    fn inputs_awaited(&self) -> u32 {
+        1
+    }
+
     /// Input `port` (in the order [`Task::subscribe`] added them) brought a sample for
     /// tick `seq` that failed its checks; the output that tick still needs, if any
     /// (a stage of the chain that must answer every tick holds its last output).
@@ -188,7 +196,7 @@ fn serve<T: Task>(
     let mut intended = 0u64;
     let mut rejected = false;
     loop {
-        rt.wait_until(task.poll_timeout())?;
+        rt.wait_until_for(task.poll_timeout(), task.inputs_awaited())?;
         let wake = mono_now_ns();
         loop {
             let mut fresh = false;

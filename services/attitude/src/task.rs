@@ -273,6 +273,18 @@ impl Task for AttitudeTask {
         self.motors.take_state().map(|s| ArmState { header, ..s })
     }
 
+    /// Lockstep: tick next_k's IMU sample and setpoint, less those already here (the
+    /// chain sends both, always). Realtime: 1, so the watchdog's deadline logic sees
+    /// every arrival as it comes.
+    fn inputs_awaited(&self) -> u32 {
+        if self.clock != TickClock::Lockstep {
+            return 1;
+        }
+        let (imu, sp) = self.pair.latest();
+        let here = |seq: Option<u64>| u32::from(seq == Some(self.next_k));
+        (2 - here(imu.map(|s| s.header.seq)) - here(sp.map(|s| s.header.seq))).max(1)
+    }
+
     fn on_start(&mut self, clock: TickClock) {
         self.clock = clock;
     }
@@ -396,6 +408,21 @@ mod tests {
         assert_eq!(a1, reference.step(&imu(1), &sp(1)));
         assert!(task.on_input(AttitudeInput::Imu(imu(1)), 0).is_none());
         assert_eq!(task.poll_timeout(), None, "lockstep: no watchdog moment");
+    }
+
+    #[test]
+    fn lockstep_awaits_the_inputs_of_the_tick_it_lacks_and_realtime_every_arrival() {
+        let c = cfg();
+        let mut t = AttitudeTask::from_config(&c, MotorStage::emulated(&c).unwrap());
+        t.on_start(TickClock::Lockstep);
+        assert_eq!(t.inputs_awaited(), 2, "tick 0: neither is here");
+        t.on_input(AttitudeInput::Imu(imu(0)), 0);
+        assert_eq!(t.inputs_awaited(), 1, "the setpoint of tick 0");
+        t.on_input(AttitudeInput::Setpoint(sp(0)), 0).expect("pair of tick 0");
+        assert_eq!(t.inputs_awaited(), 2, "tick 1: neither");
+        t.on_input(AttitudeInput::Setpoint(sp(1)), 0);
+        assert_eq!(t.inputs_awaited(), 1, "the IMU sample of tick 1");
+        assert_eq!(realtime(&c).inputs_awaited(), 1, "realtime: every arrival, for the watchdog");
     }
 
     #[test]
