@@ -183,7 +183,9 @@ fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_papers_bounds_beside_the_
         let r = up(&cfg, &dir, &inst, &["--duration", "25"], Duration::from_secs(90));
         let stale = r.2["imu_link"]["stale_ticks"].as_f64().unwrap_or(0.0);
         let trips = r.2["faults"]["attitude"]["failsafe_entries"].as_f64().unwrap_or(0.0);
-        if attempt == 1 && (stale > 20.0 || trips > 0.0) {
+        // Only a run that failed is flown again: one that kept the bounds through a
+        // hiccup has shown what it must.
+        if attempt == 1 && r.0 != Some(0) && (stale > 20.0 || trips > 0.0) {
             println!("{}\nthe host starved the emulated serial line ({stale} stale ticks, {trips} IMU watchdog trips): flying once more", r.1);
             assert_clean(&inst);
             continue;
