@@ -224,6 +224,21 @@ pub fn data_topic_names() -> Vec<&'static str> {
     topic_infos().into_iter().filter(|t| t.class == TopicClass::Data).map(|t| t.name).collect()
 }
 
+/// Whether a data topic wakes `kind`: a link of the control chain, which waits for
+/// its inputs every tick (the plant, rig, position and attitude services, not the
+/// logger, which drains on its own period).
+pub fn in_chain(kind: ServiceKind) -> bool {
+    struct Woken(ServiceKind, bool);
+    impl TopicVisitor for Woken {
+        fn visit<T: Sample>(&mut self, t: Topic<T>) {
+            self.1 |= t.class == TopicClass::Data && t.wakes_service(self.0);
+        }
+    }
+    let mut w = Woken(kind, false);
+    for_each_topic(&mut w);
+    w.1
+}
+
 /// The short type name of a schema (`kestrel_msgs/msg/RigState` → `RigState`).
 pub fn type_name(schema_name: &str) -> &str {
     schema_name.rsplit('/').next().unwrap_or(schema_name)
@@ -248,6 +263,7 @@ mod tests {
     fn every_service_but_the_plant_is_woken_by_an_input_and_the_chain_closes() {
         // The real-time chain: each controller is woken by what it consumes, and the
         // plant (the time master) by the actuator only.
+        assert!([Plant, Rig, Position, Attitude].into_iter().all(in_chain) && !in_chain(Logger));
         assert!(RIG_STATE.wakes_service(Rig));
         assert!(NAV_POSITION.wakes_service(Position));
         assert!(IMU_SAMPLE.wakes_service(Attitude) && ATTITUDE_SETPOINT.wakes_service(Attitude));

@@ -124,6 +124,8 @@ pub struct FutexInbox {
     map: Mapping,
     /// The generation the last wait returned at (a cell: waits take `&self`).
     seen: core::cell::Cell<u32>,
+    /// How long a wait yields and looks again before it sleeps (0: sleep at once).
+    yield_ns: u64,
 }
 
 impl FutexInbox {
@@ -133,7 +135,14 @@ impl FutexInbox {
         let map = Mapping::open(path, false)?;
         map.waiters().store(0, Ordering::SeqCst);
         let seen = core::cell::Cell::new(map.generation().load(Ordering::SeqCst));
-        Ok(FutexInbox { map, seen })
+        Ok(FutexInbox { map, seen, yield_ns: 0 })
+    }
+
+    /// Waits first give the CPU away with `sched_yield` and look again, for up to
+    /// `d`, before they sleep (see [`Self::wait_for`]). Only for a thread at normal
+    /// priority: a SCHED_FIFO thread that yields keeps its CPU from every lower one.
+    pub fn set_yield(&mut self, d: Duration) {
+        self.yield_ns = d.as_nanos().min(u64::MAX as u128) as u64;
     }
 
     /// Blocks until notified or `timeout`; true when notified since the last call.
@@ -146,6 +155,12 @@ impl FutexInbox {
     /// both of its inputs asks for 2 and sleeps through the first: the notifier only
     /// wakes it once the generation reaches its `wake_at`. Fewer come in time: the
     /// timeout, as for one.
+    ///
+    /// With [`Self::set_yield`], the wait first yields the CPU and looks again, up to
+    /// that long (and never past `timeout`), without telling the notifiers it waits:
+    /// on a CPU the chain's processes share, the producer runs in the yield and its
+    /// notify is one atomic add, with no FUTEX_WAKE and no sleep and wake-up in the
+    /// scheduler. Past it, the futex sleep as without.
     pub fn wait_for(&self, n: u32, timeout: Duration) -> bool {
         let g = self.map.generation();
         let seen = self.seen.get();
@@ -156,6 +171,23 @@ impl FutexInbox {
             return true;
         }
         let deadline = std::time::Instant::now() + timeout;
+        if self.yield_ns > 0 {
+            let t0 = crate::rt::mono_now_ns();
+            let until = t0.saturating_add(self.yield_ns.min(timeout.as_nanos().min(u64::MAX as u128) as u64));
+            loop {
+                // SAFETY: sched_yield has no preconditions.
+                unsafe { libc::sched_yield() };
+                let now = g.load(Ordering::SeqCst);
+                if reached(now) {
+                    self.seen.set(now);
+                    return true;
+                }
+                // A termination signal that came in the yield would not cut the sleep.
+                if crate::rt::mono_now_ns() >= until || crate::rt::termination_requested() {
+                    break;
+                }
+            }
+        }
         // Published before the waiter count (all SeqCst, as the notifier's add and
         // its looks at the count and at wake_at): one of us sees the other.
         self.map.wake_at().store(seen.wrapping_add(n.max(1)), Ordering::SeqCst);
@@ -305,6 +337,50 @@ mod tests {
         FutexWake::open(&f.0).unwrap().notify();
         let t = Instant::now();
         assert!(inbox.wait_for(2, Duration::from_millis(30)));
+        assert!(t.elapsed() >= Duration::from_millis(30));
+    }
+
+    #[test]
+    fn a_yielding_waiter_takes_a_notify_without_sleeping() {
+        let f = fresh("y");
+        let mut inbox = FutexInbox::open(&f.0).unwrap();
+        inbox.set_yield(Duration::from_secs(20));
+        let p = f.0.clone();
+        let h = std::thread::spawn(move || {
+            let wake = FutexWake::open(&p).unwrap();
+            std::thread::sleep(Duration::from_millis(50));
+            // Yielding, not asleep: the notify is the atomic add alone.
+            let asleep = wake.map.waiters().load(Ordering::SeqCst);
+            wake.notify();
+            asleep
+        });
+        let t = Instant::now();
+        assert!(inbox.wait(Duration::from_secs(30)));
+        assert!(t.elapsed() < Duration::from_secs(15), "taken in the yield, not at its end");
+        assert_eq!(h.join().unwrap(), 0, "no waiter registered while it yields");
+    }
+
+    #[test]
+    fn a_yield_that_sees_nothing_falls_asleep_and_a_notify_then_wakes_it() {
+        let f = fresh("z");
+        let mut inbox = FutexInbox::open(&f.0).unwrap();
+        inbox.set_yield(Duration::from_millis(5));
+        let p = f.0.clone();
+        let h = std::thread::spawn(move || {
+            let wake = FutexWake::open(&p).unwrap();
+            let t = Instant::now();
+            while wake.map.waiters().load(Ordering::SeqCst) == 0 && t.elapsed() < Duration::from_secs(10) {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            let asleep = wake.map.waiters().load(Ordering::SeqCst);
+            wake.notify();
+            asleep
+        });
+        assert!(inbox.wait(Duration::from_secs(30)));
+        assert_eq!(h.join().unwrap(), 1, "past its yield the waiter sleeps on the futex");
+        // With nothing to come, the timeout still bounds the whole wait.
+        let t = Instant::now();
+        assert!(!inbox.wait(Duration::from_millis(30)));
         assert!(t.elapsed() >= Duration::from_millis(30));
     }
 

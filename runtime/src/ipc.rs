@@ -641,6 +641,14 @@ pub enum Inbox {
 }
 
 impl Inbox {
+    /// Waits first yield the CPU for up to `d` before they sleep (the futex inbox,
+    /// [`crate::futex::FutexInbox::set_yield`]); iceoryx2's events always sleep.
+    pub fn set_yield(&mut self, d: Duration) {
+        if let Inbox::Futex(f) = self {
+            f.set_yield(d);
+        }
+    }
+
     /// Block until woken or `timeout`; true when woken.
     ///
     /// The wait is a `ppoll` on the listener's socket, then a non-blocking drain of

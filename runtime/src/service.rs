@@ -163,9 +163,12 @@ impl ServiceRuntime {
         let status = bus.publisher(topology::status(kind)).map_err(fail)?;
         let timing = bus.publisher(topology::timing(kind)).map_err(fail)?;
         let control = bus.subscriber(topology::LAUNCHER_CONTROL, Depth::Consumer).map_err(fail)?;
-        let inbox = bus.inbox_listener(kind).map_err(fail)?;
+        let mut inbox = bus.inbox_listener(kind).map_err(fail)?;
 
         let sched = apply_sched(kind, &cfg);
+        if let Some(d) = lockstep_yield(kind, &cfg, sched.policy) {
+            inbox.set_yield(d);
+        }
         for p in &sched.problems {
             eprintln!("{name}: scheduling: {p}");
         }
@@ -477,6 +480,40 @@ pub fn cpu_of(kind: ServiceKind, cfg: &Config) -> Option<usize> {
         CpuSel::Index(i) => Some(*i),
         CpuSel::Name(_) if me.priority.is_some() => Some(auto_cpu_of(kind)),
         CpuSel::Name(_) => None,
+    }
+}
+
+/// How long this service's waits yield before they sleep: only in lockstep, only a
+/// service the chain's data wakes (not the logger, which drains on its own period),
+/// and only at a normal policy (`policy`, as applied): a SCHED_FIFO thread that
+/// yields keeps its CPU from every lower one.
+fn lockstep_yield(kind: ServiceKind, cfg: &Config, policy: i32) -> Option<Duration> {
+    let chain = topology::in_chain(kind);
+    let normal = policy != libc::SCHED_FIFO && policy != libc::SCHED_RR;
+    let us = cfg.ipc.lockstep_yield_us;
+    (cfg.run.mode == Mode::Lockstep && chain && normal && us > 0).then(|| Duration::from_micros(us.into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_a_lockstep_chain_service_at_normal_policy_yields() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/case1.toml");
+        let mut cfg = Config::load(&p).unwrap();
+        cfg.run.mode = Mode::Lockstep;
+        let d = Some(Duration::from_micros(200));
+        for k in [ServiceKind::Plant, ServiceKind::Rig, ServiceKind::Position, ServiceKind::Attitude] {
+            assert_eq!(lockstep_yield(k, &cfg, libc::SCHED_OTHER), d, "{k:?}");
+        }
+        assert_eq!(lockstep_yield(ServiceKind::Logger, &cfg, libc::SCHED_OTHER), None, "the logger drains on its period");
+        assert_eq!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_FIFO), None, "never at SCHED_FIFO");
+        cfg.ipc.lockstep_yield_us = 0;
+        assert_eq!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), None, "0 sleeps at once");
+        cfg.ipc.lockstep_yield_us = 200;
+        cfg.run.mode = Mode::Realtime;
+        assert_eq!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), None, "never in realtime");
     }
 }
 

@@ -217,6 +217,7 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         "raw_hop_p50": ratio(&["realtime", "raw_hop_latency_us", "p50"]),
         "raw_hop_p99": ratio(&["realtime", "raw_hop_latency_us", "p99"]),
     });
+    let lockstep_waits = yield_against_sleep(cfg, lockstep_s, 3)?;
     let load = load_runs(config, cfg, realtime_s)?;
     Ok(json!({
         "lockstep_s": lockstep_s,
@@ -224,8 +225,51 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         "sim_realtime_factor": sim.realtime_factor,
         "backends": backends,
         "futex_over_unix_datagram": ratios,
+        "lockstep_waits": lockstep_waits,
         "load": load,
     }))
+}
+
+/// Lockstep on the futex inboxes, the scenario's `ipc.lockstep_yield_us` against 0
+/// (every wait sleeps at once), `runs` flights each, alternating, with this build.
+fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<serde_json::Value, String> {
+    let me = std::env::current_exe().map_err(|e| format!("cannot find the kestrel binary: {e}"))?;
+    let dir = rt::private_dir("kestrel-bench-waits").map_err(|e| format!("scratch directory: {e}"))?;
+    let result = (|| {
+        let write = |name: &str, yield_us: u32| -> Result<std::path::PathBuf, String> {
+            let mut c = cfg.clone();
+            c.run.mode = Mode::Lockstep;
+            c.run.duration_s = lockstep_s;
+            c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
+            c.ipc.events = kestrel_common::config::EventsBackend::Futex;
+            c.ipc.lockstep_yield_us = yield_us;
+            let path = dir.join(name);
+            std::fs::write(&path, toml::to_string(&c).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+            Ok(path)
+        };
+        let yielding = write("yield.toml", cfg.ipc.lockstep_yield_us)?;
+        let sleeping = write("sleep.toml", 0)?;
+        let (mut y, mut z, mut hashes) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..runs {
+            let (f, h) = lockstep_run(&me, &sleeping, lockstep_s, &format!("bz{i}x"))?;
+            z.push(f);
+            hashes.push(h);
+            let (f, h) = lockstep_run(&me, &yielding, lockstep_s, &format!("by{i}x"))?;
+            y.push(f);
+            hashes.push(h);
+        }
+        let (my, mz) = (median(y.clone()), median(z.clone()));
+        Ok(json!({
+            "runs": runs,
+            "yield_us": cfg.ipc.lockstep_yield_us,
+            "yield": {"realtime_factor": y, "median": my},
+            "sleep": {"realtime_factor": z, "median": mz},
+            "yield_over_sleep": my / mz,
+            "same_state_hash": hashes.windows(2).all(|w| w[0] == w[1]),
+        }))
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
 }
 
 /// What the flight's observers cost the real-time loops: realtime case 1 on the
@@ -353,6 +397,11 @@ pub fn human(v: &serde_json::Value) -> String {
         format!("  context switches per cycle: unix_datagram {}\n                              futex         {}\n", row(u), row(x))
     };
     s += &sw("lockstep");
+    let w = &v["lockstep_waits"];
+    s += &format!(
+        "  futex waits that yield {} µs before they sleep, against sleeping at once, {} runs each, alternating: median {:.0}× against {:.0}× = {:.2} (same state_hash: {})\n",
+        w["yield_us"], w["runs"], f(&w["yield"]["median"]), f(&w["sleep"]["median"]), f(&w["yield_over_sleep"]), w["same_state_hash"]
+    );
     s += &format!("realtime, {} s at 500 Hz\n", v["realtime_s"]);
     s += &sw("realtime");
     s += &format!(
