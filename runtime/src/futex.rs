@@ -124,8 +124,8 @@ pub struct FutexInbox {
     map: Mapping,
     /// The generation the last wait returned at (a cell: waits take `&self`).
     seen: core::cell::Cell<u32>,
-    /// How long a wait yields and looks again before it sleeps (0: sleep at once).
-    yield_ns: u64,
+    /// Whether a wait yields the CPU once and looks again before it sleeps.
+    yield_first: bool,
 }
 
 impl FutexInbox {
@@ -135,14 +135,14 @@ impl FutexInbox {
         let map = Mapping::open(path, false)?;
         map.waiters().store(0, Ordering::SeqCst);
         let seen = core::cell::Cell::new(map.generation().load(Ordering::SeqCst));
-        Ok(FutexInbox { map, seen, yield_ns: 0 })
+        Ok(FutexInbox { map, seen, yield_first: false })
     }
 
-    /// Waits first give the CPU away with `sched_yield` and look again, for up to
-    /// `d`, before they sleep (see [`Self::wait_for`]). Only for a thread at normal
-    /// priority: a SCHED_FIFO thread that yields keeps its CPU from every lower one.
-    pub fn set_yield(&mut self, d: Duration) {
-        self.yield_ns = d.as_nanos().min(u64::MAX as u128) as u64;
+    /// Waits first give the CPU away once with `sched_yield` and look again before
+    /// they sleep (see [`Self::wait_for`]). Only for a thread at normal priority: a
+    /// SCHED_FIFO thread's yield passes its CPU to no lower one.
+    pub fn set_yield(&mut self, on: bool) {
+        self.yield_first = on;
     }
 
     /// Blocks until notified or `timeout`; true when notified since the last call.
@@ -156,11 +156,13 @@ impl FutexInbox {
     /// wakes it once the generation reaches its `wake_at`. Fewer come in time: the
     /// timeout, as for one.
     ///
-    /// With [`Self::set_yield`], the wait first yields the CPU and looks again, up to
-    /// that long (and never past `timeout`), without telling the notifiers it waits:
-    /// on a CPU the chain's processes share, the producer runs in the yield and its
-    /// notify is one atomic add, with no FUTEX_WAKE and no sleep and wake-up in the
-    /// scheduler. Past it, the futex sleep as without.
+    /// With [`Self::set_yield`], the wait first gives the CPU away once and looks
+    /// again, without telling the notifiers it waits. On the CPU a lockstep chain
+    /// shares, the processes then take turns in the chain's order: each finds its
+    /// input there when its turn comes, and a notify is one atomic add, with no
+    /// FUTEX_WAKE and no sleep and wake-up in the scheduler. A wait whose input is
+    /// not there after its turn sleeps as without; its wake-up puts it back in the
+    /// order. Never a busy loop: one yield, then the futex.
     pub fn wait_for(&self, n: u32, timeout: Duration) -> bool {
         let g = self.map.generation();
         let seen = self.seen.get();
@@ -170,24 +172,16 @@ impl FutexInbox {
             self.seen.set(now);
             return true;
         }
-        let deadline = std::time::Instant::now() + timeout;
-        if self.yield_ns > 0 {
-            let t0 = crate::rt::mono_now_ns();
-            let until = t0.saturating_add(self.yield_ns.min(timeout.as_nanos().min(u64::MAX as u128) as u64));
-            loop {
-                // SAFETY: sched_yield has no preconditions.
-                unsafe { libc::sched_yield() };
-                let now = g.load(Ordering::SeqCst);
-                if reached(now) {
-                    self.seen.set(now);
-                    return true;
-                }
-                // A termination signal that came in the yield would not cut the sleep.
-                if crate::rt::mono_now_ns() >= until || crate::rt::termination_requested() {
-                    break;
-                }
+        if self.yield_first {
+            // SAFETY: sched_yield has no preconditions.
+            unsafe { libc::sched_yield() };
+            let now = g.load(Ordering::SeqCst);
+            if reached(now) {
+                self.seen.set(now);
+                return true;
             }
         }
+        let deadline = std::time::Instant::now() + timeout;
         // Published before the waiter count (all SeqCst, as the notifier's add and
         // its looks at the count and at wake_at): one of us sees the other.
         self.map.wake_at().store(seen.wrapping_add(n.max(1)), Ordering::SeqCst);
@@ -312,8 +306,18 @@ mod tests {
 
     #[test]
     fn a_waiter_for_two_sleeps_through_the_first_notify_and_wakes_at_the_second() {
-        let f = fresh("e");
-        let inbox = FutexInbox::open(&f.0).unwrap();
+        for_two(false);
+    }
+
+    #[test]
+    fn so_does_a_waiter_that_yields_first() {
+        for_two(true);
+    }
+
+    fn for_two(yield_first: bool) {
+        let f = fresh(if yield_first { "ey" } else { "e" });
+        let mut inbox = FutexInbox::open(&f.0).unwrap();
+        inbox.set_yield(yield_first);
         let p = f.0.clone();
         let woke = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let w = woke.clone();
@@ -341,30 +345,10 @@ mod tests {
     }
 
     #[test]
-    fn a_yielding_waiter_takes_a_notify_without_sleeping() {
-        let f = fresh("y");
-        let mut inbox = FutexInbox::open(&f.0).unwrap();
-        inbox.set_yield(Duration::from_secs(20));
-        let p = f.0.clone();
-        let h = std::thread::spawn(move || {
-            let wake = FutexWake::open(&p).unwrap();
-            std::thread::sleep(Duration::from_millis(50));
-            // Yielding, not asleep: the notify is the atomic add alone.
-            let asleep = wake.map.waiters().load(Ordering::SeqCst);
-            wake.notify();
-            asleep
-        });
-        let t = Instant::now();
-        assert!(inbox.wait(Duration::from_secs(30)));
-        assert!(t.elapsed() < Duration::from_secs(15), "taken in the yield, not at its end");
-        assert_eq!(h.join().unwrap(), 0, "no waiter registered while it yields");
-    }
-
-    #[test]
     fn a_yield_that_sees_nothing_falls_asleep_and_a_notify_then_wakes_it() {
         let f = fresh("z");
         let mut inbox = FutexInbox::open(&f.0).unwrap();
-        inbox.set_yield(Duration::from_millis(5));
+        inbox.set_yield(true);
         let p = f.0.clone();
         let h = std::thread::spawn(move || {
             let wake = FutexWake::open(&p).unwrap();
@@ -377,7 +361,7 @@ mod tests {
             asleep
         });
         assert!(inbox.wait(Duration::from_secs(30)));
-        assert_eq!(h.join().unwrap(), 1, "past its yield the waiter sleeps on the futex");
+        assert_eq!(h.join().unwrap(), 1, "past its one yield the waiter sleeps on the futex");
         // With nothing to come, the timeout still bounds the whole wait.
         let t = Instant::now();
         assert!(!inbox.wait(Duration::from_millis(30)));

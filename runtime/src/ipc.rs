@@ -641,11 +641,11 @@ pub enum Inbox {
 }
 
 impl Inbox {
-    /// Waits first yield the CPU for up to `d` before they sleep (the futex inbox,
+    /// Waits first yield the CPU once before they sleep (the futex inbox,
     /// [`crate::futex::FutexInbox::set_yield`]); iceoryx2's events always sleep.
-    pub fn set_yield(&mut self, d: Duration) {
+    pub fn set_yield(&mut self, on: bool) {
         if let Inbox::Futex(f) = self {
-            f.set_yield(d);
+            f.set_yield(on);
         }
     }
 

@@ -166,9 +166,7 @@ impl ServiceRuntime {
         let mut inbox = bus.inbox_listener(kind).map_err(fail)?;
 
         let sched = apply_sched(kind, &cfg);
-        if let Some(d) = lockstep_yield(kind, &cfg, sched.policy) {
-            inbox.set_yield(d);
-        }
+        inbox.set_yield(lockstep_yield(kind, &cfg, sched.policy));
         for p in &sched.problems {
             eprintln!("{name}: scheduling: {p}");
         }
@@ -483,15 +481,13 @@ pub fn cpu_of(kind: ServiceKind, cfg: &Config) -> Option<usize> {
     }
 }
 
-/// How long this service's waits yield before they sleep: only in lockstep, only a
-/// service the chain's data wakes (not the logger, which drains on its own period),
-/// and only at a normal policy (`policy`, as applied): a SCHED_FIFO thread that
-/// yields keeps its CPU from every lower one.
-fn lockstep_yield(kind: ServiceKind, cfg: &Config, policy: i32) -> Option<Duration> {
-    let chain = topology::in_chain(kind);
+/// Whether this service's waits yield the CPU once before they sleep: only in
+/// lockstep, only a service the chain's data wakes (not the logger, which drains on
+/// its own period), and only at a normal policy (`policy`, as applied): a SCHED_FIFO
+/// thread's yield passes its CPU to no lower one.
+fn lockstep_yield(kind: ServiceKind, cfg: &Config, policy: i32) -> bool {
     let normal = policy != libc::SCHED_FIFO && policy != libc::SCHED_RR;
-    let us = cfg.ipc.lockstep_yield_us;
-    (cfg.run.mode == Mode::Lockstep && chain && normal && us > 0).then(|| Duration::from_micros(us.into()))
+    cfg.ipc.lockstep_yield && cfg.run.mode == Mode::Lockstep && topology::in_chain(kind) && normal
 }
 
 #[cfg(test)]
@@ -503,17 +499,16 @@ mod tests {
         let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/case1.toml");
         let mut cfg = Config::load(&p).unwrap();
         cfg.run.mode = Mode::Lockstep;
-        let d = Some(Duration::from_micros(200));
         for k in [ServiceKind::Plant, ServiceKind::Rig, ServiceKind::Position, ServiceKind::Attitude] {
-            assert_eq!(lockstep_yield(k, &cfg, libc::SCHED_OTHER), d, "{k:?}");
+            assert!(lockstep_yield(k, &cfg, libc::SCHED_OTHER), "{k:?}");
         }
-        assert_eq!(lockstep_yield(ServiceKind::Logger, &cfg, libc::SCHED_OTHER), None, "the logger drains on its period");
-        assert_eq!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_FIFO), None, "never at SCHED_FIFO");
-        cfg.ipc.lockstep_yield_us = 0;
-        assert_eq!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), None, "0 sleeps at once");
-        cfg.ipc.lockstep_yield_us = 200;
+        assert!(!lockstep_yield(ServiceKind::Logger, &cfg, libc::SCHED_OTHER), "the logger drains on its period");
+        assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_FIFO), "never at SCHED_FIFO");
+        cfg.ipc.lockstep_yield = false;
+        assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "off: sleep at once");
+        cfg.ipc.lockstep_yield = true;
         cfg.run.mode = Mode::Realtime;
-        assert_eq!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), None, "never in realtime");
+        assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "never in realtime");
     }
 }
 

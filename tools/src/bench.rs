@@ -230,25 +230,26 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
     }))
 }
 
-/// Lockstep on the futex inboxes, the scenario's `ipc.lockstep_yield_us` against 0
-/// (every wait sleeps at once), `runs` flights each, alternating, with this build.
+/// Lockstep on the futex inboxes, waits that yield once before they sleep
+/// (`ipc.lockstep_yield`) against waits that sleep at once, `runs` flights each,
+/// alternating, with this build.
 fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<serde_json::Value, String> {
     let me = std::env::current_exe().map_err(|e| format!("cannot find the kestrel binary: {e}"))?;
     let dir = rt::private_dir("kestrel-bench-waits").map_err(|e| format!("scratch directory: {e}"))?;
     let result = (|| {
-        let write = |name: &str, yield_us: u32| -> Result<std::path::PathBuf, String> {
+        let write = |name: &str, yield_first: bool| -> Result<std::path::PathBuf, String> {
             let mut c = cfg.clone();
             c.run.mode = Mode::Lockstep;
             c.run.duration_s = lockstep_s;
             c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
             c.ipc.events = kestrel_common::config::EventsBackend::Futex;
-            c.ipc.lockstep_yield_us = yield_us;
+            c.ipc.lockstep_yield = yield_first;
             let path = dir.join(name);
             std::fs::write(&path, toml::to_string(&c).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
             Ok(path)
         };
-        let yielding = write("yield.toml", cfg.ipc.lockstep_yield_us)?;
-        let sleeping = write("sleep.toml", 0)?;
+        let yielding = write("yield.toml", true)?;
+        let sleeping = write("sleep.toml", false)?;
         let (mut y, mut z, mut hashes) = (Vec::new(), Vec::new(), Vec::new());
         for i in 0..runs {
             let (f, h) = lockstep_run(&me, &sleeping, lockstep_s, &format!("bz{i}x"))?;
@@ -261,7 +262,6 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<serde
         let (my, mz) = (median(y.clone()), median(z.clone()));
         Ok(json!({
             "runs": runs,
-            "yield_us": cfg.ipc.lockstep_yield_us,
             "yield": {"realtime_factor": y, "median": my},
             "sleep": {"realtime_factor": z, "median": mz},
             "yield_over_sleep": my / mz,
@@ -399,8 +399,8 @@ pub fn human(v: &serde_json::Value) -> String {
     s += &sw("lockstep");
     let w = &v["lockstep_waits"];
     s += &format!(
-        "  futex waits that yield {} µs before they sleep, against sleeping at once, {} runs each, alternating: median {:.0}× against {:.0}× = {:.2} (same state_hash: {})\n",
-        w["yield_us"], w["runs"], f(&w["yield"]["median"]), f(&w["sleep"]["median"]), f(&w["yield_over_sleep"]), w["same_state_hash"]
+        "  futex waits that yield once before they sleep (ipc.lockstep_yield), against sleeping at once, {} runs each, alternating: median {:.0}× against {:.0}× = {:.2} (same state_hash: {})\n",
+        w["runs"], f(&w["yield"]["median"]), f(&w["sleep"]["median"]), f(&w["yield_over_sleep"]), w["same_state_hash"]
     );
     s += &format!("realtime, {} s at 500 Hz\n", v["realtime_s"]);
     s += &sw("realtime");

@@ -1,7 +1,6 @@
 //! `[ipc]`: how the processes wake each other. The samples themselves always go
 //! through iceoryx2's zero-copy publish-subscribe.
 
-use super::validate::Validator;
 use serde::{Deserialize, Serialize};
 
 /// What a publish uses to wake its consumers' inboxes.
@@ -30,36 +29,25 @@ pub struct IpcConfig {
     /// `futex` (default) or `unix_datagram`.
     #[serde(default = "d_events")]
     pub events: EventsBackend,
-    /// Lockstep, futex inboxes, a service not at SCHED_FIFO: how long a wait first
-    /// gives the CPU away with `sched_yield` and looks again, before it sleeps on the
-    /// futex. 0: sleep at once.
-    #[serde(default = "d_lockstep_yield_us")]
-    pub lockstep_yield_us: u32,
+    /// Lockstep, futex inboxes, a chain service not at SCHED_FIFO: a wait first gives
+    /// the CPU away once with `sched_yield` and looks again before it sleeps on the
+    /// futex. false: sleep at once.
+    #[serde(default = "d_lockstep_yield")]
+    pub lockstep_yield: bool,
 }
 
 impl Default for IpcConfig {
     fn default() -> Self {
-        Self { events: d_events(), lockstep_yield_us: d_lockstep_yield_us() }
+        Self { events: d_events(), lockstep_yield: d_lockstep_yield() }
     }
 }
 
-impl IpcConfig {
-    pub(super) fn validate(&self, v: &mut Validator) {
-        v.check(
-            "ipc.lockstep_yield_us",
-            self.lockstep_yield_us <= 10_000,
-            &format!("must be 0..=10000 µs (got {}); 0 sleeps at once", self.lockstep_yield_us),
-        );
-    }
-}
-
-/// A lockstep chain on one CPU hands the CPU on at every hop; a waiter that yields
-/// and looks again takes its input without the futex's sleep and wake-up (the
-/// scheduler's dequeue, enqueue and the notifier's FUTEX_WAKE). 200 µs covers a
-/// chain round (about 15 µs) ten times over, also with several instances on the CPU;
-/// a chain that stays silent longer (a stopped service) finds its waiters asleep.
-fn d_lockstep_yield_us() -> u32 {
-    200
+/// The chain's four processes share one CPU in lockstep and each waits for the one
+/// before it; a wait that yields once lets that one run, and they settle into taking
+/// turns in the chain's order, each finding its input there: no FUTEX_WAKE, no sleep
+/// and wake-up. `kestrel bench` flies both side by side.
+fn d_lockstep_yield() -> bool {
+    true
 }
 
 /// Futex: measured side by side by `kestrel bench` on a 2-core VM, lockstep case 1

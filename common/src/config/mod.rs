@@ -272,7 +272,6 @@ impl Config {
         self.motors.validate(v, self.run.mode == Mode::Lockstep);
         self.ground.validate(v);
         self.log.validate(v);
-        self.ipc.validate(v);
         for (i, f) in self.fault.iter().enumerate() {
             f.validate(v, i, self.run.duration_s);
         }

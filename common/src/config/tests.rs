@@ -273,12 +273,11 @@ fn log_decimation_names_a_topic_that_is_not_logged_and_the_level_is_bounded() {
 }
 
 #[test]
-fn lockstep_yield_defaults_to_200_us_and_is_bounded() {
+fn lockstep_yield_is_on_by_default_and_a_bool() {
     let c = Config::parse(MIN, Path::new("t.toml")).unwrap();
-    assert_eq!(c.ipc.lockstep_yield_us, 200);
-    let c = Config::parse(&format!("{MIN}[ipc]\nlockstep_yield_us = 0\n"), Path::new("t.toml")).unwrap();
-    assert_eq!(c.ipc.lockstep_yield_us, 0);
-    let e = err(&format!("{MIN}[ipc]\nlockstep_yield_us = 20000\n"));
-    assert_eq!(e.field.as_deref(), Some("ipc.lockstep_yield_us"), "{e}");
-    assert!(e.message.contains("0..=10000"), "{e}");
+    assert!(c.ipc.lockstep_yield);
+    let c = Config::parse(&format!("{MIN}[ipc]\nlockstep_yield = false\n"), Path::new("t.toml")).unwrap();
+    assert!(!c.ipc.lockstep_yield);
+    let e = err(&format!("{MIN}[ipc]\nlockstep_yield = 200\n"));
+    assert!(e.to_string().contains("lockstep_yield"), "{e}");
 }
