@@ -8,6 +8,8 @@
 
 use kestrel_common::metrics::{attitude_error_rad, position_error_m};
 use kestrel_flightlog::LogContents;
+use plotters::chart::MeshStyle;
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::error::Error;
@@ -32,6 +34,19 @@ pub const FIGURES: [&str; 8] = [
 ];
 
 const FONT: &str = "sans-serif";
+
+/// Every figure's axes: the labels' fonts and the grid's two greys.
+fn house_style<'m, 'a, 'b, X, Y, XT, YT, DB>(mesh: &'m mut MeshStyle<'a, 'b, X, Y, DB>) -> &'m mut MeshStyle<'a, 'b, X, Y, DB>
+where
+    X: Ranged<ValueType = XT> + ValueFormatter<XT>,
+    Y: Ranged<ValueType = YT> + ValueFormatter<YT>,
+    DB: DrawingBackend,
+{
+    mesh.label_style((FONT, 13))
+        .axis_desc_style((FONT, 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(205, 205, 205))
+}
 const DESIRED: RGBColor = RGBColor(214, 39, 40);
 const ACTUAL: RGBColor = RGBColor(31, 119, 180);
 const PALETTE: [RGBColor; 4] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
@@ -311,11 +326,8 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, panel: &Panel, t: (f64, 
         .build_cartesian_2d(t.0..t.1, y.0..y.1)?;
     let (fx, fy) = (|v: &f64| format_tick(*v, t.1 - t.0), |v: &f64| format_tick(*v, y.1 - y.0));
     let mut mesh = chart.configure_mesh();
-    mesh.y_desc(panel.y_label.as_str())
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 15))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(205, 205, 205))
+    house_style(&mut mesh)
+        .y_desc(panel.y_label.as_str())
         .y_labels(5)
         .x_label_formatter(&fx)
         .y_label_formatter(&fy);
@@ -407,14 +419,9 @@ fn draw_xy(path: &Path, title: &str, c: &LogContents) -> DynResult {
         .x_label_area_size(40)
         .y_label_area_size(80)
         .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
-    chart
-        .configure_mesh()
+    house_style(&mut chart.configure_mesh())
         .x_desc("x [m]")
         .y_desc("y [m]")
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 15))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(205, 205, 205))
         .x_label_formatter(&|v| format_tick(*v, x.1 - x.0))
         .y_label_formatter(&|v| format_tick(*v, y.1 - y.0))
         .draw()?;
@@ -522,14 +529,9 @@ fn draw_cdf(path: &Path, title: &str, x_desc: &str, series: &[Series], bound: Op
         .x_label_area_size(40)
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..hi, 0.0..1.02)?;
-    chart
-        .configure_mesh()
+    house_style(&mut chart.configure_mesh())
         .x_desc(x_desc)
         .y_desc("share of runs ≤ x")
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 15))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(205, 205, 205))
         .x_label_formatter(&|v| format_tick(*v, hi))
         .y_label_formatter(&|v| format_tick(*v, 1.0))
         .draw()?;
@@ -580,11 +582,8 @@ fn draw_param_scatter(path: &Path, f: &SweepFigures, i: usize, note: &str) -> Dy
             .build_cartesian_2d(x0..x1, 0.0..top)?;
         let (fx, fy) = (|v: &f64| format_tick(*v, x1 - x0), |v: &f64| format_tick(*v, top));
         let mut mesh = chart.configure_mesh();
-        mesh.y_desc(y_desc)
-            .label_style((FONT, 13))
-            .axis_desc_style((FONT, 15))
-            .light_line_style(RGBColor(235, 235, 235))
-            .bold_line_style(RGBColor(205, 205, 205))
+        house_style(&mut mesh)
+            .y_desc(y_desc)
             .y_labels(5)
             .x_label_formatter(&fx)
             .y_label_formatter(&fy);
