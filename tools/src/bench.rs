@@ -260,7 +260,10 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<serde
             hashes.push(h);
         }
         let (my, mz) = (median(y.clone()), median(z.clone()));
+        // Counted in runs of their own, so the count never slows the timed ones.
+        let per_tick = |config: &Path, tag: &str| syscalls_per_tick(&me, config, lockstep_s, &dir, tag);
         Ok(json!({
+            "syscalls_per_tick": {"yield": per_tick(&yielding, "bsy"), "sleep": per_tick(&sleeping, "bss")},
             "runs": runs,
             "yield": {"realtime_factor": y, "median": my},
             "sleep": {"realtime_factor": z, "median": mz},
@@ -402,6 +405,11 @@ pub fn human(v: &serde_json::Value) -> String {
         "  futex waits that yield once before they sleep (ipc.lockstep_yield), against sleeping at once, {} runs each, alternating: median {:.0}× against {:.0}× = {:.2} (same state_hash: {})\n",
         w["runs"], f(&w["yield"]["median"]), f(&w["sleep"]["median"]), f(&w["yield_over_sleep"]), w["same_state_hash"]
     );
+    let sc = &w["syscalls_per_tick"];
+    s += &match (sc["yield"].as_f64(), sc["sleep"].as_f64()) {
+        (Some(y), Some(z)) => format!("  syscalls per tick, whole topology (perf stat, a run of each): yielding {y:.2}, sleeping {z:.2}\n"),
+        _ => "  syscalls per tick: not counted (needs perf, with the raw_syscalls tracepoint open to this user)\n".to_string(),
+    };
     s += &format!("realtime, {} s at 500 Hz\n", v["realtime_s"]);
     s += &sw("realtime");
     s += &format!(
@@ -606,6 +614,38 @@ fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Re
     let factor = v["realtime_factor"].as_f64().ok_or_else(|| format!("{}: no realtime_factor", kestrel.display()))?;
     let hash = v["state_hash"].as_str().ok_or_else(|| format!("{}: no state_hash", kestrel.display()))?.to_string();
     Ok((factor, hash))
+}
+
+/// Syscalls a tick of a whole lockstep topology (every process of one `kestrel up`,
+/// the launcher and logger too), counted by `perf stat` on the `raw_syscalls:sys_enter`
+/// tracepoint. None without perf, or where the tracepoint is closed to us
+/// (`kernel.perf_event_paranoid`).
+fn syscalls_per_tick(kestrel: &Path, config: &Path, lockstep_s: f64, dir: &Path, tag: &str) -> Option<f64> {
+    let perf = crate::jitter::on_path("perf")?;
+    let (counts, json) = (dir.join(format!("{tag}.perf")), dir.join(format!("{tag}.json")));
+    let instance = format!("{tag}{}", std::process::id());
+    let status = Command::new(perf)
+        .args(["stat", "-x", ",", "-e", "raw_syscalls:sys_enter", "-o"])
+        .arg(&counts)
+        .arg("--")
+        .arg(kestrel)
+        .arg("up")
+        .arg(config)
+        .args(["--mode", "lockstep", "--duration", &lockstep_s.to_string(), "--instance", &instance, "--json"])
+        .arg(&json)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .ok()?;
+    if !status.success() {
+        return None;
+    }
+    let run: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).ok()?).ok()?;
+    let steps = run["steps"].as_f64().filter(|s| *s > 0.0)?;
+    let text = std::fs::read_to_string(&counts).ok()?;
+    let line = text.lines().find(|l| l.contains("raw_syscalls:sys_enter"))?;
+    let n: f64 = line.split(',').next()?.trim().parse().ok()?;
+    Some(n / steps)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
