@@ -483,11 +483,16 @@ pub fn cpu_of(kind: ServiceKind, cfg: &Config) -> Option<usize> {
 
 /// Whether this service's waits yield the CPU once before they sleep: only in
 /// lockstep, only a service the chain's data wakes (not the logger, which drains on
-/// its own period), and only at a normal policy (`policy`, as applied): a SCHED_FIFO
-/// thread's yield passes its CPU to no lower one.
+/// its own period), only at a normal policy (`policy`, as applied: a SCHED_FIFO
+/// thread's yield passes its CPU to no lower one), and not when it is pinned to a CPU
+/// no other chain service is on (its yield would find no one to pass the CPU to).
 fn lockstep_yield(kind: ServiceKind, cfg: &Config, policy: i32) -> bool {
     let normal = policy != libc::SCHED_FIFO && policy != libc::SCHED_RR;
-    cfg.ipc.lockstep_yield && cfg.run.mode == Mode::Lockstep && topology::in_chain(kind) && normal
+    let shares_cpu = match cpu_of(kind, cfg) {
+        Some(c) => ServiceKind::ALL.iter().any(|k| *k != kind && topology::in_chain(*k) && cpu_of(*k, cfg).is_none_or(|o| o == c)),
+        None => true,
+    };
+    cfg.ipc.lockstep_yield && cfg.run.mode == Mode::Lockstep && topology::in_chain(kind) && normal && shares_cpu
 }
 
 #[cfg(test)]
@@ -507,6 +512,12 @@ mod tests {
         cfg.ipc.lockstep_yield = false;
         assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "off: sleep at once");
         cfg.ipc.lockstep_yield = true;
+        // A plant alone on its CPU: no one to pass it to.
+        cfg.sched.plant.cpu = CpuSel::Index(7);
+        assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "alone on its CPU");
+        assert!(lockstep_yield(ServiceKind::Rig, &cfg, libc::SCHED_OTHER), "the other three still share theirs");
+        cfg.sched.rig.cpu = CpuSel::Index(7);
+        assert!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "sharing CPU 7 with the rig");
         cfg.run.mode = Mode::Realtime;
         assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "never in realtime");
     }
