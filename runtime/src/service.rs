@@ -504,6 +504,11 @@ mod tests {
         let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/case1.toml");
         let mut cfg = Config::load(&p).unwrap();
         cfg.run.mode = Mode::Lockstep;
+        // All four on one CPU, as "auto" has them on two (the answer must not depend
+        // on the machine the test runs on).
+        for s in [&mut cfg.sched.plant, &mut cfg.sched.rig, &mut cfg.sched.position, &mut cfg.sched.attitude] {
+            s.cpu = CpuSel::Index(1);
+        }
         for k in [ServiceKind::Plant, ServiceKind::Rig, ServiceKind::Position, ServiceKind::Attitude] {
             assert!(lockstep_yield(k, &cfg, libc::SCHED_OTHER), "{k:?}");
         }
