@@ -5,7 +5,8 @@
 //! a generation counter that every notify advances, and the number of waiters. A
 //! notify is one atomic add and, only when someone sleeps, one `FUTEX_WAKE`; a wait
 //! is a `FUTEX_WAIT` on the generation it last saw, with a relative CLOCK_MONOTONIC
-//! timeout (an hrtimer: no jiffy rounding). This is what a POSIX semaphore is made
+//! timeout (an hrtimer: no jiffy rounding); in lockstep, one `sched_yield` and a look
+//! first ([`FutexInbox::set_yield`]). This is what a POSIX semaphore is made
 //! of, without iceoryx2's semaphore wait, which polls with an adaptive
 //! spin/yield/sleep loop when asked for a timeout (bad for a SCHED_FIFO thread on a
 //! shared CPU).
@@ -172,6 +173,7 @@ impl FutexInbox {
             self.seen.set(now);
             return true;
         }
+        let deadline = std::time::Instant::now() + timeout;
         if self.yield_first {
             // SAFETY: sched_yield has no preconditions.
             unsafe { libc::sched_yield() };
@@ -180,8 +182,13 @@ impl FutexInbox {
                 self.seen.set(now);
                 return true;
             }
+            // A termination signal that came in the yield would not cut the sleep
+            // short: return now, as a signal in the sleep does.
+            if crate::rt::termination_requested() {
+                self.seen.set(now);
+                return now != seen;
+            }
         }
-        let deadline = std::time::Instant::now() + timeout;
         // Published before the waiter count (all SeqCst, as the notifier's add and
         // its looks at the count and at wake_at): one of us sees the other.
         self.map.wake_at().store(seen.wrapping_add(n.max(1)), Ordering::SeqCst);
@@ -361,7 +368,7 @@ mod tests {
             asleep
         });
         assert!(inbox.wait(Duration::from_secs(30)));
-        assert_eq!(h.join().unwrap(), 1, "past its one yield the waiter sleeps on the futex");
+        assert_eq!(h.join().unwrap(), 1, "past its one yield the waiter registers to sleep on the futex");
         // With nothing to come, the timeout still bounds the whole wait.
         let t = Instant::now();
         assert!(!inbox.wait(Duration::from_millis(30)));

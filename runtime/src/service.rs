@@ -486,8 +486,10 @@ pub fn cpu_of(kind: ServiceKind, cfg: &Config) -> Option<usize> {
 /// its own period), only at a normal policy (`policy`, as applied: a SCHED_FIFO
 /// thread's yield passes its CPU to no lower one), and not when it is pinned to a CPU
 /// no other chain service is on (its yield would find no one to pass the CPU to).
-fn lockstep_yield(kind: ServiceKind, cfg: &Config, policy: i32) -> bool {
-    let normal = policy != libc::SCHED_FIFO && policy != libc::SCHED_RR;
+pub fn lockstep_yield(kind: ServiceKind, cfg: &Config, policy: i32) -> bool {
+    // Only the time-sharing policies: a FIFO or RR thread's yield passes its CPU to no
+    // lower one, a DEADLINE thread's gives up its runtime until the next period.
+    let normal = [libc::SCHED_OTHER, libc::SCHED_BATCH, libc::SCHED_IDLE].contains(&policy);
     let shares_cpu = match cpu_of(kind, cfg) {
         Some(c) => ServiceKind::ALL.iter().any(|k| *k != kind && topology::in_chain(*k) && cpu_of(*k, cfg).is_none_or(|o| o == c)),
         None => true,
@@ -514,6 +516,8 @@ mod tests {
         }
         assert!(!lockstep_yield(ServiceKind::Logger, &cfg, libc::SCHED_OTHER), "the logger drains on its period");
         assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_FIFO), "never at SCHED_FIFO");
+        assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_RR), "nor RR");
+        assert!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_BATCH), "BATCH is time-sharing");
         cfg.ipc.lockstep_yield = false;
         assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "off: sleep at once");
         cfg.ipc.lockstep_yield = true;
@@ -523,6 +527,10 @@ mod tests {
         assert!(lockstep_yield(ServiceKind::Rig, &cfg, libc::SCHED_OTHER), "the other three still share theirs");
         cfg.sched.rig.cpu = CpuSel::Index(7);
         assert!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "sharing CPU 7 with the rig");
+        // A normal-priority rig on "auto" is left to the kernel's balancing.
+        cfg.sched.rig.priority = None;
+        cfg.sched.rig.cpu = CpuSel::default();
+        assert!(lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "an unpinned rig may come to CPU 7");
         cfg.run.mode = Mode::Realtime;
         assert!(!lockstep_yield(ServiceKind::Plant, &cfg, libc::SCHED_OTHER), "never in realtime");
     }

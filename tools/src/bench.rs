@@ -244,6 +244,8 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<serde
             c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
             c.ipc.events = kestrel_common::config::EventsBackend::Futex;
             c.ipc.lockstep_yield = yield_first;
+            // At SCHED_FIFO nothing yields: both would fly alike.
+            c.sched.fifo_in_lockstep = false;
             let path = dir.join(name);
             std::fs::write(&path, toml::to_string(&c).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
             Ok(path)
@@ -252,18 +254,29 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<serde
         let sleeping = write("sleep.toml", false)?;
         let (mut y, mut z, mut hashes) = (Vec::new(), Vec::new(), Vec::new());
         for i in 0..runs {
-            let (f, h) = lockstep_run(&me, &sleeping, lockstep_s, &format!("bz{i}x"))?;
-            z.push(f);
-            hashes.push(h);
-            let (f, h) = lockstep_run(&me, &yielding, lockstep_s, &format!("by{i}x"))?;
-            y.push(f);
-            hashes.push(h);
+            // Each goes first every other time, so neither always follows the other.
+            for yielding_now in [i % 2 == 1, i % 2 == 0] {
+                let (config, tag) = if yielding_now { (&yielding, "by") } else { (&sleeping, "bz") };
+                let (f, h) = lockstep_run(&me, config, lockstep_s, &format!("{tag}{i}x"))?;
+                if yielding_now { y.push(f) } else { z.push(f) }
+                hashes.push(h);
+            }
         }
+        // Which chain services yield under that config (at a normal policy, as forced).
+        let mut c = cfg.clone();
+        c.run.mode = Mode::Lockstep;
+        c.sched.fifo_in_lockstep = false;
+        let yielders: Vec<&str> =
+            ServiceKind::ALL.iter().filter(|k| kestrel_runtime::service::lockstep_yield(**k, &c, libc::SCHED_OTHER)).map(|k| k.name()).collect();
         let (my, mz) = (median(y.clone()), median(z.clone()));
         // Counted in runs of their own, so the count never slows the timed ones.
-        let per_tick = |config: &Path, tag: &str| syscalls_per_tick(&me, config, lockstep_s, &dir, tag);
+        let per_tick = |config: &Path, tag: &str| match syscalls_per_tick(&me, config, lockstep_s, &dir, tag) {
+            Ok(n) => json!(n),
+            Err(e) => json!({ "error": e }),
+        };
         Ok(json!({
             "syscalls_per_tick": {"yield": per_tick(&yielding, "bsy"), "sleep": per_tick(&sleeping, "bss")},
+            "yielding_services": yielders,
             "runs": runs,
             "yield": {"realtime_factor": y, "median": my},
             "sleep": {"realtime_factor": z, "median": mz},
@@ -405,11 +418,15 @@ pub fn human(v: &serde_json::Value) -> String {
         "  futex waits that yield once before they sleep (ipc.lockstep_yield), against sleeping at once, {} runs each, alternating: median {:.0}× against {:.0}× = {:.2} (same state_hash: {})\n",
         w["runs"], f(&w["yield"]["median"]), f(&w["sleep"]["median"]), f(&w["yield_over_sleep"]), w["same_state_hash"]
     );
+    let names: Vec<&str> = w["yielding_services"].as_array().map(|a| a.iter().filter_map(|v| v.as_str()).collect()).unwrap_or_default();
+    s += &format!("  the services that yield on this machine's CPUs: {}\n", if names.is_empty() { "none".to_string() } else { names.join(", ") });
     let sc = &w["syscalls_per_tick"];
-    s += &match (sc["yield"].as_f64(), sc["sleep"].as_f64()) {
-        (Some(y), Some(z)) => format!("  syscalls per tick, whole topology (perf stat, a run of each): yielding {y:.2}, sleeping {z:.2}\n"),
-        _ => "  syscalls per tick: not counted (needs perf, with the raw_syscalls tracepoint open to this user)\n".to_string(),
-    };
+    let count = |v: &serde_json::Value| v.as_f64().map_or_else(|| format!("not counted ({})", v["error"].as_str().unwrap_or("?")), |n| format!("{n:.2}"));
+    s += &format!(
+        "  syscalls per tick, whole topology with its start and stop (perf stat, a run of each): yielding {}, sleeping {}\n",
+        count(&sc["yield"]),
+        count(&sc["sleep"])
+    );
     s += &format!("realtime, {} s at 500 Hz\n", v["realtime_s"]);
     s += &sw("realtime");
     s += &format!(
@@ -617,11 +634,11 @@ fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Re
 }
 
 /// Syscalls a tick of a whole lockstep topology (every process of one `kestrel up`,
-/// the launcher and logger too), counted by `perf stat` on the `raw_syscalls:sys_enter`
-/// tracepoint. None without perf, or where the tracepoint is closed to us
-/// (`kernel.perf_event_paranoid`).
-fn syscalls_per_tick(kestrel: &Path, config: &Path, lockstep_s: f64, dir: &Path, tag: &str) -> Option<f64> {
-    let perf = crate::jitter::on_path("perf")?;
+/// the launcher and logger too, their start and stop included), counted by `perf
+/// stat` on the `raw_syscalls:sys_enter` tracepoint; why not, when it cannot (no perf,
+/// the tracepoint closed to this user by `kernel.perf_event_paranoid`, a failed run).
+fn syscalls_per_tick(kestrel: &Path, config: &Path, lockstep_s: f64, dir: &Path, tag: &str) -> Result<f64, String> {
+    let perf = crate::jitter::on_path("perf").ok_or("perf is not installed")?;
     let (counts, json) = (dir.join(format!("{tag}.perf")), dir.join(format!("{tag}.json")));
     let instance = format!("{tag}{}", std::process::id());
     let status = Command::new(perf)
@@ -636,16 +653,20 @@ fn syscalls_per_tick(kestrel: &Path, config: &Path, lockstep_s: f64, dir: &Path,
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .status()
-        .ok()?;
+        .map_err(|e| format!("perf: {e}"))?;
     if !status.success() {
-        return None;
+        return Err(format!("perf stat -- kestrel up: {status}"));
     }
-    let run: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).ok()?).ok()?;
-    let steps = run["steps"].as_f64().filter(|s| *s > 0.0)?;
-    let text = std::fs::read_to_string(&counts).ok()?;
-    let line = text.lines().find(|l| l.contains("raw_syscalls:sys_enter"))?;
-    let n: f64 = line.split(',').next()?.trim().parse().ok()?;
-    Some(n / steps)
+    let run: serde_json::Value = std::fs::read_to_string(&json)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .ok_or("the counted run wrote no run JSON")?;
+    let steps = run["steps"].as_f64().filter(|s| *s > 0.0).ok_or("the counted run flew no ticks")?;
+    let text = std::fs::read_to_string(&counts).map_err(|e| format!("perf's counts: {e}"))?;
+    let line = text.lines().find(|l| l.contains("raw_syscalls:sys_enter")).ok_or("perf counted no raw_syscalls:sys_enter")?;
+    let field = line.split(',').next().unwrap_or("").trim();
+    let n: f64 = field.parse().map_err(|_| format!("raw_syscalls:sys_enter: `{field}` (is the tracepoint open to this user? kernel.perf_event_paranoid)"))?;
+    Ok(n / steps)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -51,7 +51,8 @@ fn d_lockstep_yield() -> bool {
 }
 
 /// Futex: measured side by side by `kestrel bench` on a 2-core VM, lockstep case 1
-/// ran 2.0× faster and state → actuator p50 was 0.60× the unix datagram's.
+/// ran 2.0× faster on sleeping waits (3.2× with `lockstep_yield`) and state →
+/// actuator p50 was 0.60–0.70× the unix datagram's.
 fn d_events() -> EventsBackend {
     EventsBackend::Futex
 }

@@ -48,8 +48,9 @@ pub struct SchedConfig {
     /// Stack pre-touched at start so the loop never faults it in, KiB, ≤ 512 (default 256).
     #[serde(default = "d_prefault")]
     pub prefault_stack_kib: usize,
-    /// Apply SCHED_FIFO in lockstep mode too (default false): lockstep never sleeps,
-    /// and a busy FIFO chain on a 2-core machine would starve everything else.
+    /// Apply SCHED_FIFO in lockstep mode too (default false): a lockstep chain is never
+    /// idle, so at FIFO it would starve everything else on a 2-core machine, and it is
+    /// slower than the default's turn-taking (`ipc.lockstep_yield`).
     #[serde(default)]
     pub fifo_in_lockstep: bool,
     /// The plant, the time master (default priority 80).
@@ -128,8 +129,8 @@ fn d_prefault() -> usize { 256 }
 fn rt(p: i32) -> ServiceSched { ServiceSched { cpu: CpuSel::default(), priority: Some(p) } }
 // The plant is the time master. The attitude loop sits *below* its two inputs: on a
 // shared CPU the rig driver and the position loop then both finish before it runs,
-// so it wakes once per tick with both samples there, not twice (measured: lockstep
-// with `fifo_in_lockstep` 55× → 76× real time on a 2-core VM).
+// so it wakes once per tick with both samples there, not twice (realtime; at normal
+// priority in lockstep the turns of `ipc.lockstep_yield` give the same order).
 fn d_sched_plant() -> ServiceSched { rt(80) }
 fn d_sched_attitude() -> ServiceSched { rt(74) }
 fn d_sched_rig() -> ServiceSched { rt(76) }
