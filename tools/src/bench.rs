@@ -503,14 +503,7 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<serde_json::Value, String
         let spawn = |tag: &str, log: Option<&Path>| -> Result<(std::process::Child, std::path::PathBuf), String> {
             let json = dir.join(format!("{tag}.json"));
             let mut cmd = Command::new(&exe);
-            cmd.arg("up")
-                .arg(config)
-                .args(["--mode", "lockstep", "--duration", &lockstep_s.to_string(), "--instance"])
-                .arg(format!("bs{}-{tag}", std::process::id()))
-                .arg("--json")
-                .arg(&json)
-                .stdout(Stdio::null())
-                .stderr(Stdio::null());
+            lockstep_up(&mut cmd, config, lockstep_s, &format!("bs{}-{tag}", std::process::id()), &json);
             if let Some(l) = log {
                 cmd.arg("--log").arg(l);
             }
@@ -609,18 +602,24 @@ pub fn human_scale(v: &serde_json::Value) -> String {
     s
 }
 
+/// `cmd` (a `kestrel`, or a wrapper whose arguments end with one) made a quiet
+/// `kestrel up CONFIG` in lockstep for `lockstep_s`, as `instance`, writing its run
+/// JSON to `json`.
+fn lockstep_up<'c>(cmd: &'c mut Command, config: &Path, lockstep_s: f64, instance: &str, json: &Path) -> &'c mut Command {
+    cmd.arg("up")
+        .arg(config)
+        .args(["--mode", "lockstep", "--duration", &lockstep_s.to_string(), "--instance", instance, "--json"])
+        .arg(json)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+}
+
 /// One lockstep `kestrel up` of the binary `kestrel`: its realtime factor and state hash.
 fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Result<(f64, String), String> {
     let dir = rt::private_dir("kestrel-bench").map_err(|e| format!("scratch directory: {e}"))?;
     let json = dir.join("run.json");
     let instance = format!("{tag}{}", std::process::id());
-    let out = Command::new(kestrel)
-        .arg("up")
-        .arg(config)
-        .args(["--mode", "lockstep", "--duration", &lockstep_s.to_string(), "--instance", &instance, "--json"])
-        .arg(&json)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
+    let out = lockstep_up(&mut Command::new(kestrel), config, lockstep_s, &instance, &json)
         .status()
         .map_err(|e| format!("{}: {e}", kestrel.display()));
     let text = std::fs::read_to_string(&json);
@@ -641,17 +640,9 @@ fn syscalls_per_tick(kestrel: &Path, config: &Path, lockstep_s: f64, dir: &Path,
     let perf = crate::jitter::on_path("perf").ok_or("perf is not installed")?;
     let (counts, json) = (dir.join(format!("{tag}.perf")), dir.join(format!("{tag}.json")));
     let instance = format!("{tag}{}", std::process::id());
-    let status = Command::new(perf)
-        .args(["stat", "-x", ",", "-e", "raw_syscalls:sys_enter", "-o"])
-        .arg(&counts)
-        .arg("--")
-        .arg(kestrel)
-        .arg("up")
-        .arg(config)
-        .args(["--mode", "lockstep", "--duration", &lockstep_s.to_string(), "--instance", &instance, "--json"])
-        .arg(&json)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
+    let mut cmd = Command::new(perf);
+    cmd.args(["stat", "-x", ",", "-e", "raw_syscalls:sys_enter", "-o"]).arg(&counts).arg("--").arg(kestrel);
+    let status = lockstep_up(&mut cmd, config, lockstep_s, &instance, &json)
         .status()
         .map_err(|e| format!("perf: {e}"))?;
     if !status.success() {
