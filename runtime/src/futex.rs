@@ -173,7 +173,6 @@ impl FutexInbox {
             self.seen.set(now);
             return true;
         }
-        let deadline = std::time::Instant::now() + timeout;
         if self.yield_first {
             // SAFETY: sched_yield has no preconditions.
             unsafe { libc::sched_yield() };
@@ -189,6 +188,10 @@ impl FutexInbox {
                 return now != seen;
             }
         }
+        // Taken after the yield, so a turn that brings the input reads no clock; only
+        // lockstep yields, whose timeout is the runtime's 100 ms slice, against the
+        // microseconds of a yield.
+        let deadline = std::time::Instant::now() + timeout;
         // Published before the waiter count (all SeqCst, as the notifier's add and
         // its looks at the count and at wake_at): one of us sees the other.
         self.map.wake_at().store(seen.wrapping_add(n.max(1)), Ordering::SeqCst);
