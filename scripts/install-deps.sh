@@ -3,6 +3,13 @@
 set -euo pipefail
 need=()
 command -v cc >/dev/null 2>&1 || need+=(gcc)
+# The MCAP logs' zstd: the build links Debian's static libzstd, found by pkg-config,
+# rather than compiling zstd's C sources again in every profile.
+if ! command -v pkg-config >/dev/null 2>&1; then
+  need+=(pkg-config libzstd-dev)
+elif ! pkg-config --exists libzstd; then
+  need+=(libzstd-dev)
+fi
 # Optional: cyclictest, which `kestrel jitter --probe` runs beside its own bare loop.
 if [ "${KESTREL_INSTALL_CYCLICTEST:-0}" = 1 ]; then
   command -v cyclictest >/dev/null 2>&1 || need+=(rt-tests)

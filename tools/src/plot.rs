@@ -1,8 +1,9 @@
 //! `kestrel plot LOG.mcap OUT_DIR`: the paper's figures (Figs. 4–17 of Zhao et al.)
 //! drawn from a flight log as PNG files.
 //!
-//! Every figure is drawn by the pure-Rust bitmap backend of `plotters`; text uses the
-//! DejaVu Sans font embedded in the binary, so no system font library is needed.
+//! Every figure is drawn by the pure-Rust bitmap backend of `plotters` into an RGB
+//! buffer and written by the `png` crate ([`write_png`]); text uses the DejaVu Sans
+//! font embedded in the binary, so no system font library is needed.
 //! Each series is decimated to at most [`MAX_POINTS`] points by keeping the minimum
 //! and maximum of each bucket, so short spikes (Case 3's bumps) survive.
 
@@ -52,6 +53,27 @@ const ACTUAL: RGBColor = RGBColor(31, 119, 180);
 const PALETTE: [RGBColor; 4] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
 
 type DynResult = Result<(), Box<dyn Error>>;
+/// A figure's drawing area: the whole bitmap.
+type Figure<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+/// Draws one figure into an RGB buffer and writes it to `path` as an 8-bit RGB PNG.
+/// The `png` crate encodes it: plotters' own file output would bring in the `image`
+/// crate and its image codecs (JPEG, BMP) that no figure needs.
+fn write_png(path: &Path, draw: impl FnOnce(&Figure) -> DynResult) -> DynResult {
+    let mut rgb = vec![0u8; WIDTH as usize * HEIGHT as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (WIDTH, HEIGHT)).into_drawing_area();
+        draw(&root)?;
+        root.present()?;
+    }
+    let mut png = png::Encoder::new(std::io::BufWriter::new(std::fs::File::create(path)?), WIDTH, HEIGHT);
+    png.set_color(png::ColorType::Rgb);
+    png.set_depth(png::BitDepth::Eight);
+    let mut w = png.write_header()?;
+    w.write_image_data(&rgb)?;
+    w.finish()?;
+    Ok(())
+}
 type Pts = Vec<(f64, f64)>;
 
 /// One line of a panel.
@@ -84,7 +106,7 @@ pub fn plot(log: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
     let mut emit = |name: &str, title: String, panels: Option<Vec<Panel>>| -> Result<(), String> {
         let Some(panels) = panels else { return Ok(()) };
         let path = out_dir.join(name);
-        draw_stacked(&path, &title, &panels).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_png(&path, |root| draw_stacked(root, &title, &panels)).map_err(|e| format!("{}: {e}", path.display()))?;
         written.push(path);
         Ok(())
     };
@@ -98,7 +120,7 @@ pub fn plot(log: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
     emit(FIGURES[6], format!("Adaptive estimates — {case}"), adaptive(&c))?;
     if !c.setpoint.is_empty() {
         let path = out_dir.join(FIGURES[7]);
-        draw_xy(&path, &format!("x–y trajectory — {case}"), &c).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_png(&path, |root| draw_xy(root, &format!("x–y trajectory — {case}"), &c)).map_err(|e| format!("{}: {e}", path.display()))?;
         written.push(path);
     }
     Ok(written)
@@ -288,8 +310,7 @@ fn range(series: &[Series], axis: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
     (lo - 0.05 * span, hi + 0.05 * span)
 }
 
-fn draw_stacked(path: &Path, title: &str, panels: &[Panel]) -> DynResult {
-    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+fn draw_stacked(root: &Figure, title: &str, panels: &[Panel]) -> DynResult {
     root.fill(&WHITE)?;
     let root = root.titled(title, (FONT, 22))?;
     let areas = root.split_evenly((panels.len(), 1));
@@ -310,7 +331,6 @@ fn draw_stacked(path: &Path, title: &str, panels: &[Panel]) -> DynResult {
     for (n, (panel, area)) in panels.iter().zip(areas.iter()).enumerate() {
         draw_panel(area, panel, t_range, n == last)?;
     }
-    root.present()?;
     Ok(())
 }
 
@@ -393,11 +413,10 @@ fn format_tick(v: f64, span: f64) -> String {
     }
 }
 
-fn draw_xy(path: &Path, title: &str, c: &LogContents) -> DynResult {
+fn draw_xy(root: &Figure, title: &str, c: &LogContents) -> DynResult {
     let des = desired("desired".into(), c.setpoint.values().map(|s| (s.xi_d_m[0], s.xi_d_m[1])));
     let act = actual("actual".into(), c.truth.values().map(|s| (s.pos_m[0], s.pos_m[1])));
     let series = vec![act, des];
-    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, (FONT, 22))?;
     // Equal scales on both axes: widen the narrower range to the plot's aspect ratio.
@@ -426,7 +445,6 @@ fn draw_xy(path: &Path, title: &str, c: &LogContents) -> DynResult {
         .y_label_formatter(&|v| format_tick(*v, y.1 - y.0))
         .draw()?;
     draw_series(&mut chart, &series)?;
-    root.present()?;
     Ok(())
 }
 
@@ -503,19 +521,18 @@ pub fn sweep_figures(out_dir: &Path, f: &SweepFigures) -> Result<Vec<PathBuf>, S
             })
             .collect();
         let title = format!("CDF of the max {what} error — {}{note}", f.title);
-        draw_cdf(&path, &title, &format!("max {what} error per run [{unit}]"), &series, bound, unit).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_png(&path, |root| draw_cdf(root, &title, &format!("max {what} error per run [{unit}]"), &series, bound, unit)).map_err(|e| format!("{}: {e}", path.display()))?;
         written.push(path);
     }
     for (i, (field, _)) in f.params.iter().enumerate() {
         let path = out_dir.join(sweep_param_figure(field));
-        draw_param_scatter(&path, f, i, &note).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_png(&path, |root| draw_param_scatter(root, f, i, &note)).map_err(|e| format!("{}: {e}", path.display()))?;
         written.push(path);
     }
     Ok(written)
 }
 
-fn draw_cdf(path: &Path, title: &str, x_desc: &str, series: &[Series], bound: Option<[f64; 3]>, unit: &str) -> DynResult {
-    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+fn draw_cdf(root: &Figure, title: &str, x_desc: &str, series: &[Series], bound: Option<[f64; 3]>, unit: &str) -> DynResult {
     root.fill(&WHITE)?;
     let root = root.titled(title, (FONT, 18))?;
     let mut hi = series.iter().flat_map(|s| s.pts.iter().map(|p| p.0)).fold(0.0, f64::max);
@@ -546,12 +563,10 @@ fn draw_cdf(path: &Path, title: &str, x_desc: &str, series: &[Series], bound: Op
         }
     }
     draw_series(&mut chart, &all)?;
-    root.present()?;
     Ok(())
 }
 
-fn draw_param_scatter(path: &Path, f: &SweepFigures, i: usize, note: &str) -> DynResult {
-    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+fn draw_param_scatter(root: &Figure, f: &SweepFigures, i: usize, note: &str) -> DynResult {
     root.fill(&WHITE)?;
     let root = root.titled(&format!("Max errors against {} — {}{note}", f.params[i].1, f.title), (FONT, 18))?;
     let areas = root.split_evenly((2, 1));
@@ -615,7 +630,6 @@ fn draw_param_scatter(path: &Path, f: &SweepFigures, i: usize, note: &str) -> Dy
             .border_style(RGBColor(150, 150, 150))
             .draw()?;
     }
-    root.present()?;
     Ok(())
 }
 

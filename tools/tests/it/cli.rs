@@ -7,14 +7,10 @@ fn kestrel() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kestrel"))
 }
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
+use crate::support::root;
 
 fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("kestrel-cli-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::support::named_scratch(&format!("cli-{name}"))
 }
 
 fn sim_with(name: &str, edit: impl Fn(String) -> String) -> (Output, PathBuf) {
@@ -77,6 +73,7 @@ fn missing_file_exits_2_naming_it() {
 
 #[test]
 fn bad_duration_argument_exits_2() {
+    let _flights = crate::support::shared();
     let out = kestrel().arg("sim").arg(root().join("config/case1.toml")).args(["--duration", "10"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--duration"));
@@ -84,6 +81,7 @@ fn bad_duration_argument_exits_2() {
 
 #[test]
 fn sim_writes_the_design_json_and_is_deterministic() {
+    let _flights = crate::support::shared();
     let d = tmpdir("json");
     let _g = Scratch(d.clone());
     let run = |j: &Path| {
@@ -121,6 +119,7 @@ fn sim_writes_the_design_json_and_is_deterministic() {
 
 #[test]
 fn case1_passes_its_bounds_with_exit_0() {
+    let _flights = crate::support::shared();
     let out = kestrel().arg("sim").arg(root().join("config/case1.toml")).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{text}{}", String::from_utf8_lossy(&out.stderr));

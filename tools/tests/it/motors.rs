@@ -9,15 +9,13 @@
 //! Needs the service binaries beside the `kestrel` under test, fresh: `cargo build
 //! --workspace` first (as for tests/topology.rs).
 
-mod support;
-use support::{assert_clean, root, Scratch};
+use crate::support::{assert_clean, root, Scratch};
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn kestrel() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kestrel"))
@@ -136,7 +134,7 @@ fn text(o: &Output) -> String {
 
 /// The pid of the instance's attitude service.
 fn attitude_pid(inst: &str) -> i32 {
-    support::processes_of(inst)
+    crate::support::processes_of(inst)
         .into_iter()
         .find(|(_, c)| c.split('\0').next().is_some_and(|exe| exe.ends_with("kestrel-attitude")))
         .unwrap_or_else(|| panic!("no attitude service of {inst}"))
@@ -145,7 +143,7 @@ fn attitude_pid(inst: &str) -> i32 {
 
 #[test]
 fn motors_stay_at_the_minimum_pulse_until_armed_spin_when_armed_and_a_disarm_or_a_killed_attitude_loop_cuts_them() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("motors");
     let pwm = fake_pwm(&dir.0);
     let cfg = config(&dir, &pwm, "");
@@ -198,7 +196,7 @@ fn motors_stay_at_the_minimum_pulse_until_armed_spin_when_armed_and_a_disarm_or_
 
 #[test]
 fn arming_is_refused_with_every_failed_check_named_and_the_motors_never_move() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("motors-refuse");
     let pwm = fake_pwm(&dir.0);
     // The IMU's noise alone tilts the reading past 0°.

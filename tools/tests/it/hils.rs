@@ -11,8 +11,7 @@
 //! Needs the service binaries beside the `kestrel` under test, fresh: `cargo build
 //! --workspace` first (as for tests/topology.rs).
 
-mod support;
-use support::{assert_clean, root, Scratch};
+use crate::support::{assert_clean, root, Scratch};
 
 use serde_json::Value;
 use std::io::Read;
@@ -21,7 +20,6 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// One topology at a time.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Where a test's emulated MTi links its pty.
 fn port_of(dir: &Scratch) -> PathBuf {
@@ -164,7 +162,7 @@ fn arr(v: &Value, key: &str) -> [f64; 3] {
 
 #[test]
 fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_papers_bounds_beside_the_all_emulated_run() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("hils-case1");
     // 25 s: the circle is entered at 10 s and at full speed from 20 s. The attitude
     // bound is checked on the emulated rig's true attitude (the vehicle's, as the
@@ -230,7 +228,7 @@ fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_papers_bounds_beside_the_
 
 #[test]
 fn line_noise_bad_checksums_and_split_frames_are_resynchronised_and_counted() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("hils-noise");
     let cfg = config(&dir, &[("window_start_s = 30.0", "window_start_s = 1.0"), NO_BOUNDS]);
     let inst = instance("n");
@@ -260,7 +258,7 @@ fn line_noise_bad_checksums_and_split_frames_are_resynchronised_and_counted() {
 
 #[test]
 fn a_device_that_stops_streaming_trips_the_attitude_imu_watchdog_and_the_run_reports_it() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("hils-stop");
     let cfg = config(&dir, &[("window_start_s = 30.0", "window_start_s = 1.0"), NO_BOUNDS]);
     let inst = instance("s");
@@ -290,7 +288,7 @@ fn a_device_that_stops_streaming_trips_the_attitude_imu_watchdog_and_the_run_rep
 
 #[test]
 fn an_unplugged_device_is_reported_held_and_the_motors_are_cut() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("hils-unplug");
     let cfg = config(&dir, &[("window_start_s = 30.0", "window_start_s = 1.0"), NO_BOUNDS]);
     let inst = instance("u");
@@ -341,7 +339,7 @@ fn noise_pty() -> (String, std::thread::JoinHandle<()>, kestrel_xsens::pty::Pty)
 
 #[test]
 fn a_missing_device_a_wrong_baud_or_lockstep_is_bad_input_before_anything_flies() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("hils-bad");
     let inst = instance("b");
     // No device at the port.

@@ -4,8 +4,7 @@
 //! Every test flies its own instance, ends every child by its pid and checks that
 //! nothing is left behind.
 
-mod support;
-use support::{assert_clean, root, Scratch};
+use crate::support::{assert_clean, root, Scratch};
 
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
@@ -14,11 +13,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// One topology at a time (2 cores).
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 fn kestrel() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kestrel"))
@@ -133,7 +128,7 @@ fn run_json(p: &Path) -> Value {
 
 #[test]
 fn an_independent_client_receives_the_logged_channels_live_and_their_values_equal_the_log() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let Some(mut py) = python() else { return };
     let dir = Scratch::new("live");
     let log = dir.0.join("case1.mcap");
@@ -178,7 +173,7 @@ fn an_independent_client_receives_the_logged_channels_live_and_their_values_equa
 
 #[test]
 fn a_client_that_never_reads_is_decimated_the_flight_completes_and_the_drops_are_counted() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let Some(mut py) = python() else { return };
     let dir = Scratch::new("stall");
     let json = dir.0.join("run.json");
@@ -224,7 +219,7 @@ fn a_client_that_never_reads_is_decimated_the_flight_completes_and_the_drops_are
 
 #[test]
 fn malformed_json_from_a_client_leaves_the_bridge_serving_and_the_flight_flying() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let Some(mut py) = python() else { return };
     let dir = Scratch::new("garbage");
     let inst = format!("lg{}", std::process::id());
@@ -242,7 +237,7 @@ fn malformed_json_from_a_client_leaves_the_bridge_serving_and_the_flight_flying(
 
 #[test]
 fn a_bad_address_a_remote_one_not_asked_for_and_a_port_in_use_exit_2_before_anything_flies() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let case1 = root().join("config/case1.toml");
     for (addr, says) in [("1.2.3:x", "no ADDR:PORT"), ("0.0.0.0:8765", "--allow-remote")] {
         let out = kestrel().arg("up").arg(&case1).args(["--foxglove", addr]).output().unwrap();
@@ -275,7 +270,7 @@ fn a_bad_address_a_remote_one_not_asked_for_and_a_port_in_use_exit_2_before_anyt
 
 #[test]
 fn topics_watch_redraws_both_tables_until_the_instance_ends() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("watch");
     let inst = format!("lw{}", std::process::id());
     let f = Flight::start(&inst, &short_case1(&dir.0), &["--mode", "realtime", "--duration", "5"]);
@@ -294,7 +289,7 @@ fn topics_watch_redraws_both_tables_until_the_instance_ends() {
 
 #[test]
 fn kestrel_bridge_attaches_to_a_running_instance_finds_its_scenario_and_ends_with_it() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("attach");
     let inst = format!("la{}", std::process::id());
     let json = dir.0.join("bridge.json");
@@ -313,12 +308,12 @@ fn kestrel_bridge_attaches_to_a_running_instance_finds_its_scenario_and_ends_wit
 
 #[test]
 fn jitter_probe_on_a_flying_instance_measures_the_bare_loop_in_the_same_windows() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("jit");
     let inst = format!("lj{}", std::process::id());
     let json = dir.0.join("jitter.json");
     let f = Flight::start(&inst, &short_case1(&dir.0), &["--mode", "realtime", "--duration", "8"]);
-    support::wait_flying(&inst);
+    crate::support::wait_flying(&inst);
     let out = kestrel().args(["jitter", "--probe", "--window", "4", "--instance", &inst, "--json"]).arg(&json).output().unwrap();
     let (code, _, err) = f.finish(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{err}");
@@ -340,13 +335,13 @@ fn jitter_probe_on_a_flying_instance_measures_the_bare_loop_in_the_same_windows(
 
 #[test]
 fn a_ground_link_killed_mid_flight_is_cleared_and_the_lockstep_flight_completes_unchanged() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("killlink");
     let json = dir.0.join("run.json");
     let inst = format!("lk{}", std::process::id());
     let f = Flight::start(&inst, &root().join("config/case1.toml"), &["--json", json.to_str().unwrap()]);
-    support::wait_flying(&inst);
-    let (pid, _) = support::processes_of(&inst).into_iter().find(|(_, c)| c.contains("\0bridge\0")).expect("the ground link runs");
+    crate::support::wait_flying(&inst);
+    let (pid, _) = crate::support::processes_of(&inst).into_iter().find(|(_, c)| c.contains("\0bridge\0")).expect("the ground link runs");
     // SAFETY: signalling a process this test's flight started.
     unsafe { libc::kill(pid, libc::SIGKILL) };
     let (code, _, err) = f.finish(Duration::from_secs(120));

@@ -1,7 +1,6 @@
-//! What the tools' integration tests share: the repository root and a private
-//! scratch directory removed by its exact path.
-
-#![allow(dead_code)] // each test binary uses its own part of it
+//! What the tools' integration tests share: the repository root, private scratch
+//! directories removed by their exact path, and the lock that keeps realtime flights
+//! apart.
 
 use std::path::{Path, PathBuf};
 
@@ -24,6 +23,39 @@ impl Drop for Scratch {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
     }
+}
+
+/// The scratch directory `tag` of this test process: made private (mkdtemp, 0700) at
+/// its first use, the same path at every later one, made anew if it was removed.
+pub fn named_scratch(tag: &str) -> PathBuf {
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+    static DIRS: Mutex<Option<HashMap<String, PathBuf>>> = Mutex::new(None);
+    let mut dirs = DIRS.lock().unwrap_or_else(|e| e.into_inner());
+    let dirs = dirs.get_or_insert_with(HashMap::new);
+    if let Some(p) = dirs.get(tag).filter(|p| p.is_dir()) {
+        return p.clone();
+    }
+    let p = kestrel_runtime::rt::private_dir(&format!("kestrel-{tag}")).unwrap();
+    dirs.insert(tag.to_string(), p.clone());
+    p
+}
+
+/// One binary runs every module's tests on two test threads. A realtime flight (or a
+/// test that measures wall-clock timing) holds this lock alone: on two cores a second
+/// flight or a CPU-bound test beside it would steal the CPUs its deadlines need. A
+/// lockstep flight, a `kestrel sim` or a sweep holds it shared: they may run beside
+/// each other, but never beside a realtime one.
+static FLIGHTS: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// Held by a realtime flight: nothing else that flies or loads the CPUs runs beside it.
+pub fn exclusive() -> std::sync::RwLockWriteGuard<'static, ()> {
+    FLIGHTS.write().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Held by a lockstep flight or CPU-bound work: others of the kind may run beside it.
+pub fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    FLIGHTS.read().unwrap_or_else(|e| e.into_inner())
 }
 
 /// The processes whose command line carries `--instance <inst>`: (pid, command line).

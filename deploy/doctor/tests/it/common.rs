@@ -1,6 +1,5 @@
 //! Shared by the doctor's integration tests: a private temp directory and a fake
 //! `/proc` + `/sys` tree inside it.
-#![allow(dead_code)] // each test binary uses its own part of this module
 
 use std::ffi::OsString;
 use std::os::unix::ffi::OsStringExt;

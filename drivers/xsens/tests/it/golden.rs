@@ -13,7 +13,7 @@ use kestrel_xsens::mtdata2::{data_id, parse_mtdata2, CoordinateFrame, MtData2};
 use serde_json::Value;
 
 fn golden() -> Value {
-    serde_json::from_str(include_str!("data/mti300_golden_frames.json"))
+    serde_json::from_str(include_str!("../data/mti300_golden_frames.json"))
         .expect("golden file is JSON")
 }
 

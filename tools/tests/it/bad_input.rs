@@ -2,8 +2,7 @@
 //! `file:line: field` where the problem has a line, before anything starts — no
 //! process of the instance, nothing in /dev/shm, no output file.
 
-mod support;
-use support::{root, Scratch};
+use crate::support::{root, Scratch};
 
 
 use std::process::Command;

@@ -3,9 +3,7 @@
 //! a scratch root, and install.sh's dry run and idempotence. The systemd tools are
 //! optional: a test that needs one says "skipped" when it is not on PATH.
 
-mod common;
-
-use common::TempDir;
+use crate::common::TempDir;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;

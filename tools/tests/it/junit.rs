@@ -2,8 +2,7 @@
 //! a passing run and one whose bound breaks; and the example CI workflow in
 //! deploy/ci parses as YAML and uses only `kestrel` commands and flags that exist.
 
-mod support;
-use support::{root, Scratch};
+use crate::support::{root, Scratch};
 
 use std::path::Path;
 use std::process::Command;
@@ -24,6 +23,7 @@ fn read_junit(path: &Path) -> Option<(u64, u64, Vec<(String, String)>)> {
 
 #[test]
 fn junit_reports_one_testcase_per_bound_and_fail_with_the_measured_value() {
+    let _flights = crate::support::shared();
     let dir = Scratch::new("junit");
     let kestrel = env!("CARGO_BIN_EXE_kestrel");
     // Passing: case 1 on the simulator, six bounds.

@@ -1,8 +1,7 @@
 //! `kestrel replay`: a lockstep flight's log, faults included, reproduced bit for bit
 //! by today's code; a gain change shows where it first diverges.
 
-mod support;
-use support::{root, Scratch};
+use crate::support::{root, Scratch};
 
 
 use std::process::Command;
@@ -16,6 +15,7 @@ fn kestrel(args: &[&str]) -> (Option<i32>, String) {
 
 #[test]
 fn a_logged_flight_with_faults_replays_bit_for_bit_and_a_gain_change_is_located() {
+    let _flights = crate::support::shared();
     let dir = Scratch::new("replay");
     let base = std::fs::read_to_string(root().join("config/case1.toml"))
         .unwrap()

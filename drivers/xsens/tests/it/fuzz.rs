@@ -26,7 +26,7 @@ impl Rng {
 }
 
 fn golden_frames() -> Vec<Vec<u8>> {
-    let g: Value = serde_json::from_str(include_str!("data/mti300_golden_frames.json")).unwrap();
+    let g: Value = serde_json::from_str(include_str!("../data/mti300_golden_frames.json")).unwrap();
     ["mtdata2", "commands"]
         .iter()
         .flat_map(|k| g[*k].as_array().unwrap().clone())

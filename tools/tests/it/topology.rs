@@ -2,7 +2,6 @@
 //! Every test runs its own instance (its own iceoryx2 prefix), ends every child by
 //! its pid, and checks that nothing is left behind.
 
-mod support;
 
 use kestrel_common::config::Config;
 use kestrel_common::samples::ServiceKind;
@@ -14,28 +13,20 @@ use std::time::{Duration, Instant};
 
 /// One topology at a time: on a 2-core machine parallel topologies would steal each
 /// other's CPU and turn realtime runs into deadline-miss storms.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 /// The paper's bounds of case 1, removed where a test measures something else (a
 /// realtime run on a shared machine may miss deadlines, hold commands and break them).
 const CASE1_BOUNDS: &str = "pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]";
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
+use crate::support::root;
 
 fn instance(tag: &str) -> String {
     format!("t{tag}{}", std::process::id())
 }
 
 fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("kestrel-topo-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::support::named_scratch(&format!("topo-{tag}"))
 }
 
 /// A copy of a shipped config with some lines replaced.
@@ -120,7 +111,7 @@ fn topic_counts(v: &Value) -> Vec<(String, u64, u64)> {
 
 #[test]
 fn lockstep_case1_flies_in_five_processes_like_sim() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let inst = instance("c1");
     let cfg = root().join("config/case1.toml");
     let (out, v) = up(&cfg, &inst, &["--mode", "lockstep"]);
@@ -163,7 +154,7 @@ fn lockstep_case1_flies_in_five_processes_like_sim() {
 
 #[test]
 fn lockstep_case3_matches_sim() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let inst = instance("c3");
     let cfg = root().join("config/case3.toml");
     let (out, v) = up(&cfg, &inst, &[]);
@@ -174,7 +165,7 @@ fn lockstep_case3_matches_sim() {
 
 #[test]
 fn realtime_run_matches_lockstep_unless_it_missed_a_deadline() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let cfg = config_with("rt20", "case1", &[("window_start_s = 30.0", "window_start_s = 5.0"), (CASE1_BOUNDS, "")]);
     let (out_l, l) = up(&cfg, &instance("rtl"), &["--mode", "lockstep", "--duration", "20"]);
     assert_eq!(out_l.status.code(), Some(0));
@@ -197,7 +188,7 @@ fn realtime_run_matches_lockstep_unless_it_missed_a_deadline() {
 
 #[test]
 fn realtime_reports_latency_and_applies_the_configured_scheduling() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let cfg = config_with("rt10", "case1", &[("window_start_s = 30.0", "window_start_s = 2.0"), (CASE1_BOUNDS, "")]);
     let log = tmp("rt10").join("rt.mcap");
     let (out, v) = up(&cfg, &instance("sch"), &["--mode", "realtime", "--duration", "10", "--log", log.to_str().unwrap()]);
@@ -338,7 +329,7 @@ fn wait_exit(child: &mut Child, within: Duration) -> (Option<i32>, String) {
 
 #[test]
 fn a_dead_service_ends_the_run_with_a_report_naming_it() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let inst = instance("die");
     let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
     let procs = wait_services(&inst);
@@ -353,7 +344,7 @@ fn a_dead_service_ends_the_run_with_a_report_naming_it() {
 
 #[test]
 fn sigterm_stops_everything_cleanly() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let inst = instance("term");
     let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
     wait_services(&inst);
@@ -366,7 +357,7 @@ fn sigterm_stops_everything_cleanly() {
 
 #[test]
 fn a_sigkilled_topology_does_not_stop_the_next_start() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let inst = instance("kill");
     let cfg = root().join("config/case1.toml");
     let mut up1 = spawn_up(&cfg, &inst);
@@ -390,7 +381,7 @@ fn a_sigkilled_topology_does_not_stop_the_next_start() {
 
 #[test]
 fn two_instances_fly_side_by_side() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let cfg = root().join("config/case2_pd.toml");
     let (a, b) = (instance("sa"), instance("sb"));
     let ja = tmp(&a).join("run.json");
@@ -426,7 +417,7 @@ fn two_instances_fly_side_by_side() {
 
 #[test]
 fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let inst = instance("log");
     let log = tmp("log").join("case1.mcap");
     let cfg = root().join("config/case1.toml");
@@ -539,7 +530,7 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
 
 #[test]
 fn a_sigkilled_logger_is_restarted_into_a_second_segment_and_both_read_as_one_log() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let inst = instance("klog");
     let log = tmp("klog").join("killed.mcap");
     // Realtime, so the run lasts long enough to kill the logger mid-way.
@@ -557,7 +548,7 @@ fn a_sigkilled_logger_is_restarted_into_a_second_segment_and_both_read_as_one_lo
         .spawn()
         .unwrap();
     let procs = wait_services(&inst);
-    support::wait_flying(&inst);
+    crate::support::wait_flying(&inst);
     std::thread::sleep(Duration::from_secs(2));
     let (_, logger) = procs.iter().find(|(n, _)| n == "kestrel-logger").unwrap();
     unsafe { libc::kill(*logger, libc::SIGKILL) };
@@ -622,7 +613,7 @@ fn a_sigkilled_logger_is_restarted_into_a_second_segment_and_both_read_as_one_lo
 
 #[test]
 fn topics_and_echo_see_a_live_topology() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let inst = instance("intro");
     let cfg = config_with("intro", "case1", &[(CASE1_BOUNDS, "")]);
     let mut upc = Command::new(env!("CARGO_BIN_EXE_kestrel"))
@@ -705,7 +696,7 @@ fn topics_and_echo_see_a_live_topology() {
 
 #[test]
 fn log_decimation_thins_the_file_but_not_the_accounting_or_the_run() {
-    let _one = serial();
+    let _one = crate::support::exclusive();
     let inst = instance("dec");
     let log = tmp("dec").join("thin.mcap");
     let bounds = "pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]";

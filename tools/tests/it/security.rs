@@ -11,13 +11,10 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// One topology at a time (2 cores).
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 const PROBE: &str = "kestrel-probe";
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
+use crate::support::root;
 
 /// The second user, created for the test and removed again if we created it.
 struct ProbeUser {
@@ -143,7 +140,7 @@ fn probe_opens(probe: &ProbeUser, files: &[PathBuf]) -> (usize, usize) {
 
 #[test]
 fn another_user_can_neither_read_nor_write_nor_join_nor_take_over_a_flight() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let Some(probe) = ProbeUser::get() else { return };
     let dir = Shared::new("join");
     let cfg = dir.config();
@@ -188,7 +185,7 @@ fn another_user_can_neither_read_nor_write_nor_join_nor_take_over_a_flight() {
 
 #[test]
 fn names_squatted_in_advance_neither_stop_nor_capture_a_start() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let Some(probe) = ProbeUser::get() else { return };
     let dir = Shared::new("squat");
     let cfg = dir.config();

@@ -2,12 +2,10 @@
 //! docs cannot drift. A quoted line matches an output line when its pieces between
 //! `…` (timings, pids) appear in order on that line.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
+use crate::support::{root, Scratch};
 
 fn readme() -> String {
     std::fs::read_to_string(root().join("README.md")).unwrap()
@@ -41,28 +39,10 @@ fn assert_quoted_in(quoted: &[String], output: &str) {
     }
 }
 
-/// A private scratch directory (unique name, removed on drop).
-struct Scratch(PathBuf);
-impl Scratch {
-    fn new(tag: &str) -> Self {
-        let base = std::env::temp_dir();
-        for n in 0.. {
-            let p = base.join(format!("kestrel-readme-{tag}-{}-{n}", std::process::id()));
-            if std::fs::create_dir(&p).is_ok() {
-                return Scratch(p);
-            }
-        }
-        unreachable!()
-    }
-}
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 #[test]
 fn the_main_jobs_quoted_output_is_what_it_prints() {
+    let _flights = crate::support::shared();
     let quoted = block_after(&readme(), "The main job prints");
     assert!(quoted.len() >= 8, "{quoted:?}");
     // The README's own command, with an instance of this test's so that it never
@@ -82,7 +62,7 @@ fn the_main_jobs_quoted_output_is_what_it_prints() {
 fn the_config_error_example_is_what_kestrel_says() {
     let text = readme();
     let quoted = block_after(&text, "A config error names the file, line and field");
-    let s = Scratch::new("err");
+    let s = Scratch::new("readme-err");
     let cfg = std::fs::read_to_string(root().join("config/case1.toml")).unwrap();
     let edited = cfg.replace("k_r = [6.0, 6.0, 4.0]", "k_r = [6.0, -1.0, 4.0]");
     assert_ne!(edited, cfg, "case1.toml's k_r line moved");

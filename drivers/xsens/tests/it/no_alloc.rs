@@ -1,6 +1,6 @@
 //! Decoding and parsing allocate nothing: a counting global allocator sees zero
 //! allocations across 10,000 frames pushed through `FrameDecoder` and `parse_mtdata2`.
-//! (Its own test binary, so the counter sees only this test.)
+//! Only the measuring thread counts, so the tests beside it in this binary do not.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -5,13 +5,6 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Removes the test's scratch directory when dropped (also on a failed assert).
-struct Scratch(PathBuf);
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
 
@@ -33,11 +26,10 @@ fn decode_rgb(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
 
 #[test]
 fn draws_every_figure_from_a_topology_log() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let dir = std::env::temp_dir().join(format!("kestrel-plot-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let _g = Scratch(dir.clone());
+    let _flights = crate::support::shared();
+    let root = crate::support::root();
+    let scratch = crate::support::Scratch::new("plot");
+    let dir = scratch.0.clone();
     let log = dir.join("p.mcap");
 
     let out = Command::new(env!("CARGO_BIN_EXE_kestrel"))

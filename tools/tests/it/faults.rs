@@ -4,8 +4,7 @@
 //! once the setpoints are back. Every test runs its own instance, ends every child
 //! by its pid and checks that nothing is left behind.
 
-mod support;
-use support::{root, wait_flying, Scratch};
+use crate::support::{root, wait_flying, Scratch};
 
 use kestrel_common::samples::status;
 use kestrel_flightlog::LogContents;
@@ -15,7 +14,6 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// One topology at a time (2 cores; see topology.rs).
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 
 
@@ -101,7 +99,7 @@ fn assert_clean(inst: &str) {
 
 #[test]
 fn a_killed_attitude_service_makes_the_plant_cut_to_idle_on_its_own() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("faults-kill");
     let cfg = config(&dir.0, 1.0);
     let log = dir.0.join("kill.mcap");
@@ -139,7 +137,7 @@ fn a_killed_attitude_service_makes_the_plant_cut_to_idle_on_its_own() {
 
 #[test]
 fn a_paused_position_loop_trips_the_failsafe_attitude_which_is_left_after_resume() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("faults-pause");
     let cfg = config(&dir.0, 1.0);
     let json = dir.0.join("run.json");
@@ -191,7 +189,7 @@ fn a_paused_position_loop_trips_the_failsafe_attitude_which_is_left_after_resume
 
 #[test]
 fn a_second_up_of_a_flying_instance_fails_at_once_and_leaves_the_first_flying() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("faults-lock");
     let cfg = config(&dir.0, 1.0);
     let inst = format!("fl{}", std::process::id());
@@ -236,7 +234,7 @@ fn lockstep_with_fault(dir: &Path, tag: &str, kind: &str, topic: &str) -> (Optio
 
 #[test]
 fn bad_samples_on_every_input_topic_are_all_rejected_and_the_flight_goes_on_reproducibly() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("faults-nan");
     // Each input topic and the service that consumes it.
     let cases = [
@@ -265,7 +263,7 @@ fn bad_samples_on_every_input_topic_are_all_rejected_and_the_flight_goes_on_repr
 
 #[test]
 fn twenty_launcher_kills_at_random_moments_never_stop_the_next_start() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("faults-kill20");
     let cfg = config(&dir.0, 1.0);
     let inst = format!("fr{}", std::process::id());
@@ -304,7 +302,7 @@ fn twenty_launcher_kills_at_random_moments_never_stop_the_next_start() {
 
 #[test]
 fn scenario_faults_the_launcher_and_publishers_carry_out_in_realtime() {
-    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::exclusive();
     let dir = Scratch::new("faults-scenario");
     let mut s = std::fs::read_to_string(config(&dir.0, 1.0)).unwrap();
     // The position loop paused 0.5 s while hovering, the IMU stream dropped for

@@ -2,8 +2,7 @@
 //! merge that is the single run's summary, and bad perturbation files refused. On a
 //! short case 1 (12 s) and a handful of runs, in process but for one CLI round trip.
 
-mod support;
-use support::{root, Scratch};
+use crate::support::{root, Scratch};
 
 use kestrel_common::config::Config;
 use kestrel_tools::sim::Simulation;
@@ -31,6 +30,7 @@ fn sweep_of(cfg: &Path, perturb: &Path, runs: u64) -> Sweep {
 
 #[test]
 fn each_run_is_reproducible_alone_from_its_written_config() {
+    let _flights = crate::support::shared();
     let s = Scratch::new("sweep-alone");
     let (cfg, perturb) = inputs(&s.0);
     let sw = sweep_of(&cfg, &perturb, RUNS);
@@ -58,6 +58,7 @@ fn each_run_is_reproducible_alone_from_its_written_config() {
 
 #[test]
 fn jobs_do_not_change_the_runs() {
+    let _flights = crate::support::shared();
     let s = Scratch::new("sweep-jobs");
     let (cfg, perturb) = inputs(&s.0);
     let sw = sweep_of(&cfg, &perturb, 4);
@@ -66,6 +67,7 @@ fn jobs_do_not_change_the_runs() {
 
 #[test]
 fn shards_merged_give_the_single_runs_summary() {
+    let _flights = crate::support::shared();
     let s = Scratch::new("sweep-shards");
     let (cfg, perturb) = inputs(&s.0);
     let sw = sweep_of(&cfg, &perturb, RUNS);
@@ -104,6 +106,7 @@ fn shards_merged_give_the_single_runs_summary() {
 
 #[test]
 fn the_summary_counts_what_the_runs_measured() {
+    let _flights = crate::support::shared();
     let s = Scratch::new("sweep-summary");
     let (cfg, perturb) = inputs(&s.0);
     let sw = sweep_of(&cfg, &perturb, RUNS);
@@ -138,6 +141,7 @@ fn kestrel() -> Command {
 
 #[test]
 fn the_cli_writes_a_run_that_kestrel_sim_reproduces() {
+    let _flights = crate::support::shared();
     let s = Scratch::new("sweep-cli");
     let (cfg, perturb) = inputs(&s.0);
     let out = s.0.join("out");

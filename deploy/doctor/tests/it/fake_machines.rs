@@ -1,9 +1,7 @@
 //! The doctor against fake `/proc` and `/sys` trees: a machine ready for real time,
 //! a stock VM, and one departure from the ready machine per test.
 
-mod common;
-
-use common::Tree;
+use crate::common::Tree;
 use kestrel_doctor::{
     exit_code, render_table, run_checks, CheckResult, DoctorInputs, HostFacts, Rlimit, Status, CHECK_IDS,
 };

@@ -1,0 +1,5 @@
+//! The motor output's integration tests, in one binary: the driver and the sysfs PWM
+//! tree.
+
+mod driver;
+mod sysfs_pwm;
