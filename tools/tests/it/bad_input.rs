@@ -4,10 +4,7 @@
 
 use crate::support::{root, Scratch};
 
-
 use std::process::Command;
-
-
 
 /// A config edit: replace `from` (which must be in case1.toml) by `to`, or append.
 enum Edit {

@@ -13,10 +13,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// One topology at a time (2 cores; see topology.rs).
-
-
-
 /// case1 without its bounds (a faulted flight is not held to the paper's) and with
 /// the given window, in `dir`.
 fn config(dir: &Path, window_start_s: f64) -> PathBuf {
@@ -234,7 +230,7 @@ fn lockstep_with_fault(dir: &Path, tag: &str, kind: &str, topic: &str) -> (Optio
 
 #[test]
 fn bad_samples_on_every_input_topic_are_all_rejected_and_the_flight_goes_on_reproducibly() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let dir = Scratch::new("faults-nan");
     // Each input topic and the service that consumes it.
     let cases = [
@@ -263,7 +259,7 @@ fn bad_samples_on_every_input_topic_are_all_rejected_and_the_flight_goes_on_repr
 
 #[test]
 fn twenty_launcher_kills_at_random_moments_never_stop_the_next_start() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let dir = Scratch::new("faults-kill20");
     let cfg = config(&dir.0, 1.0);
     let inst = format!("fr{}", std::process::id());

@@ -19,8 +19,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// One topology at a time.
-
 /// Where a test's emulated MTi links its pty.
 fn port_of(dir: &Scratch) -> PathBuf {
     dir.0.join("mti")

@@ -7,8 +7,6 @@ use crate::support::{root, Scratch};
 use std::path::Path;
 use std::process::Command;
 
-
-
 /// (tests, failures, [(name, failure message or "")]) as xml.etree reads them.
 fn read_junit(path: &Path) -> Option<(u64, u64, Vec<(String, String)>)> {
     let py = "import sys, json, xml.etree.ElementTree as ET\nr = ET.parse(sys.argv[1]).getroot()\ns = r.find('testsuite')\ncases = [(c.get('name'), (c.find('failure').get('message') if c.find('failure') is not None else '')) for c in s.findall('testcase')]\nprint(json.dumps([int(s.get('tests')), int(s.get('failures')), cases]))\n";

@@ -12,9 +12,6 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-/// One topology at a time (2 cores).
-
-
 fn kestrel() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kestrel"))
 }
@@ -128,7 +125,7 @@ fn run_json(p: &Path) -> Value {
 
 #[test]
 fn an_independent_client_receives_the_logged_channels_live_and_their_values_equal_the_log() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let Some(mut py) = python() else { return };
     let dir = Scratch::new("live");
     let log = dir.0.join("case1.mcap");
@@ -173,7 +170,7 @@ fn an_independent_client_receives_the_logged_channels_live_and_their_values_equa
 
 #[test]
 fn a_client_that_never_reads_is_decimated_the_flight_completes_and_the_drops_are_counted() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let Some(mut py) = python() else { return };
     let dir = Scratch::new("stall");
     let json = dir.0.join("run.json");
@@ -335,7 +332,7 @@ fn jitter_probe_on_a_flying_instance_measures_the_bare_loop_in_the_same_windows(
 
 #[test]
 fn a_ground_link_killed_mid_flight_is_cleared_and_the_lockstep_flight_completes_unchanged() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let dir = Scratch::new("killlink");
     let json = dir.0.join("run.json");
     let inst = format!("lk{}", std::process::id());

@@ -39,7 +39,6 @@ fn assert_quoted_in(quoted: &[String], output: &str) {
     }
 }
 
-
 #[test]
 fn the_main_jobs_quoted_output_is_what_it_prints() {
     let _flights = crate::support::shared();

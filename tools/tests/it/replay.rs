@@ -3,10 +3,7 @@
 
 use crate::support::{root, Scratch};
 
-
 use std::process::Command;
-
-
 
 fn kestrel(args: &[&str]) -> (Option<i32>, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_kestrel")).args(args).output().unwrap();

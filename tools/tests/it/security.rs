@@ -10,8 +10,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-/// One topology at a time (2 cores).
-
 const PROBE: &str = "kestrel-probe";
 
 use crate::support::root;

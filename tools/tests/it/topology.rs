@@ -2,7 +2,6 @@
 //! Every test runs its own instance (its own iceoryx2 prefix), ends every child by
 //! its pid, and checks that nothing is left behind.
 
-
 use kestrel_common::config::Config;
 use kestrel_common::samples::ServiceKind;
 use kestrel_tools::sim::Simulation;
@@ -10,10 +9,6 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-/// One topology at a time: on a 2-core machine parallel topologies would steal each
-/// other's CPU and turn realtime runs into deadline-miss storms.
-
 
 /// The paper's bounds of case 1, removed where a test measures something else (a
 /// realtime run on a shared machine may miss deadlines, hold commands and break them).
@@ -111,7 +106,7 @@ fn topic_counts(v: &Value) -> Vec<(String, u64, u64)> {
 
 #[test]
 fn lockstep_case1_flies_in_five_processes_like_sim() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let inst = instance("c1");
     let cfg = root().join("config/case1.toml");
     let (out, v) = up(&cfg, &inst, &["--mode", "lockstep"]);
@@ -154,7 +149,7 @@ fn lockstep_case1_flies_in_five_processes_like_sim() {
 
 #[test]
 fn lockstep_case3_matches_sim() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let inst = instance("c3");
     let cfg = root().join("config/case3.toml");
     let (out, v) = up(&cfg, &inst, &[]);
@@ -166,17 +161,19 @@ fn lockstep_case3_matches_sim() {
 #[test]
 fn realtime_run_matches_lockstep_unless_it_missed_a_deadline() {
     let _one = crate::support::exclusive();
-    let cfg = config_with("rt20", "case1", &[("window_start_s = 30.0", "window_start_s = 5.0"), (CASE1_BOUNDS, "")]);
-    let (out_l, l) = up(&cfg, &instance("rtl"), &["--mode", "lockstep", "--duration", "20"]);
+    // 6 s: the lift under way and every loop's state (filters, the I&I estimate, RISE's
+    // integral) in the hash; a held command at any tick would change it.
+    let cfg = config_with("rt6", "case1", &[("window_start_s = 30.0", "window_start_s = 2.0"), (CASE1_BOUNDS, "")]);
+    let (out_l, l) = up(&cfg, &instance("rtl"), &["--mode", "lockstep", "--duration", "6"]);
     assert_eq!(out_l.status.code(), Some(0));
-    let (out_r, r) = up(&cfg, &instance("rtr"), &["--mode", "realtime", "--duration", "20"]);
+    let (out_r, r) = up(&cfg, &instance("rtr"), &["--mode", "realtime", "--duration", "6"]);
     assert_eq!(out_r.status.code(), Some(0));
     assert_eq!(r["mode"], "realtime");
-    assert_eq!(r["steps"], 10_000);
+    assert_eq!(r["steps"], 3_000);
     let misses = r["ipc"]["deadline_misses"].as_u64().unwrap();
     let wall = r["ipc"]["wall_s"].as_f64().unwrap();
-    assert!(wall >= 19.9, "a realtime run of 20 s took {wall} s");
-    let _ = std::fs::remove_dir_all(tmp("rt20"));
+    assert!(wall >= 5.9, "a realtime run of 6 s took {wall} s");
+    let _ = std::fs::remove_dir_all(tmp("rt6"));
     if misses == 0 {
         println!("realtime: no deadline miss — the hash must equal lockstep's");
         assert_eq!(r["state_hash"], l["state_hash"]);
@@ -189,9 +186,9 @@ fn realtime_run_matches_lockstep_unless_it_missed_a_deadline() {
 #[test]
 fn realtime_reports_latency_and_applies_the_configured_scheduling() {
     let _one = crate::support::exclusive();
-    let cfg = config_with("rt10", "case1", &[("window_start_s = 30.0", "window_start_s = 2.0"), (CASE1_BOUNDS, "")]);
-    let log = tmp("rt10").join("rt.mcap");
-    let (out, v) = up(&cfg, &instance("sch"), &["--mode", "realtime", "--duration", "10", "--log", log.to_str().unwrap()]);
+    let cfg = config_with("rt5", "case1", &[("window_start_s = 30.0", "window_start_s = 2.0"), (CASE1_BOUNDS, "")]);
+    let log = tmp("rt5").join("rt.mcap");
+    let (out, v) = up(&cfg, &instance("sch"), &["--mode", "realtime", "--duration", "5", "--log", log.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0));
     jitter_and_latency_from_the_log(&log, &v);
     let ipc = &v["ipc"];
@@ -206,7 +203,7 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
     assert!((0.9..1.05).contains(&rf), "realtime factor {rf}");
 
     let c = Config::load(&cfg).unwrap();
-    let _ = std::fs::remove_dir_all(tmp("rt10"));
+    let _ = std::fs::remove_dir_all(tmp("rt5"));
     let root_user = unsafe { libc::geteuid() } == 0;
     for (index, kind) in ServiceKind::ALL.into_iter().enumerate() {
         let s = kind.name();
@@ -257,7 +254,7 @@ fn jitter_and_latency_from_the_log(log: &Path, run: &Value) {
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&j).unwrap()).unwrap();
     let plant = &v["jitter"]["services"][0];
     assert_eq!(plant["service"], "plant");
-    assert_eq!(plant["cycles"], 5000);
+    assert_eq!(plant["cycles"], 2500);
     assert_eq!(plant["deadline_misses"], run["ipc"]["deadline_misses"]);
     assert_eq!(v["probe"]["probe"]["cycles"], 500);
     for k in ["p50", "p99", "p999", "p9999", "max"] {
@@ -329,7 +326,7 @@ fn wait_exit(child: &mut Child, within: Duration) -> (Option<i32>, String) {
 
 #[test]
 fn a_dead_service_ends_the_run_with_a_report_naming_it() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let inst = instance("die");
     let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
     let procs = wait_services(&inst);
@@ -344,7 +341,7 @@ fn a_dead_service_ends_the_run_with_a_report_naming_it() {
 
 #[test]
 fn sigterm_stops_everything_cleanly() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let inst = instance("term");
     let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
     wait_services(&inst);
@@ -357,7 +354,7 @@ fn sigterm_stops_everything_cleanly() {
 
 #[test]
 fn a_sigkilled_topology_does_not_stop_the_next_start() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let inst = instance("kill");
     let cfg = root().join("config/case1.toml");
     let mut up1 = spawn_up(&cfg, &inst);
@@ -381,7 +378,7 @@ fn a_sigkilled_topology_does_not_stop_the_next_start() {
 
 #[test]
 fn two_instances_fly_side_by_side() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let cfg = root().join("config/case2_pd.toml");
     let (a, b) = (instance("sa"), instance("sb"));
     let ja = tmp(&a).join("run.json");
@@ -417,7 +414,7 @@ fn two_instances_fly_side_by_side() {
 
 #[test]
 fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let inst = instance("log");
     let log = tmp("log").join("case1.mcap");
     let cfg = root().join("config/case1.toml");
@@ -696,7 +693,7 @@ fn topics_and_echo_see_a_live_topology() {
 
 #[test]
 fn log_decimation_thins_the_file_but_not_the_accounting_or_the_run() {
-    let _one = crate::support::exclusive();
+    let _flights = crate::support::shared();
     let inst = instance("dec");
     let log = tmp("dec").join("thin.mcap");
     let bounds = "pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]";

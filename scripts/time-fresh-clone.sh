@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Times the README's two commands as a new user meets them: on a fresh clone of this
+# repository's HEAD (nothing built), the main job's build and run, then the tests.
+# With --ci, also `.ci/run` on a second fresh clone. Prints one line per step, wall
+# seconds, and removes each clone by its exact path.
+#
+#   bash scripts/time-fresh-clone.sh [--ci]
+set -euo pipefail
+repo="$(cd "$(dirname "$0")/.." && pwd)"
+base="$(mktemp -d "${TMPDIR:-/tmp}/kestrel-fresh-XXXXXX")"  # mode 0700
+trap 'rm -rf -- "$base"' EXIT
+
+step=0
+seconds() { # label, command...: runs the command in the current directory, prints its wall time
+  local label=$1; shift
+  local t0 t1 log
+  step=$((step + 1)); log="$base/step$step.log"
+  t0=$(date +%s.%N)
+  if ! "$@" >"$log" 2>&1; then
+    echo "$label: FAILED; the end of its output:"; tail -40 "$log"; exit 1
+  fi
+  t1=$(date +%s.%N)
+  printf '%-58s %6.0f s\n' "$label" "$(echo "$t1 - $t0" | bc)"
+}
+
+git clone -q "$repo" "$base/main"
+cd "$base/main"
+echo "fresh clone of $(git rev-parse --short HEAD) on $(nproc) CPUs"
+seconds "cargo build --release && kestrel up config/case1.toml" \
+  bash -c 'cargo build --release && ./target/release/kestrel up config/case1.toml'
+seconds "cargo test --workspace (after it)" cargo test --workspace
+if [ "${1:-}" = --ci ]; then
+  git clone -q "$repo" "$base/ci"
+  cd "$base/ci"
+  seconds ".ci/run (a second fresh clone)" bash .ci/run
+fi
