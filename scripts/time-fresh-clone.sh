@@ -7,7 +7,9 @@
 #   bash scripts/time-fresh-clone.sh [--ci]
 set -euo pipefail
 repo="$(cd "$(dirname "$0")/.." && pwd)"
-base="$(mktemp -d "${TMPDIR:-/tmp}/kestrel-fresh-XXXXXX")"  # mode 0700
+base="$(mktemp -d "${TMPDIR:-/tmp}/kestrel-fresh-XXXXXX")"
+# 0755, not mktemp's 0700: the security tests run these binaries as a second user.
+chmod 0755 "$base"
 trap 'rm -rf -- "$base"' EXIT
 
 step=0

@@ -157,7 +157,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     record_scratch_in(&mut lock, &results_dir, &opts.config);
     let result_of = |k: ServiceKind| results_dir.join(format!("{}.json", k.name()));
 
-    // `rig.port = "emulated"`: our own MTi on a pty in the scratch directory, on its
+    // `rig.port = "emulated"`: our own MTi on a socket in the scratch directory, on its
     // ball-joint rig, for this run only; the rig service opens it instead of rig.port.
     let mut mti = None;
     let mut rig_port = None;
@@ -582,7 +582,7 @@ fn cut_motors(cfg: &Config) {
 }
 
 /// The launcher's own emulated MTi (`rig.port = "emulated"`): `kestrel mti-emulator
-/// --rig` on a pty linked in the run's private scratch directory, joined to the
+/// --rig` on a Unix socket in the run's private scratch directory, joined to the
 /// instance. Ended by its pid on drop (SIGTERM, SIGKILL after 2 s).
 struct EmulatedMti {
     child: AuxProcess,
@@ -674,12 +674,16 @@ impl GroundLink {
 impl EmulatedMti {
     fn start(opts: &UpOptions, cfg: &Config, instance: &str, dir: &Path) -> Result<Self, String> {
         let exe = std::env::current_exe().map_err(|e| format!("the emulated MTi: cannot find the kestrel binary: {e}"))?;
-        let link = dir.join("mti");
+        // A Unix socket, not a pty: a pty's bytes reach the rig through a kernel worker
+        // at normal priority, which the flight's own load on two CPUs held back for
+        // milliseconds (IMU watchdog trips, deadline misses). A real MTi is a tty; the
+        // pty path is flown by `kestrel mti-emulator --link` and its tests.
+        let link = dir.join("mti.sock");
         let mut cmd = Command::new(exe);
         cmd.arg("mti-emulator")
             .arg("--config")
             .arg(&opts.config)
-            .args(["--rig", "--instance", instance, "--link"])
+            .args(["--rig", "--instance", instance, "--socket"])
             .arg(&link)
             .arg("--json")
             .arg(dir.join("rig-truth.json"))
@@ -697,10 +701,10 @@ impl EmulatedMti {
         let t = Instant::now();
         while std::fs::symlink_metadata(&m.link).is_err() {
             if let Ok(Some(s)) = m.child.0.try_wait() {
-                return Err(format!("the emulated MTi {} before it opened its pty", describe(&s)));
+                return Err(format!("the emulated MTi {} before it served its socket", describe(&s)));
             }
             if t.elapsed() > Duration::from_secs(5) {
-                return Err("the emulated MTi opened no pty within 5 s".into());
+                return Err("the emulated MTi served no socket within 5 s".into());
             }
             std::thread::sleep(Duration::from_millis(5));
         }

@@ -311,8 +311,8 @@ enum Cmd {
         #[arg(long)]
         json: Option<PathBuf>,
     },
-    /// An Xsens MTi on a pseudo-terminal: XBus like the device, streaming at its
-    /// configured rate; with --rig, the paper's ball-joint rig driven by the instance's
+    /// An Xsens MTi on a pseudo-terminal (or a Unix socket): XBus like the device,
+    /// streaming at its configured rate; with --rig, the paper's ball-joint rig driven by the instance's
     /// ctrl/actuator (docs/design.md §6).
     #[command(name = "mti-emulator")]
     MtiEmulator {
@@ -328,6 +328,10 @@ enum Cmd {
         /// Create a symlink to the pty's slave here (removed on exit), a stable rig.port.
         #[arg(long)]
         link: Option<PathBuf>,
+        /// Serve a Unix stream socket here instead of a pty (removed on exit): rig.port
+        /// may name it, and no kernel worker stands between the device and the host.
+        #[arg(long, conflicts_with = "link")]
+        socket: Option<PathBuf>,
         /// Without --rig: the fixed attitude to report, Kestrel's η in degrees.
         #[arg(long, value_delimiter = ',', num_args = 3, default_values_t = [0.0, 0.0, 0.0], allow_negative_numbers = true)]
         attitude_deg: Vec<f64>,
@@ -634,7 +638,7 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Cmd::MtiEmulator { config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s, priority, json } => {
+        Cmd::MtiEmulator { config, rig, instance, link, socket, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s, priority, json } => {
             let cfg = match Config::load(&config) {
                 Ok(c) => c,
                 Err(e) => {
@@ -644,7 +648,7 @@ fn main() -> ExitCode {
             };
             let attitude_deg = [attitude_deg[0], attitude_deg[1], attitude_deg[2]];
             let opts = kestrel_tools::mti_emulator::EmulatorOptions {
-                config, rig, instance, link, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s, priority,
+                config, rig, instance, link, socket, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s, priority,
             };
             match kestrel_tools::mti_emulator::run(&opts, &cfg) {
                 Ok(r) => {

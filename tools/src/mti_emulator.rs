@@ -3,7 +3,10 @@
 //!
 //! It opens a pty (`kestrel_xsens::pty`), names its slave (and, with `--link PATH`, a
 //! symlink to it at PATH, removed on exit by that exact path), and speaks XBus on the
-//! master like the device: [`EmulatedMti`] answers the host's configuration and, in
+//! master like the device. With `--socket PATH` it serves a Unix stream socket at PATH
+//! instead (one host at a time; removed on exit by that exact path), which the serial
+//! driver connects to like a port: no kernel worker between the device's write and the
+//! host's wake-up, which a pty has (`kestrel_xsens::serial`). Either way: [`EmulatedMti`] answers the host's configuration and, in
 //! measurement state, streams MTData2 at its 400 Hz base rate (decimated as the host
 //! configured), paced by absolute sleeps. What it reports:
 //!
@@ -59,6 +62,8 @@ pub struct EmulatorOptions {
     pub rig: bool,
     pub instance: Option<String>,
     pub link: Option<PathBuf>,
+    /// Serve a Unix stream socket here instead of a pty.
+    pub socket: Option<PathBuf>,
     pub attitude_deg: [f64; 3],
     pub garbage_every: Option<u64>,
     pub corrupt_every: Option<u64>,
@@ -104,13 +109,26 @@ struct Writer {
 impl Writer {
     /// Writes what is pending, stopping after a piece marked as a pause (a split
     /// frame's pieces go out one physics step apart). A full line drops bytes, as a
-    /// UART nobody reads does; it never blocks the emulator.
-    fn flush(&mut self, fd: i32) {
+    /// UART nobody reads does, and so does no host on the socket; it never blocks the
+    /// emulator.
+    fn flush(&mut self, fd: Option<i32>, socket: bool) {
         while let Some((bytes, pause)) = self.pending.pop_front() {
+            let Some(fd) = fd else {
+                self.dropped += bytes.len() as u64;
+                continue;
+            };
             let mut off = 0;
             while off < bytes.len() {
-                // SAFETY: a valid fd and a buffer valid for its length.
-                let n = unsafe { libc::write(fd, bytes[off..].as_ptr().cast(), bytes.len() - off) };
+                let rest = &bytes[off..];
+                // SAFETY: a valid fd and a buffer valid for its length. A socket whose
+                // host left answers EPIPE, never SIGPIPE (MSG_NOSIGNAL).
+                let n = unsafe {
+                    if socket {
+                        libc::send(fd, rest.as_ptr().cast(), rest.len(), libc::MSG_NOSIGNAL)
+                    } else {
+                        libc::write(fd, rest.as_ptr().cast(), rest.len())
+                    }
+                };
                 if n > 0 {
                     off += n as usize;
                     continue;
@@ -129,16 +147,83 @@ impl Writer {
     }
 }
 
-/// Non-blocking read of what the host wrote.
-fn read_host(fd: i32, buf: &mut [u8]) -> usize {
+/// Non-blocking read of what the host wrote: `None` when the host closed its end.
+fn read_host(fd: i32, buf: &mut [u8]) -> Option<usize> {
     loop {
         // SAFETY: a valid fd and a buffer valid for its length.
         let n = unsafe { libc::read(fd, buf.as_mut_ptr().cast(), buf.len()) };
-        if n >= 0 {
-            return n as usize;
+        if n > 0 {
+            return Some(n as usize);
         }
-        if std::io::Error::last_os_error().kind() != std::io::ErrorKind::Interrupted {
-            return 0;
+        if n == 0 {
+            return None;
+        }
+        match std::io::Error::last_os_error().kind() {
+            std::io::ErrorKind::Interrupted => continue,
+            std::io::ErrorKind::WouldBlock => return Some(0),
+            _ => return None,
+        }
+    }
+}
+
+/// The device's end of the line to the host.
+enum Line {
+    /// The pty's master. The pair keeps its own slave open (never released), so the
+    /// master never reads EIO between two hosts (the preflight's open, then the rig
+    /// service's).
+    Pty(Pty),
+    /// A Unix stream socket served at `path`: one host at a time, the next accepted
+    /// when it leaves (the preflight's connection, then the rig service's). The
+    /// socket file is removed by that exact path on drop.
+    Socket { listener: std::os::unix::net::UnixListener, host: Option<std::os::unix::net::UnixStream>, path: PathBuf },
+}
+
+impl Line {
+    /// The fd to write the device's bytes to, if a host is there.
+    fn host_fd(&mut self) -> Option<i32> {
+        match self {
+            Line::Pty(p) => Some(p.master.as_raw_fd()),
+            Line::Socket { listener, host, .. } => {
+                if host.is_none() {
+                    if let Ok((s, _)) = listener.accept() {
+                        if s.set_nonblocking(true).is_ok() {
+                            *host = Some(s);
+                        }
+                    }
+                }
+                host.as_ref().map(|s| s.as_raw_fd())
+            }
+        }
+    }
+
+    /// What the host wrote since the last call (nothing when no host is there).
+    fn read(&mut self, buf: &mut [u8]) -> usize {
+        let Some(fd) = self.host_fd() else { return 0 };
+        match (read_host(fd, buf), self) {
+            (Some(n), _) => n,
+            // The host closed its end: the next one is accepted later.
+            (None, Line::Socket { host, .. }) => {
+                *host = None;
+                0
+            }
+            (None, Line::Pty(_)) => 0,
+        }
+    }
+}
+
+impl Drop for Line {
+    fn drop(&mut self) {
+        if let Line::Socket { listener, path, .. } = self {
+            // Ours only: the socket at `path` is still the one we bound.
+            use std::os::unix::fs::MetadataExt;
+            let ours = listener.as_raw_fd();
+            // SAFETY: fstat on our own listening fd into plain data.
+            let mut st: libc::stat = unsafe { std::mem::zeroed() };
+            if unsafe { libc::fstat(ours, &mut st) } == 0
+                && std::fs::symlink_metadata(&*path).is_ok_and(|m| m.ino() == st.st_ino && m.dev() == st.st_dev)
+            {
+                let _ = std::fs::remove_file(&*path);
+            }
         }
     }
 }
@@ -190,23 +275,32 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
         }
     }
     rt::install_termination_handler();
-    let pty: Pty = open_pty().map_err(|e| CliError::Failed(format!("cannot open a pty: {e}")))?;
-    let fd = pty.master.as_raw_fd();
-    set_nonblocking(fd).map_err(|e| CliError::Failed(format!("pty: {e}")))?;
-    // The pair keeps its own slave open (never released): the master then never reads
-    // EIO between two hosts (the preflight's open, then the rig service's).
-    let _link = match &opts.link {
+    let (mut line, _link, named) = match &opts.socket {
         Some(p) => {
-            std::os::unix::fs::symlink(&pty.slave_path, p)
-                .map_err(|e| CliError::Input(format!("argument `--link {}`: cannot create it: {e}", p.display())))?;
-            Some(LinkFile { path: p.clone(), target: pty.slave_path.clone() })
+            let bad = |e: std::io::Error| CliError::Input(format!("argument `--socket {}`: cannot serve it: {e}", p.display()));
+            let listener = std::os::unix::net::UnixListener::bind(p).map_err(bad)?;
+            listener.set_nonblocking(true).map_err(bad)?;
+            (Line::Socket { listener, host: None, path: p.clone() }, None, format!("socket {}", p.display()))
         }
-        None => None,
+        None => {
+            let pty: Pty = open_pty().map_err(|e| CliError::Failed(format!("cannot open a pty: {e}")))?;
+            set_nonblocking(pty.master.as_raw_fd()).map_err(|e| CliError::Failed(format!("pty: {e}")))?;
+            let link = match &opts.link {
+                Some(p) => {
+                    std::os::unix::fs::symlink(&pty.slave_path, p)
+                        .map_err(|e| CliError::Input(format!("argument `--link {}`: cannot create it: {e}", p.display())))?;
+                    Some(LinkFile { path: p.clone(), target: pty.slave_path.clone() })
+                }
+                None => None,
+            };
+            let link_s = opts.link.as_ref().map(|p| format!(" (link {})", p.display())).unwrap_or_default();
+            let named = format!("{}{link_s}", pty.slave_path);
+            (Line::Pty(pty), link, named)
+        }
     };
     {
         let mut out = std::io::stdout().lock();
-        let link = opts.link.as_ref().map(|p| format!(" (link {})", p.display())).unwrap_or_default();
-        let _ = writeln!(out, "mti-emulator: MTi {DEVICE_ID:#010x} on {}{link}", pty.slave_path);
+        let _ = writeln!(out, "mti-emulator: MTi {DEVICE_ID:#010x} on {named}");
         let _ = out.flush();
     }
 
@@ -255,7 +349,7 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
             Some((t - start) as f64 * 1e-9)
         };
         if opts.close_after_s.zip(since_fault_t0).is_some_and(|(c, s)| s >= c) {
-            eprintln!("mti-emulator: unplugged (the pty closes) {:.3} s after the start", since_fault_t0.unwrap_or(0.0));
+            eprintln!("mti-emulator: unplugged (the line closes) {:.3} s after the start", since_fault_t0.unwrap_or(0.0));
             break;
         }
         if !stopped && opts.stop_after_s.zip(since_fault_t0).is_some_and(|(c, s)| s >= c) {
@@ -268,7 +362,7 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
             );
         }
 
-        let n = read_host(fd, &mut buf);
+        let n = line.read(&mut buf);
         if n > 0 {
             dev.receive(&buf[..n]);
         }
@@ -386,7 +480,8 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
                 writer.pending.push_back((w, false));
             }
         }
-        writer.flush(fd);
+        let socket = matches!(line, Line::Socket { .. });
+        writer.flush(line.host_fd(), socket);
         j += 1;
     }
     // Leave the instance (so that it can be cleaned up), and clean it if we are last.
@@ -397,7 +492,7 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
     }
     report.device = dev.stats();
     report.bytes_dropped = writer.dropped;
-    drop(pty);
+    drop(line);
     Ok(report)
 }
 

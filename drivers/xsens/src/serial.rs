@@ -9,6 +9,13 @@
 //! A pseudo-terminal accepts any baud rate, and a real line at the wrong rate still
 //! delivers bytes: termios cannot tell. [`configure_device`] detects it instead: no
 //! valid frame within the config timeout is [`DriverError::NoValidFrame`].
+//!
+//! A Unix stream socket at the port's path (`kestrel mti-emulator --socket`) is
+//! connected instead of opened: the same byte stream, with no line settings to apply.
+//! A pty hands the device's bytes to the reader through a kernel worker at normal
+//! priority, which a loaded machine can hold back for milliseconds; a socket's write
+//! wakes the reader itself. The emulated HILS topology uses one for that reason, and a
+//! real MTi is always a tty.
 
 use std::ffi::CString;
 use std::fmt;
@@ -111,11 +118,12 @@ impl std::error::Error for SerialError {
     }
 }
 
-/// Errno values meaning the device is gone rather than failing.
+/// Errno values meaning the device is gone rather than failing (a tty's, and a
+/// socket's whose peer closed).
 fn is_disconnect(e: &io::Error) -> bool {
     matches!(
         e.raw_os_error(),
-        Some(libc::EIO | libc::ENXIO | libc::ENODEV)
+        Some(libc::EIO | libc::ENXIO | libc::ENODEV | libc::ECONNRESET | libc::EPIPE | libc::ENOTCONN)
     )
 }
 
@@ -161,6 +169,8 @@ pub fn wait_fd_readable(fd: BorrowedFd<'_>, timeout_ns: u64) -> io::Result<bool>
 pub struct SerialPort {
     fd: OwnedFd,
     path: String,
+    /// A Unix stream socket, not a tty: no termios.
+    socket: bool,
 }
 
 impl AsFd for SerialPort {
@@ -170,13 +180,24 @@ impl AsFd for SerialPort {
 }
 
 impl SerialPort {
-    /// Opens `path` raw 8N1 at `baud`, no flow control, and drops stale input.
+    /// Opens `path` raw 8N1 at `baud`, no flow control, and drops stale input. A Unix
+    /// socket at `path` is connected instead (the module doc), `baud` only checked.
     pub fn open(path: &str, baud: u32) -> Result<Self, SerialError> {
         let speed = baud_constant(baud).ok_or(SerialError::UnsupportedBaud { baud })?;
         let open_err = |source| SerialError::Open {
             path: path.to_owned(),
             source,
         };
+        use std::os::unix::fs::FileTypeExt;
+        if std::fs::metadata(path).is_ok_and(|m| m.file_type().is_socket()) {
+            let stream = std::os::unix::net::UnixStream::connect(path).map_err(open_err)?;
+            stream.set_nonblocking(true).map_err(open_err)?;
+            return Ok(SerialPort {
+                fd: OwnedFd::from(stream),
+                path: path.to_owned(),
+                socket: true,
+            });
+        }
         let cpath = CString::new(path)
             .map_err(|_| open_err(io::Error::from(io::ErrorKind::InvalidInput)))?;
         let flags = libc::O_RDWR | libc::O_NOCTTY | libc::O_NONBLOCK | libc::O_CLOEXEC;
@@ -195,6 +216,7 @@ impl SerialPort {
         let port = SerialPort {
             fd,
             path: path.to_owned(),
+            socket: false,
         };
         port.configure(speed)?;
         Ok(port)
@@ -263,11 +285,25 @@ impl SerialPort {
         Ok(())
     }
 
-    /// Drops every byte received and not yet read (`tcflush(TCIFLUSH)`): a reader
-    /// that was away while the device streamed starts from fresh samples.
+    /// Drops every byte received and not yet read (`tcflush(TCIFLUSH)`, or reading a
+    /// socket dry): a reader that was away while the device streamed starts from
+    /// fresh samples.
     pub fn discard_input(&self) {
-        // SAFETY: valid fd; discarding queued input has no other effect.
-        unsafe { libc::tcflush(self.fd.as_raw_fd(), libc::TCIFLUSH) };
+        if !self.socket {
+            // SAFETY: valid fd; discarding queued input has no other effect.
+            unsafe { libc::tcflush(self.fd.as_raw_fd(), libc::TCIFLUSH) };
+            return;
+        }
+        let mut sink = [0u8; 512];
+        loop {
+            // SAFETY: `sink` is valid for its length.
+            let n = unsafe { libc::read(self.fd.as_raw_fd(), sink.as_mut_ptr().cast(), sink.len()) };
+            if n > 0 || (n < 0 && io::Error::last_os_error().kind() == io::ErrorKind::Interrupted) {
+                continue;
+            }
+            // Nothing left (EAGAIN), or the peer closed: the next read reports that.
+            return;
+        }
     }
 
     /// The device path.
@@ -306,8 +342,15 @@ impl SerialPort {
         let mut written = 0;
         while written < data.len() {
             let rest = &data[written..];
-            // SAFETY: `rest` is valid for `rest.len()` bytes.
-            let n = unsafe { libc::write(self.fd.as_raw_fd(), rest.as_ptr().cast(), rest.len()) };
+            // SAFETY: `rest` is valid for `rest.len()` bytes. A socket whose peer is
+            // gone answers EPIPE, never SIGPIPE (MSG_NOSIGNAL).
+            let n = unsafe {
+                if self.socket {
+                    libc::send(self.fd.as_raw_fd(), rest.as_ptr().cast(), rest.len(), libc::MSG_NOSIGNAL)
+                } else {
+                    libc::write(self.fd.as_raw_fd(), rest.as_ptr().cast(), rest.len())
+                }
+            };
             if n > 0 {
                 written += n as usize;
                 continue;

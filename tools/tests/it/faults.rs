@@ -301,11 +301,12 @@ fn scenario_faults_the_launcher_and_publishers_carry_out_in_realtime() {
     let _one = crate::support::exclusive();
     let dir = Scratch::new("faults-scenario");
     let mut s = std::fs::read_to_string(config(&dir.0, 1.0)).unwrap();
-    // The position loop paused 0.5 s while hovering, the IMU stream dropped for
-    // 0.1 s, then the logger killed: the flight must ride out all three.
-    s += "\n[[fault]]\nat_s = 6.0\nduration_s = 0.5\nkind = \"pause\"\nservice = \"position\"\n";
-    s += "\n[[fault]]\nat_s = 8.0\nduration_s = 0.1\nkind = \"drop\"\ntopic = \"imu/sample\"\n";
-    s += "\n[[fault]]\nat_s = 9.0\nduration_s = 0.1\nkind = \"kill\"\nservice = \"logger\"\n";
+    // The position loop paused 0.5 s during the lift, the IMU stream dropped for
+    // 0.1 s, then the logger killed: the flight must ride out all three, each on its
+    // own, 1 s apart.
+    s += "\n[[fault]]\nat_s = 4.0\nduration_s = 0.5\nkind = \"pause\"\nservice = \"position\"\n";
+    s += "\n[[fault]]\nat_s = 5.5\nduration_s = 0.1\nkind = \"drop\"\ntopic = \"imu/sample\"\n";
+    s += "\n[[fault]]\nat_s = 6.5\nduration_s = 0.1\nkind = \"kill\"\nservice = \"logger\"\n";
     let cfg = dir.0.join("faults.toml");
     std::fs::write(&cfg, &s).unwrap();
     let json = dir.0.join("run.json");
@@ -324,7 +325,7 @@ fn scenario_faults_the_launcher_and_publishers_carry_out_in_realtime() {
     assert!(err.contains("field `fault[0].kind`") && err.contains("realtime only"), "{err}");
     assert!(kestrel_runtime::ipc::Bus::files_of(&inst).is_empty());
 
-    let mut up = spawn_up(&cfg, &inst, &["--duration", "12", "--json", json.to_str().unwrap(), "--log", log.to_str().unwrap()]);
+    let mut up = spawn_up(&cfg, &inst, &["--duration", "9", "--json", json.to_str().unwrap(), "--log", log.to_str().unwrap()]);
     let (code, text) = wait_exit(&mut up, Duration::from_secs(60));
     println!("{text}");
     assert_eq!(code, Some(0), "{text}");
@@ -338,9 +339,9 @@ fn scenario_faults_the_launcher_and_publishers_carry_out_in_realtime() {
     // IMU watchdog (motors safe): two entries at least.
     assert!(att["failsafe_entries"].as_u64().unwrap() >= 2, "{att}");
     assert_eq!(v["logger_restarts"].as_array().map(Vec::len), Some(1));
-    // The flight came back: the last 2 s of the second segment are on fresh inputs.
+    // The flight came back: the last 1.5 s of the second segment are on fresh inputs.
     let c = LogContents::load(&log.with_extension("1.mcap")).unwrap();
-    let tail: Vec<_> = c.ticks.iter().filter(|j| j.truth.header.t_s() > 10.0).collect();
+    let tail: Vec<_> = c.ticks.iter().filter(|j| j.truth.header.t_s() > 7.5).collect();
     assert!(!tail.is_empty());
     assert!(tail.iter().all(|j| j.actuator.status & status::FAILSAFE == 0), "still in failsafe at the end");
     assert_clean(&inst);

@@ -169,27 +169,12 @@ fn case1_in_hils_on_the_emulated_mti_and_rig_meets_the_papers_bounds_beside_the_
     // On the scenario's own `rig.port = "emulated"`: `kestrel up` runs the MTi.
     let cfg = config_with_port(&dir, &[("window_start_s = 30.0", "window_start_s = 15.0")]);
     let inst = instance("c");
-    // A pty's bytes reach the rig through a kernel worker at normal priority: on a
-    // loaded shared machine it can hold the IMU back for tens of ms, and the IMU
-    // watchdog then rightly cuts the motors for a moment. Such a run measures the
-    // host, not the topology: flown once more (said), never more than that.
-    let mut attempt = 0;
-    let (code, text, run) = loop {
-        attempt += 1;
-        let r = up(&cfg, &dir, &inst, &["--duration", "25"], Duration::from_secs(90));
-        let stale = r.2["imu_link"]["stale_ticks"].as_f64().unwrap_or(0.0);
-        let trips = r.2["faults"]["attitude"]["failsafe_entries"].as_f64().unwrap_or(0.0);
-        // Only a run that failed is flown again: one that kept the bounds through a
-        // hiccup has shown what it must.
-        if attempt == 1 && r.0 != Some(0) && (stale > 20.0 || trips > 0.0) {
-            println!("{}\nthe host starved the emulated serial line ({stale} stale ticks, {trips} IMU watchdog trips): flying once more", r.1);
-            assert_clean(&inst);
-            continue;
-        }
-        break r;
-    };
+    // Flown once: the launcher's MTi is on a Unix socket (no kernel worker between its
+    // writes and the rig), so the serial path's timing is the device's, not the host's.
+    let (code, text, run) = up(&cfg, &dir, &inst, &["--duration", "25"], Duration::from_secs(90));
     println!("{text}");
     assert!(text.contains("mti-emulator: joined instance"), "kestrel up started its emulated MTi: {text}");
+    assert!(text.contains("mti-emulator: MTi 0x037003f8 on socket "), "on a Unix socket: {text}");
     assert!(text.contains("1 run(s)"), "the emulator ended with the run and said what it did: {text}");
     assert_eq!(code, Some(0), "the HILS run flies and keeps ±0.1 m and, on the rig's true attitude, ±0.5°: {text}");
     let truth = arr(&run["rig_truth"], "att_err_max_deg");

@@ -7,3 +7,4 @@ mod golden;
 mod no_alloc;
 mod pty_link;
 mod sans_io;
+mod socket_link;
