@@ -701,11 +701,24 @@ fn log_decimation_thins_the_file_but_not_the_accounting_or_the_run() {
     let (out, v) = up(&cfg, &inst, &["--duration", "40", "--log", log.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0));
     let c = kestrel_flightlog::LogContents::load(&log).unwrap();
-    assert_eq!(c.counts.get("diag/timing/rig").copied(), Some(2_000), "one in ten of 20 000");
+    // imu/sample is a data topic, lossless in lockstep: exactly one tick in four.
     assert_eq!(c.counts.get("imu/sample").copied(), Some(5_000));
     assert_eq!(c.counts.get("plant/truth").copied(), Some(20_000), "the others whole");
-    // The logger read every sample: its accounting and the run's figures are whole.
-    assert_eq!(c.metadata["kestrel.sequence"]["diag/timing/rig"], "received=20000 lost=0 gaps=0 out_of_order=0");
+    // diag/timing/rig overflows rather than hold a loop back, in lockstep too: a logger
+    // the host delays for a few ms (another flight beside this one) may lose some, and
+    // the accounting says how many. The file keeps the ticks that are multiples of 10
+    // of those it received: 2000 of 20 000, less at most the ones lost.
+    let line = c.metadata["kestrel.sequence"]["diag/timing/rig"].clone();
+    let field = |k: &str| -> u64 {
+        let f = line.split_whitespace().find_map(|w| w.strip_prefix(&format!("{k}="))).unwrap_or_else(|| panic!("{k} in `{line}`"));
+        f.parse().unwrap()
+    };
+    let (received, lost) = (field("received"), field("lost"));
+    assert_eq!(received + lost, 20_000, "every tick accounted for: {line}");
+    assert_eq!(field("out_of_order"), 0, "{line}");
+    let logged = c.counts.get("diag/timing/rig").copied().unwrap_or(0);
+    assert!(logged <= 2_000 && logged + lost >= 2_000, "one in ten of 20 000: {logged} logged, {line}");
+    println!("diag/timing/rig: {logged} logged; {line}");
     let r = kestrel_tools::report::summarize(&c);
     assert_eq!(v["state_hash"].as_str().unwrap(), r.state_hash);
     let _ = std::fs::remove_dir_all(tmp("dec"));
