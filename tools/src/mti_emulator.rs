@@ -166,6 +166,26 @@ fn read_host(fd: i32, buf: &mut [u8]) -> Option<usize> {
     }
 }
 
+/// Binds a Unix stream socket at `p`. A socket file already there that nobody accepts
+/// on (an emulator killed before it could remove it) is removed first, so that a kill
+/// never stops the next start; one that a live emulator serves is left alone.
+fn bind_socket(p: &std::path::Path) -> std::io::Result<std::os::unix::net::UnixListener> {
+    use std::os::unix::fs::FileTypeExt;
+    use std::os::unix::net::{UnixListener, UnixStream};
+    match UnixListener::bind(p) {
+        Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => {
+            let stale = std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_socket())
+                && UnixStream::connect(p).is_err_and(|c| c.kind() == std::io::ErrorKind::ConnectionRefused);
+            if !stale {
+                return Err(e);
+            }
+            std::fs::remove_file(p)?;
+            UnixListener::bind(p)
+        }
+        r => r,
+    }
+}
+
 /// The device's end of the line to the host.
 enum Line {
     /// The pty's master. The pair keeps its own slave open (never released), so the
@@ -278,7 +298,7 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
     let (mut line, _link, named) = match &opts.socket {
         Some(p) => {
             let bad = |e: std::io::Error| CliError::Input(format!("argument `--socket {}`: cannot serve it: {e}", p.display()));
-            let listener = std::os::unix::net::UnixListener::bind(p).map_err(bad)?;
+            let listener = bind_socket(p).map_err(bad)?;
             listener.set_nonblocking(true).map_err(bad)?;
             (Line::Socket { listener, host: None, path: p.clone() }, None, format!("socket {}", p.display()))
         }
@@ -526,5 +546,25 @@ impl EmulatorReport {
         } else {
             String::new()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bind_socket;
+
+    #[test]
+    fn a_socket_left_by_a_killed_emulator_is_replaced_and_a_live_one_is_not() {
+        let dir = kestrel_runtime::rt::private_dir("kestrel-emu-sock").unwrap();
+        let p = dir.join("mti.sock");
+        // A listener dropped without removing its file: what SIGKILL leaves.
+        drop(std::os::unix::net::UnixListener::bind(&p).unwrap());
+        assert!(p.exists());
+        let live = bind_socket(&p).expect("a stale socket is replaced");
+        // While that one serves, a second emulator on the same path is refused.
+        let e = bind_socket(&p).unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::AddrInUse, "{e}");
+        drop(live);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
