@@ -1,13 +1,12 @@
 //! The `kestrel` command line: exit codes, error messages, the run JSON.
 
+use crate::support::{root, Scratch};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn kestrel() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kestrel"))
 }
-
-use crate::support::root;
 
 fn tmpdir(name: &str) -> PathBuf {
     crate::support::named_scratch(&format!("cli-{name}"))
@@ -20,14 +19,6 @@ fn sim_with(name: &str, edit: impl Fn(String) -> String) -> (Output, PathBuf) {
     std::fs::write(&p, edit(src)).unwrap();
     let out = kestrel().arg("sim").arg(&p).args(["--duration", "31"]).output().unwrap();
     (out, p)
-}
-
-/// Removes a test's scratch directory when dropped.
-struct Scratch(PathBuf);
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
 
 fn line_of(path: &Path, needle: &str) -> usize {
