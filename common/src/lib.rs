@@ -13,6 +13,7 @@ pub mod join;
 pub mod math;
 pub mod metrics;
 pub mod plant_state;
+pub mod reference;
 pub mod results;
 pub mod rotor;
 pub mod samples;

@@ -1,5 +1,7 @@
 //! Shared helpers of the integration tests.
 
+#![forbid(unsafe_code)]
+
 use kestrel_common::config::Config;
 use std::path::{Path, PathBuf};
 

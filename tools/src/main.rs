@@ -729,7 +729,7 @@ fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Config, ExitCod
     // The reference is flown on paper first: a path that overflows or leaves the
     // position box is a config error, named, before anything starts.
     let r = &cfg.run;
-    if let Err(p) = kestrel_position::reference::check_path(&cfg.reference, r.duration_s, r.dt_s, cfg.failsafe.position_box_m) {
+    if let Err(p) = kestrel_common::reference::check_path(&cfg.reference, r.duration_s, r.dt_s, cfg.failsafe.position_box_m) {
         eprintln!("error: {}", kestrel_common::config::ConfigError::at_field(path, &p.field, p.message));
         return Err(ExitCode::from(2));
     }

@@ -1,6 +1,8 @@
 //! The attitude controller: command filter, RISE (or Case 2's PD) and the mixer,
 //! composed into one pure step imu/sample[k] + setpoint[k] → ctrl/actuator[k].
 
+#![forbid(unsafe_code)]
+
 pub mod command_filter;
 pub mod mixer;
 pub mod motors;

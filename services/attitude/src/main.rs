@@ -1,6 +1,8 @@
 //! The attitude service: imu/sample[k] + ctrl/attitude_setpoint[k] → command filter,
 //! RISE (or PD), mixer → the motor stage (arming, `[motors]` output) → ctrl/actuator[k].
 
+#![forbid(unsafe_code)]
+
 use kestrel_attitude::motors::{sysfs_config, MotorOutputBox, MotorStage};
 use kestrel_attitude::task::AttitudeTask;
 use kestrel_common::config::{Config, MotorOutput};

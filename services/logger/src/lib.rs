@@ -3,6 +3,8 @@
 //! [`recorder::Recorder`] that logs and joins samples, and the service loop around
 //! them ([`service`]).
 
+#![forbid(unsafe_code)]
+
 pub mod recorder;
 pub mod service;
 

@@ -1,5 +1,7 @@
 //! The logger service: the flight recorder of a topology.
 
+#![forbid(unsafe_code)]
+
 use kestrel_common::samples::ServiceKind;
 use kestrel_runtime::service::ServiceRuntime;
 use std::process::ExitCode;

@@ -7,6 +7,8 @@
 //! tests all use: `publish()` gives the samples of tick k, `apply()` integrates
 //! [t_k, t_k+1] with actuator[k].
 
+#![forbid(unsafe_code)]
+
 use kestrel_common::config::{Bump, Config, PlantConfig, PlantMode, Profile, Sinusoid};
 use kestrel_common::hash::StateHasher;
 use kestrel_common::rotor::forces_to_wrench;

@@ -1,5 +1,7 @@
 //! The plant service: the emulated quadrotor, the topology's time master.
 
+#![forbid(unsafe_code)]
+
 use kestrel_common::samples::ServiceKind;
 use kestrel_runtime::service::ServiceRuntime;
 use std::process::ExitCode;

@@ -1,7 +1,7 @@
 //! The I&I adaptive position law (Section III-A): eqs. (11), (12), (27)–(29).
 //! Pure and allocation-free; knows m and g of the vehicle and nothing else.
 
-use crate::reference::RefPoint;
+use kestrel_common::reference::RefPoint;
 use kestrel_common::config::{BetaForm, IiGains};
 use kestrel_common::math::Vec3;
 

@@ -1,9 +1,10 @@
-//! The position controller: the reference generator, the I&I adaptive outer loop
-//! (or Case 2's PD) and eq. (9), composed into one pure step
+//! The position controller: the reference generator (`kestrel_common::reference`),
+//! the I&I adaptive outer loop (or Case 2's PD) and eq. (9), composed into one pure step
 //! nav/position[k] → ctrl/attitude_setpoint[k].
 
+#![forbid(unsafe_code)]
+
 pub mod ii;
-pub mod reference;
 pub mod thrust;
 pub mod task;
 
@@ -11,7 +12,7 @@ use ii::{IiPositionController, OuterOutput, PdPositionController};
 use kestrel_common::config::{Config, ControllerKind};
 use kestrel_common::math::{arr3, v3};
 use kestrel_common::samples::{status, AttitudeSetpoint, NavPosition};
-use reference::ReferenceGenerator;
+use kestrel_common::reference::ReferenceGenerator;
 
 #[derive(Debug, Clone)]
 enum OuterLaw {

@@ -1,6 +1,8 @@
 //! The position service: nav/position[k] → reference, I&I (or PD), eq. (9) →
 //! ctrl/attitude_setpoint[k].
 
+#![forbid(unsafe_code)]
+
 use kestrel_common::samples::ServiceKind;
 use kestrel_position::{task::PositionTask, PositionLoop};
 use kestrel_runtime::service::ServiceRuntime;

@@ -5,6 +5,8 @@
 //! σ ≈ 0.2°/s); on `ideal` it passes the rig's state through unchanged. Seeded with a
 //! portable PRNG (PCG64), so a run is bit-for-bit reproducible on any machine.
 
+#![forbid(unsafe_code)]
+
 pub mod task;
 pub mod xsens;
 pub mod xsens_task;

@@ -1,6 +1,8 @@
 //! The rig driver service: the emulated IMU on rig/state (`rig.backend = "emulated"`),
 //! or an Xsens MTi on a serial line (`"xsens"`), → imu/sample.
 
+#![forbid(unsafe_code)]
+
 use kestrel_common::config::RigBackend;
 use kestrel_common::samples::ServiceKind;
 use kestrel_common::topology;

@@ -105,10 +105,10 @@ fn a_killed_attitude_service_makes_the_plant_cut_to_idle_on_its_own() {
     wait_flying(&inst);
     std::thread::sleep(Duration::from_secs(1));
     // The launcher frozen: whatever follows, it cannot be what reacts.
-    unsafe { libc::kill(up.id() as i32, libc::SIGSTOP) };
-    unsafe { libc::kill(pid_of(&procs, "kestrel-attitude"), libc::SIGKILL) };
+    crate::support::signal(up.id() as i32, libc::SIGSTOP);
+    crate::support::signal(pid_of(&procs, "kestrel-attitude"), libc::SIGKILL);
     std::thread::sleep(Duration::from_millis(1000));
-    unsafe { libc::kill(up.id() as i32, libc::SIGCONT) };
+    crate::support::signal(up.id() as i32, libc::SIGCONT);
     let (code, text) = wait_exit(&mut up, Duration::from_secs(30));
     println!("{text}");
     assert_eq!(code, Some(1), "a dead critical service fails the run");
@@ -145,9 +145,9 @@ fn a_paused_position_loop_trips_the_failsafe_attitude_which_is_left_after_resume
     // Hovering at 1 m by t ≈ 6 s (the lift takes 5 s); pause the position loop 1 s.
     std::thread::sleep(Duration::from_secs(6));
     let pos = pid_of(&procs, "kestrel-position");
-    unsafe { libc::kill(pos, libc::SIGSTOP) };
+    crate::support::signal(pos, libc::SIGSTOP);
     std::thread::sleep(Duration::from_secs(1));
-    unsafe { libc::kill(pos, libc::SIGCONT) };
+    crate::support::signal(pos, libc::SIGCONT);
     let (code, text) = wait_exit(&mut up, Duration::from_secs(40));
     println!("{text}");
     assert_eq!(code, Some(0), "a paused service is a stale input, not the end of the flight");
@@ -273,7 +273,7 @@ fn twenty_launcher_kills_at_random_moments_never_stop_the_next_start() {
         let delay = Duration::from_millis(seed % 1900);
         let mut up = spawn_up(&cfg, &inst, &["--duration", "30"]);
         std::thread::sleep(delay);
-        unsafe { libc::kill(up.id() as i32, libc::SIGKILL) };
+        crate::support::signal(up.id() as i32, libc::SIGKILL);
         let _ = up.wait();
         // The services end with their launcher (PR_SET_PDEATHSIG).
         let t = Instant::now();

@@ -1,6 +1,6 @@
 //! `--junit`: the run as JUnit XML, read back by Python's xml.etree (not our code), for
 //! a passing run and one whose bound breaks; and the example CI workflow in
-//! deploy/ci parses as YAML and uses only `kestrel` commands and flags that exist.
+//! tools/deploy/ci parses as YAML and uses only `kestrel` commands and flags that exist.
 
 use crate::support::{root, Scratch};
 
@@ -64,7 +64,7 @@ fn junit_reports_one_testcase_per_bound_and_fail_with_the_measured_value() {
 
 #[test]
 fn the_example_ci_workflow_parses_and_uses_only_real_commands_and_flags() {
-    let wf = root().join("deploy/ci/github-actions.yml");
+    let wf = root().join("tools/deploy/ci/github-actions.yml");
     let py = "import sys, yaml, json\nd = yaml.safe_load(open(sys.argv[1]))\nsteps = d['jobs']['fly']['steps']\nprint(json.dumps([s.get('run', '') for s in steps]))\n";
     let o = Command::new("python3").args(["-c", py]).arg(&wf).output().unwrap();
     assert!(o.status.success(), "the workflow is YAML: {}", String::from_utf8_lossy(&o.stderr));

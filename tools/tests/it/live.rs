@@ -16,7 +16,7 @@ fn kestrel() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kestrel"))
 }
 
-/// Python with the packages scripts/install-deps.sh installs; None (and say so) when
+/// Python with the packages tools/scripts/install-deps.sh installs; None (and say so) when
 /// they are missing.
 fn python() -> Option<Command> {
     let ok = Command::new("python3")
@@ -24,7 +24,7 @@ fn python() -> Option<Command> {
         .status()
         .is_ok_and(|s| s.success());
     if !ok {
-        println!("skipped: python3 with websockets and mcap-ros2-support is not installed (scripts/install-deps.sh installs them)");
+        println!("skipped: python3 with websockets and mcap-ros2-support is not installed (tools/scripts/install-deps.sh installs them)");
         return None;
     }
     let mut c = Command::new("python3");

@@ -106,3 +106,15 @@ pub fn wait_flying(inst: &str) {
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
 }
+
+/// Send `sig` to `pid` (a child the test started, found by its pid).
+pub fn signal(pid: i32, sig: i32) {
+    // SAFETY: kill(2) takes two integers and touches no memory of ours.
+    unsafe { libc::kill(pid, sig) };
+}
+
+/// Whether the tests run as root.
+pub fn is_root() -> bool {
+    // SAFETY: geteuid(2) takes nothing and cannot fail.
+    unsafe { libc::geteuid() == 0 }
+}

@@ -204,7 +204,7 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
 
     let c = Config::load(&cfg).unwrap();
     let _ = std::fs::remove_dir_all(tmp("rt5"));
-    let root_user = unsafe { libc::geteuid() } == 0;
+    let root_user = crate::support::is_root();
     for (index, kind) in ServiceKind::ALL.into_iter().enumerate() {
         let s = kind.name();
         let sv = &v["services"][s];
@@ -331,7 +331,7 @@ fn a_dead_service_ends_the_run_with_a_report_naming_it() {
     let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
     let procs = wait_services(&inst);
     let (_, pid) = procs.iter().find(|(n, _)| n == "kestrel-attitude").unwrap();
-    unsafe { libc::kill(*pid, libc::SIGKILL) };
+    crate::support::signal(*pid, libc::SIGKILL);
     let (code, err) = wait_exit(&mut up, Duration::from_secs(30));
     println!("{err}");
     assert_eq!(code, Some(1));
@@ -345,7 +345,7 @@ fn sigterm_stops_everything_cleanly() {
     let inst = instance("term");
     let mut up = spawn_up(&root().join("config/case1.toml"), &inst);
     wait_services(&inst);
-    unsafe { libc::kill(up.id() as i32, libc::SIGTERM) };
+    crate::support::signal(up.id() as i32, libc::SIGTERM);
     let (code, err) = wait_exit(&mut up, Duration::from_secs(30));
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("stopped"), "{err}");
@@ -360,9 +360,9 @@ fn a_sigkilled_topology_does_not_stop_the_next_start() {
     let mut up1 = spawn_up(&cfg, &inst);
     let procs = wait_services(&inst);
     // Kill everything at once, launcher first: nothing gets to clean up.
-    unsafe { libc::kill(up1.id() as i32, libc::SIGKILL) };
+    crate::support::signal(up1.id() as i32, libc::SIGKILL);
     for (_, p) in &procs {
-        unsafe { libc::kill(*p, libc::SIGKILL) };
+        crate::support::signal(*p, libc::SIGKILL);
     }
     let _ = up1.wait();
     let t = Instant::now();
@@ -442,7 +442,7 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
             assert!(out.status.success(), "python: {}", String::from_utf8_lossy(&out.stderr));
             assert_eq!(text.trim(), format!("{total} {total}"), "statistics and messages read by Python");
         }
-        _ => println!("skipped the Python MCAP check: python3 with `mcap` is not installed (scripts/install-deps.sh installs it)"),
+        _ => println!("skipped the Python MCAP check: python3 with `mcap` is not installed (tools/scripts/install-deps.sh installs it)"),
     }
     let r = kestrel_tools::report::summarize(&c);
     assert_eq!(v["state_hash"].as_str().unwrap(), r.state_hash);
@@ -548,7 +548,7 @@ fn a_sigkilled_logger_is_restarted_into_a_second_segment_and_both_read_as_one_lo
     crate::support::wait_flying(&inst);
     std::thread::sleep(Duration::from_secs(2));
     let (_, logger) = procs.iter().find(|(n, _)| n == "kestrel-logger").unwrap();
-    unsafe { libc::kill(*logger, libc::SIGKILL) };
+    crate::support::signal(*logger, libc::SIGKILL);
     // The flight goes on; the launcher restarts the logger into killed.1.mcap.
     let (code, text) = wait_exit(&mut upc, Duration::from_secs(40));
     assert_eq!(code, Some(0), "a logger's death does not end the flight: {text}");
@@ -588,7 +588,7 @@ fn a_sigkilled_logger_is_restarted_into_a_second_segment_and_both_read_as_one_lo
                 assert!(err == "EndOfFile" || err == "none", "the Python reader stopped with {err}");
             }
         }
-        _ => println!("skipped the Python MCAP check: python3 with `mcap` is not installed (scripts/install-deps.sh installs it)"),
+        _ => println!("skipped the Python MCAP check: python3 with `mcap` is not installed (tools/scripts/install-deps.sh installs it)"),
     }
     // `kestrel report` reads the two as one log, names the gap between them, and
     // (the last segment being whole) passes.
@@ -685,7 +685,7 @@ fn topics_and_echo_see_a_live_topology() {
         .output()
         .unwrap();
     assert_eq!(bad.status.code(), Some(2));
-    unsafe { libc::kill(upc.id() as i32, libc::SIGTERM) };
+    crate::support::signal(upc.id() as i32, libc::SIGTERM);
     let _ = wait_exit(&mut upc, Duration::from_secs(30));
     let _ = std::fs::remove_dir_all(tmp("intro"));
     assert_clean(&inst);

@@ -1,0 +1,491 @@
+//! The MCAP flight recorder: one channel per topic, `ros2msg` schemas named
+//! `kestrel_msgs/msg/<Type>`, `cdr` messages (the `#[repr(C)]` bytes behind a CDR
+//! header, no per-field serialisation), log_time as the writer gives it (the logger:
+//! simulated tick time in lockstep, receive time in realtime), publish_time = the
+//! sample's pub_mono_ns, sequence = seq; zstd chunks, one at least every second.
+//! And the reader the tools use, which also reads a file whose writer was killed.
+
+#![forbid(unsafe_code)]
+
+use kestrel_common::config::Config;
+use kestrel_common::join::{JoinedTick, TickJoin};
+use kestrel_common::samples::{
+    from_cdr, status, to_cdr, ActuatorCommand, AttitudeSetpoint, LogSample, PlantTruth, TimingSample, STATUS_OFFSET,
+};
+use kestrel_common::topology;
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+pub struct McapRecorder {
+    writer: mcap::Writer<mcap::write::NoSeek<BufWriter<File>>>,
+    channels: HashMap<&'static str, u16>,
+    schemas: HashMap<&'static str, u16>,
+    buf: Vec<u8>,
+    messages: u64,
+}
+
+#[derive(Debug)]
+pub struct LogError(pub String);
+
+impl std::error::Error for LogError {}
+
+impl std::fmt::Display for LogError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl McapRecorder {
+    pub fn create(path: &Path) -> Result<Self, LogError> {
+        Self::create_with(path, 0)
+    }
+
+    /// With the chunks' zstd level (0: zstd's default).
+    pub fn create_with(path: &Path, zstd_level: u32) -> Result<Self, LogError> {
+        let file = File::create(path).map_err(|e| LogError(format!("{}: {e}", path.display())))?;
+        let writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(zstd_level)
+            .profile("ros2")
+            .library(concat!("kestrel ", env!("CARGO_PKG_VERSION")))
+            // Chunks are closed by `flush` every second and at 1 MiB, whichever first.
+            .chunk_size(Some(1 << 20))
+            // Each chunk is built in memory and written whole, its lengths already
+            // known: a logger killed (or a disk filled) mid-chunk leaves a file that ends
+            // at its last complete chunk, which every streaming reader reads. (Seeking
+            // back to patch a placeholder header would leave a torn chunk of length
+            // 2^64−1 that readers refuse.)
+            .disable_seeking(true)
+            .create(mcap::write::NoSeek::new(BufWriter::new(file)))
+            .map_err(|e| LogError(format!("{}: {e}", path.display())))?;
+        Ok(Self { writer, channels: HashMap::new(), schemas: HashMap::new(), buf: Vec::with_capacity(512), messages: 0 })
+    }
+
+    /// Declare `topic` with `T`'s schema (idempotent).
+    pub fn channel<T: LogSample>(&mut self, topic: &'static str) -> Result<u16, LogError> {
+        if let Some(&id) = self.channels.get(topic) {
+            return Ok(id);
+        }
+        let schema = match self.schemas.get(T::SCHEMA_NAME) {
+            Some(&s) => s,
+            None => {
+                let s = self
+                    .writer
+                    .add_schema(T::SCHEMA_NAME, "ros2msg", T::schema().as_bytes())
+                    .map_err(|e| LogError(format!("schema {}: {e}", T::SCHEMA_NAME)))?;
+                self.schemas.insert(T::SCHEMA_NAME, s);
+                s
+            }
+        };
+        let id = self
+            .writer
+            .add_channel(schema, topic, "cdr", &BTreeMap::new())
+            .map_err(|e| LogError(format!("channel {topic}: {e}")))?;
+        self.channels.insert(topic, id);
+        Ok(id)
+    }
+
+    /// Declare a channel of another encoding (the 3D view's protobuf messages):
+    /// schema name, schema encoding and data, message encoding.
+    pub fn raw_channel(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+    ) -> Result<u16, LogError> {
+        let (name, encoding, data) = schema;
+        let s = self.writer.add_schema(name, encoding, data).map_err(|e| LogError(format!("schema {name}: {e}")))?;
+        self.writer
+            .add_channel(s, topic, message_encoding, &BTreeMap::new())
+            .map_err(|e| LogError(format!("channel {topic}: {e}")))
+    }
+
+    /// One already-encoded message on a [`Self::raw_channel`].
+    pub fn record_raw(&mut self, channel: u16, data: &[u8], sequence: u32, log_time_ns: u64) -> Result<(), LogError> {
+        self.writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader { channel_id: channel, sequence, log_time: log_time_ns, publish_time: log_time_ns },
+                data,
+            )
+            .map_err(|e| LogError(format!("write: {e}")))?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    pub fn record<T: LogSample>(&mut self, channel: u16, s: &T, log_time_ns: u64) -> Result<(), LogError> {
+        to_cdr(s, &mut self.buf);
+        let h = s.header();
+        self.writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: channel,
+                    // MCAP's sequence is 32 bits; a 500 Hz run wraps it after 99 days.
+                    sequence: h.seq as u32,
+                    log_time: log_time_ns,
+                    publish_time: h.pub_mono_ns,
+                },
+                &self.buf,
+            )
+            .map_err(|e| LogError(format!("write: {e}")))?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    pub fn metadata(&mut self, name: &str, kv: BTreeMap<String, String>) -> Result<(), LogError> {
+        self.writer
+            .write_metadata(&mcap::records::Metadata { name: name.into(), metadata: kv })
+            .map_err(|e| LogError(format!("metadata: {e}")))
+    }
+
+    /// Close the current chunk and hand it to the OS: what is written survives a
+    /// SIGKILL of the logger.
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        self.writer.flush().map_err(|e| LogError(format!("flush: {e}")))
+    }
+
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Write the summary and footer.
+    pub fn finish(mut self) -> Result<(), LogError> {
+        self.writer.finish().map_err(|e| LogError(format!("finish: {e}")))?;
+        Ok(())
+    }
+}
+
+/// One message of a log, still encoded.
+pub struct LoggedMessage<'a> {
+    pub topic: &'a str,
+    pub schema_name: &'a str,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub sequence: u32,
+    pub data: &'a [u8],
+}
+
+/// Every message of a log, in file order; a file whose writer was killed (no
+/// summary, no footer, a torn last chunk) is read up to its last whole chunk.
+/// Returns the number of messages read and whether the file ended cleanly.
+pub fn read_log(bytes: &[u8], mut f: impl FnMut(&LoggedMessage)) -> Result<(u64, bool), LogError> {
+    let opts = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
+    let stream = mcap::MessageStream::new_with_options(bytes, opts).map_err(|e| LogError(format!("not an MCAP file: {e}")))?;
+    let mut n = 0;
+    for m in stream {
+        match m {
+            Ok(m) => {
+                let schema_name = m.channel.schema.as_ref().map_or("", |s| s.name.as_str());
+                f(&LoggedMessage {
+                    topic: &m.channel.topic,
+                    schema_name,
+                    log_time: m.log_time,
+                    publish_time: m.publish_time,
+                    sequence: m.sequence,
+                    data: &m.data,
+                });
+                n += 1;
+            }
+            // A torn tail: everything before it was read.
+            Err(_) => return Ok((n, false)),
+        }
+    }
+    Ok((n, bytes.ends_with(mcap::MAGIC)))
+}
+
+/// Decode a logged message as `T`, checking its schema name.
+pub fn decode<T: LogSample>(m: &LoggedMessage) -> Option<T> {
+    if m.schema_name != T::SCHEMA_NAME {
+        return None;
+    }
+    from_cdr::<T>(m.data)
+}
+
+/// The metadata records of a log, by name (a torn tail is ignored).
+pub fn read_metadata(bytes: &[u8]) -> Result<BTreeMap<String, BTreeMap<String, String>>, LogError> {
+    let opts = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
+    let reader = mcap::read::LinearReader::new_with_options(bytes, opts).map_err(|e| LogError(format!("not an MCAP file: {e}")))?;
+    let mut out = BTreeMap::new();
+    for r in reader {
+        match r {
+            Ok(mcap::records::Record::Metadata(m)) => {
+                out.insert(m.name, m.metadata);
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    Ok(out)
+}
+
+/// The scenario a log embeds (its `kestrel.run` metadata), with the run's length as
+/// flown (`steps`); `path` only names it in errors.
+pub fn embedded_config(path: &Path, metadata: &BTreeMap<String, BTreeMap<String, String>>) -> Result<Config, String> {
+    let run = metadata.get("kestrel.run").ok_or_else(|| format!("{}: no kestrel.run metadata", path.display()))?;
+    let toml = run.get("config_toml").ok_or_else(|| format!("{}: the log holds no config", path.display()))?;
+    let mut cfg = Config::parse(toml, Path::new(&format!("{} (embedded config)", path.display()))).map_err(|e| e.to_string())?;
+    if let Some(steps) = run.get("steps").and_then(|s| s.parse::<u64>().ok()) {
+        cfg.run.duration_s = steps as f64 * cfg.run.dt_s;
+    }
+    Ok(cfg)
+}
+
+/// A log, decoded.
+pub struct LogContents {
+    pub cfg: Config,
+    pub mode: String,
+    pub truth: BTreeMap<u64, PlantTruth>,
+    pub setpoint: BTreeMap<u64, AttitudeSetpoint>,
+    pub actuator: BTreeMap<u64, ActuatorCommand>,
+    /// The ticks whose truth, setpoint and actuator are all in the log, joined as the
+    /// logger joins them live, in tick order.
+    pub ticks: Vec<JoinedTick>,
+    /// diag/timing/<service> → samples in file order.
+    pub timing: HashMap<String, Vec<TimingSample>>,
+    /// Messages per topic.
+    pub counts: BTreeMap<String, u64>,
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// False when the writer did not finish the file (killed).
+    pub complete: bool,
+    /// The first and last log time of any message, ns (None: no message).
+    pub log_time_ns: Option<(u64, u64)>,
+    /// Per data topic, the samples its publisher flagged as not flown on fresh inputs.
+    pub flagged: BTreeMap<String, FlaggedSamples>,
+    /// The files read, in order (one, or the segments a restarted logger wrote).
+    pub segments: Vec<Segment>,
+}
+
+/// One file of a log read in segments.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Segment {
+    pub path: String,
+    /// The first and last plant/truth tick in it.
+    pub ticks: Option<(u64, u64)>,
+    /// Whether its writer finished it.
+    pub complete: bool,
+}
+
+/// Samples of one topic whose status says a watchdog or a check acted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct FlaggedSamples {
+    /// `HELD`: made from a held input or a held command.
+    pub held: u64,
+    /// `FAILSAFE`: a failsafe output (failsafe attitude, motors safe, the idle cut).
+    pub failsafe: u64,
+    /// `REJECTED_INPUT`: the first output after a rejected input.
+    pub rejected_input: u64,
+    /// The first tick with any of these.
+    pub first_tick: Option<u64>,
+}
+
+impl LogContents {
+    /// Read a log written by the logger service; a torn tail (a killed writer) is
+    /// read up to its last whole chunk and `complete` says so.
+    pub fn load(path: &Path) -> Result<LogContents, String> {
+        let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let metadata = read_metadata(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        let cfg = embedded_config(path, &metadata)?;
+        let mode = metadata.get("kestrel.run").and_then(|r| r.get("mode")).cloned().unwrap_or_default();
+        let mut c = LogContents {
+            cfg,
+            mode,
+            truth: BTreeMap::new(),
+            setpoint: BTreeMap::new(),
+            actuator: BTreeMap::new(),
+            ticks: Vec::new(),
+            timing: HashMap::new(),
+            counts: BTreeMap::new(),
+            metadata: BTreeMap::new(),
+            complete: false,
+            log_time_ns: None,
+            flagged: BTreeMap::new(),
+            segments: Vec::new(),
+        };
+        let data_topics = topology::data_topic_names();
+        let mut join = TickJoin::new();
+        let (_, complete) = read_log(&bytes, |m| {
+            *c.counts.entry(m.topic.to_string()).or_insert(0) += 1;
+            c.log_time_ns = Some(match c.log_time_ns {
+                Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
+                None => (m.log_time, m.log_time),
+            });
+            // Every data sample's header and status word, wherever its type: the CDR
+            // bytes are the repr(C) bytes behind a 4-byte header.
+            if data_topics.contains(&m.topic) && m.data.len() >= 4 + STATUS_OFFSET + 4 {
+                let word = |at: usize| m.data.get(4 + at..4 + at + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+                let seq = m.data.get(4..12).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+                if let (Some(st), Some(seq)) = (word(STATUS_OFFSET), seq) {
+                    let bits = st & (status::HELD | status::FAILSAFE | status::REJECTED_INPUT);
+                    if bits != 0 {
+                        let f = c.flagged.entry(m.topic.to_string()).or_default();
+                        f.held += u64::from(st & status::HELD != 0);
+                        f.failsafe += u64::from(st & status::FAILSAFE != 0);
+                        f.rejected_input += u64::from(st & status::REJECTED_INPUT != 0);
+                        f.first_tick = Some(f.first_tick.map_or(seq, |t: u64| t.min(seq)));
+                    }
+                }
+            }
+            match m.topic {
+                t if t == topology::PLANT_TRUTH.name => {
+                    if let Some(s) = decode::<PlantTruth>(m) {
+                        c.truth.insert(s.header.seq, s);
+                        c.ticks.extend(join.offer_truth(&s));
+                    }
+                }
+                t if t == topology::ATTITUDE_SETPOINT.name => {
+                    if let Some(s) = decode::<AttitudeSetpoint>(m) {
+                        c.setpoint.insert(s.header.seq, s);
+                        c.ticks.extend(join.offer_setpoint(&s));
+                    }
+                }
+                t if t == topology::ACTUATOR.name => {
+                    if let Some(s) = decode::<ActuatorCommand>(m) {
+                        c.actuator.insert(s.header.seq, s);
+                        c.ticks.extend(join.offer_actuator(&s));
+                    }
+                }
+                t if m.schema_name == TimingSample::SCHEMA_NAME => {
+                    if let Some(s) = decode::<TimingSample>(m) {
+                        c.timing.entry(t.to_string()).or_default().push(s);
+                    }
+                }
+                _ => {}
+            }
+        })
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+        // The metrics sum in tick order, as the simulator does (float sums are
+        // order-sensitive); the log's order is the logger's receive order.
+        c.ticks.sort_by_key(|j| j.truth.header.seq);
+        c.complete = complete;
+        c.metadata = metadata;
+        let ticks = c.truth.keys().next().copied().zip(c.truth.keys().next_back().copied());
+        c.segments = vec![Segment { path: path.display().to_string(), ticks, complete }];
+        Ok(c)
+    }
+
+    /// The segments of one run's log read as one: a logger killed mid-flight and
+    /// restarted by the launcher continues into `x.1.mcap`, `x.2.mcap`, …. Every
+    /// segment must be of the same run (the same embedded scenario and tick). The
+    /// whole is `complete` when its last segment is: an earlier one ends where its
+    /// logger died, and the ticks between segments are reported by [`Self::gaps`].
+    pub fn load_segments(paths: &[std::path::PathBuf]) -> Result<LogContents, String> {
+        let (first, rest) = paths.split_first().ok_or("no log given")?;
+        let mut all = LogContents::load(first)?;
+        let run = |c: &LogContents| c.metadata.get("kestrel.run").map(|r| (r.get("config_toml").cloned(), r.get("dt_ns").cloned()));
+        for p in rest {
+            let c = LogContents::load(p)?;
+            if run(&c) != run(&all) {
+                return Err(format!("{}: not a segment of {}: another scenario or tick", p.display(), first.display()));
+            }
+            all.truth.extend(c.truth);
+            all.setpoint.extend(c.setpoint);
+            all.actuator.extend(c.actuator);
+            all.ticks.extend(c.ticks);
+            for (k, v) in c.timing {
+                all.timing.entry(k).or_default().extend(v);
+            }
+            for (k, n) in c.counts {
+                *all.counts.entry(k).or_insert(0) += n;
+            }
+            for (k, f) in c.flagged {
+                let a = all.flagged.entry(k).or_default();
+                a.held += f.held;
+                a.failsafe += f.failsafe;
+                a.rejected_input += f.rejected_input;
+                a.first_tick = match (a.first_tick, f.first_tick) {
+                    (Some(x), Some(y)) => Some(x.min(y)),
+                    (x, y) => x.or(y),
+                };
+            }
+            all.log_time_ns = match (all.log_time_ns, c.log_time_ns) {
+                (Some((a, b)), Some((x, y))) => Some((a.min(x), b.max(y))),
+                (x, y) => x.or(y),
+            };
+            all.complete = c.complete;
+            all.segments.extend(c.segments);
+        }
+        all.ticks.sort_by_key(|j| j.truth.header.seq);
+        all.ticks.dedup_by_key(|j| j.truth.header.seq);
+        Ok(all)
+    }
+
+    /// Runs of plant ticks missing between the first and the last tick of the log,
+    /// as (first missing, last missing): where no logger was recording.
+    pub fn gaps(&self) -> Vec<(u64, u64)> {
+        let mut out = Vec::new();
+        let mut prev: Option<u64> = None;
+        for &k in self.truth.keys() {
+            if let Some(p) = prev {
+                if k > p + 1 {
+                    out.push((p + 1, k - 1));
+                }
+            }
+            prev = Some(k);
+        }
+        out
+    }
+}
+
+/// What [`recover`] did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Recovered {
+    /// Messages read and rewritten.
+    pub messages: u64,
+    /// Metadata records carried over.
+    pub metadata: usize,
+    /// Whether the input already ended cleanly (summary and footer).
+    pub input_complete: bool,
+}
+
+/// Rewrite a log, however it ended, into a complete, indexed one (chunk indexes,
+/// summary, footer) that seeking readers open too, like `mcap recover`: every
+/// message up to the last whole chunk and every metadata record, channels and
+/// schemas as they were. The output is written beside itself under a temporary name
+/// and renamed into place only when complete, so a failure leaves no half file.
+pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
+    let at = |e: &dyn std::fmt::Display| LogError(format!("{}: {e}", input.display()));
+    let bytes = std::fs::read(input).map_err(|e| at(&e))?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(at(&"not an MCAP file (no MCAP magic at its start)"));
+    }
+    let metadata = read_metadata(&bytes).map_err(|e| at(&e))?;
+    let dir = output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = output.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.partial", std::process::id()));
+    let out = |e: &dyn std::fmt::Display| LogError(format!("{}: {e}", output.display()));
+    let result = (|| {
+        let file = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).map_err(|e| out(&e))?;
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("ros2")
+            .library(concat!("kestrel ", env!("CARGO_PKG_VERSION"), " (recovered)"))
+            .create(BufWriter::new(file))
+            .map_err(|e| out(&e))?;
+        let opts = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
+        let stream = mcap::MessageStream::new_with_options(&bytes, opts).map_err(|e| at(&e))?;
+        let mut messages = 0;
+        for m in stream {
+            // A torn tail ends the input; everything before it is kept.
+            let Ok(m) = m else { break };
+            w.write(&m).map_err(|e| out(&e))?;
+            messages += 1;
+        }
+        for (name, kv) in &metadata {
+            w.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: kv.clone() }).map_err(|e| out(&e))?;
+        }
+        w.finish().map_err(|e| out(&e))?;
+        drop(w);
+        Ok(Recovered { messages, metadata: metadata.len(), input_complete: bytes.ends_with(mcap::MAGIC) })
+    })();
+    match result {
+        Ok(r) => {
+            std::fs::rename(&tmp, output).map_err(|e| out(&e))?;
+            Ok(r)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}

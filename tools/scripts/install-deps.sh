@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Installs what Kestrel needs beyond the Rust toolchain. Idempotent; safe to re-run.
+set -euo pipefail
+need=()
+command -v cc >/dev/null 2>&1 || need+=(gcc)
+# The MCAP logs' zstd: the build links Debian's static libzstd, found by pkg-config,
+# rather than compiling zstd's C sources again in every profile.
+if ! command -v pkg-config >/dev/null 2>&1; then
+  need+=(pkg-config libzstd-dev)
+elif ! pkg-config --exists libzstd; then
+  need+=(libzstd-dev)
+fi
+# Optional: cyclictest, which `kestrel jitter --probe` runs beside its own bare loop.
+if [ "${KESTREL_INSTALL_CYCLICTEST:-0}" = 1 ]; then
+  command -v cyclictest >/dev/null 2>&1 || need+=(rt-tests)
+fi
+if [ ${#need[@]} -gt 0 ]; then
+  if [ "$(id -u)" -eq 0 ]; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}"
+  else
+    echo "install-deps: please install: ${need[*]}" >&2
+    exit 1
+  fi
+fi
+# The Python MCAP reader (a reader we did not write): the tests check that our logs,
+# a killed logger's included, open in it.
+if ! python3 -c "import mcap, zstandard" >/dev/null 2>&1; then
+  python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "mcap==1.6.0" "zstandard>=0.22"
+fi
+# The live link's independent client: `websockets` speaks foxglove.websocket.v1 to
+# `kestrel bridge`, and mcap-ros2-support's CDR decoder (not ours) reads its messages.
+if ! python3 -c "import websockets, mcap_ros2.decoder" >/dev/null 2>&1; then
+  python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "websockets>=13" "mcap-ros2-support==0.6.0"
+fi
+# PyYAML: the test that the example CI workflow (tools/deploy/ci) is valid YAML.
+if ! python3 -c "import yaml" >/dev/null 2>&1; then
+  python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "pyyaml>=6"
+fi
+echo "install-deps: ok"
