@@ -242,3 +242,32 @@ mod tests {
         assert!(back.v[1].is_nan() && back.v[2].is_nan());
     }
 }
+
+/// A task's own end-of-run figures, as they go into its [`ServiceResult`] (each kind
+/// under its own key, so that the result files keep one shape for every service).
+pub trait TaskResult {
+    fn fill(self, r: &mut ServiceResult);
+}
+
+/// A task with no figures of its own.
+impl TaskResult for () {
+    fn fill(self, _: &mut ServiceResult) {}
+}
+
+impl TaskResult for PlantResult {
+    fn fill(self, r: &mut ServiceResult) {
+        r.plant = Some(self);
+    }
+}
+
+impl TaskResult for LoggerResult {
+    fn fill(self, r: &mut ServiceResult) {
+        r.logger = Some(self);
+    }
+}
+
+impl TaskResult for SerialLinkResult {
+    fn fill(self, r: &mut ServiceResult) {
+        r.serial = Some(self);
+    }
+}

@@ -614,6 +614,33 @@ macro_rules! stamped {
 }
 stamped!(RigState, NavPosition, PlantTruth, ImuSample, ImuLink, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl, ArmRequest, ArmState);
 
+/// Something done to one sample, whatever its type (see [`AnySample::visit`]).
+pub trait SampleFn {
+    fn call<T: crate::topology::Sample>(&mut self, s: &T);
+}
+
+macro_rules! any_sample {
+    ($($t:ident),*) => {
+        /// A sample of any of the bus's types, by value: what a task that takes every
+        /// topic (the logger) receives. `From` each sample type.
+        #[derive(Debug, Clone, Copy)]
+        pub enum AnySample { $($t($t)),* }
+        $(impl From<$t> for AnySample {
+            fn from(s: $t) -> Self { AnySample::$t(s) }
+        })*
+        impl AnySample {
+            /// `f` on the sample, at its own type.
+            pub fn visit(&self, f: &mut impl SampleFn) {
+                match self { $(AnySample::$t(s) => f.call(s)),* }
+            }
+            pub fn header(&self) -> &Header {
+                match self { $(AnySample::$t(s) => &s.header),* }
+            }
+        }
+    };
+}
+any_sample!(RigState, NavPosition, PlantTruth, ImuSample, ImuLink, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl, ArmRequest, ArmState);
+
 #[cfg(test)]
 mod tests {
     use super::*;

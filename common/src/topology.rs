@@ -147,8 +147,14 @@ pub const fn status(kind: ServiceKind) -> Topic<ServiceStatus> {
 
 /// What every sample type on the bus is.
 /// `Serialize`: `kestrel echo --json` prints any topic's samples as JSON lines.
-pub trait Sample: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize {}
-impl<T: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize> Sample for T {}
+pub trait Sample:
+    LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize + Copy + Into<crate::samples::AnySample> + 'static
+{
+}
+impl<T> Sample for T where
+    T: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize + Copy + Into<crate::samples::AnySample> + 'static
+{
+}
 
 /// Something that does one thing per topic, whatever its sample type.
 pub trait TopicVisitor {

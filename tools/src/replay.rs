@@ -19,11 +19,10 @@ use kestrel_common::checks::{InputGate, InputLimits};
 use kestrel_common::config::Config;
 use kestrel_common::inject::Injector;
 use kestrel_common::samples::{status, ActuatorCommand, ArmRequest, AttitudeSetpoint, Header, ImuSample, NavPosition};
-use kestrel_common::topology;
+use kestrel_common::topology::{self, Sample, Topic};
 use kestrel_flightlog::{decode, read_log};
 use kestrel_position::task::PositionTask;
-use kestrel_position::PositionLoop;
-use kestrel_runtime::task::Task;
+use kestrel_runtime::task::{Collected, Task};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -255,17 +254,21 @@ impl LoggedChain {
 /// One input through a task as `run_task` hands it over: checked by its port's
 /// gate, then `on_input` or `on_rejected`, the output marked `REJECTED_INPUT` after
 /// a rejection and passed through the scenario's fault injector.
-struct Driver<T: Task> {
+struct Driver<T: Task, O: Sample> {
     task: T,
+    /// The output replayed (the task's other emissions are dropped).
+    output: Topic<O>,
     limits: InputLimits,
-    inject: Injector<T::Output>,
+    inject: Injector<O>,
     rejected: bool,
+    out: Collected,
 }
 
-impl<T: Task> Driver<T>
-where
-    T::Output: kestrel_common::topology::Sample,
-{
+impl<T: Task, O: Sample + kestrel_common::samples::HasStatus + kestrel_common::samples::Corrupt> Driver<T, O> {
+    fn new(task: T, output: Topic<O>, cfg: &Config) -> Self {
+        Self { task, output, limits: InputLimits::from_config(cfg), inject: Injector::new(cfg, output.name), rejected: false, out: Collected::default() }
+    }
+
     fn offer<S: kestrel_common::checks::Checked + Copy>(
         &mut self,
         gate: &mut InputGate,
@@ -273,14 +276,18 @@ where
         s: S,
         h: Header,
         wrap: impl FnOnce(S) -> T::Input,
-    ) -> Option<T::Output> {
-        let o = match gate.admit(&s, h.seq, &self.limits) {
-            Ok(()) => self.task.on_input(wrap(s), 0),
+    ) -> Option<O> {
+        let task = &mut self.task;
+        match gate.admit(&s, h.seq, &self.limits) {
+            Ok(()) => self.out.with(|out| task.on_input(wrap(s), 0, out)),
             Err(r) => {
                 self.rejected = true;
-                self.task.on_rejected(port, gate.stands_for(h.seq, r), 0)
+                let seq = gate.stands_for(h.seq, r);
+                self.out.with(|out| task.on_rejected(port, seq, 0, out))
             }
         };
+        let o = self.out.take(self.output).pop();
+        self.out.clear();
         o.and_then(|mut o| {
             if std::mem::take(&mut self.rejected) {
                 *kestrel_common::samples::HasStatus::status_mut(&mut o) |= status::REJECTED_INPUT;
@@ -292,19 +299,9 @@ where
 
 /// Replay a log's chain through the tasks built from `cfg`.
 pub fn replay_chain(cfg: &Config, chain: &LoggedChain) -> (BTreeMap<u64, AttitudeSetpoint>, BTreeMap<u64, ActuatorCommand>) {
-    let limits = InputLimits::from_config(cfg);
-    let mut position = Driver {
-        task: PositionTask { last: None, law: PositionLoop::from_config(cfg) },
-        limits,
-        inject: Injector::new(cfg, topology::ATTITUDE_SETPOINT.name),
-        rejected: false,
-    };
-    let mut attitude = Driver {
-        task: AttitudeTask::from_config(cfg, kestrel_attitude::motors::MotorStage::emulated(cfg).expect("a loaded config has a valid motor curve")),
-        limits,
-        inject: Injector::new(cfg, topology::ACTUATOR.name),
-        rejected: false,
-    };
+    let mut position = Driver::new(PositionTask::from_config(cfg), topology::ATTITUDE_SETPOINT, cfg);
+    let motors = kestrel_attitude::motors::MotorStage::emulated(cfg).expect("a loaded config has a valid motor curve");
+    let mut attitude = Driver::new(AttitudeTask::from_config(cfg, motors), topology::ACTUATOR, cfg);
     // The position loop's outputs, in order, each with the tick it arrives for.
     let mut nav_gate = InputGate::default();
     let mut setpoints: Vec<AttitudeSetpoint> = Vec::with_capacity(chain.nav.len());

@@ -3,12 +3,13 @@
 //! and the typed end-of-run result. The binaries only hand their task to it.
 
 use crate::ipc::{Bus, Depth, Inbox, IpcError, Pub, Sub};
+use crate::task::{run_task, Task};
 use crate::rt::{self, mono_now_ns, SchedReport, SchedRequest};
 use kestrel_common::config::{Config, CpuSel, Mode};
-use kestrel_common::results::{FaultCounts, LoggerResult, PlantResult, SerialLinkResult, ServiceResult, SteadyState};
+use kestrel_common::results::{FaultCounts, ServiceResult, SteadyState, TaskResult};
 use kestrel_common::samples::{timing, Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus, TimingSample};
 use kestrel_common::tick::TickClock;
-use kestrel_common::topology::{self, Sample};
+use kestrel_common::topology;
 use core::time::Duration;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -77,6 +78,8 @@ pub enum Interrupt {
     ChainSilent { tick: u64, silent_s: u64 },
     /// A service's own failure (e.g. the logger's file).
     Service(Box<dyn std::error::Error + Send + Sync>),
+    /// The task completed its run (the plant's last tick): not a failure.
+    Done,
 }
 
 impl core::fmt::Display for Interrupt {
@@ -88,6 +91,7 @@ impl core::fmt::Display for Interrupt {
                 write!(f, "no ctrl/actuator[{tick}] for {silent_s} s: the control chain is not answering")
             }
             Interrupt::Service(e) => write!(f, "{e}"),
+            Interrupt::Done => f.write_str("done"),
         }
     }
 }
@@ -98,38 +102,37 @@ impl From<IpcError> for Interrupt {
     }
 }
 
+/// One service process: what the executor ([`crate::task::run_task`]) needs around
+/// a task. It knows no service by name.
 pub struct ServiceRuntime {
     pub kind: ServiceKind,
     pub cfg: Config,
     pub args: ServiceArgs,
     pub bus: Bus,
-    pub inbox: Inbox,
-    pub sched: SchedReport,
+    inbox: Inbox,
+    sched: SchedReport,
     status: Pub<ServiceStatus>,
     timing: Pub<TimingSample>,
     control: Sub<RunControl>,
-    pub cycles: u64,
-    pub deadline_misses: u64,
+    cycles: u64,
+    deadline_misses: u64,
     /// Ticks this service's output skipped (a late cycle publishes for the tick due
     /// now, not the ones it missed): what a reader sees as lost, but never sent.
-    pub skipped_ticks: u64,
+    skipped_ticks: u64,
     last_output_seq: Option<u64>,
-    pub samples_lost: u64,
+    samples_lost: u64,
     /// Allocations of the steady-state loop (the binary installs the counter).
-    pub steady_allocs: crate::alloc_count::SteadyStateAllocs,
+    steady_allocs: crate::alloc_count::SteadyStateAllocs,
     state: ServiceState,
     stop_seen: bool,
     last_status_ns: u64,
     start: Option<RunStart>,
-    plant_result: Option<PlantResult>,
-    logger_result: Option<LoggerResult>,
-    serial_result: Option<SerialLinkResult>,
     rejected_inputs: std::collections::BTreeMap<String, u64>,
-    /// What the service's watchdogs did (set at the end of its loop).
-    pub faults: FaultCounts,
+    /// What the task's watchdogs did (live while it runs, final at its end).
+    faults: FaultCounts,
     /// Inputs rejected so far by the ports of a running loop (the status reports it
     /// live; the per-topic counts come at the end).
-    pub live_rejected: u64,
+    live_rejected: u64,
 }
 
 impl ServiceRuntime {
@@ -190,9 +193,6 @@ impl ServiceRuntime {
             stop_seen: false,
             last_status_ns: 0,
             start: None,
-            plant_result: None,
-            logger_result: None,
-            serial_result: None,
             rejected_inputs: Default::default(),
             faults: FaultCounts::default(),
             live_rejected: 0,
@@ -206,14 +206,32 @@ impl ServiceRuntime {
         Ok(me)
     }
 
-    /// A service's whole `main`: start, run its loop, finish with the exit code.
-    pub fn main(kind: ServiceKind, run: impl FnOnce(&mut ServiceRuntime) -> Result<(), Interrupt>) -> ExitCode {
-        let mut rt = match Self::start(kind) {
+    /// A service's whole `main`: start, make its task (a task that cannot be made, a
+    /// device that will not open, fails the start before Ready), run it on the
+    /// executor, finish with the exit code.
+    pub fn main<T: Task>(kind: ServiceKind, make: impl FnOnce(&ServiceRuntime) -> Result<T, Interrupt>) -> ExitCode {
+        let rt = match Self::start(kind) {
             Ok(r) => r,
             Err(code) => return code,
         };
-        let outcome = run(&mut rt);
-        rt.finish(outcome)
+        let task = make(&rt);
+        rt.run(task)
+    }
+
+    /// Run `task` (or report why it could not be made) to the end of the run: its
+    /// result written, the final status, the exit code.
+    pub fn run<T: Task>(mut self, task: Result<T, Interrupt>) -> ExitCode {
+        let mut task = match task {
+            Ok(t) => t,
+            Err(e) => return self.finish(Err(e), ()),
+        };
+        let outcome = run_task(&mut self, &mut task);
+        self.steady_allocs.freeze(self.cycles);
+        let figures = task.finish();
+        self.live_rejected = 0;
+        self.faults = task.faults();
+        self.samples_lost = task.samples_lost();
+        self.finish(outcome, figures)
     }
 
     pub fn name(&self) -> &'static str {
@@ -277,21 +295,12 @@ impl ServiceRuntime {
         let _ = self.timing.send(t);
     }
 
-    /// Publish one output of a cycle with its timing sample. In realtime an output of
-    /// tick k published after t_k+1 is a deadline miss for this service, counted the
-    /// same way the plant counts a late actuator.
-    pub fn publish_output<O: Sample>(
-        &mut self,
-        out: &Pub<O>,
-        o: O,
-        intended_ns: u64,
-        wake_ns: u64,
-        compute_start_ns: u64,
-    ) -> Result<(), Interrupt> {
-        let c1 = mono_now_ns();
-        let t_pub = out.send(o)?;
+    /// One cycle output went out at `t_pub` (header `h`): counted, and its timing
+    /// sample published. In realtime an output of tick k published after t_k+1 is a
+    /// deadline miss for this service, counted the same way the plant counts a late
+    /// actuator.
+    pub(crate) fn count_output(&mut self, h: Header, t_pub: u64, intended_ns: u64, wake_ns: u64, compute_ns: u64) {
         self.cycles += 1;
-        let h = *o.header();
         if let Some(last) = self.last_output_seq {
             self.skipped_ticks += h.seq.saturating_sub(last + 1);
         }
@@ -306,11 +315,33 @@ impl ServiceRuntime {
             status,
             intended_ns,
             wake_ns,
-            compute_ns: c1 - compute_start_ns,
+            compute_ns,
             publish_ns: t_pub,
             ..Default::default()
         });
-        Ok(())
+    }
+
+    /// A cycle a task ended itself ([`crate::task::Cycles::ByTask`]), with its timing
+    /// sample if it has one; one marked `DEADLINE_MISS` counts a miss.
+    pub(crate) fn count_cycle(&mut self, t: Option<TimingSample>) {
+        self.cycles += 1;
+        if let Some(t) = t {
+            if t.status & timing::DEADLINE_MISS != 0 {
+                self.deadline_misses += 1;
+            }
+            self.publish_timing(t);
+        }
+    }
+
+    /// The task's counts so far, for the status.
+    pub(crate) fn set_live(&mut self, faults: FaultCounts, rejected: u64) {
+        self.faults = faults;
+        self.live_rejected = rejected;
+    }
+
+    /// The scheduling the OS granted this service.
+    pub fn sched(&self) -> &SchedReport {
+        &self.sched
     }
 
     /// Realtime: the deadline of tick k's outputs, t_k+1 on CLOCK_MONOTONIC. None in
@@ -384,32 +415,18 @@ impl ServiceRuntime {
         }
     }
 
-    /// The plant's own end-of-run figures, written with the result.
-    pub fn set_plant_result(&mut self, r: PlantResult) {
-        self.plant_result = Some(r);
-    }
-
     /// Input samples of `topic` rejected over the run (told once, at the end).
-    pub fn note_rejected(&mut self, topic: &str, n: u64) {
+    pub(crate) fn note_rejected(&mut self, topic: &str, n: u64) {
         if n > 0 {
             *self.rejected_inputs.entry(topic.to_string()).or_insert(0) += n;
         }
     }
 
-    /// The logger's own end-of-run figures, written with the result.
-    pub fn set_logger_result(&mut self, r: LoggerResult) {
-        self.logger_result = Some(r);
-    }
-
-    /// The rig's serial link figures (the `xsens` backend), written with the result.
-    pub fn set_serial_result(&mut self, r: SerialLinkResult) {
-        self.serial_result = Some(r);
-    }
-
-    /// This service's typed result, with the steady-state allocation count.
-    fn result(&mut self) -> ServiceResult {
+    /// This service's typed result, with the steady-state allocation count and the
+    /// task's own figures.
+    fn result(&mut self, figures: impl TaskResult) -> ServiceResult {
         self.steady_allocs.freeze(self.cycles);
-        ServiceResult {
+        let mut r = ServiceResult {
             service: self.name().to_string(),
             cycles: self.cycles,
             deadline_misses: self.deadline_misses,
@@ -422,18 +439,20 @@ impl ServiceRuntime {
                 iceoryx2_loans: r.iceoryx2_loans,
                 own_allocations: r.own(),
             }),
-            plant: self.plant_result.take(),
-            logger: self.logger_result.take(),
-            serial: self.serial_result.take(),
+            plant: None,
+            logger: None,
+            serial: None,
             context_switches: context_switches(),
             cpu_time_s: cpu_time_s(),
-        }
+        };
+        figures.fill(&mut r);
+        r
     }
 
     /// Write the result where the launcher asked for it: write then rename, so a
     /// reader never sees half a file.
-    fn write_result(&mut self) {
-        let r = self.result();
+    fn write_result(&mut self, figures: impl TaskResult) {
+        let r = self.result(figures);
         let Some(p) = &self.args.result else { return };
         let tmp = p.with_extension("tmp");
         let written = serde_json::to_string_pretty(&r)
@@ -445,10 +464,10 @@ impl ServiceRuntime {
     }
 
     /// End the run: the result, the final status, the exit code.
-    pub fn finish(mut self, outcome: Result<(), Interrupt>) -> ExitCode {
-        self.write_result();
+    fn finish(mut self, outcome: Result<(), Interrupt>, figures: impl TaskResult) -> ExitCode {
+        self.write_result(figures);
         match outcome {
-            Ok(()) | Err(Interrupt::Stop) => {
+            Ok(()) | Err(Interrupt::Stop) | Err(Interrupt::Done) => {
                 self.set_state(ServiceState::Done);
                 ExitCode::SUCCESS
             }

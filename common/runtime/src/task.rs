@@ -1,87 +1,109 @@
-//! The event-driven service loop, and the task it drives.
+//! The one executor every service runs on, and the task it drives.
 //!
 //! A [`Task`] is a service's logic without IO, in the manner of quinn-proto's
-//! `handle_*` / `poll_timeout`: the runtime hands it every input sample as it
-//! arrives and publishes what it returns; when the task asks for a moment
-//! ([`Task::poll_timeout`], e.g. a watchdog's), the runtime wakes it then even if
-//! nothing arrived. Waiting, timing samples, deadline accounting, status and stop
-//! belong to [`run_task`]. The control law inside a task is the same step type the
-//! simulator calls, so a task can be driven by a test with no bus at all.
+//! `handle_*` / `poll_timeout`: it declares its typed inputs ([`Task::subscribe`]) and
+//! outputs ([`Task::advertise`]); the executor hands it every input sample as it
+//! arrives, and what the task emits through its [`Outbox`] is published; when the
+//! task asks for a moment ([`Task::poll_timeout`]: a watchdog's, the plant's next
+//! tick, the logger's next drain) the executor wakes it then even if nothing arrived.
+//! Waiting, fault injection, timing samples, deadline accounting, status and stop
+//! belong to [`run_task`]. The law inside a task is the same step type the simulator
+//! calls, and an [`Outbox`] can collect instead of publish ([`Collected`]), so a task
+//! can be driven by a test with no bus at all.
 
-use crate::ipc::{Bus, Depth, IpcError, Sub};
-use crate::rt::mono_now_ns;
+use crate::ipc::{Bus, Depth, IpcError, Pub, Sub};
+use crate::rt::{mono_now_ns, sleep_until_ns};
 use crate::service::{Interrupt, ServiceRuntime};
 use kestrel_common::checks::{Checked, InputGate, InputLimits};
 use kestrel_common::inject::Injector;
-use kestrel_common::results::{FaultCounts, SerialLinkResult};
-use kestrel_common::samples::{status, ArmState, Corrupt, HasStatus, Header, ServiceKind};
+use kestrel_common::results::{FaultCounts, TaskResult};
+use kestrel_common::samples::{status, Corrupt, HasStatus, Header, TimingSample};
 use kestrel_common::tick::TickClock;
-use kestrel_common::topology::{self, Sample, Topic};
+use kestrel_common::topology::{Sample, Topic};
+use std::any::Any;
 
-/// A service's logic as the runtime sees it.
+/// What the executor counts as one of the task's cycles, and who times it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cycles {
+    /// Each emitted cycle output is a cycle: published with its timing sample, late
+    /// after its tick's deadline, flagged `REJECTED_INPUT` after a rejected input.
+    PerOutput,
+    /// The task says when a cycle ends and times it itself ([`Outbox::cycle`]): the
+    /// plant (a tick, timed from its publish to the actuator's arrival), the logger
+    /// (a recorded sample).
+    ByTask,
+}
+
+/// A service's logic as the executor sees it.
 pub trait Task {
     /// One arrival on any of the task's inputs (an enum when it has several).
     type Input: Copy + 'static;
-    /// What the task publishes.
-    type Output: Sample + HasStatus + Corrupt;
-    /// The topic of its output.
-    const OUTPUT: Topic<Self::Output>;
+    /// Its own end-of-run figures, for the service's result (`()`: none).
+    type Result: TaskResult;
+    /// See [`Cycles`].
+    const CYCLES: Cycles = Cycles::PerOutput;
+    /// Whether the task takes what is still buffered on its inputs once stopped (the
+    /// logger does: the tail of the run belongs in the log).
+    const DRAIN_ON_STOP: bool = false;
 
     /// Declare the inputs: `inputs.add(topology::IMU_SAMPLE, MyInput::Imu)`.
-    fn subscribe(inputs: &mut Inputs<'_, Self::Input>) -> Result<(), IpcError>;
+    fn subscribe(&mut self, inputs: &mut Inputs<'_, Self::Input>) -> Result<(), IpcError>;
 
-    /// One sample arrived (inputs are read round-robin, one sample at a time); the
-    /// output it completes, if any. `now_ns` is CLOCK_MONOTONIC.
-    fn on_input(&mut self, input: Self::Input, now_ns: u64) -> Option<Self::Output>;
+    /// Declare the outputs: `outputs.add(topology::ACTUATOR)`.
+    fn advertise(outputs: &mut Outputs<'_>) -> Result<(), IpcError>;
 
     /// The run has started; `clock` says when each tick is due.
-    fn on_start(&mut self, _clock: TickClock) {}
+    fn on_start(&mut self, _clock: TickClock, _out: &mut Outbox<'_>) {}
+
+    /// One sample arrived and passed its checks (inputs are read round-robin, one
+    /// sample at a time). `now_ns` is CLOCK_MONOTONIC.
+    fn on_input(&mut self, input: Self::Input, now_ns: u64, out: &mut Outbox<'_>);
+
+    /// Input `port` (in the order [`Task::subscribe`] added them) brought a sample for
+    /// tick `seq` that failed its checks (a stage of the chain that must answer every
+    /// tick holds its last output).
+    fn on_rejected(&mut self, _port: usize, _seq: u64, _now_ns: u64, _out: &mut Outbox<'_>) {}
 
     /// When the task must be woken even if nothing arrives (CLOCK_MONOTONIC ns).
     fn poll_timeout(&self) -> Option<u64> {
         None
     }
 
+    /// The moment of [`Task::poll_timeout`] has come.
+    fn on_timeout(&mut self, _now_ns: u64, _out: &mut Outbox<'_>) {}
+
     /// How many arrivals the task awaits before it can act: a task that joins two
     /// inputs of a tick and has neither says 2, and the futex inbox lets it sleep
     /// through the first. Never more than will surely come (the timeout still
-    /// bounds the wait); 1 is always safe.
+    /// bounds the wait); 1 is always safe. 0: nothing until the timeout, which the
+    /// executor then sleeps to on an absolute clock (the plant's next tick).
     fn inputs_awaited(&self) -> u32 {
         1
     }
 
-    /// Input `port` (in the order [`Task::subscribe`] added them) brought a sample for
-    /// tick `seq` that failed its checks; the output that tick still needs, if any
-    /// (a stage of the chain that must answer every tick holds its last output).
-    fn on_rejected(&mut self, _port: usize, _seq: u64, _now_ns: u64) -> Option<Self::Output> {
+    /// The task is through: Ok when its run is complete (the plant's last tick), Err
+    /// when it cannot go on. Asked after every call.
+    fn take_end(&mut self) -> Option<Result<(), Interrupt>> {
         None
     }
 
-    /// The moment of [`Task::poll_timeout`] has come; the output it decides, if any.
-    fn on_timeout(&mut self, _now_ns: u64) -> Option<Self::Output> {
-        None
-    }
-
-    /// What the task's watchdogs did, for the run's result.
+    /// What the task's watchdogs did so far, for the status and the result.
     fn faults(&self) -> FaultCounts {
         FaultCounts::default()
     }
 
-    /// A serial sensor link's figures, for the run's result (the rig's `xsens` backend).
-    fn serial_link(&self) -> Option<SerialLinkResult> {
-        None
+    /// Samples its inputs lost over the run (the logger's sequence accounting), once
+    /// [`Task::finish`] has run.
+    fn samples_lost(&self) -> u64 {
+        0
     }
 
-    /// The task owns the motors' arming and publishes its state on ctrl/arm_state
-    /// (the attitude loop).
-    const ARM_STATE: bool = false;
-
-    /// The arming state to publish, when it has news: taken after every input and
-    /// timeout.
-    fn take_arm_state(&mut self) -> Option<ArmState> {
-        None
-    }
+    /// The run is over (completed, stopped or failed): the task's own figures.
+    fn finish(&mut self) -> Self::Result;
 }
+
+// ---------------------------------------------------------------------------------
+// Inputs
 
 /// What came from an input port.
 enum Arrival<I> {
@@ -96,16 +118,20 @@ trait InputPort<I> {
     fn try_recv(&mut self, limits: &InputLimits) -> Result<Option<Arrival<I>>, IpcError>;
     fn topic(&self) -> &'static str;
     fn rejected(&self) -> u64;
+    /// Read whenever the task is handed a waking input, never waited for.
+    fn sampled(&self) -> bool;
 }
 
-struct Port<T: Sample, I> {
+struct Port<T: Sample, I, F> {
     topic: &'static str,
     sub: Sub<T>,
-    wrap: fn(T) -> I,
+    wrap: F,
+    _input: core::marker::PhantomData<fn() -> I>,
     gate: InputGate,
+    sampled: bool,
 }
 
-impl<T: Sample + Checked, I> InputPort<I> for Port<T, I> {
+impl<T: Sample + Checked, I, F: Fn(T) -> I> InputPort<I> for Port<T, I, F> {
     fn try_recv(&mut self, limits: &InputLimits) -> Result<Option<Arrival<I>>, IpcError> {
         let Some(s) = self.sub.try_recv()? else { return Ok(None) };
         let h = *s.header();
@@ -120,12 +146,40 @@ impl<T: Sample + Checked, I> InputPort<I> for Port<T, I> {
     fn rejected(&self) -> u64 {
         self.gate.rejected
     }
+    fn sampled(&self) -> bool {
+        self.sampled
+    }
+}
+
+/// A recorder's input: every sample as it was sent, unchecked.
+struct RecordPort<T: Sample, I, F> {
+    topic: &'static str,
+    sub: Sub<T>,
+    wrap: F,
+    _input: core::marker::PhantomData<fn() -> I>,
+}
+
+impl<T: Sample, I, F: Fn(T) -> I> InputPort<I> for RecordPort<T, I, F> {
+    fn try_recv(&mut self, _limits: &InputLimits) -> Result<Option<Arrival<I>>, IpcError> {
+        let Some(s) = self.sub.try_recv()? else { return Ok(None) };
+        let h = *s.header();
+        Ok(Some(Arrival::Accepted((self.wrap)(s), h)))
+    }
+    fn topic(&self) -> &'static str {
+        self.topic
+    }
+    fn rejected(&self) -> u64 {
+        0
+    }
+    fn sampled(&self) -> bool {
+        false
+    }
 }
 
 /// The inputs a task declares, opened on the bus as it declares them.
 pub struct Inputs<'a, I> {
     bus: &'a Bus,
-    kind: ServiceKind,
+    kind: kestrel_common::samples::ServiceKind,
     ports: Vec<Box<dyn InputPort<I>>>,
 }
 
@@ -133,7 +187,7 @@ impl<I: 'static> Inputs<'_, I> {
     /// Subscribe to `topic`; its samples reach the task as `wrap(sample)`, once they
     /// pass their checks (finite, in range, tick moving forward). The topology table
     /// must route the topic to this service (it is what wakes it).
-    pub fn add<T: Sample + Checked>(&mut self, topic: Topic<T>, wrap: fn(T) -> I) -> Result<(), IpcError> {
+    pub fn add<T: Sample + Checked>(&mut self, topic: Topic<T>, wrap: impl Fn(T) -> I + 'static) -> Result<(), IpcError> {
         if !topic.wakes_service(self.kind) {
             return Err(IpcError::Open {
                 what: "input",
@@ -142,119 +196,455 @@ impl<I: 'static> Inputs<'_, I> {
             });
         }
         let sub = self.bus.subscriber(topic, Depth::Consumer)?;
-        self.ports.push(Box::new(Port { topic: topic.name, sub, wrap, gate: InputGate::default() }));
+        self.push(topic, sub, wrap, false);
+        Ok(())
+    }
+
+    /// Read `topic` without being woken by it (the table lists this service among its
+    /// readers): every sample is checked and handed to the task before any waking
+    /// input is, so the task always holds the newest when it acts (the plant in HILS,
+    /// the measured attitude once the actuator is in).
+    pub fn sample<T: Sample + Checked>(&mut self, topic: Topic<T>, wrap: impl Fn(T) -> I + 'static) -> Result<(), IpcError> {
+        let sub = self.bus.reader(topic, self.kind, Depth::Consumer)?;
+        self.push(topic, sub, wrap, true);
+        Ok(())
+    }
+
+    /// Record `topic`: the recorder's deep buffer, every sample handed over as it is
+    /// (no checks: a recorder keeps what was sent), never woken by it. Only a topic
+    /// the table marks as logged.
+    pub fn record<T: Sample>(&mut self, topic: Topic<T>, wrap: impl Fn(T) -> I + 'static) -> Result<(), IpcError> {
+        if !topic.logged {
+            return Err(IpcError::Open { what: "recorder input", name: topic.name.to_string(), cause: "the topology table does not log it".into() });
+        }
+        let sub = self.bus.subscriber(topic, Depth::Recorder)?;
+        self.ports.push(Box::new(RecordPort { topic: topic.name, sub, wrap, _input: core::marker::PhantomData }));
+        Ok(())
+    }
+
+    /// How many ports so far: the index the next one gets.
+    pub fn len(&self) -> usize {
+        self.ports.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ports.is_empty()
+    }
+
+    fn push<T: Sample + Checked>(&mut self, topic: Topic<T>, sub: Sub<T>, wrap: impl Fn(T) -> I + 'static, sampled: bool) {
+        let gate = InputGate::default();
+        self.ports.push(Box::new(Port { topic: topic.name, sub, wrap, _input: core::marker::PhantomData, gate, sampled }));
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// Outputs
+
+/// A published topic of the task.
+trait OutputPort {
+    fn topic(&self) -> &'static str;
+    /// Publish the sample behind `s` (of this port's type): its publish time, None
+    /// when a fault dropped it. `flag` is ORed into its status.
+    fn send(&mut self, s: &dyn Any, flag: u32) -> Result<Option<(u64, Header)>, IpcError>;
+    /// A cycle output (timed, injectable), not an event.
+    fn cycle(&self) -> bool;
+    fn connect_late_subscribers(&self);
+}
+
+struct CyclePort<T: Sample + HasStatus + Corrupt> {
+    topic: &'static str,
+    publisher: Pub<T>,
+    inject: Injector<T>,
+}
+
+impl<T: Sample + HasStatus + Corrupt> OutputPort for CyclePort<T> {
+    fn topic(&self) -> &'static str {
+        self.topic
+    }
+    fn send(&mut self, s: &dyn Any, flag: u32) -> Result<Option<(u64, Header)>, IpcError> {
+        let mut s = *s.downcast_ref::<T>().expect("the sample's type is its topic's");
+        *s.status_mut() |= flag;
+        // A `drop` fault sends nothing: the tick goes by unpublished.
+        let Some(s) = self.inject.apply(s) else { return Ok(None) };
+        Ok(Some((self.publisher.send(s)?, *s.header())))
+    }
+    fn cycle(&self) -> bool {
+        true
+    }
+    fn connect_late_subscribers(&self) {}
+}
+
+struct EventPort<T: Sample> {
+    topic: &'static str,
+    publisher: Pub<T>,
+}
+
+impl<T: Sample> OutputPort for EventPort<T> {
+    fn topic(&self) -> &'static str {
+        self.topic
+    }
+    fn send(&mut self, s: &dyn Any, _flag: u32) -> Result<Option<(u64, Header)>, IpcError> {
+        let s = *s.downcast_ref::<T>().expect("the sample's type is its topic's");
+        Ok(Some((self.publisher.send(s)?, *s.header())))
+    }
+    fn cycle(&self) -> bool {
+        false
+    }
+    fn connect_late_subscribers(&self) {
+        self.publisher.connect_late_subscribers();
+    }
+}
+
+/// The outputs a task declares, opened on the bus as it declares them.
+pub struct Outputs<'a> {
+    bus: &'a Bus,
+    cfg: &'a kestrel_common::config::Config,
+    ports: Vec<Box<dyn OutputPort>>,
+}
+
+impl Outputs<'_> {
+    /// A cycle output: what the task computes each tick, with its timing sample and
+    /// the scenario's `[[fault]]`s on the topic applied.
+    pub fn add<T: Sample + HasStatus + Corrupt>(&mut self, topic: Topic<T>) -> Result<(), IpcError> {
+        let publisher = self.bus.publisher(topic)?;
+        self.ports.push(Box::new(CyclePort { topic: topic.name, publisher, inject: Injector::new(self.cfg, topic.name) }));
+        Ok(())
+    }
+
+    /// An event output: sent as it is, untimed (the arming state, the serial link's
+    /// counts). A subscriber that comes late is handed the newest again, about once a
+    /// second.
+    pub fn add_event<T: Sample>(&mut self, topic: Topic<T>) -> Result<(), IpcError> {
+        let publisher = self.bus.publisher(topic)?;
+        self.ports.push(Box::new(EventPort { topic: topic.name, publisher }));
         Ok(())
     }
 }
 
-/// Run `task` until the launcher says stop: wait on the inbox (bounded by the task's
-/// timeout and the runtime's slice), feed every buffered input that passes its
-/// checks, publish each output with its timing sample. An output that follows a
-/// rejected input carries `REJECTED_INPUT`.
-pub fn run_task<T: Task>(rt: &mut ServiceRuntime, mut task: T) -> Result<(), Interrupt> {
-    let out = rt.bus.publisher(T::OUTPUT)?;
-    let arm_state = if T::ARM_STATE { Some(rt.bus.publisher(topology::ARM_STATE)?) } else { None };
+/// Where a task's emissions go: the bus ([`run_task`]) or a collection ([`Collected`]).
+pub trait Sink {
+    /// Send `s` (the sample, at its own type) on `topic`: its publish time, None if
+    /// nothing went out.
+    fn send(&mut self, topic: &'static str, s: &dyn Any) -> Option<u64>;
+    /// A [`Cycles::ByTask`] cycle ended, with its timing sample if it has one.
+    fn cycle(&mut self, timing: Option<TimingSample>);
+    fn now_ns(&self) -> u64;
+}
+
+/// What a task emits through: a typed front to a [`Sink`].
+pub struct Outbox<'a> {
+    sink: &'a mut dyn Sink,
+}
+
+impl<'a> Outbox<'a> {
+    pub fn new(sink: &'a mut dyn Sink) -> Self {
+        Self { sink }
+    }
+
+    /// Emit `s` on `topic` (one the task advertised): its publish time, None when
+    /// nothing went out (a `drop` fault).
+    #[inline]
+    pub fn emit<T: Sample>(&mut self, topic: Topic<T>, s: T) -> Option<u64> {
+        self.sink.send(topic.name, &s)
+    }
+
+    /// A [`Cycles::ByTask`] cycle ended; a timing sample with `DEADLINE_MISS` counts a
+    /// miss.
+    #[inline]
+    pub fn cycle(&mut self, timing: Option<TimingSample>) {
+        self.sink.cycle(timing)
+    }
+
+    /// CLOCK_MONOTONIC now (what a task times its own work with).
+    #[inline]
+    pub fn now_ns(&self) -> u64 {
+        self.sink.now_ns()
+    }
+}
+
+/// A [`Sink`] that keeps what a task emits, for driving a task with no bus (tests,
+/// `kestrel replay`).
+#[derive(Default)]
+pub struct Collected {
+    samples: Vec<(&'static str, kestrel_common::samples::AnySample)>,
+    pub cycles: Vec<Option<TimingSample>>,
+    pub now_ns: u64,
+}
+
+impl Collected {
+    /// Everything emitted on `topic` since the last take, in order.
+    pub fn take<T: Sample>(&mut self, topic: Topic<T>) -> Vec<T> {
+        let mut out = Vec::new();
+        self.samples.retain(|(name, s)| {
+            if *name != topic.name {
+                return true;
+            }
+            let mut f = Downcast::<T>(None);
+            s.visit(&mut f);
+            out.extend(f.0);
+            false
+        });
+        out
+    }
+
+    /// Forget everything emitted so far.
+    pub fn clear(&mut self) {
+        self.samples.clear();
+        self.cycles.clear();
+    }
+
+    /// The one sample emitted on `topic` since the last take, if exactly one was.
+    pub fn one<T: Sample>(&mut self, topic: Topic<T>) -> Option<T> {
+        let mut v = self.take(topic);
+        assert!(v.len() <= 1, "{}: {} samples emitted, expected at most one", topic.name, v.len());
+        v.pop()
+    }
+
+    /// `f` with an outbox on this collection.
+    pub fn with<R>(&mut self, f: impl FnOnce(&mut Outbox<'_>) -> R) -> R {
+        f(&mut Outbox::new(self))
+    }
+}
+
+struct Downcast<T>(Option<T>);
+impl<T: Sample> kestrel_common::samples::SampleFn for Downcast<T> {
+    fn call<S: Sample>(&mut self, s: &S) {
+        self.0 = (s as &dyn Any).downcast_ref::<T>().copied();
+    }
+}
+
+impl Sink for Collected {
+    fn send(&mut self, topic: &'static str, s: &dyn Any) -> Option<u64> {
+        let any = any_of(s).expect("a bus sample type");
+        self.samples.push((topic, any));
+        Some(self.now_ns)
+    }
+    fn cycle(&mut self, timing: Option<TimingSample>) {
+        self.cycles.push(timing);
+    }
+    fn now_ns(&self) -> u64 {
+        self.now_ns
+    }
+}
+
+/// The [`kestrel_common::samples::AnySample`] of a sample behind `&dyn Any`.
+fn any_of(s: &dyn Any) -> Option<kestrel_common::samples::AnySample> {
+    use kestrel_common::samples::*;
+    macro_rules! try_types {
+        ($($t:ty),*) => {$(
+            if let Some(x) = s.downcast_ref::<$t>() { return Some((*x).into()); }
+        )*};
+    }
+    try_types!(RigState, NavPosition, PlantTruth, ImuSample, ImuLink, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl, ArmRequest, ArmState);
+    None
+}
+
+/// The bus sink of [`run_task`]: publishes, injects, times and counts.
+struct BusSink<'r> {
+    rt: &'r mut ServiceRuntime,
+    ports: &'r mut [Box<dyn OutputPort>],
+    cycles: Cycles,
+    /// The newest publish time among the inputs that led to the next output: when
+    /// that output's cycle was meant to start.
+    intended: u64,
+    wake: u64,
+    compute_start: u64,
+    /// An input was rejected since the last cycle output.
+    rejected: bool,
+    error: Option<IpcError>,
+}
+
+impl Sink for BusSink<'_> {
+    fn send(&mut self, topic: &'static str, s: &dyn Any) -> Option<u64> {
+        let Some(port) = self.ports.iter_mut().find(|p| p.topic() == topic) else {
+            panic!("{topic}: the task emits on a topic it did not advertise");
+        };
+        let timed = port.cycle() && self.cycles == Cycles::PerOutput;
+        let flag = if timed && std::mem::take(&mut self.rejected) { status::REJECTED_INPUT } else { 0 };
+        let c1 = mono_now_ns();
+        match port.send(s, flag) {
+            Ok(Some((t_pub, h))) => {
+                if timed {
+                    self.rt.count_output(h, t_pub, self.intended, self.wake, c1 - self.compute_start);
+                    self.intended = 0;
+                }
+                Some(t_pub)
+            }
+            Ok(None) => {
+                if timed {
+                    self.intended = 0;
+                }
+                None
+            }
+            Err(e) => {
+                self.error.get_or_insert(e);
+                None
+            }
+        }
+    }
+    fn cycle(&mut self, timing: Option<TimingSample>) {
+        self.rt.count_cycle(timing);
+    }
+    fn now_ns(&self) -> u64 {
+        mono_now_ns()
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// The executor
+
+/// Run `task` until it is through or the launcher says stop: wait on the inbox
+/// (bounded by the task's timeout and the runtime's slice, or an absolute sleep to
+/// the timeout when the task awaits nothing before it), feed every buffered input
+/// that passes its checks, publish what it emits. Ok when the task completed its run
+/// or was stopped; the task's figures are then [`Task::finish`]'s.
+pub fn run_task<T: Task>(rt: &mut ServiceRuntime, task: &mut T) -> Result<(), Interrupt> {
+    let mut outs = {
+        let mut outputs = Outputs { bus: &rt.bus, cfg: &rt.cfg, ports: Vec::new() };
+        T::advertise(&mut outputs)?;
+        outputs.ports
+    };
     let mut ports = {
         let mut inputs = Inputs { bus: &rt.bus, kind: rt.kind, ports: Vec::new() };
-        T::subscribe(&mut inputs)?;
+        task.subscribe(&mut inputs)?;
         inputs.ports
     };
-    let r = serve(rt, &mut task, &out, arm_state.as_ref(), &mut ports);
-    for p in &ports {
-        rt.note_rejected(p.topic(), p.rejected());
+    let mut ex = Executor { task, ports: &mut ports, outs: &mut outs, limits: InputLimits::from_config(&rt.cfg), rejected: false };
+    let r = ex.serve(rt);
+    if T::DRAIN_ON_STOP {
+        // Stopped: take what is still buffered (its sends may fail now; the run is over).
+        while matches!(ex.drain(rt, mono_now_ns()), Ok(n) if n > 0) {}
     }
-    rt.live_rejected = 0;
-    rt.faults = task.faults();
-    if let Some(s) = task.serial_link() {
-        rt.set_serial_result(s);
+    for p in ports.iter() {
+        rt.note_rejected(p.topic(), p.rejected());
     }
     r
 }
 
-fn serve<T: Task>(
-    rt: &mut ServiceRuntime,
-    task: &mut T,
-    out: &crate::ipc::Pub<T::Output>,
-    arm_state: Option<&crate::ipc::Pub<ArmState>>,
-    ports: &mut [Box<dyn InputPort<T::Input>>],
-) -> Result<(), Interrupt> {
-    let announce = |task: &mut T| -> Result<(), Interrupt> {
-        if let Some(p) = arm_state {
-            while let Some(s) = task.take_arm_state() {
-                p.send(s)?;
-            }
+struct Executor<'a, T: Task> {
+    task: &'a mut T,
+    ports: &'a mut [Box<dyn InputPort<T::Input>>],
+    outs: &'a mut [Box<dyn OutputPort>],
+    limits: InputLimits,
+    rejected: bool,
+}
+
+impl<T: Task> Executor<'_, T> {
+    /// Call the task with an outbox on the bus; an IPC error of a send ends the run.
+    fn call(&mut self, rt: &mut ServiceRuntime, times: (u64, u64, u64), f: impl FnOnce(&mut T, &mut Outbox<'_>)) -> Result<(), Interrupt> {
+        let (intended, wake, compute_start) = times;
+        let mut sink = BusSink { rt, ports: self.outs, cycles: T::CYCLES, intended, wake, compute_start, rejected: self.rejected, error: None };
+        f(self.task, &mut Outbox::new(&mut sink));
+        self.rejected = sink.rejected;
+        if let Some(e) = sink.error {
+            return Err(e.into());
         }
-        Ok(())
-    };
-    let limits = InputLimits::from_config(&rt.cfg);
-    let mut inject = Injector::<T::Output>::new(&rt.cfg, T::OUTPUT.name);
-    rt.wait_start()?;
-    task.on_start(rt.tick_clock().unwrap_or(TickClock::Lockstep));
-    announce(task)?;
-    // The newest publish time among the inputs that led to the next output: when
-    // that output's cycle was meant to start.
-    let mut intended = 0u64;
-    let mut rejected = false;
-    loop {
-        rt.wait_until_for(task.poll_timeout(), task.inputs_awaited())?;
-        let wake = mono_now_ns();
+        match self.task.take_end() {
+            Some(end) => Err(end.err().unwrap_or(Interrupt::Done)),
+            None => Ok(()),
+        }
+    }
+
+    /// Hand over every buffered input, round-robin one sample at a time, the sampled
+    /// inputs read before each waking one; how many.
+    fn drain(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<u64, Interrupt> {
+        let mut n = 0;
+        let mut intended = 0u64;
         loop {
             let mut fresh = false;
-            for (i, p) in ports.iter_mut().enumerate() {
-                let Some(arrival) = p.try_recv(&limits)? else { continue };
+            for i in 0..self.ports.len() {
+                if self.ports[i].sampled() {
+                    continue;
+                }
+                let Some(arrival) = self.ports[i].try_recv(&self.limits)? else { continue };
                 fresh = true;
+                n += 1;
+                self.drain_sampled(rt, wake)?;
                 let c0 = mono_now_ns();
-                let o = match arrival {
+                match arrival {
                     Arrival::Accepted(input, h) => {
                         intended = intended.max(h.pub_mono_ns);
-                        task.on_input(input, c0)
+                        self.call(rt, (intended, wake, c0), |t, out| t.on_input(input, c0, out))?;
                     }
                     Arrival::Rejected { seq } => {
-                        rejected = true;
-                        task.on_rejected(i, seq, c0)
+                        self.rejected = true;
+                        self.call(rt, (intended, wake, c0), |t, out| t.on_rejected(i, seq, c0, out))?;
                     }
-                };
-                if let Some(mut o) = o {
-                    if std::mem::take(&mut rejected) {
-                        *o.status_mut() |= status::REJECTED_INPUT;
-                    }
-                    // A `drop` fault sends nothing: the tick goes by unpublished.
-                    if let Some(o) = inject.apply(o) {
-                        rt.publish_output(out, o, intended, wake, c0)?;
-                    }
-                    intended = 0;
                 }
             }
             if !fresh {
-                break;
+                return Ok(n);
             }
         }
-        if let Some(t) = task.poll_timeout() {
-            let now = mono_now_ns();
-            if now >= t {
-                if let Some(mut o) = task.on_timeout(now) {
-                    if std::mem::take(&mut rejected) {
-                        *o.status_mut() |= status::REJECTED_INPUT;
-                    }
-                    if let Some(o) = inject.apply(o) {
-                        rt.publish_output(out, o, t, wake, now)?;
-                    }
+    }
+
+    /// Every sample of the sampled inputs, in order, to the task.
+    fn drain_sampled(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<(), Interrupt> {
+        for i in 0..self.ports.len() {
+            if !self.ports[i].sampled() {
+                continue;
+            }
+            while let Some(arrival) = self.ports[i].try_recv(&self.limits)? {
+                let c0 = mono_now_ns();
+                match arrival {
+                    Arrival::Accepted(input, _) => self.call(rt, (0, wake, c0), |t, out| t.on_input(input, c0, out))?,
+                    Arrival::Rejected { seq } => self.call(rt, (0, wake, c0), |t, out| t.on_rejected(i, seq, c0, out))?,
                 }
             }
         }
-        announce(task)?;
+        Ok(())
+    }
+
+    fn serve(&mut self, rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
+        rt.wait_start()?;
+        let clock = rt.tick_clock().unwrap_or(TickClock::Lockstep);
+        let now = mono_now_ns();
+        let r = self.call(rt, (0, now, now), |t, out| t.on_start(clock, out));
+        if let Err(Interrupt::Done) = r {
+            return Ok(());
+        }
+        r?;
+        loop {
+            match self.cycle(rt) {
+                Err(Interrupt::Done) => return Ok(()),
+                r => r?,
+            }
+        }
+    }
+
+    /// One wait and everything it brought.
+    fn cycle(&mut self, rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
+        let timeout = self.task.poll_timeout();
+        match (self.task.inputs_awaited(), timeout) {
+            // Nothing can come that the task awaits: sleep to its moment on the
+            // absolute clock (bounded, to see a stop).
+            (0, Some(t)) => sleep_until_ns(t.min(mono_now_ns() + crate::service::WAIT_SLICE.as_nanos() as u64)),
+            (n, t) => {
+                rt.wait_until_for(t, n.max(1))?;
+            }
+        }
+        let wake = mono_now_ns();
+        self.drain(rt, wake)?;
+        if let Some(t) = self.task.poll_timeout() {
+            let now = mono_now_ns();
+            if now >= t {
+                self.drain_sampled(rt, wake)?;
+                self.call(rt, (t, wake, now), |task, out| task.on_timeout(now, out))?;
+            }
+        }
         // The watchdogs' counts so far, for the status `kestrel topics` shows: gathered
         // only when a status goes out, not every tick.
         if rt.status_due(wake) {
             // A late `kestrel echo ctrl/arm_state` gets the current state now, not
             // at the next change.
-            if let Some(p) = arm_state {
+            for p in self.outs.iter() {
                 p.connect_late_subscribers();
             }
-            rt.faults = task.faults();
-            rt.live_rejected = ports.iter().map(|p| p.rejected()).sum();
+            let rejected = self.ports.iter().map(|p| p.rejected()).sum();
+            rt.set_live(self.task.faults(), rejected);
         }
         rt.tick_status(wake);
         rt.check_stop()?;
+        Ok(())
     }
 }

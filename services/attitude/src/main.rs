@@ -9,7 +9,6 @@ use kestrel_common::config::{Config, MotorOutput};
 use kestrel_common::samples::ServiceKind;
 use kestrel_pwm::{NoMotors, SysfsPwm};
 use kestrel_runtime::service::{Interrupt, ServiceRuntime};
-use kestrel_runtime::task::run_task;
 use std::process::ExitCode;
 
 #[global_allocator]
@@ -30,8 +29,8 @@ fn open_output(cfg: &Config) -> Result<MotorOutputBox, String> {
 fn main() -> ExitCode {
     ServiceRuntime::main(ServiceKind::Attitude, |rt| {
         let motors = open_output(&rt.cfg).and_then(|o| MotorStage::new(&rt.cfg, o)).map_err(|e| Interrupt::Service(e.into()))?;
-        // On any return the task is dropped, and with it the output: the minimum
-        // pulse on every channel, then disabled.
-        run_task(rt, AttitudeTask::from_config(&rt.cfg, motors))
+        // When the task is dropped, so is the output: the minimum pulse on every
+        // channel, then disabled.
+        Ok(AttitudeTask::from_config(&rt.cfg, motors))
     })
 }

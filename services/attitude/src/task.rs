@@ -29,7 +29,7 @@ use kestrel_common::samples::{status, ActuatorCommand, ArmRequest, ArmState, Att
 use kestrel_common::tick::TickClock;
 use kestrel_common::topology;
 use kestrel_runtime::ipc::IpcError;
-use kestrel_runtime::task::{Inputs, Task};
+use kestrel_runtime::task::{Inputs, Outbox, Outputs, Task};
 
 #[derive(Debug, Clone, Copy)]
 pub enum AttitudeInput {
@@ -254,20 +254,10 @@ fn motors_safe(header: Header, f_min_n: f64) -> ActuatorCommand {
     }
 }
 
-impl Task for AttitudeTask {
-    type Input = AttitudeInput;
-    type Output = ActuatorCommand;
-    const OUTPUT: topology::Topic<ActuatorCommand> = topology::ACTUATOR;
-
-    fn subscribe(inputs: &mut Inputs<'_, AttitudeInput>) -> Result<(), IpcError> {
-        inputs.add(topology::IMU_SAMPLE, AttitudeInput::Imu)?;
-        inputs.add(topology::ATTITUDE_SETPOINT, AttitudeInput::Setpoint)?;
-        inputs.add(topology::ARM_REQUEST, AttitudeInput::Arm)
-    }
-
-    const ARM_STATE: bool = true;
-
-    fn take_arm_state(&mut self) -> Option<ArmState> {
+impl AttitudeTask {
+    /// The arming state to publish, when it has news (taken after every input and
+    /// timeout).
+    pub fn take_arm_state(&mut self) -> Option<ArmState> {
         // Stamped with the tick the loop owes next: where it lands in the log.
         let header = Header::at_tick(self.next_k, self.dogs.dt_ns);
         self.motors.take_state().map(|s| ArmState { header, ..s })
@@ -276,7 +266,7 @@ impl Task for AttitudeTask {
     /// Lockstep: tick next_k's IMU sample and setpoint, less those already here (the
     /// chain sends both, always). Realtime: 1, so the watchdog's deadline logic sees
     /// every arrival as it comes.
-    fn inputs_awaited(&self) -> u32 {
+    pub fn inputs_awaited(&self) -> u32 {
         if self.clock != TickClock::Lockstep {
             return 1;
         }
@@ -285,11 +275,12 @@ impl Task for AttitudeTask {
         (2 - here(imu.map(|s| s.header.seq)) - here(sp.map(|s| s.header.seq))).max(1)
     }
 
-    fn on_start(&mut self, clock: TickClock) {
+    pub fn start(&mut self, clock: TickClock) {
         self.clock = clock;
     }
 
-    fn on_input(&mut self, input: AttitudeInput, _now_ns: u64) -> Option<ActuatorCommand> {
+    /// One arrival; the actuator command it completes, if any.
+    pub fn step_input(&mut self, input: AttitudeInput, _now_ns: u64) -> Option<ActuatorCommand> {
         // The tick this arrival may complete: a pair, or one half whose other half of
         // the same tick was rejected (a known-bad input need not be waited for).
         let (k, other_bad) = match input {
@@ -315,7 +306,8 @@ impl Task for AttitudeTask {
         Some(self.emit(cmd))
     }
 
-    fn on_rejected(&mut self, port: usize, seq: u64, _now_ns: u64) -> Option<ActuatorCommand> {
+    /// Input `port` brought a rejected sample for tick `seq`; the command it completes.
+    pub fn step_rejected(&mut self, port: usize, seq: u64, _now_ns: u64) -> Option<ActuatorCommand> {
         // Port 0 is the IMU, port 1 the setpoint, port 2 arming (the order of
         // `subscribe`): a bad arming request is counted, and arms nothing.
         if port == 2 {
@@ -336,11 +328,12 @@ impl Task for AttitudeTask {
         Some(self.emit(cmd))
     }
 
-    fn poll_timeout(&self) -> Option<u64> {
+    /// The watchdog's moment for the tick the loop owes next (realtime).
+    pub fn poll_timeout(&self) -> Option<u64> {
         Some(self.clock.wake_ns(self.next_k)? + self.dogs.wait_ns)
     }
 
-    fn faults(&self) -> FaultCounts {
+    pub fn faults(&self) -> FaultCounts {
         let c = &self.counts;
         FaultCounts {
             held_ticks: c.held_ticks,
@@ -350,7 +343,8 @@ impl Task for AttitudeTask {
         }
     }
 
-    fn on_timeout(&mut self, now_ns: u64) -> Option<ActuatorCommand> {
+    /// The watchdog's moment came; the command it decides.
+    pub fn step_timeout(&mut self, now_ns: u64) -> Option<ActuatorCommand> {
         // The tick due now; after a stall (this process paused), the current one.
         let k = match self.clock {
             TickClock::Realtime { t0_mono_ns, dt_ns } => {
@@ -360,6 +354,72 @@ impl Task for AttitudeTask {
         };
         let cmd = self.decide(k);
         Some(self.emit(cmd))
+    }
+}
+
+/// The attitude service's task: the actuator each tick, the arming state on news.
+impl Task for AttitudeTask {
+    type Input = AttitudeInput;
+    type Result = ();
+
+    fn subscribe(&mut self, inputs: &mut Inputs<'_, AttitudeInput>) -> Result<(), IpcError> {
+        inputs.add(topology::IMU_SAMPLE, AttitudeInput::Imu)?;
+        inputs.add(topology::ATTITUDE_SETPOINT, AttitudeInput::Setpoint)?;
+        inputs.add(topology::ARM_REQUEST, AttitudeInput::Arm)
+    }
+
+    fn advertise(outputs: &mut Outputs<'_>) -> Result<(), IpcError> {
+        outputs.add(topology::ACTUATOR)?;
+        outputs.add_event(topology::ARM_STATE)
+    }
+
+    fn on_start(&mut self, clock: TickClock, out: &mut Outbox<'_>) {
+        self.start(clock);
+        self.announce(out);
+    }
+
+    fn on_input(&mut self, input: AttitudeInput, now_ns: u64, out: &mut Outbox<'_>) {
+        if let Some(c) = self.step_input(input, now_ns) {
+            out.emit(topology::ACTUATOR, c);
+        }
+        self.announce(out);
+    }
+
+    fn on_rejected(&mut self, port: usize, seq: u64, now_ns: u64, out: &mut Outbox<'_>) {
+        if let Some(c) = self.step_rejected(port, seq, now_ns) {
+            out.emit(topology::ACTUATOR, c);
+        }
+        self.announce(out);
+    }
+
+    fn poll_timeout(&self) -> Option<u64> {
+        AttitudeTask::poll_timeout(self)
+    }
+
+    fn on_timeout(&mut self, now_ns: u64, out: &mut Outbox<'_>) {
+        if let Some(c) = self.step_timeout(now_ns) {
+            out.emit(topology::ACTUATOR, c);
+        }
+        self.announce(out);
+    }
+
+    fn inputs_awaited(&self) -> u32 {
+        AttitudeTask::inputs_awaited(self)
+    }
+
+    fn faults(&self) -> FaultCounts {
+        AttitudeTask::faults(self)
+    }
+
+    fn finish(&mut self) {}
+}
+
+impl AttitudeTask {
+    /// Every arming-state change since the last call, out on ctrl/arm_state.
+    fn announce(&mut self, out: &mut Outbox<'_>) {
+        while let Some(s) = self.take_arm_state() {
+            out.emit(topology::ARM_STATE, s);
+        }
     }
 }
 
@@ -388,7 +448,7 @@ mod tests {
     /// A realtime task with tick 0 at T0.
     fn realtime(c: &Config) -> AttitudeTask {
         let mut t = AttitudeTask::from_config(c, MotorStage::emulated(c).unwrap());
-        t.on_start(TickClock::Realtime { t0_mono_ns: T0, dt_ns: DT });
+        t.start(TickClock::Realtime { t0_mono_ns: T0, dt_ns: DT });
         t
     }
 
@@ -398,15 +458,15 @@ mod tests {
         let mut task = AttitudeTask::from_config(&c, MotorStage::emulated(&c).unwrap());
         let mut reference = AttitudeLoop::from_config(&c);
         // Tick 0: the IMU first, then the setpoint completes the pair.
-        assert!(task.on_input(AttitudeInput::Imu(imu(0)), 0).is_none());
-        let a0 = task.on_input(AttitudeInput::Setpoint(sp(0)), 0).expect("pair of tick 0");
+        assert!(task.step_input(AttitudeInput::Imu(imu(0)), 0).is_none());
+        let a0 = task.step_input(AttitudeInput::Setpoint(sp(0)), 0).expect("pair of tick 0");
         assert_eq!(a0, reference.step(&imu(0), &sp(0)));
         // Tick 1 in the other order; a repeated sample of tick 1 makes no second actuator.
-        assert!(task.on_input(AttitudeInput::Setpoint(sp(1)), 0).is_none());
-        let a1 = task.on_input(AttitudeInput::Imu(imu(1)), 0).expect("pair of tick 1");
+        assert!(task.step_input(AttitudeInput::Setpoint(sp(1)), 0).is_none());
+        let a1 = task.step_input(AttitudeInput::Imu(imu(1)), 0).expect("pair of tick 1");
         assert_eq!(a1.header.seq, 1);
         assert_eq!(a1, reference.step(&imu(1), &sp(1)));
-        assert!(task.on_input(AttitudeInput::Imu(imu(1)), 0).is_none());
+        assert!(task.step_input(AttitudeInput::Imu(imu(1)), 0).is_none());
         assert_eq!(task.poll_timeout(), None, "lockstep: no watchdog moment");
     }
 
@@ -414,13 +474,13 @@ mod tests {
     fn lockstep_awaits_the_inputs_of_the_tick_it_lacks_and_realtime_every_arrival() {
         let c = cfg();
         let mut t = AttitudeTask::from_config(&c, MotorStage::emulated(&c).unwrap());
-        t.on_start(TickClock::Lockstep);
+        t.start(TickClock::Lockstep);
         assert_eq!(t.inputs_awaited(), 2, "tick 0: neither is here");
-        t.on_input(AttitudeInput::Imu(imu(0)), 0);
+        t.step_input(AttitudeInput::Imu(imu(0)), 0);
         assert_eq!(t.inputs_awaited(), 1, "the setpoint of tick 0");
-        t.on_input(AttitudeInput::Setpoint(sp(0)), 0).expect("pair of tick 0");
+        t.step_input(AttitudeInput::Setpoint(sp(0)), 0).expect("pair of tick 0");
         assert_eq!(t.inputs_awaited(), 2, "tick 1: neither");
-        t.on_input(AttitudeInput::Setpoint(sp(1)), 0);
+        t.step_input(AttitudeInput::Setpoint(sp(1)), 0);
         assert_eq!(t.inputs_awaited(), 1, "the IMU sample of tick 1");
         assert_eq!(realtime(&c).inputs_awaited(), 1, "realtime: every arrival, for the watchdog");
     }
@@ -431,8 +491,8 @@ mod tests {
         let mut t = realtime(&c);
         let wait = Watchdogs::from_config(&c).wait_ns;
         assert_eq!(t.poll_timeout(), Some(T0 + wait));
-        t.on_input(AttitudeInput::Imu(imu(0)), 0);
-        t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
+        t.step_input(AttitudeInput::Imu(imu(0)), 0);
+        t.step_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
         assert_eq!(t.poll_timeout(), Some(T0 + DT + wait), "the next tick's moment");
     }
 
@@ -441,20 +501,20 @@ mod tests {
         let c = cfg();
         let d = Watchdogs::from_config(&c);
         let mut t = realtime(&c);
-        t.on_input(AttitudeInput::Imu(imu(0)), 0);
-        assert!(t.on_input(AttitudeInput::Setpoint(sp(0)), 0).is_some());
+        t.step_input(AttitudeInput::Imu(imu(0)), 0);
+        assert!(t.step_input(AttitudeInput::Setpoint(sp(0)), 0).is_some());
         // The position loop goes silent; the IMU keeps coming.
         let n = d.setpoint_timeout_ticks;
         for k in 1..=n {
-            assert!(t.on_input(AttitudeInput::Imu(imu(k)), 0).is_none());
+            assert!(t.step_input(AttitudeInput::Imu(imu(k)), 0).is_none());
             let at = t.poll_timeout().unwrap();
-            let a = t.on_timeout(at).expect("acts at the watchdog moment");
+            let a = t.step_timeout(at).expect("acts at the watchdog moment");
             assert_eq!(a.header.seq, k);
             assert_ne!(a.status & status::HELD, 0, "tick {k}: the last setpoint held");
         }
         let k = n + 1;
-        t.on_input(AttitudeInput::Imu(imu(k)), 0);
-        let a = t.on_timeout(t.poll_timeout().unwrap()).unwrap();
+        t.step_input(AttitudeInput::Imu(imu(k)), 0);
+        let a = t.step_timeout(t.poll_timeout().unwrap()).unwrap();
         assert_ne!(a.status & status::FAILSAFE, 0, "past the timeout: failsafe");
         assert!((a.thrust_n - d.failsafe_thrust_n).abs() < 1e-9 || a.status & status::SATURATED != 0, "descent thrust {}", a.thrust_n);
         assert!(a.thrust_n < 9.8);
@@ -463,13 +523,13 @@ mod tests {
         // The setpoint comes back: failsafe until recover_ticks fresh pairs in a row.
         for j in 1..d.recover_ticks {
             let k = n + 1 + j;
-            t.on_input(AttitudeInput::Imu(imu(k)), 0);
-            let a = t.on_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
+            t.step_input(AttitudeInput::Imu(imu(k)), 0);
+            let a = t.step_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
             assert_ne!(a.status & status::FAILSAFE, 0, "fresh pair {j} of {}", d.recover_ticks);
         }
         let k = n + 1 + d.recover_ticks;
-        t.on_input(AttitudeInput::Imu(imu(k)), 0);
-        let a = t.on_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
+        t.step_input(AttitudeInput::Imu(imu(k)), 0);
+        let a = t.step_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
         assert_eq!(a.status & (status::FAILSAFE | status::HELD), 0, "back to the normal law");
         assert_eq!(t.counts.setpoint_trips, 1);
     }
@@ -479,20 +539,20 @@ mod tests {
         let c = cfg();
         let d = Watchdogs::from_config(&c);
         let mut t = realtime(&c);
-        t.on_input(AttitudeInput::Imu(imu(0)), 0);
-        let first = t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
+        t.step_input(AttitudeInput::Imu(imu(0)), 0);
+        let first = t.step_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
         for k in 1..=d.imu_hold_ticks {
-            let a = t.on_timeout(t.poll_timeout().unwrap()).unwrap();
+            let a = t.step_timeout(t.poll_timeout().unwrap()).unwrap();
             assert_eq!(a.header.seq, k);
             assert_eq!(a.motor_force_n, first.motor_force_n, "tick {k}: held");
             assert_ne!(a.status & status::HELD, 0);
         }
-        let a = t.on_timeout(t.poll_timeout().unwrap()).unwrap();
+        let a = t.step_timeout(t.poll_timeout().unwrap()).unwrap();
         assert_eq!(a.motor_force_n, [c.vehicle.f_min_n; 4], "motors safe");
         assert_ne!(a.status & status::FAILSAFE, 0);
         assert_eq!(t.counts.imu_trips, 1);
         // Staying lost stays safe, and is one trip.
-        let a = t.on_timeout(t.poll_timeout().unwrap()).unwrap();
+        let a = t.step_timeout(t.poll_timeout().unwrap()).unwrap();
         assert_eq!(a.motor_force_n, [c.vehicle.f_min_n; 4]);
         assert_eq!(t.counts.imu_trips, 1);
     }
@@ -502,31 +562,31 @@ mod tests {
         let c = cfg();
         let d = Watchdogs::from_config(&c);
         let mut t = realtime(&c);
-        t.on_input(AttitudeInput::Imu(imu(0)), 0);
-        t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
+        t.step_input(AttitudeInput::Imu(imu(0)), 0);
+        t.step_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
         // Paused for 50 ms: the watchdog acts for the tick due now, not tick 1.
         let now = T0 + 50 * DT + d.wait_ns + 10;
-        let a = t.on_timeout(now).unwrap();
+        let a = t.step_timeout(now).unwrap();
         assert_eq!(a.header.seq, 50);
         // Tick 30's pair, arriving now, is history.
-        t.on_input(AttitudeInput::Imu(imu(30)), 0);
-        assert!(t.on_input(AttitudeInput::Setpoint(sp(30)), 0).is_none());
+        t.step_input(AttitudeInput::Imu(imu(30)), 0);
+        assert!(t.step_input(AttitudeInput::Setpoint(sp(30)), 0).is_none());
     }
 
     #[test]
     fn a_rejected_input_is_not_waited_for_even_in_lockstep() {
         let c = cfg();
         let mut t = AttitudeTask::from_config(&c, MotorStage::emulated(&c).unwrap());
-        t.on_input(AttitudeInput::Imu(imu(0)), 0);
-        t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
+        t.step_input(AttitudeInput::Imu(imu(0)), 0);
+        t.step_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
         // Tick 1: the IMU arrives, the setpoint fails its checks: act at once.
-        assert!(t.on_input(AttitudeInput::Imu(imu(1)), 0).is_none(), "waiting for the setpoint");
-        let a = t.on_rejected(1, 1, 0).expect("tick 1 flown on the held setpoint");
+        assert!(t.step_input(AttitudeInput::Imu(imu(1)), 0).is_none(), "waiting for the setpoint");
+        let a = t.step_rejected(1, 1, 0).expect("tick 1 flown on the held setpoint");
         assert_eq!(a.header.seq, 1);
         assert_ne!(a.status & status::HELD, 0);
         // Tick 2 the other way round: the bad IMU first, then the setpoint.
-        assert!(t.on_rejected(0, 2, 0).is_none(), "the setpoint of tick 2 is not there yet");
-        let a = t.on_input(AttitudeInput::Setpoint(sp(2)), 0).expect("no need to wait for a known-bad IMU");
+        assert!(t.step_rejected(0, 2, 0).is_none(), "the setpoint of tick 2 is not there yet");
+        let a = t.step_input(AttitudeInput::Setpoint(sp(2)), 0).expect("no need to wait for a known-bad IMU");
         assert_eq!(a.header.seq, 2);
         assert_ne!(a.status & status::HELD, 0, "the last command held");
     }
@@ -538,14 +598,14 @@ mod tests {
         assert_eq!(dogs.imu_fresh_ticks, 0, "the emulated rig: only the tick's own sample");
         dogs.imu_fresh_ticks = 1;
         let mut t = AttitudeTask::new(AttitudeLoop::from_config(&c), dogs, MotorStage::emulated(&c).unwrap());
-        t.on_start(TickClock::Realtime { t0_mono_ns: T0, dt_ns: DT });
+        t.start(TickClock::Realtime { t0_mono_ns: T0, dt_ns: DT });
         let mut reference = AttitudeLoop::from_config(&c);
         // A 400 Hz device at 500 Hz ticks: tick 1 carries tick 0's sample (seq 1, stamp t_0).
         let repeat = |k: u64, data_tick: u64| ImuSample { header: Header { seq: k, stamp_ns: data_tick * DT, pub_mono_ns: 0 }, ..imu(k) };
-        t.on_input(AttitudeInput::Imu(repeat(0, 0)), 0);
-        assert_eq!(t.on_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap(), reference.step(&imu(0), &sp(0)));
-        t.on_input(AttitudeInput::Imu(repeat(1, 0)), 0);
-        let a = t.on_input(AttitudeInput::Setpoint(sp(1)), 0).unwrap();
+        t.step_input(AttitudeInput::Imu(repeat(0, 0)), 0);
+        assert_eq!(t.step_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap(), reference.step(&imu(0), &sp(0)));
+        t.step_input(AttitudeInput::Imu(repeat(1, 0)), 0);
+        let a = t.step_input(AttitudeInput::Setpoint(sp(1)), 0).unwrap();
         assert_eq!(a, reference.step(&imu(1), &sp(1)), "the law runs on the one-tick-old sample");
         assert_eq!(a.status & (status::HELD | status::FAILSAFE), 0);
         assert_eq!(t.counts.first_fault_tick, None);
@@ -553,13 +613,13 @@ mod tests {
         // for imu_hold_ticks more, then the motors go safe.
         let hold = Watchdogs::from_config(&c).imu_hold_ticks;
         for k in 2..=1 + hold {
-            t.on_input(AttitudeInput::Imu(repeat(k, 0)), 0);
-            let a = t.on_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
+            t.step_input(AttitudeInput::Imu(repeat(k, 0)), 0);
+            let a = t.step_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
             assert_ne!(a.status & status::HELD, 0, "tick {k}: held");
         }
         let k = 2 + hold;
-        t.on_input(AttitudeInput::Imu(repeat(k, 0)), 0);
-        let a = t.on_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
+        t.step_input(AttitudeInput::Imu(repeat(k, 0)), 0);
+        let a = t.step_input(AttitudeInput::Setpoint(sp(k)), 0).unwrap();
         assert_ne!(a.status & status::FAILSAFE, 0, "motors safe");
         assert_eq!(t.counts.imu_trips, 1);
     }

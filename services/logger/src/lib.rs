@@ -6,7 +6,7 @@
 #![forbid(unsafe_code)]
 
 pub mod recorder;
-pub mod service;
+pub mod task;
 
 /// Sequence accounting for one topic.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

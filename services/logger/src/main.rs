@@ -10,5 +10,5 @@ use std::process::ExitCode;
 static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
-    ServiceRuntime::main(ServiceKind::Logger, kestrel_logger::service::run)
+    ServiceRuntime::main(ServiceKind::Logger, |rt| kestrel_logger::task::LoggerTask::open(&rt.cfg, &rt.args))
 }

@@ -98,9 +98,9 @@ impl Recorder {
     }
 
     /// One received sample, logged with the log time of [`log_time_basis`].
-    pub fn record<T: Sample>(&mut self, topic: &Topic<T>, channel: Option<u16>, s: &T, receive_ns: u64) {
+    pub fn record<T: Sample>(&mut self, class: TopicClass, channel: Option<u16>, s: &T, receive_ns: u64) {
         let h = s.header();
-        if topic.class == TopicClass::Data {
+        if class == TopicClass::Data {
             self.max_data_seq = Some(self.max_data_seq.map_or(h.seq, |m| m.max(h.seq)));
         }
         if let (Some(l), Some(ch)) = (&mut self.log, channel) {

@@ -16,7 +16,7 @@ use kestrel_common::plant_state::{ETA, MOT, POS, RATE, VEL};
 pub use kestrel_common::plant_state::{State, NX};
 use kestrel_common::samples::{status, ActuatorCommand, Header, NavPosition, PlantTruth, RigState};
 
-pub mod service;
+pub mod task;
 pub mod tick;
 
 /// The truth parameters after the profile has been applied.

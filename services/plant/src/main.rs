@@ -10,5 +10,5 @@ use std::process::ExitCode;
 static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
-    ServiceRuntime::main(ServiceKind::Plant, kestrel_plant::service::run)
+    ServiceRuntime::main(ServiceKind::Plant, |rt| Ok(kestrel_plant::task::PlantTask::from_config(&rt.cfg)))
 }

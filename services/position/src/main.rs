@@ -4,17 +4,13 @@
 #![forbid(unsafe_code)]
 
 use kestrel_common::samples::ServiceKind;
-use kestrel_position::{task::PositionTask, PositionLoop};
+use kestrel_position::task::PositionTask;
 use kestrel_runtime::service::ServiceRuntime;
-use kestrel_runtime::task::run_task;
 use std::process::ExitCode;
 
 #[global_allocator]
 static ALLOC: kestrel_runtime::alloc_count::CountingAllocator = kestrel_runtime::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
-    ServiceRuntime::main(ServiceKind::Position, |rt| {
-        let task = PositionTask { last: None, law: PositionLoop::from_config(&rt.cfg) };
-        run_task(rt, task)
-    })
+    ServiceRuntime::main(ServiceKind::Position, |rt| Ok(PositionTask::from_config(&rt.cfg)))
 }

@@ -5,7 +5,7 @@ use crate::PositionLoop;
 use kestrel_common::samples::{AttitudeSetpoint, NavPosition};
 use kestrel_common::topology;
 use kestrel_runtime::ipc::IpcError;
-use kestrel_runtime::task::{Inputs, Task};
+use kestrel_runtime::task::{Inputs, Outbox, Outputs, Task};
 
 pub struct PositionTask {
     /// The last output, held (restamped, `HELD`) for a tick whose input was rejected.
@@ -13,25 +13,38 @@ pub struct PositionTask {
     pub law: PositionLoop,
 }
 
+impl PositionTask {
+    pub fn from_config(cfg: &kestrel_common::config::Config) -> Self {
+        Self { last: None, law: PositionLoop::from_config(cfg) }
+    }
+}
+
 impl Task for PositionTask {
     type Input = NavPosition;
-    type Output = AttitudeSetpoint;
-    const OUTPUT: topology::Topic<AttitudeSetpoint> = topology::ATTITUDE_SETPOINT;
+    type Result = ();
 
-    fn subscribe(inputs: &mut Inputs<'_, NavPosition>) -> Result<(), IpcError> {
+    fn subscribe(&mut self, inputs: &mut Inputs<'_, NavPosition>) -> Result<(), IpcError> {
         inputs.add(topology::NAV_POSITION, |s| s)
     }
 
-    fn on_input(&mut self, nav: NavPosition, _now_ns: u64) -> Option<AttitudeSetpoint> {
+    fn advertise(outputs: &mut Outputs<'_>) -> Result<(), IpcError> {
+        outputs.add(topology::ATTITUDE_SETPOINT)
+    }
+
+    fn on_input(&mut self, nav: NavPosition, _now_ns: u64, out: &mut Outbox<'_>) {
         let o = self.law.step(&nav);
         self.last = Some(o);
-        Some(o)
+        out.emit(topology::ATTITUDE_SETPOINT, o);
     }
 
     /// Tick `seq`'s input was rejected: the chain still needs this tick, so the last
     /// output goes out again for it, `HELD`, its stamp still the time of its data (so
     /// the consumer's watchdog sees how old it is).
-    fn on_rejected(&mut self, _port: usize, seq: u64, _now_ns: u64) -> Option<AttitudeSetpoint> {
-        kestrel_common::samples::held_for(self.last, seq)
+    fn on_rejected(&mut self, _port: usize, seq: u64, _now_ns: u64, out: &mut Outbox<'_>) {
+        if let Some(o) = kestrel_common::samples::held_for(self.last, seq) {
+            out.emit(topology::ATTITUDE_SETPOINT, o);
+        }
     }
+
+    fn finish(&mut self) {}
 }

@@ -19,9 +19,9 @@ use kestrel_common::results::{FaultCounts, SerialLinkResult};
 use kestrel_common::samples::{status, Header, ImuLink, ImuSample, RigState};
 use kestrel_common::tick::TickClock;
 use kestrel_common::topology;
-use kestrel_runtime::ipc::{IpcError, Pub};
+use kestrel_runtime::ipc::IpcError;
 use kestrel_runtime::rt::mono_now_ns;
-use kestrel_runtime::task::{Inputs, Task};
+use kestrel_runtime::task::{Inputs, Outbox, Outputs, Task};
 use kestrel_xsens::command::{mid, ConfigError, ConfigStep};
 use kestrel_xsens::frame::FrameDecoder;
 use kestrel_xsens::mount::Mount;
@@ -62,7 +62,6 @@ pub struct XsensTask {
     device_id: u32,
     decoder: FrameDecoder,
     mount: Mount,
-    link: Pub<ImuLink>,
     newest: Option<Newest>,
     last_counter: Option<u16>,
     t0_mono_ns: u64,
@@ -116,8 +115,8 @@ pub fn open_device(cfg: &Config) -> Result<(SerialPort, FrameDecoder, u32), Devi
 }
 
 impl XsensTask {
-    /// Opens and configures the device; the link publisher is the service's.
-    pub fn open(cfg: &Config, link: Pub<ImuLink>) -> Result<Self, StartError> {
+    /// Opens and configures the device.
+    pub fn open(cfg: &Config) -> Result<Self, StartError> {
         let (port, decoder, device_id) = open_device(cfg).map_err(|e| StartError(format!("{}: {}", e.field, e.message)))?;
         eprintln!(
             "rig: MTi {device_id:#010x} on {} at {} baud, streaming {} Hz",
@@ -132,7 +131,6 @@ impl XsensTask {
             device_id,
             decoder,
             mount: mount_of(&cfg.rig),
-            link,
             newest: None,
             last_counter: None,
             t0_mono_ns: 0,
@@ -209,16 +207,20 @@ impl XsensTask {
 
 impl Task for XsensTask {
     type Input = RigState;
-    type Output = ImuSample;
-    const OUTPUT: topology::Topic<ImuSample> = topology::IMU_SAMPLE;
+    type Result = SerialLinkResult;
 
-    fn subscribe(inputs: &mut Inputs<'_, RigState>) -> Result<(), IpcError> {
+    fn subscribe(&mut self, inputs: &mut Inputs<'_, RigState>) -> Result<(), IpcError> {
         inputs.add(topology::RIG_STATE, |s| s)
+    }
+
+    fn advertise(outputs: &mut Outputs<'_>) -> Result<(), IpcError> {
+        outputs.add(topology::IMU_SAMPLE)?;
+        outputs.add_event(topology::IMU_LINK)
     }
 
     /// The run starts: what queued on the line while nobody read it is old, and its
     /// count is not the run's.
-    fn on_start(&mut self, clock: TickClock) {
+    fn on_start(&mut self, clock: TickClock, _out: &mut Outbox<'_>) {
         self.t0_mono_ns = clock.wake_ns(0).unwrap_or_else(mono_now_ns);
         if let Some(p) = &self.port {
             p.discard_input();
@@ -229,7 +231,7 @@ impl Task for XsensTask {
         self.counts = Counts::default();
     }
 
-    fn on_input(&mut self, s: RigState, now_ns: u64) -> Option<ImuSample> {
+    fn on_input(&mut self, s: RigState, now_ns: u64, out: &mut Outbox<'_>) {
         let k = s.header.seq;
         self.drain(k);
         let gone = self.port.is_none();
@@ -237,8 +239,8 @@ impl Task for XsensTask {
             // No device sample yet: nothing to say for this tick (the attitude loop's
             // IMU watchdog decides), and a link sample saying so.
             self.counts.ticks_without_sample += 1;
-            let _ = self.link.send(self.link_sample(k, if gone { status::FAILSAFE } else { status::HELD }, 0));
-            return None;
+            out.emit(topology::IMU_LINK, self.link_sample(k, if gone { status::FAILSAFE } else { status::HELD }, 0));
+            return;
         };
         // On the run's time axis, like every stamp: a sample read before t0 is at 0.
         let stamp_ns = n.rx_mono_ns.saturating_sub(self.t0_mono_ns);
@@ -255,7 +257,7 @@ impl Task for XsensTask {
             self.counts.stale_since_tick = None;
         }
         let link_st = if gone { st | status::FAILSAFE } else { st };
-        let _ = self.link.send(self.link_sample(k, link_st, age_ns));
+        out.emit(topology::IMU_LINK, self.link_sample(k, link_st, age_ns));
         let o = ImuSample {
             header: Header { seq: k, stamp_ns, pub_mono_ns: 0 },
             status: st,
@@ -264,13 +266,15 @@ impl Task for XsensTask {
             eta_rate_rad_s: n.rate,
         };
         self.last = Some(o);
-        Some(o)
+        out.emit(topology::IMU_SAMPLE, o);
     }
 
     /// Tick `seq`'s rig/state was rejected (a fault on the tick source): the last
     /// output again, `HELD`, its stamp still its data's.
-    fn on_rejected(&mut self, _port: usize, seq: u64, _now_ns: u64) -> Option<ImuSample> {
-        kestrel_common::samples::held_for(self.last, seq)
+    fn on_rejected(&mut self, _port: usize, seq: u64, _now_ns: u64, out: &mut Outbox<'_>) {
+        if let Some(o) = kestrel_common::samples::held_for(self.last, seq) {
+            out.emit(topology::IMU_SAMPLE, o);
+        }
     }
 
     fn faults(&self) -> FaultCounts {
@@ -286,10 +290,10 @@ impl Task for XsensTask {
         }
     }
 
-    fn serial_link(&self) -> Option<SerialLinkResult> {
+    fn finish(&mut self) -> SerialLinkResult {
         let d = self.decoder.stats();
         let c = &self.counts;
-        Some(SerialLinkResult {
+        SerialLinkResult {
             port: self.path.clone(),
             baud: self.baud,
             device_id: self.device_id,
@@ -306,6 +310,6 @@ impl Task for XsensTask {
             first_stale_tick: c.first_stale_tick,
             silent_from_tick: c.stale_since_tick,
             disconnected_at_tick: c.disconnected_at_tick,
-        })
+        }
     }
 }

@@ -1,0 +1,270 @@
+//! The plant as a runtime task: the time master, driven by its own clock. Per tick k
+//! it publishes rig/state[k], nav/position[k] and plant/truth[k], waits for
+//! ctrl/actuator[k] (until the deadline, in realtime) and integrates [t_k, t_k+1]
+//! with the command [`CommandHold`] gives: held through a few missed ticks, then idle
+//! (the signal-loss cut, flagged FAILSAFE on plant/truth). In HILS
+//! (`plant.mode = "hils"`) the attitude it integrates with is the newest measured one
+//! (imu/sample, read, never waited for). The decisions are in [`crate::tick`], the
+//! physics in [`PlantEmulator`]; the executor does the waiting.
+
+use crate::tick::{CommandHold, TickClock};
+use crate::PlantEmulator;
+use kestrel_common::config::Config;
+use kestrel_common::results::{FaultCounts, PlantResult};
+use kestrel_common::samples::{status, timing, ActuatorCommand, Header, ImuSample, TimingSample};
+use kestrel_common::topology;
+use kestrel_runtime::ipc::IpcError;
+use kestrel_runtime::service::Interrupt;
+use kestrel_runtime::task::{Cycles, Inputs, Outbox, Outputs, Task};
+
+/// Lockstep: how long the chain may stay silent before the plant gives up on it.
+const LOCKSTEP_SILENCE_NS: u64 = 5_000_000_000;
+
+#[derive(Debug, Clone, Copy)]
+pub enum PlantInput {
+    Actuator(ActuatorCommand),
+    /// HILS: the measured attitude.
+    Imu(ImuSample),
+}
+
+/// Where the plant is in tick k.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// State[k] is due at the clock's wake time (realtime).
+    Publish,
+    /// State[k] went out; actuator[k] is awaited.
+    Await { intended_ns: u64, wake_ns: u64, t_pub_ns: u64 },
+    /// The run's last tick is integrated (or the chain went silent).
+    Done,
+}
+
+pub struct PlantTask {
+    plant: PlantEmulator,
+    hold: CommandHold,
+    clock: TickClock,
+    steps: u64,
+    dt_ns: u64,
+    k: u64,
+    phase: Phase,
+    /// The newest measured attitude (HILS).
+    imu: Option<ImuSample>,
+    e2e: hdrhistogram::Histogram<u64>,
+    wall0_ns: u64,
+    wall_s: f64,
+    ticks_cut: u64,
+    held_ticks: u64,
+    first_fault_tick: Option<u64>,
+    end: Option<Result<(), Interrupt>>,
+}
+
+impl PlantTask {
+    pub fn from_config(cfg: &Config) -> Self {
+        Self {
+            plant: PlantEmulator::from_config(cfg),
+            hold: CommandHold::new(cfg.failsafe.actuator_hold_ticks, CommandHold::idle_command(cfg.vehicle.f_min_n)),
+            clock: TickClock::Lockstep,
+            steps: cfg.steps(),
+            dt_ns: cfg.dt_ns(),
+            k: 0,
+            phase: Phase::Publish,
+            imu: None,
+            e2e: kestrel_runtime::latency_histogram(),
+            wall0_ns: 0,
+            wall_s: 0.0,
+            ticks_cut: 0,
+            held_ticks: 0,
+            first_fault_tick: None,
+            end: None,
+        }
+    }
+
+    /// Publish state[k]: rig/state, nav/position, plant/truth. A `drop` fault sends
+    /// nothing on its topic; the truth (not an input of the chain) always goes out,
+    /// and its publish time stands for the tick's.
+    fn publish(&mut self, intended_ns: u64, out: &mut Outbox<'_>) {
+        let wake_ns = out.now_ns();
+        let mut s = self.plant.publish();
+        if self.hold.cut() {
+            s.truth.status |= status::FAILSAFE;
+        }
+        let t_rig = out.emit(topology::RIG_STATE, s.rig);
+        out.emit(topology::NAV_POSITION, s.nav);
+        let t_truth = out.emit(topology::PLANT_TRUTH, s.truth).unwrap_or(wake_ns);
+        self.hold.begin(self.k);
+        self.phase = Phase::Await { intended_ns, wake_ns, t_pub_ns: t_rig.unwrap_or(t_truth) };
+    }
+
+    /// Actuator[k] came in time (`Some(receive time)`) or did not (`None`): integrate
+    /// [t_k, t_k+1] with what the hold gives, time the tick, go on to k+1.
+    fn complete(&mut self, received_ns: Option<u64>, out: &mut Outbox<'_>) {
+        let Phase::Await { intended_ns, wake_ns, t_pub_ns } = self.phase else { return };
+        let k = self.k;
+        let (mut st, mut e2e_ns) = (0, 0);
+        match received_ns {
+            Some(t_recv) => {
+                e2e_ns = t_recv.saturating_sub(t_pub_ns).max(1);
+                let _ = self.e2e.record(e2e_ns);
+                // A command the attitude loop made from held inputs or its failsafe
+                // came in time, but this tick's fresh command did not: a miss too
+                // (so a run without misses is the lockstep trajectory).
+                if self.hold.command().status & (status::HELD | status::FAILSAFE) != 0 {
+                    st = timing::DEADLINE_MISS;
+                    self.first_fault_tick.get_or_insert(k);
+                }
+            }
+            None => {
+                self.hold.miss();
+                self.held_ticks += u64::from(!self.hold.cut());
+                st = timing::DEADLINE_MISS;
+                self.first_fault_tick.get_or_insert(k);
+            }
+        }
+        self.ticks_cut += u64::from(self.hold.cut());
+        // HILS: the newest admitted reading (imu/sample[k] went out before actuator[k],
+        // and the executor reads it before it hands over the actuator).
+        if let Some(s) = self.imu.take() {
+            self.plant.set_attitude(s.eta_rad, s.eta_rate_rad_s);
+        }
+        let c0 = out.now_ns();
+        self.plant.apply(self.hold.command());
+        let c1 = out.now_ns();
+        out.cycle(Some(TimingSample {
+            header: Header::at_tick(k, self.dt_ns),
+            status: st,
+            intended_ns,
+            wake_ns,
+            compute_ns: c1 - c0,
+            publish_ns: t_pub_ns,
+            e2e_ns,
+            ..Default::default()
+        }));
+        self.k += 1;
+        self.phase = Phase::Publish;
+        if self.k >= self.steps {
+            self.phase = Phase::Done;
+            self.end = Some(Ok(()));
+        } else if self.clock == TickClock::Lockstep {
+            // Lockstep: the next state goes out at once.
+            let now = out.now_ns();
+            self.publish(now, out);
+        }
+    }
+}
+
+impl Task for PlantTask {
+    type Input = PlantInput;
+    type Result = PlantResult;
+    const CYCLES: Cycles = Cycles::ByTask;
+
+    fn subscribe(&mut self, inputs: &mut Inputs<'_, PlantInput>) -> Result<(), IpcError> {
+        inputs.add(topology::ACTUATOR, PlantInput::Actuator)?;
+        if self.plant.hils() {
+            inputs.sample(topology::IMU_SAMPLE, PlantInput::Imu)?;
+        }
+        Ok(())
+    }
+
+    fn advertise(outputs: &mut Outputs<'_>) -> Result<(), IpcError> {
+        outputs.add(topology::RIG_STATE)?;
+        outputs.add(topology::NAV_POSITION)?;
+        outputs.add(topology::PLANT_TRUTH)
+    }
+
+    fn on_start(&mut self, clock: TickClock, out: &mut Outbox<'_>) {
+        self.clock = clock;
+        self.wall0_ns = out.now_ns();
+        if self.steps == 0 {
+            self.phase = Phase::Done;
+            self.end = Some(Ok(()));
+        } else if clock == TickClock::Lockstep {
+            let now = out.now_ns();
+            self.publish(now, out);
+        }
+    }
+
+    fn on_input(&mut self, input: PlantInput, now_ns: u64, out: &mut Outbox<'_>) {
+        match input {
+            PlantInput::Imu(s) => self.imu = Some(s),
+            PlantInput::Actuator(a) => {
+                if matches!(self.phase, Phase::Await { .. }) && self.hold.offer(&a) {
+                    self.complete(Some(now_ns), out);
+                }
+            }
+        }
+    }
+
+    /// Tick k's command came and is unusable (non-finite, out of [f_min, f_max], not
+    /// moving forward): never applied, and a miss now, not at the deadline (in
+    /// lockstep there is none), so a fault run stays reproducible.
+    fn on_rejected(&mut self, port: usize, seq: u64, _now_ns: u64, out: &mut Outbox<'_>) {
+        if port == 0 && seq == self.k && matches!(self.phase, Phase::Await { .. }) {
+            self.complete(None, out);
+        }
+    }
+
+    fn poll_timeout(&self) -> Option<u64> {
+        match self.phase {
+            Phase::Publish => self.clock.wake_ns(self.k),
+            Phase::Await { wake_ns, .. } => match self.clock.deadline_ns(self.k) {
+                Some(d) => Some(d),
+                None => Some(wake_ns + LOCKSTEP_SILENCE_NS),
+            },
+            Phase::Done => None,
+        }
+    }
+
+    fn on_timeout(&mut self, _now_ns: u64, out: &mut Outbox<'_>) {
+        match self.phase {
+            Phase::Publish => {
+                let intended = self.clock.wake_ns(self.k).unwrap_or_else(|| out.now_ns());
+                self.publish(intended, out);
+            }
+            Phase::Await { .. } if self.clock == TickClock::Lockstep => {
+                self.phase = Phase::Done;
+                self.end = Some(Err(Interrupt::ChainSilent { tick: self.k, silent_s: LOCKSTEP_SILENCE_NS / 1_000_000_000 }));
+            }
+            // The deadline passed without actuator[k]: the hold's command.
+            Phase::Await { .. } => self.complete(None, out),
+            Phase::Done => {}
+        }
+    }
+
+    /// Before its tick's wake time the plant awaits nothing: the executor sleeps to it
+    /// on the absolute clock.
+    fn inputs_awaited(&self) -> u32 {
+        match self.phase {
+            Phase::Publish => 0,
+            _ => 1,
+        }
+    }
+
+    fn take_end(&mut self) -> Option<Result<(), Interrupt>> {
+        let end = self.end.take();
+        if end.is_some() {
+            self.wall_s = kestrel_runtime::rt::mono_now_ns().saturating_sub(self.wall0_ns) as f64 * 1e-9;
+        }
+        end
+    }
+
+    fn faults(&self) -> FaultCounts {
+        FaultCounts {
+            held_ticks: self.held_ticks,
+            failsafe_entries: self.hold.cuts(),
+            failsafe_ticks: self.ticks_cut,
+            first_fault_tick: self.first_fault_tick,
+        }
+    }
+
+    fn finish(&mut self) -> PlantResult {
+        if self.wall_s == 0.0 {
+            self.wall_s = kestrel_runtime::rt::mono_now_ns().saturating_sub(self.wall0_ns) as f64 * 1e-9;
+        }
+        PlantResult {
+            state_hash: self.plant.state_hash(),
+            steps: self.plant.tick(),
+            e2e_latency_us: kestrel_runtime::latency_us(&self.e2e),
+            wall_s: self.wall_s,
+            completed: self.k >= self.steps && self.phase == Phase::Done,
+        }
+    }
+}
