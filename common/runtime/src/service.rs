@@ -333,6 +333,11 @@ impl ServiceRuntime {
         }
     }
 
+    /// The steady-state allocation count ends here.
+    pub(crate) fn freeze_steady_state(&mut self) {
+        self.steady_allocs.freeze(self.cycles);
+    }
+
     /// The task's counts so far, for the status.
     pub(crate) fn set_live(&mut self, faults: FaultCounts, rejected: u64) {
         self.faults = faults;

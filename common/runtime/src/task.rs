@@ -511,6 +511,9 @@ pub fn run_task<T: Task>(rt: &mut ServiceRuntime, task: &mut T) -> Result<(), In
     };
     let mut ex = Executor { task, ports: &mut ports, outs: &mut outs, limits: InputLimits::from_config(&rt.cfg), rejected: false };
     let r = ex.serve(rt);
+    // The loop is over: what follows (the ports' teardown, in iceoryx2 an allocation
+    // or two each) is not steady state.
+    rt.freeze_steady_state();
     if T::DRAIN_ON_STOP {
         // Stopped: take what is still buffered (its sends may fail now; the run is over).
         while matches!(ex.drain(rt, mono_now_ns()), Ok(n) if n > 0) {}

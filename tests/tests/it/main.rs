@@ -3,6 +3,7 @@
 //! layout and the allocation-free step functions.
 
 mod beyond_paper;
+mod docs;
 mod foxglove_layout;
 mod golden_hashes;
 mod no_alloc;
