@@ -75,138 +75,193 @@ pub mod status {
     }
 }
 
-/// Attitude and rates as the rig senses them (plant → rig driver), topic `rig/state`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct RigState {
-    pub header: Header,
-    pub status: u32,
-    pub reserved: u32,
-    /// η = (φ, θ, ψ), rad.
-    pub eta_rad: [f64; 3],
-    /// η̇, Euler-angle rates of the paper's model (1), rad/s.
-    pub eta_rate_rad_s: [f64; 3],
+/// Declares a bus sample once: the `#[repr(C)]` struct, and from the same field list
+/// its ros2msg definition ([`LogSample::FIELDS`], the CDR layout the logger writes and
+/// the bridge serves), its field names ([`LogSample::FIELD_NAMES`], what `echo` and
+/// `replay` print) and its float fields by name ([`LogSample::floats`]). A field
+/// renamed or retyped here changes all of them together.
+macro_rules! sample {
+    ($(#[$m:meta])* pub struct $name:ident { $( $(#[$fm:meta])* pub $f:ident : $t:tt ),* $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
+        #[repr(C)]
+        pub struct $name { $( $(#[$fm])* pub $f: $t ),* }
+
+        impl LogSample for $name {
+            const SCHEMA_NAME: &'static str = concat!("kestrel_msgs/msg/", stringify!($name));
+            const FIELDS: &'static str = concat!($( ros2msg_type!($t), " ", stringify!($f), "\n" ),*);
+            const FIELD_NAMES: &'static [&'static str] = &[$(stringify!($f)),*];
+            fn floats(&self, f: &mut dyn FnMut(&'static str, &[f64])) {
+                $( FieldValue::floats(&self.$f, stringify!($f), f); )*
+            }
+        }
+
+        impl Stamped for $name {
+            fn header(&self) -> &Header { &self.header }
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
+    };
 }
 
-/// Position and velocity (plant → position controller), topic `nav/position`.
-/// In flight a GNSS or motion-capture driver takes the plant's role.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct NavPosition {
-    pub header: Header,
-    pub status: u32,
-    pub reserved: u32,
-    /// ξ = (x, y, z), m, z up.
-    pub pos_m: [f64; 3],
-    /// ξ̇, m/s.
-    pub vel_m_s: [f64; 3],
+/// The ros2msg type of a sample field.
+macro_rules! ros2msg_type {
+    (u32) => { "uint32" };
+    (u64) => { "uint64" };
+    (f64) => { "float64" };
+    (Header) => { "kestrel_msgs/Header" };
+    ([f64; $n:literal]) => { concat!("float64[", stringify!($n), "]") };
 }
 
-/// The emulator's full truth, topic `plant/truth` (for logs and metrics only: no
-/// controller subscribes to it).
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct PlantTruth {
-    pub header: Header,
-    pub status: u32,
-    pub reserved: u32,
-    pub pos_m: [f64; 3],
-    pub vel_m_s: [f64; 3],
-    pub eta_rad: [f64; 3],
-    pub eta_rate_rad_s: [f64; 3],
-    /// Rotor lift actually produced (after lag and saturation), N.
-    pub motor_force_n: [f64; 4],
-    /// d(t) of eq. (1), N·m.
-    pub disturbance_nm: [f64; 3],
-    /// External "hand bump" force on each motor (Case 3), N.
-    pub bump_force_n: [f64; 4],
+/// A field's floats, if it holds any (f64 and arrays of them).
+trait FieldValue {
+    fn floats(&self, _name: &'static str, _f: &mut dyn FnMut(&'static str, &[f64])) {}
+}
+impl FieldValue for u32 {}
+impl FieldValue for u64 {}
+impl FieldValue for Header {}
+impl FieldValue for f64 {
+    fn floats(&self, name: &'static str, f: &mut dyn FnMut(&'static str, &[f64])) {
+        f(name, core::slice::from_ref(self))
+    }
+}
+impl<const N: usize> FieldValue for [f64; N] {
+    fn floats(&self, name: &'static str, f: &mut dyn FnMut(&'static str, &[f64])) {
+        f(name, self)
+    }
 }
 
-/// One IMU reading (rig driver → attitude controller), topic `imu/sample`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct ImuSample {
-    pub header: Header,
-    pub status: u32,
-    pub reserved: u32,
-    pub eta_rad: [f64; 3],
-    pub eta_rate_rad_s: [f64; 3],
+sample! {
+    /// Attitude and rates as the rig senses them (plant → rig driver), topic `rig/state`.
+    pub struct RigState {
+        pub header: Header,
+        pub status: u32,
+        pub reserved: u32,
+        /// η = (φ, θ, ψ), rad.
+        pub eta_rad: [f64; 3],
+        /// η̇, Euler-angle rates of the paper's model (1), rad/s.
+        pub eta_rate_rad_s: [f64; 3],
+    }
 }
 
-/// The serial IMU link as the rig driver's `xsens` backend saw it at one tick, topic
-/// `diag/imu_link` (absent with the emulated backend). The counters run from the
-/// start of the run. It carries what [`ImuSample`] has no room for (its layout is
-/// part of the logs and the state hashes): the device's own counter and clock and
-/// the host receive time of the sample the tick used.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct ImuLink {
-    pub header: Header,
-    /// `VALID` when the tick's sample is fresh, `HELD` when it is older than
-    /// `rig.stale_ticks`, `FAILSAFE` once the device is gone (unplugged).
-    pub status: u32,
-    pub reserved: u32,
-    /// The MTData2 PacketCounter of the sample the tick used.
-    pub device_counter: u64,
-    /// Its SampleTimeFine (10 kHz device clock).
-    pub sample_time_fine: u64,
-    /// CLOCK_MONOTONIC ns at which the host read it.
-    pub rx_mono_ns: u64,
-    /// How old it was when the tick's imu/sample went out, ns.
-    pub age_ns: u64,
-    /// MTData2 frames decoded, bytes discarded as garbage, candidates with a bad
-    /// checksum, cut short, or announcing an oversize payload (the decoder's counts).
-    pub frames: u64,
-    pub garbage_bytes: u64,
-    pub bad_checksum: u64,
-    pub truncated: u64,
-    pub oversize: u64,
-    /// Device samples missing by the PacketCounter (gaps between consecutive frames).
-    pub counter_gaps: u64,
-    /// Ticks published with a sample older than `rig.stale_ticks`.
-    pub stale_ticks: u64,
+sample! {
+    /// Position and velocity (plant → position controller), topic `nav/position`.
+    /// In flight a GNSS or motion-capture driver takes the plant's role.
+    pub struct NavPosition {
+        pub header: Header,
+        pub status: u32,
+        pub reserved: u32,
+        /// ξ = (x, y, z), m, z up.
+        pub pos_m: [f64; 3],
+        /// ξ̇, m/s.
+        pub vel_m_s: [f64; 3],
+    }
 }
 
-/// The outer loop's output (position → attitude), topic `ctrl/attitude_setpoint`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct AttitudeSetpoint {
-    pub header: Header,
-    pub status: u32,
-    pub reserved: u32,
-    /// u_t of eq. (9), N.
-    pub thrust_n: f64,
-    /// (φ_d, θ_d, ψ_d) of eq. (9), rad, before the attitude loop's command filter.
-    pub eta_d_rad: [f64; 3],
-    /// The reference ξ_d, ξ̇_d, ξ̈_d.
-    pub xi_d_m: [f64; 3],
-    pub xi_d_dot_m_s: [f64; 3],
-    pub xi_d_ddot_m_s2: [f64; 3],
-    /// The virtual control v of eq. (28) (or the PD law), m/s².
-    pub v_m_s2: [f64; 3],
-    /// The I&I estimate ŝ of s = (K1, K2, K3) (zero for PD), N·s/m.
-    pub s_hat: [f64; 3],
-    /// β of eq. (29) (or the exact variant), N·s/m.
-    pub beta: [f64; 3],
+sample! {
+    /// The emulator's full truth, topic `plant/truth` (for logs and metrics only: no
+    /// controller subscribes to it).
+    pub struct PlantTruth {
+        pub header: Header,
+        pub status: u32,
+        pub reserved: u32,
+        pub pos_m: [f64; 3],
+        pub vel_m_s: [f64; 3],
+        pub eta_rad: [f64; 3],
+        pub eta_rate_rad_s: [f64; 3],
+        /// Rotor lift actually produced (after lag and saturation), N.
+        pub motor_force_n: [f64; 4],
+        /// d(t) of eq. (1), N·m.
+        pub disturbance_nm: [f64; 3],
+        /// External "hand bump" force on each motor (Case 3), N.
+        pub bump_force_n: [f64; 4],
+    }
 }
 
-/// The inner loop's output (attitude → plant), topic `ctrl/actuator`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct ActuatorCommand {
-    pub header: Header,
-    pub status: u32,
-    pub reserved: u32,
-    /// u_t and τ = (τ1, τ2, τ3) of eq. (2) after the mixer's saturation, N.
-    pub thrust_n: f64,
-    pub tau_n: [f64; 3],
-    /// Commanded rotor lift f1..f4, N.
-    pub motor_force_n: [f64; 4],
-    /// Rotor speeds from f_i = k_f ω_i², rad/s.
-    pub motor_speed_rad_s: [f64; 4],
-    /// η_d and η̇_d after the command filter: what the inner loop tracked, rad, rad/s.
-    pub eta_d_rad: [f64; 3],
-    pub eta_d_rate_rad_s: [f64; 3],
+sample! {
+    /// One IMU reading (rig driver → attitude controller), topic `imu/sample`.
+    pub struct ImuSample {
+        pub header: Header,
+        pub status: u32,
+        pub reserved: u32,
+        pub eta_rad: [f64; 3],
+        pub eta_rate_rad_s: [f64; 3],
+    }
+}
+
+sample! {
+    /// The serial IMU link as the rig driver's `xsens` backend saw it at one tick, topic
+    /// `diag/imu_link` (absent with the emulated backend). The counters run from the
+    /// start of the run. It carries what [`ImuSample`] has no room for (its layout is
+    /// part of the logs and the state hashes): the device's own counter and clock and
+    /// the host receive time of the sample the tick used.
+    pub struct ImuLink {
+        pub header: Header,
+        /// `VALID` when the tick's sample is fresh, `HELD` when it is older than
+        /// `rig.stale_ticks`, `FAILSAFE` once the device is gone (unplugged).
+        pub status: u32,
+        pub reserved: u32,
+        /// The MTData2 PacketCounter of the sample the tick used.
+        pub device_counter: u64,
+        /// Its SampleTimeFine (10 kHz device clock).
+        pub sample_time_fine: u64,
+        /// CLOCK_MONOTONIC ns at which the host read it.
+        pub rx_mono_ns: u64,
+        /// How old it was when the tick's imu/sample went out, ns.
+        pub age_ns: u64,
+        /// MTData2 frames decoded, bytes discarded as garbage, candidates with a bad
+        /// checksum, cut short, or announcing an oversize payload (the decoder's counts).
+        pub frames: u64,
+        pub garbage_bytes: u64,
+        pub bad_checksum: u64,
+        pub truncated: u64,
+        pub oversize: u64,
+        /// Device samples missing by the PacketCounter (gaps between consecutive frames).
+        pub counter_gaps: u64,
+        /// Ticks published with a sample older than `rig.stale_ticks`.
+        pub stale_ticks: u64,
+    }
+}
+
+sample! {
+    /// The outer loop's output (position → attitude), topic `ctrl/attitude_setpoint`.
+    pub struct AttitudeSetpoint {
+        pub header: Header,
+        pub status: u32,
+        pub reserved: u32,
+        /// u_t of eq. (9), N.
+        pub thrust_n: f64,
+        /// (φ_d, θ_d, ψ_d) of eq. (9), rad, before the attitude loop's command filter.
+        pub eta_d_rad: [f64; 3],
+        /// The reference ξ_d, ξ̇_d, ξ̈_d.
+        pub xi_d_m: [f64; 3],
+        pub xi_d_dot_m_s: [f64; 3],
+        pub xi_d_ddot_m_s2: [f64; 3],
+        /// The virtual control v of eq. (28) (or the PD law), m/s².
+        pub v_m_s2: [f64; 3],
+        /// The I&I estimate ŝ of s = (K1, K2, K3) (zero for PD), N·s/m.
+        pub s_hat: [f64; 3],
+        /// β of eq. (29) (or the exact variant), N·s/m.
+        pub beta: [f64; 3],
+    }
+}
+
+sample! {
+    /// The inner loop's output (attitude → plant), topic `ctrl/actuator`.
+    pub struct ActuatorCommand {
+        pub header: Header,
+        pub status: u32,
+        pub reserved: u32,
+        /// u_t and τ = (τ1, τ2, τ3) of eq. (2) after the mixer's saturation, N.
+        pub thrust_n: f64,
+        pub tau_n: [f64; 3],
+        /// Commanded rotor lift f1..f4, N.
+        pub motor_force_n: [f64; 4],
+        /// Rotor speeds from f_i = k_f ω_i², rad/s.
+        pub motor_speed_rad_s: [f64; 4],
+        /// η_d and η̇_d after the command filter: what the inner loop tracked, rad, rad/s.
+        pub eta_d_rad: [f64; 3],
+        pub eta_d_rate_rad_s: [f64; 3],
+    }
 }
 
 /// The services of a topology, numbered once (timing and status samples carry it).
@@ -248,26 +303,26 @@ impl ServiceKind {
     }
 }
 
-/// One loop cycle of one service, topic `diag/timing/<service>` (docs/design.md §3).
-/// All times are CLOCK_MONOTONIC ns.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct TimingSample {
-    pub header: Header,
-    /// `ServiceKind as u32`.
-    pub service_id: u32,
-    pub status: u32,
-    /// When the cycle was meant to start: the plant's absolute tick deadline in
-    /// realtime mode; the input's publish time for event-driven services.
-    pub intended_ns: u64,
-    /// When the loop thread woke for this cycle.
-    pub wake_ns: u64,
-    /// Time spent in `step` (control math or integration), ns.
-    pub compute_ns: u64,
-    /// When the cycle's output was published.
-    pub publish_ns: u64,
-    /// Plant only: state[k] published → actuator[k] received, ns (0 elsewhere or on a miss).
-    pub e2e_ns: u64,
+sample! {
+    /// One loop cycle of one service, topic `diag/timing/<service>` (docs/design.md §3).
+    /// All times are CLOCK_MONOTONIC ns.
+    pub struct TimingSample {
+        pub header: Header,
+        /// `ServiceKind as u32`.
+        pub service_id: u32,
+        pub status: u32,
+        /// When the cycle was meant to start: the plant's absolute tick deadline in
+        /// realtime mode; the input's publish time for event-driven services.
+        pub intended_ns: u64,
+        /// When the loop thread woke for this cycle.
+        pub wake_ns: u64,
+        /// Time spent in `step` (control math or integration), ns.
+        pub compute_ns: u64,
+        /// When the cycle's output was published.
+        pub publish_ns: u64,
+        /// Plant only: state[k] published → actuator[k] received, ns (0 elsewhere or on a miss).
+        pub e2e_ns: u64,
+    }
 }
 
 /// Bits of `TimingSample::status`.
@@ -276,34 +331,34 @@ pub mod timing {
     pub const DEADLINE_MISS: u32 = 1 << 0;
 }
 
-/// What a service reports about itself, topic `diag/status/<service>`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct ServiceStatus {
-    pub header: Header,
-    pub service_id: u32,
-    /// `ServiceState as u32`.
-    pub state: u32,
-    /// The scheduling really in effect on the loop thread: libc SCHED_* policy, its
-    /// priority, and the CPU it is pinned to (u32::MAX: not pinned to one CPU).
-    pub policy: u32,
-    pub priority: u32,
-    pub cpu: u32,
-    /// 1 when mlockall succeeded.
-    pub memory_locked: u32,
-    /// OS refusals while applying the config's scheduling (count; details on stderr).
-    pub sched_problems: u32,
-    /// The loop thread's Linux tid, so that a tester can read /proc for it.
-    pub tid: u32,
-    pub cycles: u64,
-    pub deadline_misses: u64,
-    pub samples_lost: u64,
-    /// The watchdogs so far (`FaultCounts`): ticks flown on held inputs, failsafe
-    /// entries, ticks in failsafe; and input samples rejected, every topic together.
-    pub held_ticks: u64,
-    pub failsafe_entries: u64,
-    pub failsafe_ticks: u64,
-    pub rejected_inputs: u64,
+sample! {
+    /// What a service reports about itself, topic `diag/status/<service>`.
+    pub struct ServiceStatus {
+        pub header: Header,
+        pub service_id: u32,
+        /// `ServiceState as u32`.
+        pub state: u32,
+        /// The scheduling really in effect on the loop thread: libc SCHED_* policy, its
+        /// priority, and the CPU it is pinned to (u32::MAX: not pinned to one CPU).
+        pub policy: u32,
+        pub priority: u32,
+        pub cpu: u32,
+        /// 1 when mlockall succeeded.
+        pub memory_locked: u32,
+        /// OS refusals while applying the config's scheduling (count; details on stderr).
+        pub sched_problems: u32,
+        /// The loop thread's Linux tid, so that a tester can read /proc for it.
+        pub tid: u32,
+        pub cycles: u64,
+        pub deadline_misses: u64,
+        pub samples_lost: u64,
+        /// The watchdogs so far (`FaultCounts`): ticks flown on held inputs, failsafe
+        /// entries, ticks in failsafe; and input samples rejected, every topic together.
+        pub held_ticks: u64,
+        pub failsafe_entries: u64,
+        pub failsafe_ticks: u64,
+        pub rejected_inputs: u64,
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -337,30 +392,30 @@ impl ServiceState {
     }
 }
 
-/// The launcher's word to the topology, topic `launcher/control`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct RunControl {
-    pub header: Header,
-    /// `RunCommand as u32`.
-    pub command: u32,
-    pub reserved: u32,
-    /// CLOCK_MONOTONIC ns of tick 0 in realtime mode (a little in the future).
-    pub t0_mono_ns: u64,
+sample! {
+    /// The launcher's word to the topology, topic `launcher/control`.
+    pub struct RunControl {
+        pub header: Header,
+        /// `RunCommand as u32`.
+        pub command: u32,
+        pub reserved: u32,
+        /// CLOCK_MONOTONIC ns of tick 0 in realtime mode (a little in the future).
+        pub t0_mono_ns: u64,
+    }
 }
 
-/// `kestrel arm` / `kestrel disarm` to the attitude service, topic `ctrl/arm_request`.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct ArmRequest {
-    pub header: Header,
-    /// `ArmCommand as u32`.
-    pub command: u32,
-    /// 1 when the requester saw every service of the topology running (the preflight
-    /// check only it can make); the attitude service checks the IMU and the attitude.
-    pub all_services_running: u32,
-    /// Echoed in the [`ArmState`] that answers it.
-    pub request_id: u64,
+sample! {
+    /// `kestrel arm` / `kestrel disarm` to the attitude service, topic `ctrl/arm_request`.
+    pub struct ArmRequest {
+        pub header: Header,
+        /// `ArmCommand as u32`.
+        pub command: u32,
+        /// 1 when the requester saw every service of the topology running (the preflight
+        /// check only it can make); the attitude service checks the IMU and the attitude.
+        pub all_services_running: u32,
+        /// Echoed in the [`ArmState`] that answers it.
+        pub request_id: u64,
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -370,21 +425,21 @@ pub enum ArmCommand {
     Disarm = 2,
 }
 
-/// The motors' arming state, topic `ctrl/arm_state`: sent by the attitude service at
-/// the start, on every change and in answer to every request.
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend, serde::Serialize)]
-#[repr(C)]
-pub struct ArmState {
-    pub header: Header,
-    /// `ArmStateKind as u32`.
-    pub state: u32,
-    /// The preflight checks the last refused request failed (`arm_refused::*` bits),
-    /// 0 when it was granted.
-    pub refused: u32,
-    /// The request answered (0: a change of the service's own, e.g. at the start).
-    pub request_id: u64,
-    /// Roll and pitch the arming check saw, rad.
-    pub tilt_rad: [f64; 2],
+sample! {
+    /// The motors' arming state, topic `ctrl/arm_state`: sent by the attitude service at
+    /// the start, on every change and in answer to every request.
+    pub struct ArmState {
+        pub header: Header,
+        /// `ArmStateKind as u32`.
+        pub state: u32,
+        /// The preflight checks the last refused request failed (`arm_refused::*` bits),
+        /// 0 when it was granted.
+        pub refused: u32,
+        /// The request answered (0: a change of the service's own, e.g. at the start).
+        pub request_id: u64,
+        /// Roll and pitch the arming check saw, rad.
+        pub tilt_rad: [f64; 2],
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -448,6 +503,10 @@ pub trait LogSample: Stamped + Copy + 'static {
     }
     /// The message's own field list.
     const FIELDS: &'static str;
+    /// The struct's field names, in order.
+    const FIELD_NAMES: &'static [&'static str];
+    /// Each field that holds floats, by name, with its values.
+    fn floats(&self, f: &mut dyn FnMut(&'static str, &[f64]));
 }
 
 /// The separator ROS 2 tooling puts between a message and its dependencies.
@@ -455,56 +514,6 @@ pub const SCHEMA_SEPARATOR: &str =
     "================================================================================";
 
 pub const HEADER_FIELDS: &str = "uint64 seq\nuint64 stamp_ns\nuint64 pub_mono_ns\n";
-
-macro_rules! log_sample {
-    ($t:ty, $name:literal, $fields:expr) => {
-        impl LogSample for $t {
-            const SCHEMA_NAME: &'static str = concat!("kestrel_msgs/msg/", $name);
-            const FIELDS: &'static str = $fields;
-        }
-    };
-}
-
-log_sample!(RigState, "RigState", concat!(
-    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
-    "float64[3] eta_rad\nfloat64[3] eta_rate_rad_s\n"));
-log_sample!(NavPosition, "NavPosition", concat!(
-    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
-    "float64[3] pos_m\nfloat64[3] vel_m_s\n"));
-log_sample!(PlantTruth, "PlantTruth", concat!(
-    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
-    "float64[3] pos_m\nfloat64[3] vel_m_s\nfloat64[3] eta_rad\nfloat64[3] eta_rate_rad_s\n",
-    "float64[4] motor_force_n\nfloat64[3] disturbance_nm\nfloat64[4] bump_force_n\n"));
-log_sample!(ImuSample, "ImuSample", concat!(
-    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
-    "float64[3] eta_rad\nfloat64[3] eta_rate_rad_s\n"));
-log_sample!(ImuLink, "ImuLink", concat!(
-    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
-    "uint64 device_counter\nuint64 sample_time_fine\nuint64 rx_mono_ns\nuint64 age_ns\n",
-    "uint64 frames\nuint64 garbage_bytes\nuint64 bad_checksum\nuint64 truncated\nuint64 oversize\n",
-    "uint64 counter_gaps\nuint64 stale_ticks\n"));
-log_sample!(AttitudeSetpoint, "AttitudeSetpoint", concat!(
-    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
-    "float64 thrust_n\nfloat64[3] eta_d_rad\nfloat64[3] xi_d_m\nfloat64[3] xi_d_dot_m_s\n",
-    "float64[3] xi_d_ddot_m_s2\nfloat64[3] v_m_s2\nfloat64[3] s_hat\nfloat64[3] beta\n"));
-log_sample!(ActuatorCommand, "ActuatorCommand", concat!(
-    "kestrel_msgs/Header header\nuint32 status\nuint32 reserved\n",
-    "float64 thrust_n\nfloat64[3] tau_n\nfloat64[4] motor_force_n\nfloat64[4] motor_speed_rad_s\n",
-    "float64[3] eta_d_rad\nfloat64[3] eta_d_rate_rad_s\n"));
-log_sample!(TimingSample, "TimingSample", concat!(
-    "kestrel_msgs/Header header\nuint32 service_id\nuint32 status\n",
-    "uint64 intended_ns\nuint64 wake_ns\nuint64 compute_ns\nuint64 publish_ns\nuint64 e2e_ns\n"));
-log_sample!(ServiceStatus, "ServiceStatus", concat!(
-    "kestrel_msgs/Header header\nuint32 service_id\nuint32 state\nuint32 policy\nuint32 priority\n",
-    "uint32 cpu\nuint32 memory_locked\nuint32 sched_problems\nuint32 tid\n",
-    "uint64 cycles\nuint64 deadline_misses\nuint64 samples_lost\n",
-    "uint64 held_ticks\nuint64 failsafe_entries\nuint64 failsafe_ticks\nuint64 rejected_inputs\n"));
-log_sample!(ArmRequest, "ArmRequest",
-    "kestrel_msgs/Header header\nuint32 command\nuint32 all_services_running\nuint64 request_id\n");
-log_sample!(ArmState, "ArmState",
-    "kestrel_msgs/Header header\nuint32 state\nuint32 refused\nuint64 request_id\nfloat64[2] tilt_rad\n");
-log_sample!(RunControl, "RunControl",
-    "kestrel_msgs/Header header\nuint32 command\nuint32 reserved\nuint64 t0_mono_ns\n");
 
 /// The 4-byte CDR encapsulation header of a little-endian plain CDR payload.
 pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
@@ -532,12 +541,14 @@ pub fn from_cdr<T: LogSample>(data: &[u8]) -> Option<T> {
 
 /// A sample with a `status` word (the bits of [`status`]).
 pub trait HasStatus {
+    fn status(&self) -> u32;
     fn status_mut(&mut self) -> &mut u32;
 }
 
 macro_rules! has_status {
     ($($t:ty),*) => {$(
         impl HasStatus for $t {
+            fn status(&self) -> u32 { self.status }
             fn status_mut(&mut self) -> &mut u32 { &mut self.status }
         }
     )*};
@@ -604,15 +615,6 @@ pub fn held_for<T: Stamped + HasStatus + Copy>(last: Option<T>, seq: u64) -> Opt
     Some(o)
 }
 
-macro_rules! stamped {
-    ($($t:ty),*) => {$(
-        impl Stamped for $t {
-            fn header(&self) -> &Header { &self.header }
-            fn header_mut(&mut self) -> &mut Header { &mut self.header }
-        }
-    )*};
-}
-stamped!(RigState, NavPosition, PlantTruth, ImuSample, ImuLink, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl, ArmRequest, ArmState);
 
 /// Something done to one sample, whatever its type (see [`AnySample::visit`]).
 pub trait SampleFn {
@@ -701,24 +703,48 @@ mod tests {
         off
     }
 
+    /// Every sample type of the topology table: its schema, field names and serde
+    /// fields agree, and its schema's CDR is its layout.
+    fn check_every_topic_type() {
+        struct V<'a>(&'a mut dyn FnMut(&'static str, usize, &'static str, &'static [&'static str], serde_json::Value));
+        impl crate::topology::TopicVisitor for V<'_> {
+            fn visit<T: crate::topology::Sample>(&mut self, _: crate::topology::Topic<T>) {
+                let d = T::default();
+                (self.0)(T::SCHEMA_NAME, size_of::<T>(), T::FIELDS, T::FIELD_NAMES, serde_json::to_value(d).unwrap());
+            }
+        }
+        let mut f = |name: &'static str, size: usize, fields: &'static str, names: &'static [&'static str], json: serde_json::Value| {
+            // The CDR the schema describes is the struct's bytes.
+            assert_eq!(cdr_size(fields), size, "{name}");
+            // The schema, the field names and the serialised struct name the same
+            // fields in the same order: they come from one declaration.
+            let schema_names: Vec<&str> = fields.lines().map(|l| l.split_whitespace().nth(1).unwrap()).collect();
+            assert_eq!(schema_names, names, "{name}: schema against field names");
+            let obj = json.as_object().expect("a struct serialises to an object");
+            let mut keys: Vec<&str> = obj.keys().map(|k| k.as_str()).collect();
+            let mut sorted = names.to_vec();
+            keys.sort_unstable();
+            sorted.sort_unstable();
+            assert_eq!(keys, sorted, "{name}: serde fields against field names");
+        };
+        crate::topology::for_each_topic(&mut V(&mut f));
+    }
+
     #[test]
     fn schemas_match_the_layout() {
-        fn check<T: LogSample>() {
-            assert_eq!(cdr_size(T::FIELDS), size_of::<T>(), "{}", T::SCHEMA_NAME);
-            assert!(T::schema().contains("MSG: kestrel_msgs/Header"));
-        }
-        check::<RigState>();
-        check::<NavPosition>();
-        check::<PlantTruth>();
-        check::<ImuSample>();
-        check::<AttitudeSetpoint>();
-        check::<ActuatorCommand>();
-        check::<TimingSample>();
-        check::<ServiceStatus>();
-        check::<RunControl>();
-        check::<ImuLink>();
-        check::<ArmRequest>();
-        check::<ArmState>();
+        check_every_topic_type();
+        assert!(RigState::schema().contains("MSG: kestrel_msgs/Header"));
+    }
+
+    #[test]
+    fn floats_name_every_float_field_with_its_values() {
+        let s = ActuatorCommand { thrust_n: 9.5, tau_n: [1.0, 2.0, 3.0], status: 7, ..Default::default() };
+        let mut seen = Vec::new();
+        s.floats(&mut |name, xs| seen.push((name, xs.to_vec())));
+        let names: Vec<&str> = seen.iter().map(|(n, _)| *n).collect();
+        assert_eq!(names, ["thrust_n", "tau_n", "motor_force_n", "motor_speed_rad_s", "eta_d_rad", "eta_d_rate_rad_s"]);
+        assert_eq!(seen[0].1, [9.5]);
+        assert_eq!(seen[1].1, [1.0, 2.0, 3.0]);
     }
 
     #[test]

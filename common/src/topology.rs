@@ -52,6 +52,9 @@ pub struct Topic<T> {
     /// sample when another input has woken them (the HILS plant reads imu/sample
     /// once ctrl/actuator[k] is in). Empty for most topics.
     pub reads: &'static [ServiceKind],
+    /// A `[[fault]]` of the scenario may be injected on it (the control chain's
+    /// inputs; the truth and the diagnostics are never corrupted).
+    pub faults: bool,
     _sample: PhantomData<fn() -> T>,
 }
 
@@ -72,7 +75,12 @@ impl<T> Topic<T> {
         class: TopicClass,
         logged: bool,
     ) -> Self {
-        Self { name, producer, wakes, class, logged, reads: &[], _sample: PhantomData }
+        Self { name, producer, wakes, class, logged, reads: &[], faults: false, _sample: PhantomData }
+    }
+
+    /// The entry with `[[fault]]` injection allowed on it.
+    pub const fn injectable(self) -> Self {
+        Self { faults: true, ..self }
     }
 
     /// The entry with `reads` as its non-waking readers.
@@ -93,32 +101,44 @@ impl<T> Topic<T> {
 
 use ServiceKind::{Attitude, Logger, Plant, Position, Rig};
 
-pub const RIG_STATE: Topic<RigState> = Topic::new("rig/state", Producer::Service(Plant), &[Rig], TopicClass::Data, true);
-pub const NAV_POSITION: Topic<NavPosition> =
-    Topic::new("nav/position", Producer::Service(Plant), &[Position], TopicClass::Data, true);
-/// The emulator's truth: for logs and metrics only, no controller reads it.
-pub const PLANT_TRUTH: Topic<PlantTruth> = Topic::new("plant/truth", Producer::Service(Plant), &[], TopicClass::Data, true);
-/// Read by the plant too, in HILS only (`plant.mode = "hils"`: the measured attitude
-/// drives the translation); it never wakes the plant, so the emulated topology is
-/// the same with or without that reader.
-pub const IMU_SAMPLE: Topic<ImuSample> =
-    Topic::new("imu/sample", Producer::Service(Rig), &[Attitude], TopicClass::Data, true).read_by(&[Plant]);
-/// The serial IMU link's state per tick (the rig's `xsens` backend only): logged, for
-/// `kestrel echo diag/imu_link` and the log; nothing is woken by it.
-pub const IMU_LINK: Topic<ImuLink> = Topic::new("diag/imu_link", Producer::Service(Rig), &[], TopicClass::Diag, true);
-pub const ATTITUDE_SETPOINT: Topic<AttitudeSetpoint> =
-    Topic::new("ctrl/attitude_setpoint", Producer::Service(Position), &[Attitude], TopicClass::Data, true);
-pub const ACTUATOR: Topic<ActuatorCommand> =
-    Topic::new("ctrl/actuator", Producer::Service(Attitude), &[Plant], TopicClass::Data, true);
-pub const LAUNCHER_CONTROL: Topic<RunControl> =
-    Topic::new("launcher/control", Producer::Launcher, &ServiceKind::ALL, TopicClass::Control, false);
+/// Declares topic entries once: each `const`, and (in declaration order) the visit
+/// of every one of them, so a topic cannot be declared and left out of
+/// [`for_each_topic`].
+macro_rules! topics {
+    ($visit:ident: $( $(#[$m:meta])* $name:ident: $t:ty = $e:expr; )*) => {
+        $( $(#[$m])* pub const $name: Topic<$t> = $e; )*
+        fn $visit(v: &mut impl TopicVisitor) {
+            $( v.visit($name); )*
+        }
+    };
+}
 
-/// `kestrel arm` / `kestrel disarm` (a tool, like the launcher) to the attitude loop,
-/// which owns the motors' arming. Logged: who armed when is part of the flight.
-pub const ARM_REQUEST: Topic<ArmRequest> =
-    Topic::new("ctrl/arm_request", Producer::Launcher, &[Attitude], TopicClass::Control, true);
-/// The arming state, from the attitude loop: on every change and every request.
-pub const ARM_STATE: Topic<ArmState> = Topic::new("ctrl/arm_state", Producer::Service(Attitude), &[], TopicClass::Diag, true);
+topics! { visit_data_topics:
+    RIG_STATE: RigState = Topic::new("rig/state", Producer::Service(Plant), &[Rig], TopicClass::Data, true).injectable();
+    NAV_POSITION: NavPosition = Topic::new("nav/position", Producer::Service(Plant), &[Position], TopicClass::Data, true).injectable();
+    /// The emulator's truth: for logs and metrics only, no controller reads it.
+    PLANT_TRUTH: PlantTruth = Topic::new("plant/truth", Producer::Service(Plant), &[], TopicClass::Data, true);
+    /// Read by the plant too, in HILS only (`plant.mode = "hils"`: the measured attitude
+    /// drives the translation); it never wakes the plant, so the emulated topology is
+    /// the same with or without that reader.
+    IMU_SAMPLE: ImuSample =
+        Topic::new("imu/sample", Producer::Service(Rig), &[Attitude], TopicClass::Data, true).read_by(&[Plant]).injectable();
+    ATTITUDE_SETPOINT: AttitudeSetpoint =
+        Topic::new("ctrl/attitude_setpoint", Producer::Service(Position), &[Attitude], TopicClass::Data, true).injectable();
+    ACTUATOR: ActuatorCommand = Topic::new("ctrl/actuator", Producer::Service(Attitude), &[Plant], TopicClass::Data, true).injectable();
+}
+
+topics! { visit_other_topics:
+    /// The serial IMU link's state per tick (the rig's `xsens` backend only): logged, for
+    /// `kestrel echo diag/imu_link` and the log; nothing is woken by it.
+    IMU_LINK: ImuLink = Topic::new("diag/imu_link", Producer::Service(Rig), &[], TopicClass::Diag, true);
+    /// `kestrel arm` / `kestrel disarm` (a tool, like the launcher) to the attitude loop,
+    /// which owns the motors' arming. Logged: who armed when is part of the flight.
+    ARM_REQUEST: ArmRequest = Topic::new("ctrl/arm_request", Producer::Launcher, &[Attitude], TopicClass::Control, true);
+    /// The arming state, from the attitude loop: on every change and every request.
+    ARM_STATE: ArmState = Topic::new("ctrl/arm_state", Producer::Service(Attitude), &[], TopicClass::Diag, true);
+    LAUNCHER_CONTROL: RunControl = Topic::new("launcher/control", Producer::Launcher, &ServiceKind::ALL, TopicClass::Control, false);
+}
 
 /// `diag/timing/<service>`: one [`TimingSample`] per loop cycle. The logger records
 /// the real-time services' timing (its own would only describe itself).
@@ -148,11 +168,11 @@ pub const fn status(kind: ServiceKind) -> Topic<ServiceStatus> {
 /// What every sample type on the bus is.
 /// `Serialize`: `kestrel echo --json` prints any topic's samples as JSON lines.
 pub trait Sample:
-    LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize + Copy + Into<crate::samples::AnySample> + 'static
+    LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize + Copy + Default + Into<crate::samples::AnySample> + 'static
 {
 }
 impl<T> Sample for T where
-    T: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize + Copy + Into<crate::samples::AnySample> + 'static
+    T: LogSample + iceoryx2::prelude::ZeroCopySend + core::fmt::Debug + serde::Serialize + Copy + Default + Into<crate::samples::AnySample> + 'static
 {
 }
 
@@ -163,22 +183,81 @@ pub trait TopicVisitor {
 
 /// Every topic of the table, data topics first, in a fixed order.
 pub fn for_each_topic(v: &mut impl TopicVisitor) {
-    v.visit(RIG_STATE);
-    v.visit(NAV_POSITION);
-    v.visit(PLANT_TRUTH);
-    v.visit(IMU_SAMPLE);
-    v.visit(ATTITUDE_SETPOINT);
-    v.visit(ACTUATOR);
+    visit_data_topics(v);
     for k in ServiceKind::ALL {
         v.visit(timing(k));
     }
     for k in ServiceKind::ALL {
         v.visit(status(k));
     }
-    v.visit(IMU_LINK);
-    v.visit(ARM_REQUEST);
-    v.visit(ARM_STATE);
-    v.visit(LAUNCHER_CONTROL);
+    visit_other_topics(v);
+}
+
+/// The topics a scenario's `[[fault]]` may name, in table order.
+pub fn fault_topic_names() -> Vec<&'static str> {
+    struct Names(Vec<&'static str>);
+    impl TopicVisitor for Names {
+        fn visit<T: Sample>(&mut self, t: Topic<T>) {
+            if t.faults {
+                self.0.push(t.name);
+            }
+        }
+    }
+    let mut n = Names(Vec::new());
+    for_each_topic(&mut n);
+    n.0
+}
+
+/// The table as docs/design.md §2.3 shows it (a test holds the page to it): one row
+/// per topic, the per-service timing and status topics as one row each.
+pub fn markdown_table() -> String {
+    struct Rows(Vec<String>);
+    fn names(ks: &[ServiceKind]) -> String {
+        if ks.is_empty() {
+            return "—".into();
+        }
+        if ks.len() == ServiceKind::ALL.len() {
+            return "all five".into();
+        }
+        ks.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
+    }
+    impl TopicVisitor for Rows {
+        fn visit<T: Sample>(&mut self, t: Topic<T>) {
+            let per_service = |n: &str| n.strip_prefix("diag/timing/").or(n.strip_prefix("diag/status/")).is_some();
+            let (name, producer) = if per_service(t.name) {
+                let group = t.name.rsplit_once('/').map_or(t.name, |(g, _)| g);
+                if self.0.iter().any(|r| r.starts_with(&format!("| {group}/"))) {
+                    return;
+                }
+                (format!("{group}/\\<service\\> (×5)"), "that service".to_string())
+            } else {
+                let p = match t.producer {
+                    Producer::Service(k) => k.name().to_string(),
+                    Producer::Launcher => "launcher or a tool".to_string(),
+                };
+                (t.name.to_string(), p)
+            };
+            let logged = match (t.logged, per_service(t.name) && t.name.starts_with("diag/timing/")) {
+                (true, true) => "all but the logger's own",
+                (true, false) => "yes",
+                (false, _) => "no",
+            };
+            self.0.push(format!(
+                "| {name} | {} | {producer} | {} | {} | {:?} | {logged} | {} |",
+                type_name(T::SCHEMA_NAME),
+                names(t.wakes),
+                names(t.reads),
+                t.class,
+                if t.faults { "yes" } else { "no" },
+            ));
+        }
+    }
+    let mut r = Rows(vec![
+        "| topic | sample | producer | wakes | read by (never woken) | class | logged | `[[fault]]` |".into(),
+        "|---|---|---|---|---|---|---|---|".into(),
+    ]);
+    for_each_topic(&mut r);
+    r.0.join("\n") + "\n"
 }
 
 /// Visit the topic called `name`; false when the table has none.
@@ -281,6 +360,18 @@ mod tests {
         // Arming reaches the attitude loop, which owns the motors; its answer wakes no one.
         assert_eq!(ARM_REQUEST.wakes, &[Attitude]);
         assert!(ARM_STATE.wakes.is_empty());
+    }
+
+    #[test]
+    fn faults_may_hit_the_control_chains_inputs_only() {
+        assert_eq!(fault_topic_names(), ["rig/state", "nav/position", "imu/sample", "ctrl/attitude_setpoint", "ctrl/actuator"]);
+    }
+
+    #[test]
+    fn the_design_pages_topic_table_is_the_declarations() {
+        let page = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/design.md")).unwrap();
+        let table = markdown_table();
+        assert!(page.contains(&table), "docs/design.md §2.3 must hold the table as declared; it is now:\n{table}");
     }
 
     #[test]

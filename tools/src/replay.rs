@@ -18,7 +18,7 @@ use kestrel_attitude::task::{AttitudeInput, AttitudeTask};
 use kestrel_common::checks::{InputGate, InputLimits};
 use kestrel_common::config::Config;
 use kestrel_common::inject::Injector;
-use kestrel_common::samples::{status, ActuatorCommand, ArmRequest, AttitudeSetpoint, Header, ImuSample, NavPosition};
+use kestrel_common::samples::{status, ActuatorCommand, ArmRequest, HasStatus, LogSample, AttitudeSetpoint, Header, ImuSample, NavPosition};
 use kestrel_common::topology::{self, Sample, Topic};
 use kestrel_flightlog::{decode, read_log};
 use kestrel_position::task::PositionTask;
@@ -27,59 +27,18 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// The named numbers of an output sample, for a field-by-field comparison.
-pub trait Fields {
-    fn fields(&self) -> Vec<(String, f64)>;
-    fn header(&self) -> &Header;
-    fn status_word(&self) -> u32;
-}
-
-fn push(out: &mut Vec<(String, f64)>, name: &str, xs: &[f64]) {
-    if xs.len() == 1 {
-        out.push((name.to_string(), xs[0]));
-    } else {
-        out.extend(xs.iter().enumerate().map(|(i, x)| (format!("{name}[{i}]"), *x)));
-    }
-}
-
-impl Fields for AttitudeSetpoint {
-    fn fields(&self) -> Vec<(String, f64)> {
-        let mut v = Vec::new();
-        push(&mut v, "thrust_n", &[self.thrust_n]);
-        push(&mut v, "eta_d_rad", &self.eta_d_rad);
-        push(&mut v, "xi_d_m", &self.xi_d_m);
-        push(&mut v, "xi_d_dot_m_s", &self.xi_d_dot_m_s);
-        push(&mut v, "xi_d_ddot_m_s2", &self.xi_d_ddot_m_s2);
-        push(&mut v, "v_m_s2", &self.v_m_s2);
-        push(&mut v, "s_hat", &self.s_hat);
-        push(&mut v, "beta", &self.beta);
-        v
-    }
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn status_word(&self) -> u32 {
-        self.status
-    }
-}
-
-impl Fields for ActuatorCommand {
-    fn fields(&self) -> Vec<(String, f64)> {
-        let mut v = Vec::new();
-        push(&mut v, "thrust_n", &[self.thrust_n]);
-        push(&mut v, "tau_n", &self.tau_n);
-        push(&mut v, "motor_force_n", &self.motor_force_n);
-        push(&mut v, "motor_speed_rad_s", &self.motor_speed_rad_s);
-        push(&mut v, "eta_d_rad", &self.eta_d_rad);
-        push(&mut v, "eta_d_rate_rad_s", &self.eta_d_rate_rad_s);
-        v
-    }
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn status_word(&self) -> u32 {
-        self.status
-    }
+/// The named numbers of a sample, for a field-by-field comparison: its float fields
+/// as the sample's declaration names them (`thrust_n`, `eta_d_rad[0]`, …).
+fn fields<T: LogSample>(s: &T) -> Vec<(String, f64)> {
+    let mut out = Vec::new();
+    s.floats(&mut |name, xs| {
+        if xs.len() == 1 {
+            out.push((name.to_string(), xs[0]));
+        } else {
+            out.extend(xs.iter().enumerate().map(|(i, x)| (format!("{name}[{i}]"), *x)));
+        }
+    });
+    out
 }
 
 /// Where one output first differs.
@@ -165,7 +124,7 @@ fn readable(x: f64) -> String {
 }
 
 /// Compare logged against replayed samples, by tick.
-pub fn compare<T: Fields>(topic: &'static str, dt_s: f64, logged: &BTreeMap<u64, T>, replayed: &BTreeMap<u64, T>) -> OutputComparison {
+pub fn compare<T: LogSample + HasStatus>(topic: &'static str, dt_s: f64, logged: &BTreeMap<u64, T>, replayed: &BTreeMap<u64, T>) -> OutputComparison {
     let mut c = OutputComparison {
         topic,
         compared: 0,
@@ -181,13 +140,13 @@ pub fn compare<T: Fields>(topic: &'static str, dt_s: f64, logged: &BTreeMap<u64,
         let Some(r) = replayed.get(k) else { continue };
         c.compared += 1;
         let mut first: Option<(String, f64, f64)> = None;
-        if l.status_word() != r.status_word() {
-            first = Some(("status".into(), l.status_word() as f64, r.status_word() as f64));
+        if l.status() != r.status() {
+            first = Some(("status".into(), l.status() as f64, r.status() as f64));
         }
         if l.header().stamp_ns != r.header().stamp_ns {
             first = first.or(Some(("stamp_ns".into(), l.header().stamp_ns as f64, r.header().stamp_ns as f64)));
         }
-        for ((name, a), (_, b)) in l.fields().into_iter().zip(r.fields()) {
+        for ((name, a), (_, b)) in fields(l).into_iter().zip(fields(r)) {
             if a.to_bits() != b.to_bits() {
                 let d = if a.is_nan() && b.is_nan() { 0.0 } else { (a - b).abs() };
                 if d > c.max_abs_diff || d.is_nan() && !c.max_abs_diff.is_nan() {

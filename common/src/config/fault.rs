@@ -73,9 +73,6 @@ pub struct FaultConfig {
     pub service: Option<String>,
 }
 
-/// The topics a fault may hit: the control chain's inputs.
-pub const FAULT_TOPICS: [&str; 5] = ["rig/state", "nav/position", "imu/sample", "ctrl/attitude_setpoint", "ctrl/actuator"];
-
 impl FaultConfig {
     pub(super) fn validate(&self, v: &mut Validator, i: usize, duration_s: f64) {
         let f = |n: &str| format!("fault[{i}].{n}");
@@ -87,8 +84,10 @@ impl FaultConfig {
             v.check(&f("service"), ok, &format!("a `{}` fault needs a service: one of {}", self.kind.as_str(), services.join(", ")));
             v.check(&f("topic"), self.topic.is_none(), &format!("a `{}` fault hits a service, not a topic", self.kind.as_str()));
         } else {
-            let ok = self.topic.as_deref().is_some_and(|t| FAULT_TOPICS.contains(&t));
-            v.check(&f("topic"), ok, &format!("must be one of {}", FAULT_TOPICS.join(", ")));
+            // The topology table says which topics a fault may hit.
+            let topics = crate::topology::fault_topic_names();
+            let ok = self.topic.as_deref().is_some_and(|t| topics.contains(&t));
+            v.check(&f("topic"), ok, &format!("must be one of {}", topics.join(", ")));
             v.check(&f("service"), self.service.is_none(), &format!("a `{}` fault hits a topic, not a service", self.kind.as_str()));
         }
     }

@@ -29,7 +29,7 @@ mod vehicle;
 pub use bounds::{Bounds, Case3Config};
 pub use error::ConfigError;
 pub use failsafe::FailsafeConfig;
-pub use fault::{FaultConfig, FaultKind, FAULT_TOPICS};
+pub use fault::{FaultConfig, FaultKind};
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
 pub use ground::GroundConfig;
