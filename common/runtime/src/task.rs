@@ -45,6 +45,10 @@ pub trait Task {
     /// Whether the task takes what is still buffered on its inputs once stopped (the
     /// logger does: the tail of the run belongs in the log).
     const DRAIN_ON_STOP: bool = false;
+    /// Samples taken from one input before the next input's turn. 1: strictly
+    /// round-robin, as a control task wants its inputs; a recorder takes a batch (as
+    /// recorders do: fewer empty polls of its many topics).
+    const BATCH: usize = 1;
 
     /// Declare the inputs: `inputs.add(topology::IMU_SAMPLE, MyInput::Imu)`.
     fn subscribe(&mut self, inputs: &mut Inputs<'_, Self::Input>) -> Result<(), IpcError>;
@@ -509,7 +513,8 @@ pub fn run_task<T: Task>(rt: &mut ServiceRuntime, task: &mut T) -> Result<(), In
         task.subscribe(&mut inputs)?;
         inputs.ports
     };
-    let mut ex = Executor { task, ports: &mut ports, outs: &mut outs, limits: InputLimits::from_config(&rt.cfg), rejected: false };
+    let has_sampled = ports.iter().any(|p| p.sampled());
+    let mut ex = Executor { task, ports: &mut ports, outs: &mut outs, limits: InputLimits::from_config(&rt.cfg), rejected: false, has_sampled };
     let r = ex.serve(rt);
     // The loop is over: what follows (the ports' teardown, in iceoryx2 an allocation
     // or two each) is not steady state.
@@ -530,6 +535,8 @@ struct Executor<'a, T: Task> {
     outs: &'a mut [Box<dyn OutputPort>],
     limits: InputLimits,
     rejected: bool,
+    /// Any input is read without waking the task ([`Inputs::sample`]).
+    has_sampled: bool,
 }
 
 impl<T: Task> Executor<'_, T> {
@@ -548,31 +555,28 @@ impl<T: Task> Executor<'_, T> {
         }
     }
 
-    /// Hand over every buffered input, round-robin one sample at a time, the sampled
-    /// inputs read before each waking one; how many.
+    /// Hand over every buffered input, round-robin [`Task::BATCH`] samples at a time,
+    /// the sampled inputs read before each waking one; how many.
     fn drain(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<u64, Interrupt> {
         let mut n = 0;
         let mut intended = 0u64;
         loop {
             let mut fresh = false;
             for i in 0..self.ports.len() {
-                if self.ports[i].sampled() {
-                    continue;
-                }
-                let Some(arrival) = self.ports[i].try_recv(&self.limits)? else { continue };
-                fresh = true;
-                n += 1;
-                self.drain_sampled(rt, wake)?;
-                let c0 = mono_now_ns();
-                match arrival {
-                    Arrival::Accepted(input, h) => {
+                for _ in 0..T::BATCH {
+                    let Some(arrival) = self.ports[i].try_recv(&self.limits)? else { break };
+                    if self.ports[i].sampled() {
+                        // Read here only when a waking one is not: handed over as it is.
+                        self.hand_over(rt, i, arrival, 0, wake)?;
+                        continue;
+                    }
+                    fresh = true;
+                    n += 1;
+                    self.drain_sampled(rt, wake)?;
+                    if let Arrival::Accepted(_, h) = &arrival {
                         intended = intended.max(h.pub_mono_ns);
-                        self.call(rt, (intended, wake, c0), |t, out| t.on_input(input, c0, out))?;
                     }
-                    Arrival::Rejected { seq } => {
-                        self.rejected = true;
-                        self.call(rt, (intended, wake, c0), |t, out| t.on_rejected(i, seq, c0, out))?;
-                    }
+                    self.hand_over(rt, i, arrival, intended, wake)?;
                 }
             }
             if !fresh {
@@ -581,18 +585,30 @@ impl<T: Task> Executor<'_, T> {
         }
     }
 
+    /// One arrival of input `i` to the task.
+    #[inline]
+    fn hand_over(&mut self, rt: &mut ServiceRuntime, i: usize, arrival: Arrival<T::Input>, intended: u64, wake: u64) -> Result<(), Interrupt> {
+        let c0 = mono_now_ns();
+        match arrival {
+            Arrival::Accepted(input, _) => self.call(rt, (intended, wake, c0), |t, out| t.on_input(input, c0, out)),
+            Arrival::Rejected { seq } => {
+                self.rejected = true;
+                self.call(rt, (intended, wake, c0), |t, out| t.on_rejected(i, seq, c0, out))
+            }
+        }
+    }
+
     /// Every sample of the sampled inputs, in order, to the task.
     fn drain_sampled(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<(), Interrupt> {
+        if !self.has_sampled {
+            return Ok(());
+        }
         for i in 0..self.ports.len() {
             if !self.ports[i].sampled() {
                 continue;
             }
             while let Some(arrival) = self.ports[i].try_recv(&self.limits)? {
-                let c0 = mono_now_ns();
-                match arrival {
-                    Arrival::Accepted(input, _) => self.call(rt, (0, wake, c0), |t, out| t.on_input(input, c0, out))?,
-                    Arrival::Rejected { seq } => self.call(rt, (0, wake, c0), |t, out| t.on_rejected(i, seq, c0, out))?,
-                }
+                self.hand_over(rt, i, arrival, 0, wake)?;
             }
         }
         Ok(())

@@ -23,6 +23,10 @@ use std::collections::BTreeMap;
 const DRAIN_PERIOD_NS: u64 = 5_000_000;
 /// A chunk reaches the disk at least this often: a killed logger loses about this much.
 const FLUSH_PERIOD_NS: u64 = 1_000_000_000;
+/// Samples taken from one topic per drain round: well under the tick join's ring,
+/// so the three samples of a tick meet there however deep the buffers got.
+const BATCH: usize = 32;
+const _: () = assert!(BATCH < kestrel_common::join::TickJoin::SLOTS);
 
 /// One logged sample, and the input port (the logger's channel) it came on.
 #[derive(Debug, Clone, Copy)]
@@ -129,6 +133,7 @@ impl Task for LoggerTask {
     // A cycle is a recorded sample.
     const CYCLES: Cycles = Cycles::ByTask;
     const DRAIN_ON_STOP: bool = true;
+    const BATCH: usize = BATCH;
 
     fn subscribe(&mut self, inputs: &mut Inputs<'_, Logged>) -> Result<(), IpcError> {
         let mut open = OpenChannels { task: self, inputs, error: None };
