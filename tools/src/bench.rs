@@ -178,8 +178,8 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         let switches = |s: &crate::summary::RunSummary| -> serde_json::Value {
             let mut m = serde_json::Map::new();
             for k in ServiceKind::REALTIME {
-                let c = s.services.as_ref().map(|v| &v[k.name()]["context_switches_per_cycle"]);
-                let total = c.map_or(f64::NAN, |c| c["voluntary"].as_f64().unwrap_or(f64::NAN) + c["involuntary"].as_f64().unwrap_or(f64::NAN));
+                let c = s.services.as_ref().and_then(|v| v.by_service.get(k.name())).and_then(|v| v.context_switches_per_cycle);
+                let total = c.map_or(f64::NAN, |c| c.voluntary + c.involuntary);
                 m.insert(k.name().into(), json!(total));
             }
             serde_json::Value::Object(m)
@@ -354,11 +354,11 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<serde_json:
                 v["log_mb_per_s"] = json!(bytes as f64 / 1e6 / realtime_s);
             }
             if let (Some(n), Some(g)) = (subscribed, &run.ground_link) {
-                let offered: u64 = g["offered"].as_object().map_or(0, |m| m.values().filter_map(|x| x.as_u64()).sum());
+                let offered: u64 = g.offered.values().sum();
                 v["client_channels"] = json!(n);
                 v["offered"] = json!(offered);
-                v["slow_client_reports"] = g["slow_client_reports"].clone();
-                v["bridge_max_rss_mib"] = json!(g["max_rss_kib"].as_f64().unwrap_or(f64::NAN) / 1024.0);
+                v["slow_client_reports"] = json!(g.slow_client_reports);
+                v["bridge_max_rss_mib"] = json!(g.max_rss_kib as f64 / 1024.0);
             }
             out.insert(variant.into(), v);
         }

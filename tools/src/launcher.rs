@@ -6,14 +6,13 @@
 //! reaped; and the instance's iceoryx2 resources are cleaned up, including those a
 //! SIGKILLed process of an earlier run left behind.
 
-use crate::summary::{IpcSummary, LoggerRestart, RunSummary, ServiceFaults};
+use crate::summary::{IpcSummary, LoggerRestart, PerCycle, ProcSched, RunSummary, SchedAsked, SchedReported, ServiceFaults, ServiceView, ServicesReport};
 use kestrel_common::config::{Config, FaultKind, Mode};
 use kestrel_common::results::ServiceResult;
 use kestrel_common::samples::{Header, RunCommand, RunControl, ServiceKind, ServiceState, ServiceStatus};
 use kestrel_common::topology;
 use kestrel_runtime::ipc::{self, Bus, Depth, Sub};
 use kestrel_runtime::rt;
-use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -295,15 +294,13 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         .collect();
     let mut ready_info = ready_info;
     for (k, r) in ServiceKind::ALL.iter().zip(&results) {
-        if let (Some(m), Ok(r)) = (ready_info.get_mut(k.name()), r) {
-            m["steady_state"] = json!(r.steady_state);
-            m["deadline_misses"] = json!(r.deadline_misses);
+        if let (Some(m), Ok(r)) = (ready_info.by_service.get_mut(k.name()), r) {
             let per = |n: u64| if r.cycles > 0 { n as f64 / r.cycles as f64 } else { 0.0 };
-            m["cpu_time_s"] = json!(r.cpu_time_s);
-            m["context_switches_per_cycle"] = json!({
-                "voluntary": per(r.context_switches.voluntary),
-                "involuntary": per(r.context_switches.involuntary),
-            });
+            m.steady_state = Some(r.steady_state);
+            m.deadline_misses = Some(r.deadline_misses);
+            m.cpu_time_s = Some(r.cpu_time_s);
+            m.context_switches_per_cycle =
+                Some(PerCycle { voluntary: per(r.context_switches.voluntary), involuntary: per(r.context_switches.involuntary) });
         }
     }
     let assembled = assemble(cfg, &results, wall_s, ready_info).map(|mut s| {
@@ -404,7 +401,7 @@ fn supervise(
     children: &mut [Running],
     respawn_logger: &mut dyn FnMut(u32) -> Result<Child, String>,
     watch_link: &mut dyn FnMut(),
-) -> Result<(f64, Value, Vec<LoggerRestart>), String> {
+) -> Result<(f64, ServicesReport, Vec<LoggerRestart>), String> {
     let n = ServiceKind::ALL.len();
     let mut last: Vec<Option<ServiceStatus>> = vec![None; n];
     let poll = Duration::from_millis(5);
@@ -534,37 +531,32 @@ fn supervise(
 }
 
 /// Per service: the config's request, the service's own report, and /proc.
-fn sched_view(cfg: &Config, last: &[Option<ServiceStatus>], children: &[Running]) -> Value {
-    let mut m = serde_json::Map::new();
+fn sched_view(cfg: &Config, last: &[Option<ServiceStatus>], children: &[Running]) -> ServicesReport {
+    let mut r = ServicesReport::default();
     for (i, k) in ServiceKind::ALL.iter().enumerate() {
-        let pid = children[i].child.id() as i32;
+        let pid = children[i].child.id();
         let st = last[i].unwrap_or_default();
-        let proc_view = rt::read_proc_sched(pid, Some(st.tid as i32)).ok();
         let want = cfg.sched.of(*k);
-        m.insert(
-            k.name().into(),
-            json!({
-                "pid": pid,
-                "tid": st.tid,
-                "config": {
-                    "cpu": match &want.cpu {
-                        kestrel_common::config::CpuSel::Index(c) => json!(c),
-                        kestrel_common::config::CpuSel::Name(n) => json!(n),
-                    },
-                    "priority": want.priority,
-                },
-                "status": {
-                    "policy": st.policy,
-                    "priority": st.priority,
-                    "cpu": if st.cpu == u32::MAX { Value::Null } else { json!(st.cpu) },
-                    "memory_locked": st.memory_locked == 1,
-                    "sched_problems": st.sched_problems,
-                },
-                "proc": proc_view.map(|(pol, prio, cpu)| json!({"policy": pol, "priority": prio, "cpu": cpu})),
-            }),
-        );
+        let view = ServiceView {
+            pid,
+            tid: st.tid,
+            config: SchedAsked { cpu: want.cpu.clone(), priority: want.priority },
+            status: SchedReported {
+                policy: st.policy,
+                priority: st.priority,
+                cpu: (st.cpu != u32::MAX).then_some(st.cpu),
+                memory_locked: st.memory_locked == 1,
+                sched_problems: st.sched_problems,
+            },
+            proc: rt::read_proc_sched(pid as i32, Some(st.tid as i32)).ok().map(|(policy, priority, cpu)| ProcSched { policy, priority, cpu }),
+            steady_state: None,
+            deadline_misses: None,
+            cpu_time_s: None,
+            context_switches_per_cycle: None,
+        };
+        r.by_service.insert(k.name().into(), view);
     }
-    Value::Object(m)
+    r
 }
 
 /// SIGTERM every live child by its pid, then SIGKILL what is left after 3 s; reap all.
@@ -663,7 +655,7 @@ impl GroundLink {
     }
 
     /// Ended (the run is over), and what it did.
-    fn finish(self) -> Option<Value> {
+    fn finish(self) -> Option<kestrel_bridge::link::BridgeReport> {
         let GroundLink { child, report } = self;
         drop(child);
         let text = std::fs::read_to_string(&report).ok()?;
@@ -754,7 +746,7 @@ fn stop_all(control: &kestrel_runtime::ipc::Pub<RunControl>, children: &mut [Run
 
 /// The run summary from the services' typed results: the plant's and the logger's
 /// are required, and a plant that stopped short of its last tick fails the run.
-fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64, mut services: Value) -> Result<RunSummary, String> {
+fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64, mut services: ServicesReport) -> Result<RunSummary, String> {
     let plant_r = results[ServiceKind::Plant as usize].as_ref().map_err(Clone::clone)?;
     let logger_r = results[ServiceKind::Logger as usize].as_ref().map_err(Clone::clone)?;
     let plant = plant_r.plant.as_ref().ok_or("the plant wrote no plant figures")?;
@@ -791,10 +783,8 @@ fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64
         wall_s,
         realtime_factor: s.realtime_factor,
     });
-    if let Value::Object(m) = &mut services {
-        m.insert("logger_topics".into(), json!(logger.topics));
-        m.insert("logger_ticks_matched".into(), json!(logger.ticks_matched));
-    }
+    services.logger_topics = Some(logger.topics.clone());
+    services.logger_ticks_matched = Some(logger.ticks_matched);
     s.services = Some(services);
     s.log = logger.log.clone();
     s.imu_link = results[ServiceKind::Rig as usize].as_ref().ok().and_then(|r| r.serial.clone());

@@ -44,14 +44,14 @@ pub struct RunSummary {
     /// `kestrel up --foxglove` only: what the ground link did (clients, messages
     /// offered per topic, slow-client reports, peak memory).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub ground_link: Option<serde_json::Value>,
+    pub ground_link: Option<kestrel_bridge::link::BridgeReport>,
     /// `kestrel up` only: loggers that died and were restarted into a new segment.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub logger_restarts: Option<Vec<LoggerRestart>>,
     /// `kestrel up` only: per service, the scheduling it asked for, what it reported
     /// and what /proc says.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub services: Option<serde_json::Value>,
+    pub services: Option<ServicesReport>,
     /// `kestrel up` with `rig.backend = "xsens"` only: the serial IMU link as the rig
     /// saw it (frames, resynchronisations, counter gaps, stale ticks, unplug).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -60,6 +60,72 @@ pub struct RunSummary {
     /// over the window (no sensor noise), what the attitude bounds are checked on.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rig_truth: Option<RigTruth>,
+}
+
+/// `kestrel up`'s per-service view: each service by name, and the logger's per-topic
+/// accounting beside them.
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize, PartialEq)]
+pub struct ServicesReport {
+    #[serde(flatten)]
+    pub by_service: std::collections::BTreeMap<String, ServiceView>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub logger_topics: Option<std::collections::BTreeMap<String, kestrel_common::results::TopicCounts>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub logger_ticks_matched: Option<u64>,
+}
+
+/// One service of a run: its process, the scheduling it asked for, what it reported
+/// and what /proc says; from its result, its cycles' costs.
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
+pub struct ServiceView {
+    pub pid: u32,
+    pub tid: u32,
+    pub config: SchedAsked,
+    pub status: SchedReported,
+    /// /proc/PID/task/TID's view (None when it could not be read).
+    pub proc: Option<ProcSched>,
+    /// From the service's result (absent when it wrote none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steady_state: Option<Option<kestrel_common::results::SteadyState>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deadline_misses: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_time_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub context_switches_per_cycle: Option<PerCycle>,
+}
+
+/// The scenario's `[sched.<service>]`.
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
+pub struct SchedAsked {
+    pub cpu: kestrel_common::config::CpuSel,
+    pub priority: Option<i32>,
+}
+
+/// The scheduling a service reported on its status topic.
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize, PartialEq)]
+pub struct SchedReported {
+    pub policy: u32,
+    pub priority: u32,
+    /// None: not pinned to one CPU.
+    pub cpu: Option<u32>,
+    pub memory_locked: bool,
+    pub sched_problems: u32,
+}
+
+/// The scheduling /proc shows for a service's loop thread.
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize, PartialEq)]
+pub struct ProcSched {
+    pub policy: i32,
+    pub priority: i32,
+    pub cpu: Option<usize>,
+}
+
+/// Context switches per loop cycle.
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize, PartialEq)]
+pub struct PerCycle {
+    pub voluntary: f64,
+    pub involuntary: f64,
 }
 
 /// The emulated rig's true attitude error over the window (`kestrel mti-emulator

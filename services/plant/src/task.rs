@@ -268,3 +268,91 @@ impl Task for PlantTask {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kestrel_runtime::task::Collected;
+
+    fn cfg() -> Config {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/case1.toml");
+        let mut c = Config::load(&p).unwrap();
+        c.run.duration_s = 3.0 * c.run.dt_s;
+        c
+    }
+
+    /// The actuator the attitude loop would answer tick k with: hover thrust.
+    fn actuator(k: u64, c: &Config) -> ActuatorCommand {
+        let f = c.vehicle.mass_kg * 9.81 / 4.0;
+        ActuatorCommand { header: Header::at_tick(k, c.dt_ns()), thrust_n: 4.0 * f, motor_force_n: [f; 4], ..Default::default() }
+    }
+
+    #[test]
+    fn lockstep_publishes_each_tick_once_its_actuator_came_and_ends_after_the_last() {
+        let c = cfg();
+        let mut t = PlantTask::from_config(&c);
+        let mut out = Collected::default();
+        out.with(|o| t.on_start(TickClock::Lockstep, o));
+        // State[0] on all three topics at the start, nothing integrated yet.
+        assert_eq!(out.one(topology::RIG_STATE).map(|s| s.header.seq), Some(0));
+        assert_eq!(out.one(topology::PLANT_TRUTH).map(|s| s.header.seq), Some(0));
+        assert_eq!(out.one(topology::NAV_POSITION).map(|s| s.header.seq), Some(0));
+        assert!(out.cycles.is_empty());
+        assert_eq!(t.inputs_awaited(), 1, "actuator[0] awaited");
+        // A stale actuator (no tick) is not applied.
+        out.with(|o| t.on_input(PlantInput::Actuator(actuator(7, &c)), 0, o));
+        assert!(out.take(topology::RIG_STATE).is_empty());
+        for k in 0..3 {
+            out.with(|o| t.on_input(PlantInput::Actuator(actuator(k, &c)), 0, o));
+            let timing = out.cycles.pop().flatten().expect("a timed tick");
+            assert_eq!((timing.header.seq, timing.status), (k, 0), "tick {k} in time");
+            // The next state goes out at once, until the last tick.
+            let next = out.one(topology::RIG_STATE).map(|s| s.header.seq);
+            assert_eq!(next, (k < 2).then_some(k + 1));
+        }
+        assert!(matches!(t.take_end(), Some(Ok(()))));
+        let r = t.finish();
+        assert!(r.completed);
+        assert_eq!(r.steps, 3);
+    }
+
+    #[test]
+    fn realtime_holds_the_command_at_a_missed_deadline_and_counts_it() {
+        let c = cfg();
+        let (t0, dt) = (1_000_000_000, c.dt_ns());
+        let mut t = PlantTask::from_config(&c);
+        let mut out = Collected::default();
+        out.with(|o| t.on_start(TickClock::Realtime { t0_mono_ns: t0, dt_ns: dt }, o));
+        // Nothing before tick 0's wake time: the executor sleeps to it.
+        assert!(out.take(topology::RIG_STATE).is_empty());
+        assert_eq!((t.poll_timeout(), t.inputs_awaited()), (Some(t0), 0));
+        out.with(|o| t.on_timeout(t0, o));
+        assert_eq!(out.one(topology::RIG_STATE).map(|s| s.header.seq), Some(0));
+        // Then actuator[0] is awaited until its deadline, t_1.
+        assert_eq!((t.poll_timeout(), t.inputs_awaited()), (Some(t0 + dt), 1));
+        out.with(|o| t.on_timeout(t0 + dt, o));
+        let timing = out.cycles.pop().flatten().unwrap();
+        assert_eq!(timing.status, timing::DEADLINE_MISS);
+        assert_eq!(t.faults().held_ticks, 1);
+        assert_eq!(t.faults().first_fault_tick, Some(0));
+        // Tick 1 is due now.
+        assert_eq!((t.poll_timeout(), t.inputs_awaited()), (Some(t0 + dt), 0));
+    }
+
+    #[test]
+    fn a_rejected_actuator_of_the_tick_is_a_miss_at_once_and_lockstep_silence_ends_the_run() {
+        let c = cfg();
+        let mut t = PlantTask::from_config(&c);
+        let mut out = Collected::default();
+        out.with(|o| t.on_start(TickClock::Lockstep, o));
+        out.take(topology::RIG_STATE);
+        out.with(|o| t.on_rejected(0, 0, 0, o));
+        assert_eq!(out.cycles.pop().flatten().map(|s| s.status), Some(timing::DEADLINE_MISS));
+        assert_eq!(out.one(topology::RIG_STATE).map(|s| s.header.seq), Some(1), "tick 1 went out");
+        // Silence: the lockstep plant gives up on the chain at its timeout.
+        let at = t.poll_timeout().expect("a silence timeout");
+        out.with(|o| t.on_timeout(at, o));
+        assert!(matches!(t.take_end(), Some(Err(Interrupt::ChainSilent { tick: 1, .. }))));
+        assert!(!t.finish().completed);
+    }
+}

@@ -27,7 +27,7 @@ pub struct BridgeOptions {
 }
 
 /// What the link did, printed at the end (and written with `--json`).
-#[derive(Debug, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BridgeReport {
     pub instance: String,
     /// ws://ADDR:PORT it served.
