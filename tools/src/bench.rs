@@ -12,7 +12,7 @@ use kestrel_runtime::rt::{self, mono_now_ns, SchedRequest};
 use kestrel_common::samples::{RigState, ServiceKind};
 use kestrel_common::topology::{Producer, Topic, TopicClass};
 use kestrel_runtime::ipc::Depth;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -131,15 +131,235 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
     h
 }
 
-fn lat(h: &Histogram<u64>, scale: f64) -> serde_json::Value {
-    let q = |p: f64| h.value_at_quantile(p) as f64 * 1e-3 * scale;
-    json!({"p50": q(0.5), "p99": q(0.99), "p999": q(0.999), "max": h.max() as f64 * 1e-3 * scale})
+/// A figure that may be missing from a run (NaN: it could not be measured), written
+/// as JSON `null` and read back as NaN.
+mod nan_f64 {
+    use serde::{Deserialize, Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(*v)
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
+/// p50 … max of a latency, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Quantiles {
+    #[serde(with = "nan_f64")]
+    pub p50: f64,
+    #[serde(with = "nan_f64")]
+    pub p99: f64,
+    #[serde(with = "nan_f64")]
+    pub p999: f64,
+    #[serde(with = "nan_f64")]
+    pub max: f64,
+}
+
+impl Quantiles {
+    fn of(h: &Histogram<u64>, scale: f64) -> Self {
+        let q = |p: f64| h.value_at_quantile(p) as f64 * 1e-3 * scale;
+        Self { p50: q(0.5), p99: q(0.99), p999: q(0.999), max: h.max() as f64 * 1e-3 * scale }
+    }
+    fn from_us(l: &kestrel_common::results::LatencyUs) -> Self {
+        Self { p50: l.p50, p99: l.p99, p999: l.p999, max: l.max }
+    }
+}
+
+/// `kestrel bench`: both event backends side by side, the lockstep waits and the
+/// observers' cost.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BenchReport {
+    pub lockstep_s: f64,
+    pub realtime_s: f64,
+    #[serde(with = "nan_f64")]
+    pub sim_realtime_factor: f64,
+    pub backends: Backends,
+    pub futex_over_unix_datagram: BackendRatios,
+    pub lockstep_waits: LockstepWaits,
+    pub load: LoadRuns,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Backends {
+    pub unix_datagram: BackendRuns,
+    pub futex: BackendRuns,
+}
+
+/// One event backend: a lockstep and a realtime flight.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BackendRuns {
+    pub lockstep: LockstepFlight,
+    pub realtime: RealtimeFlight,
+}
+
+/// Per real-time service, context switches (voluntary + involuntary) per cycle;
+/// None where the service reported none.
+pub type SwitchesPerCycle = std::collections::BTreeMap<String, Option<f64>>;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LockstepFlight {
+    pub context_switches_per_cycle: SwitchesPerCycle,
+    #[serde(with = "nan_f64")]
+    pub topology_realtime_factor: f64,
+    #[serde(with = "nan_f64")]
+    pub topology_over_sim: f64,
+    pub same_state_hash: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RealtimeFlight {
+    pub context_switches_per_cycle: SwitchesPerCycle,
+    pub deadline_misses: u64,
+    pub samples_lost: u64,
+    pub e2e_latency_us: Quantiles,
+    pub raw_hop_latency_us: Quantiles,
+    pub raw_three_hops_us: Quantiles,
+    #[serde(with = "nan_f64")]
+    pub e2e_p50_over_three_raw_hops: f64,
+}
+
+/// futex / unix_datagram.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BackendRatios {
+    #[serde(with = "nan_f64")]
+    pub lockstep_speed: f64,
+    #[serde(with = "nan_f64")]
+    pub e2e_p50: f64,
+    #[serde(with = "nan_f64")]
+    pub e2e_p99: f64,
+    #[serde(with = "nan_f64")]
+    pub raw_hop_p50: f64,
+    #[serde(with = "nan_f64")]
+    pub raw_hop_p99: f64,
+}
+
+/// Lockstep waits that yield once against waits that sleep at once.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LockstepWaits {
+    pub syscalls_per_tick: SyscallCounts,
+    pub yielding_services: Vec<String>,
+    pub runs: u32,
+    #[serde(rename = "yield")]
+    pub yielding: Factors,
+    #[serde(rename = "sleep")]
+    pub sleeping: Factors,
+    #[serde(with = "nan_f64")]
+    pub yield_over_sleep: f64,
+    pub same_state_hash: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SyscallCounts {
+    #[serde(rename = "yield")]
+    pub yielding: Counted,
+    #[serde(rename = "sleep")]
+    pub sleeping: Counted,
+}
+
+/// A count, or why it could not be made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Counted {
+    Count(f64),
+    NotCounted { error: String },
+}
+
+impl std::fmt::Display for Counted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Counted::Count(n) => write!(f, "{n:.2}"),
+            Counted::NotCounted { error } => write!(f, "not counted ({error})"),
+        }
+    }
+}
+
+/// Realtime factors of runs, and their median.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Factors {
+    pub realtime_factor: Vec<f64>,
+    #[serde(with = "nan_f64")]
+    pub median: f64,
+}
+
+/// Realtime case 1 plain, with `--log`, and with a stalled ground-link client.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoadRuns {
+    pub plain: LoadRun,
+    pub log: LoadRun,
+    pub stalled_client: LoadRun,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoadRun {
+    pub deadline_misses: u64,
+    pub ticks_skipped: u64,
+    pub samples_dropped: u64,
+    pub e2e_latency_us: Quantiles,
+    /// The plain flight: the bare loop beside it in the same windows.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub same_window: Option<SameWindowFigures>,
+    /// `--log`: the log's growth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log_mb_per_s: Option<f64>,
+    /// The stalled client: what the link offered it.
+    #[serde(flatten)]
+    pub client: Option<ClientLoad>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SameWindowFigures {
+    #[serde(with = "nan_f64")]
+    pub plant_p99_over_probe_p99: f64,
+    pub deadline_misses: u64,
+    pub probe_over_tick: u64,
+    pub windows: usize,
+    pub probe_wake_us: crate::jitter::Percentiles,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClientLoad {
+    pub client_channels: usize,
+    pub offered: u64,
+    pub slow_client_reports: u64,
+    pub bridge_max_rss_mib: f64,
+}
+
+/// What a run object is read back for here.
+#[derive(Debug, Clone, Deserialize)]
+struct RunFigures {
+    steps: u64,
+    #[serde(with = "nan_f64")]
+    realtime_factor: f64,
+    state_hash: String,
+    ipc: Option<RunWall>,
+    services: Option<crate::summary::ServicesReport>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+struct RunWall {
+    wall_s: f64,
+}
+
+fn read_run(json: &Path) -> Result<RunFigures, String> {
+    let text = std::fs::read_to_string(json).map_err(|e| format!("{}: {e}", json.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))
+}
+
+fn switches(s: &crate::summary::RunSummary) -> SwitchesPerCycle {
+    ServiceKind::REALTIME
+        .iter()
+        .map(|k| {
+            let c = s.services.as_ref().and_then(|v| v.by_service.get(k.name())).and_then(|v| v.context_switches_per_cycle);
+            (k.name().to_string(), c.map(|c| c.voluntary + c.involuntary))
+        })
+        .collect()
 }
 
 /// Both event backends side by side in one run: per backend a lockstep flight
 /// (against the single-process sim), a realtime flight and the raw ping-pong; then
 /// the ratios futex / unix datagram.
-pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<serde_json::Value, String> {
+pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<BenchReport, String> {
     use kestrel_common::config::EventsBackend;
     let mut c = cfg.clone();
     c.run.duration_s = lockstep_s;
@@ -157,8 +377,7 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         foxglove: None,
         ready_timeout: Duration::from_secs(20),
     };
-    let mut backends = serde_json::Map::new();
-    for events in [EventsBackend::UnixDatagram, EventsBackend::Futex] {
+    let fly = |events: EventsBackend| -> Result<BackendRuns, String> {
         // The launcher's config decides the instance's wake-ups (it creates the futex
         // inboxes, or not); the services follow what it made.
         let mut cl = c.clone();
@@ -172,68 +391,52 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         cr.ipc.events = events;
         let real = up(&opts(Mode::Realtime, realtime_s), &cr).map_err(failed)?;
         let hop = pingpong(&cr, (realtime_s / cfg.run.dt_s) as u64)?;
-        let e2e = &real.ipc.as_ref().ok_or("no ipc block")?.e2e_latency_us;
+        let ipc = real.ipc.as_ref().ok_or("no ipc block")?;
         let three_hops_p50 = hop.value_at_quantile(0.5) as f64 * 1e-3 * 3.0;
-        // Context switches per cycle, voluntary + involuntary, of each service.
-        let switches = |s: &crate::summary::RunSummary| -> serde_json::Value {
-            let mut m = serde_json::Map::new();
-            for k in ServiceKind::REALTIME {
-                let c = s.services.as_ref().and_then(|v| v.by_service.get(k.name())).and_then(|v| v.context_switches_per_cycle);
-                let total = c.map_or(f64::NAN, |c| c.voluntary + c.involuntary);
-                m.insert(k.name().into(), json!(total));
-            }
-            serde_json::Value::Object(m)
-        };
-        backends.insert(
-            events.as_str().into(),
-            json!({
-                "lockstep": {
-                    "context_switches_per_cycle": switches(&lock),
-                    "topology_realtime_factor": lock.realtime_factor,
-                    "topology_over_sim": lock.realtime_factor / sim.realtime_factor,
-                    "same_state_hash": lock.state_hash == sim.state_hash,
-                },
-                "realtime": {
-                    "context_switches_per_cycle": switches(&real),
-                    "deadline_misses": real.ipc.as_ref().map(|i| i.deadline_misses),
-                    "samples_lost": real.ipc.as_ref().map(|i| i.samples_lost),
-                    "e2e_latency_us": {"p50": e2e.p50, "p99": e2e.p99, "p999": e2e.p999, "max": e2e.max},
-                    "raw_hop_latency_us": lat(&hop, 1.0),
-                    "raw_three_hops_us": lat(&hop, 3.0),
-                    "e2e_p50_over_three_raw_hops": e2e.p50 / three_hops_p50,
-                },
-            }),
-        );
-    }
-    let (u, f) = (&backends["unix_datagram"], &backends["futex"]);
-    let ratio = |path: &[&str]| {
-        let get = |v: &serde_json::Value| path.iter().fold(v, |v, k| &v[*k]).as_f64().unwrap_or(f64::NAN);
-        get(f) / get(u)
+        Ok(BackendRuns {
+            lockstep: LockstepFlight {
+                context_switches_per_cycle: switches(&lock),
+                topology_realtime_factor: lock.realtime_factor,
+                topology_over_sim: lock.realtime_factor / sim.realtime_factor,
+                same_state_hash: lock.state_hash == sim.state_hash,
+            },
+            realtime: RealtimeFlight {
+                context_switches_per_cycle: switches(&real),
+                deadline_misses: ipc.deadline_misses,
+                samples_lost: ipc.samples_lost,
+                e2e_latency_us: Quantiles::from_us(&ipc.e2e_latency_us),
+                raw_hop_latency_us: Quantiles::of(&hop, 1.0),
+                raw_three_hops_us: Quantiles::of(&hop, 3.0),
+                e2e_p50_over_three_raw_hops: ipc.e2e_latency_us.p50 / three_hops_p50,
+            },
+        })
     };
-    let ratios = json!({
-        "lockstep_speed": ratio(&["lockstep", "topology_realtime_factor"]),
-        "e2e_p50": ratio(&["realtime", "e2e_latency_us", "p50"]),
-        "e2e_p99": ratio(&["realtime", "e2e_latency_us", "p99"]),
-        "raw_hop_p50": ratio(&["realtime", "raw_hop_latency_us", "p50"]),
-        "raw_hop_p99": ratio(&["realtime", "raw_hop_latency_us", "p99"]),
-    });
+    let backends = Backends { unix_datagram: fly(EventsBackend::UnixDatagram)?, futex: fly(EventsBackend::Futex)? };
+    let (u, f) = (&backends.unix_datagram, &backends.futex);
+    let ratios = BackendRatios {
+        lockstep_speed: f.lockstep.topology_realtime_factor / u.lockstep.topology_realtime_factor,
+        e2e_p50: f.realtime.e2e_latency_us.p50 / u.realtime.e2e_latency_us.p50,
+        e2e_p99: f.realtime.e2e_latency_us.p99 / u.realtime.e2e_latency_us.p99,
+        raw_hop_p50: f.realtime.raw_hop_latency_us.p50 / u.realtime.raw_hop_latency_us.p50,
+        raw_hop_p99: f.realtime.raw_hop_latency_us.p99 / u.realtime.raw_hop_latency_us.p99,
+    };
     let lockstep_waits = yield_against_sleep(cfg, lockstep_s, 3)?;
     let load = load_runs(config, cfg, realtime_s)?;
-    Ok(json!({
-        "lockstep_s": lockstep_s,
-        "realtime_s": realtime_s,
-        "sim_realtime_factor": sim.realtime_factor,
-        "backends": backends,
-        "futex_over_unix_datagram": ratios,
-        "lockstep_waits": lockstep_waits,
-        "load": load,
-    }))
+    Ok(BenchReport {
+        lockstep_s,
+        realtime_s,
+        sim_realtime_factor: sim.realtime_factor,
+        backends,
+        futex_over_unix_datagram: ratios,
+        lockstep_waits,
+        load,
+    })
 }
 
 /// Lockstep on the futex inboxes, waits that yield once before they sleep
 /// (`ipc.lockstep_yield`) against waits that sleep at once, `runs` flights each,
 /// alternating, with this build.
-fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<serde_json::Value, String> {
+fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<LockstepWaits, String> {
     let me = std::env::current_exe().map_err(|e| format!("cannot find the kestrel binary: {e}"))?;
     let dir = rt::private_dir("kestrel-bench-waits").map_err(|e| format!("scratch directory: {e}"))?;
     let result = (|| {
@@ -266,23 +469,26 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<serde
         let mut c = cfg.clone();
         c.run.mode = Mode::Lockstep;
         c.sched.fifo_in_lockstep = false;
-        let yielders: Vec<&str> =
-            ServiceKind::ALL.iter().filter(|k| kestrel_runtime::service::lockstep_yield(**k, &c, libc::SCHED_OTHER)).map(|k| k.name()).collect();
+        let yielders: Vec<String> = ServiceKind::ALL
+            .iter()
+            .filter(|k| kestrel_runtime::service::lockstep_yield(**k, &c, libc::SCHED_OTHER))
+            .map(|k| k.name().to_string())
+            .collect();
         let (my, mz) = (median(y.clone()), median(z.clone()));
         // Counted in runs of their own, so the count never slows the timed ones.
         let per_tick = |config: &Path, tag: &str| match syscalls_per_tick(&me, config, lockstep_s, &dir, tag) {
-            Ok(n) => json!(n),
-            Err(e) => json!({ "error": e }),
+            Ok(n) => Counted::Count(n),
+            Err(error) => Counted::NotCounted { error },
         };
-        Ok(json!({
-            "syscalls_per_tick": {"yield": per_tick(&yielding, "bsy"), "sleep": per_tick(&sleeping, "bss")},
-            "yielding_services": yielders,
-            "runs": runs,
-            "yield": {"realtime_factor": y, "median": my},
-            "sleep": {"realtime_factor": z, "median": mz},
-            "yield_over_sleep": my / mz,
-            "same_state_hash": hashes.windows(2).all(|w| w[0] == w[1]),
-        }))
+        Ok(LockstepWaits {
+            syscalls_per_tick: SyscallCounts { yielding: per_tick(&yielding, "bsy"), sleeping: per_tick(&sleeping, "bss") },
+            yielding_services: yielders,
+            runs,
+            yielding: Factors { realtime_factor: y, median: my },
+            sleeping: Factors { realtime_factor: z, median: mz },
+            yield_over_sleep: my / mz,
+            same_state_hash: hashes.windows(2).all(|w| w[0] == w[1]),
+        })
     })();
     let _ = std::fs::remove_dir_all(&dir);
     result
@@ -291,14 +497,14 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<serde
 /// What the flight's observers cost the real-time loops: realtime case 1 on the
 /// default wake-ups, one after another in one run, plain, with `--log`, and with the
 /// ground link and a client that subscribes to every channel and reads nothing.
-fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<serde_json::Value, String> {
+fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, String> {
     let dir = rt::private_dir("kestrel-bench-load").map_err(|e| format!("scratch directory: {e}"))?;
     let result = (|| {
         let mut c = cfg.clone();
         c.run.mode = Mode::Realtime;
         c.run.duration_s = realtime_s;
         c.run.window_start_s = c.run.window_start_s.min(realtime_s * 0.5);
-        let mut out = serde_json::Map::new();
+        let mut out = Vec::new();
         for variant in ["plain", "log", "stalled_client"] {
             let log = (variant == "log").then(|| dir.join("bench.mcap"));
             // A free loopback port for the link (bound, read, released).
@@ -333,36 +539,34 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<serde_json:
                 UpError::Input(m) | UpError::Failed(m, _) => m,
             })?;
             let ipc = run.ipc.as_ref().ok_or("no ipc block")?;
-            let e2e = &ipc.e2e_latency_us;
-            let mut v = json!({
-                "deadline_misses": ipc.deadline_misses,
-                "ticks_skipped": ipc.ticks_skipped,
-                "samples_dropped": ipc.samples_dropped,
-                "e2e_latency_us": {"p50": e2e.p50, "p99": e2e.p99, "p999": e2e.p999, "max": e2e.max},
+            let log_mb_per_s = match &log {
+                Some(l) => Some(std::fs::metadata(l).map_err(|e| format!("{}: {e}", l.display()))?.len() as f64 / 1e6 / realtime_s),
+                None => None,
+            };
+            out.push(LoadRun {
+                deadline_misses: ipc.deadline_misses,
+                ticks_skipped: ipc.ticks_skipped,
+                samples_dropped: ipc.samples_dropped,
+                e2e_latency_us: Quantiles::from_us(&ipc.e2e_latency_us),
+                same_window: same.map(|w| SameWindowFigures {
+                    plant_p99_over_probe_p99: w.plant_p99_over_probe_p99,
+                    deadline_misses: w.deadline_misses,
+                    probe_over_tick: w.probe_over_tick,
+                    windows: w.rows.len(),
+                    probe_wake_us: w.probe.wake_latency_us,
+                }),
+                log_mb_per_s,
+                client: subscribed.zip(run.ground_link.as_ref()).map(|(n, g)| ClientLoad {
+                    client_channels: n,
+                    offered: g.offered.values().sum(),
+                    slow_client_reports: g.slow_client_reports,
+                    bridge_max_rss_mib: g.max_rss_kib as f64 / 1024.0,
+                }),
             });
-            if let Some(w) = same {
-                v["same_window"] = json!({
-                    "plant_p99_over_probe_p99": w.plant_p99_over_probe_p99,
-                    "deadline_misses": w.deadline_misses,
-                    "probe_over_tick": w.probe_over_tick,
-                    "windows": w.rows.len(),
-                    "probe_wake_us": w.probe.wake_latency_us,
-                });
-            }
-            if let Some(l) = &log {
-                let bytes = std::fs::metadata(l).map(|m| m.len()).unwrap_or(0);
-                v["log_mb_per_s"] = json!(bytes as f64 / 1e6 / realtime_s);
-            }
-            if let (Some(n), Some(g)) = (subscribed, &run.ground_link) {
-                let offered: u64 = g.offered.values().sum();
-                v["client_channels"] = json!(n);
-                v["offered"] = json!(offered);
-                v["slow_client_reports"] = json!(g.slow_client_reports);
-                v["bridge_max_rss_mib"] = json!(g.max_rss_kib as f64 / 1024.0);
-            }
-            out.insert(variant.into(), v);
         }
-        Ok(serde_json::Value::Object(out))
+        let mut runs = out.into_iter();
+        let mut next = || runs.next().ok_or("a load run is missing");
+        Ok(LoadRuns { plain: next()?, log: next()?, stalled_client: next()? })
     })();
     let _ = std::fs::remove_dir_all(&dir);
     result
@@ -387,99 +591,98 @@ fn same_window_beside(instance: &str, cfg: &Config, listen_s: f64) -> Option<cra
         .map(|(_, w)| w)
 }
 
-pub fn human(v: &serde_json::Value) -> String {
-    let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
-    let b = &v["backends"];
-    let (u, x) = (&b["unix_datagram"], &b["futex"]);
-    let r = &v["futex_over_unix_datagram"];
-    // A count, padded like a number (a JSON value's Display ignores widths).
-    let n = |x: &serde_json::Value| x.as_u64().map_or("-".to_string(), |v| v.to_string());
+pub fn human(v: &BenchReport) -> String {
+    let (u, x) = (&v.backends.unix_datagram, &v.backends.futex);
+    let r = &v.futex_over_unix_datagram;
     let mut s = format!(
         "lockstep, {} s simulated; single-process sim {:.0}× real time\n                                  unix_datagram      futex   futex / unix_datagram\n",
-        v["lockstep_s"], f(&v["sim_realtime_factor"])
+        v.lockstep_s, v.sim_realtime_factor
     );
     s += &format!(
         "  five-process topology           {:>10.0}×  {:>8.0}×   {:>8.2}\n",
-        f(&u["lockstep"]["topology_realtime_factor"]), f(&x["lockstep"]["topology_realtime_factor"]), f(&r["lockstep_speed"])
+        u.lockstep.topology_realtime_factor, x.lockstep.topology_realtime_factor, r.lockstep_speed
     );
     s += &format!(
         "  topology / sim                  {:>11.3}  {:>9.3}\n  same state_hash as the sim      {:>11}  {:>9}\n",
-        f(&u["lockstep"]["topology_over_sim"]), f(&x["lockstep"]["topology_over_sim"]), u["lockstep"]["same_state_hash"].to_string(), x["lockstep"]["same_state_hash"].to_string()
+        u.lockstep.topology_over_sim, x.lockstep.topology_over_sim, u.lockstep.same_state_hash, x.lockstep.same_state_hash
     );
-    let sw = |mode: &str| {
-        let row = |b: &serde_json::Value| {
-            ServiceKind::REALTIME.iter().map(|k| format!("{} {:.2}", k.name(), f(&b[mode]["context_switches_per_cycle"][k.name()]))).collect::<Vec<_>>().join(", ")
+    let sw = |a: &SwitchesPerCycle, b: &SwitchesPerCycle| {
+        let row = |m: &SwitchesPerCycle| {
+            ServiceKind::REALTIME
+                .iter()
+                .map(|k| format!("{} {:.2}", k.name(), m.get(k.name()).copied().flatten().unwrap_or(f64::NAN)))
+                .collect::<Vec<_>>()
+                .join(", ")
         };
-        format!("  context switches per cycle: unix_datagram {}\n                              futex         {}\n", row(u), row(x))
+        format!("  context switches per cycle: unix_datagram {}\n                              futex         {}\n", row(a), row(b))
     };
-    s += &sw("lockstep");
-    let w = &v["lockstep_waits"];
+    s += &sw(&u.lockstep.context_switches_per_cycle, &x.lockstep.context_switches_per_cycle);
+    let w = &v.lockstep_waits;
     s += &format!(
         "  futex waits that yield once before they sleep (ipc.lockstep_yield), against sleeping at once, {} runs each, alternating: median {:.0}× against {:.0}× = {:.2} (same state_hash: {})\n",
-        w["runs"], f(&w["yield"]["median"]), f(&w["sleep"]["median"]), f(&w["yield_over_sleep"]), w["same_state_hash"]
+        w.runs, w.yielding.median, w.sleeping.median, w.yield_over_sleep, w.same_state_hash
     );
-    let names: Vec<&str> = w["yielding_services"].as_array().map(|a| a.iter().filter_map(|v| v.as_str()).collect()).unwrap_or_default();
-    s += &format!("  the services that yield on this machine's CPUs: {}\n", if names.is_empty() { "none".to_string() } else { names.join(", ") });
-    let sc = &w["syscalls_per_tick"];
-    let count = |v: &serde_json::Value| v.as_f64().map_or_else(|| format!("not counted ({})", v["error"].as_str().unwrap_or("?")), |n| format!("{n:.2}"));
+    let names = if w.yielding_services.is_empty() { "none".to_string() } else { w.yielding_services.join(", ") };
+    s += &format!("  the services that yield on this machine's CPUs: {names}\n");
     s += &format!(
         "  syscalls per tick, whole topology with its start and stop (perf stat, a run of each): yielding {}, sleeping {}\n",
-        count(&sc["yield"]),
-        count(&sc["sleep"])
+        w.syscalls_per_tick.yielding, w.syscalls_per_tick.sleeping
     );
-    s += &format!("realtime, {} s at 500 Hz\n", v["realtime_s"]);
-    s += &sw("realtime");
+    s += &format!("realtime, {} s at 500 Hz\n", v.realtime_s);
+    s += &sw(&u.realtime.context_switches_per_cycle, &x.realtime.context_switches_per_cycle);
     s += &format!(
         "  deadline misses / samples lost {:>7} / {:<5} {:>4} / {}\n",
-        n(&u["realtime"]["deadline_misses"]), n(&u["realtime"]["samples_lost"]), n(&x["realtime"]["deadline_misses"]), n(&x["realtime"]["samples_lost"])
+        u.realtime.deadline_misses, u.realtime.samples_lost, x.realtime.deadline_misses, x.realtime.samples_lost
     );
-    let row = |name: &str, key: &str| {
-        let q = |v: &serde_json::Value, p: &str| f(&v["realtime"][key][p]);
+    let row = |name: &str, q: fn(&RealtimeFlight) -> &Quantiles| {
+        let (a, b) = (q(&u.realtime), q(&x.realtime));
         format!(
             "  {name:<30}{:>6.1}  {:>6.1}  {:>6.1}  {:>6.1} │ {:>6.1}  {:>6.1}  {:>6.1}  {:>6.1}\n",
-            q(u, "p50"), q(u, "p99"), q(u, "p999"), q(u, "max"), q(x, "p50"), q(x, "p99"), q(x, "p999"), q(x, "max")
+            a.p50, a.p99, a.p999, a.max, b.p50, b.p99, b.p999, b.max
         )
     };
     s += "                                ──────── unix_datagram ────────   ──────────── futex ────────────\n";
     s += "  latency [µs]                   p50     p99   p99.9     max │    p50     p99   p99.9     max\n";
-    s += &row("state → actuator (topology)", "e2e_latency_us");
-    s += &row("raw hop (ping-pong / 2)", "raw_hop_latency_us");
-    s += &row("three raw hops", "raw_three_hops_us");
+    s += &row("state → actuator (topology)", |r| &r.e2e_latency_us);
+    s += &row("raw hop (ping-pong / 2)", |r| &r.raw_hop_latency_us);
+    s += &row("three raw hops", |r| &r.raw_three_hops_us);
     s += &format!(
         "  topology p50 / three raw hops   {:>6.2}                           {:>6.2}\n",
-        f(&u["realtime"]["e2e_p50_over_three_raw_hops"]), f(&x["realtime"]["e2e_p50_over_three_raw_hops"])
+        u.realtime.e2e_p50_over_three_raw_hops, x.realtime.e2e_p50_over_three_raw_hops
     );
     s += &format!(
         "futex / unix_datagram: lockstep speed {:.2}×; state → actuator p50 {:.2}, p99 {:.2}; raw hop p50 {:.2}, p99 {:.2}\n",
-        f(&r["lockstep_speed"]), f(&r["e2e_p50"]), f(&r["e2e_p99"]), f(&r["raw_hop_p50"]), f(&r["raw_hop_p99"])
+        r.lockstep_speed, r.e2e_p50, r.e2e_p99, r.raw_hop_p50, r.raw_hop_p99
     );
-    let l = &v["load"];
-    s += &format!("what observing costs the loops: realtime, {} s each, futex, one after another\n", v["realtime_s"]);
+    let l = &v.load;
+    s += &format!("what observing costs the loops: realtime, {} s each, futex, one after another\n", v.realtime_s);
     s += "                                         misses  skipped  dropped   state → actuator p50 / p99 / p99.9 / max [µs]\n";
-    for (key, name) in [("plain", "no logger, no link"), ("log", "--log"), ("stalled_client", "--foxglove, a client reading nothing")] {
-        let x = &l[key];
-        let e = &x["e2e_latency_us"];
+    for (x, name) in [(&l.plain, "no logger, no link"), (&l.log, "--log"), (&l.stalled_client, "--foxglove, a client reading nothing")] {
+        let e = &x.e2e_latency_us;
         s += &format!(
             "  {name:<38}{:>7}  {:>7}  {:>7}   {:>6.1} / {:>6.1} / {:>6.1} / {:>7.1}\n",
-            n(&x["deadline_misses"]), n(&x["ticks_skipped"]), n(&x["samples_dropped"]), f(&e["p50"]), f(&e["p99"]), f(&e["p999"]), f(&e["max"])
+            x.deadline_misses, x.ticks_skipped, x.samples_dropped, e.p50, e.p99, e.p999, e.max
         );
     }
-    let w = &l["plain"]["same_window"];
-    if w.is_object() {
+    if let Some(w) = &l.plain.same_window {
         s += &format!(
             "  the plain flight beside a bare loop in the same {} windows: plant wake-up p99 / bare-loop p99 = {:.2} (aim ≤ 1.5); deadline misses {} against {} bare-loop wake-ups later than a tick\n",
-            w["windows"], f(&w["plant_p99_over_probe_p99"]), w["deadline_misses"], w["probe_over_tick"]
+            w.windows, w.plant_p99_over_probe_p99, w.deadline_misses, w.probe_over_tick
         );
     }
-    let p = |k: &str, q: &str| f(&l[k]["e2e_latency_us"][q]) / f(&l["plain"]["e2e_latency_us"][q]);
+    let p = |x: &LoadRun, q: fn(&Quantiles) -> f64| q(&x.e2e_latency_us) / q(&l.plain.e2e_latency_us);
     s += &format!(
         "  against none: --log p50 {:.2}, p99 {:.2}; stalled client p50 {:.2}, p99 {:.2}\n",
-        p("log", "p50"), p("log", "p99"), p("stalled_client", "p50"), p("stalled_client", "p99")
+        p(&l.log, |q| q.p50), p(&l.log, |q| q.p99), p(&l.stalled_client, |q| q.p50), p(&l.stalled_client, |q| q.p99)
     );
-    s += &format!(
-        "  the log grew {:.2} MB/s; the link offered the client {} messages, on {} channels; the SDK reported it slow {} time(s); the link peaked at {:.1} MiB\n",
-        f(&l["log"]["log_mb_per_s"]), l["stalled_client"]["offered"], l["stalled_client"]["client_channels"], l["stalled_client"]["slow_client_reports"], f(&l["stalled_client"]["bridge_max_rss_mib"])
-    );
+    let mb = l.log.log_mb_per_s.map_or("-".to_string(), |m| format!("{m:.2}"));
+    s += &match &l.stalled_client.client {
+        Some(c) => format!(
+            "  the log grew {mb} MB/s; the link offered the client {} messages, on {} channels; the SDK reported it slow {} time(s); the link peaked at {:.1} MiB\n",
+            c.offered, c.client_channels, c.slow_client_reports, c.bridge_max_rss_mib
+        ),
+        None => format!("  the log grew {mb} MB/s; the ground link reported nothing\n"),
+    };
     s
 }
 
@@ -488,7 +691,7 @@ pub fn human(v: &serde_json::Value) -> String {
 /// with `--log`: the logger's CPU, the MB/s it wrote and the zstd ratio, against one
 /// topology's data rate, and how many topologies flying in real time one logger
 /// keeps up with (its CPU seconds per flight second, on one core).
-pub fn scale(config: &Path, lockstep_s: f64) -> Result<serde_json::Value, String> {
+pub fn scale(config: &Path, lockstep_s: f64) -> Result<ScaleReport, String> {
     let exe = std::env::current_exe().map_err(|e| format!("cannot find the kestrel binary: {e}"))?;
     let dir = rt::private_dir("kestrel-bench-scale").map_err(|e| format!("scratch directory: {e}"))?;
     let result = (|| {
@@ -509,10 +712,6 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<serde_json::Value, String
             }
             let child = cmd.spawn().map_err(|e| format!("cannot start kestrel up: {e}"))?;
             Ok((child, json))
-        };
-        let read = |json: &Path| -> Result<serde_json::Value, String> {
-            let text = std::fs::read_to_string(json).map_err(|e| format!("{}: {e}", json.display()))?;
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))
         };
         let mut rows = Vec::new();
         for n in [1usize, 2, 4] {
@@ -542,12 +741,12 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<serde_json::Value, String
                 if !status.success() {
                     return Err(format!("an instance of {n} failed ({status})"));
                 }
-                let v = read(json)?;
-                let wall = v["ipc"]["wall_s"].as_f64().unwrap_or(f64::NAN);
-                per_instance.push(v["steps"].as_f64().unwrap_or(f64::NAN) / wall);
+                let v = read_run(json)?;
+                let wall = v.ipc.as_ref().ok_or_else(|| format!("{}: no ipc block", json.display()))?.wall_s;
+                per_instance.push(v.steps as f64 / wall);
             }
             let total: f64 = per_instance.iter().sum();
-            rows.push(json!({"instances": n, "ticks_per_s": total, "per_instance_ticks_per_s": per_instance}));
+            rows.push(ScaleRow { instances: n, ticks_per_s: total, per_instance_ticks_per_s: per_instance });
         }
         // The logger on one topology.
         let log = dir.join("scale.mcap");
@@ -556,48 +755,83 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<serde_json::Value, String
         if !status.success() {
             return Err(format!("the logged instance failed ({status})"));
         }
-        let v = read(&json)?;
+        let v = read_run(&json)?;
         let file_bytes = std::fs::metadata(&log).map_err(|e| format!("{}: {e}", log.display()))?.len() as f64;
         let bytes = std::fs::read(&log).map_err(|e| e.to_string())?;
         let mut raw = 0u64;
         kestrel_flightlog::read_log(&bytes, |m| raw += m.data.len() as u64).map_err(|e| e.to_string())?;
-        let wall = v["ipc"]["wall_s"].as_f64().unwrap_or(f64::NAN);
-        let cpu = v["services"]["logger"]["cpu_time_s"].as_f64().unwrap_or(f64::NAN);
+        let wall = v.ipc.as_ref().ok_or("the logged run has no ipc block")?.wall_s;
+        let cpu = v
+            .services
+            .as_ref()
+            .and_then(|s| s.by_service.get(ServiceKind::Logger.name()))
+            .and_then(|l| l.cpu_time_s)
+            .ok_or("the logged run reports no logger CPU time")?;
         let cpu_per_flight_s = cpu / lockstep_s;
-        Ok(json!({
-            "lockstep_s": lockstep_s,
-            "instances": rows,
-            "logger": {
-                "cpu_time_s": cpu,
-                "cpu_pct_of_one_core": 100.0 * cpu / wall,
-                "wall_s": wall,
-                "written_mb_per_wall_s": file_bytes / 1e6 / wall,
-                "data_mb_per_flight_s": raw as f64 / 1e6 / lockstep_s,
-                "file_mb_per_flight_s": file_bytes / 1e6 / lockstep_s,
-                "zstd_ratio": raw as f64 / file_bytes,
-                "cpu_s_per_flight_s": cpu_per_flight_s,
-                "realtime_topologies_one_logger_keeps_up_with": (1.0 / cpu_per_flight_s).floor(),
+        Ok(ScaleReport {
+            lockstep_s,
+            instances: rows,
+            logger: LoggerCost {
+                cpu_time_s: cpu,
+                cpu_pct_of_one_core: 100.0 * cpu / wall,
+                wall_s: wall,
+                written_mb_per_wall_s: file_bytes / 1e6 / wall,
+                data_mb_per_flight_s: raw as f64 / 1e6 / lockstep_s,
+                file_mb_per_flight_s: file_bytes / 1e6 / lockstep_s,
+                zstd_ratio: raw as f64 / file_bytes,
+                cpu_s_per_flight_s: cpu_per_flight_s,
+                realtime_topologies_one_logger_keeps_up_with: (1.0 / cpu_per_flight_s).floor(),
             },
-        }))
+        })
     })();
     let _ = std::fs::remove_dir_all(&dir);
     result
 }
 
-pub fn human_scale(v: &serde_json::Value) -> String {
-    let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
-    let mut s = format!("lockstep, {} s simulated each, instances side by side\n  instances   ticks/s (summed)   per instance\n", v["lockstep_s"]);
-    let one = f(&v["instances"][0]["ticks_per_s"]);
-    for r in v["instances"].as_array().into_iter().flatten() {
-        let per: Vec<String> = r["per_instance_ticks_per_s"].as_array().into_iter().flatten().map(|x| format!("{:.0}", f(x))).collect();
-        let n = r["instances"].as_u64().unwrap_or(0);
-        s += &format!("  {n:>9}   {:>10.0} ({:.2}×)   {}\n", f(&r["ticks_per_s"]), f(&r["ticks_per_s"]) / one, per.join(", "));
+/// `kestrel bench --scale`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScaleReport {
+    pub lockstep_s: f64,
+    pub instances: Vec<ScaleRow>,
+    pub logger: LoggerCost,
+}
+
+/// `instances` topologies flying side by side.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScaleRow {
+    pub instances: usize,
+    pub ticks_per_s: f64,
+    pub per_instance_ticks_per_s: Vec<f64>,
+}
+
+/// The logger on one topology (lockstep, `--log`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoggerCost {
+    pub cpu_time_s: f64,
+    pub cpu_pct_of_one_core: f64,
+    pub wall_s: f64,
+    pub written_mb_per_wall_s: f64,
+    pub data_mb_per_flight_s: f64,
+    pub file_mb_per_flight_s: f64,
+    #[serde(with = "nan_f64")]
+    pub zstd_ratio: f64,
+    pub cpu_s_per_flight_s: f64,
+    #[serde(with = "nan_f64")]
+    pub realtime_topologies_one_logger_keeps_up_with: f64,
+}
+
+pub fn human_scale(v: &ScaleReport) -> String {
+    let mut s = format!("lockstep, {} s simulated each, instances side by side\n  instances   ticks/s (summed)   per instance\n", v.lockstep_s);
+    let one = v.instances.first().map_or(f64::NAN, |r| r.ticks_per_s);
+    for r in &v.instances {
+        let per: Vec<String> = r.per_instance_ticks_per_s.iter().map(|x| format!("{x:.0}")).collect();
+        s += &format!("  {:>9}   {:>10.0} ({:.2}×)   {}\n", r.instances, r.ticks_per_s, r.ticks_per_s / one, per.join(", "));
     }
-    let l = &v["logger"];
+    let l = &v.logger;
     s += &format!(
         "the logger on one topology (lockstep, --log)\n  data {:.3} MB per flight second, file {:.3} MB (zstd ratio {:.1}); it wrote {:.1} MB/s at {:.0}% of one core\n  {:.3} CPU s per flight second: one logger keeps up with {:.0} topologies flying in real time\n",
-        f(&l["data_mb_per_flight_s"]), f(&l["file_mb_per_flight_s"]), f(&l["zstd_ratio"]), f(&l["written_mb_per_wall_s"]),
-        f(&l["cpu_pct_of_one_core"]), f(&l["cpu_s_per_flight_s"]), f(&l["realtime_topologies_one_logger_keeps_up_with"])
+        l.data_mb_per_flight_s, l.file_mb_per_flight_s, l.zstd_ratio, l.written_mb_per_wall_s,
+        l.cpu_pct_of_one_core, l.cpu_s_per_flight_s, l.realtime_topologies_one_logger_keeps_up_with
     );
     s
 }
@@ -625,11 +859,9 @@ fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Re
     let text = std::fs::read_to_string(&json);
     let _ = std::fs::remove_dir_all(&dir);
     let status = out?;
-    let v: serde_json::Value = serde_json::from_str(&text.map_err(|e| format!("{} wrote no run JSON ({status}): {e}", kestrel.display()))?)
+    let v: RunFigures = serde_json::from_str(&text.map_err(|e| format!("{} wrote no run JSON ({status}): {e}", kestrel.display()))?)
         .map_err(|e| format!("{}: bad run JSON: {e}", kestrel.display()))?;
-    let factor = v["realtime_factor"].as_f64().ok_or_else(|| format!("{}: no realtime_factor", kestrel.display()))?;
-    let hash = v["state_hash"].as_str().ok_or_else(|| format!("{}: no state_hash", kestrel.display()))?.to_string();
-    Ok((factor, hash))
+    Ok((v.realtime_factor, v.state_hash))
 }
 
 /// Syscalls a tick of a whole lockstep topology (every process of one `kestrel up`,
@@ -648,11 +880,8 @@ fn syscalls_per_tick(kestrel: &Path, config: &Path, lockstep_s: f64, dir: &Path,
     if !status.success() {
         return Err(format!("perf stat -- kestrel up: {status}"));
     }
-    let run: serde_json::Value = std::fs::read_to_string(&json)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .ok_or("the counted run wrote no run JSON")?;
-    let steps = run["steps"].as_f64().filter(|s| *s > 0.0).ok_or("the counted run flew no ticks")?;
+    let run = read_run(&json).map_err(|e| format!("the counted run: {e}"))?;
+    let steps = Some(run.steps as f64).filter(|s| *s > 0.0).ok_or("the counted run flew no ticks")?;
     let text = std::fs::read_to_string(&counts).map_err(|e| format!("perf's counts: {e}"))?;
     let line = text.lines().find(|l| l.contains("raw_syscalls:sys_enter")).ok_or("perf counted no raw_syscalls:sys_enter")?;
     let field = line.split(',').next().unwrap_or("").trim();
@@ -668,7 +897,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// This build's lockstep topology against another build's (`DIR/kestrel`), flown
 /// alternately `runs` times each on the same machine, so that both see the same load.
-pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64) -> Result<serde_json::Value, String> {
+pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64) -> Result<AgainstReport, String> {
     let me = std::env::current_exe().map_err(|e| e.to_string())?;
     let other = dir.join("kestrel");
     if !other.is_file() {
@@ -685,30 +914,97 @@ pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64) -> Result<
         our_hash = h;
     }
     let (m_ours, m_theirs) = (median(ours.clone()), median(theirs.clone()));
-    Ok(json!({
-        "sim_time_s": lockstep_s,
-        "runs": runs,
-        "this_build": {"path": me.display().to_string(), "realtime_factor": ours, "median": m_ours},
-        "other_build": {"path": other.display().to_string(), "realtime_factor": theirs, "median": m_theirs},
-        "this_over_other": m_ours / m_theirs,
-        "same_state_hash": our_hash == their_hash,
-    }))
+    Ok(AgainstReport {
+        sim_time_s: lockstep_s,
+        runs,
+        this_build: BuildRuns { path: me.display().to_string(), realtime_factor: ours, median: m_ours },
+        other_build: BuildRuns { path: other.display().to_string(), realtime_factor: theirs, median: m_theirs },
+        this_over_other: m_ours / m_theirs,
+        same_state_hash: our_hash == their_hash,
+    })
 }
 
-pub fn human_against(v: &serde_json::Value) -> String {
-    let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
-    let list = |x: &serde_json::Value| {
-        x.as_array().map(|a| a.iter().map(|v| format!("{:.1}", f(v))).collect::<Vec<_>>().join(" ")).unwrap_or_default()
-    };
+/// `kestrel bench --against DIR`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgainstReport {
+    pub sim_time_s: f64,
+    pub runs: u32,
+    pub this_build: BuildRuns,
+    pub other_build: BuildRuns,
+    #[serde(with = "nan_f64")]
+    pub this_over_other: f64,
+    pub same_state_hash: bool,
+}
+
+/// One build's lockstep runs: their realtime factors and the median.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BuildRuns {
+    pub path: String,
+    pub realtime_factor: Vec<f64>,
+    #[serde(with = "nan_f64")]
+    pub median: f64,
+}
+
+pub fn human_against(v: &AgainstReport) -> String {
+    let list = |x: &[f64]| x.iter().map(|v| format!("{v:.1}")).collect::<Vec<_>>().join(" ");
     format!(
         "lockstep topology, {} s simulated, {} runs each, alternating (× real time):\n  this build   median {:.1}  ({})\n  other build  median {:.1}  ({})\n  this / other = {:.3} (same state_hash: {})\n",
-        v["sim_time_s"],
-        v["runs"],
-        f(&v["this_build"]["median"]),
-        list(&v["this_build"]["realtime_factor"]),
-        f(&v["other_build"]["median"]),
-        list(&v["other_build"]["realtime_factor"]),
-        f(&v["this_over_other"]),
-        v["same_state_hash"]
+        v.sim_time_s,
+        v.runs,
+        v.this_build.median,
+        list(&v.this_build.realtime_factor),
+        v.other_build.median,
+        list(&v.other_build.realtime_factor),
+        v.this_over_other,
+        v.same_state_hash
     )
+}
+
+/// What `kestrel bench` measured, by its mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Measured {
+    Bench(Box<BenchReport>),
+    Scale(ScaleReport),
+    Against(AgainstReport),
+}
+
+impl Measured {
+    /// The report for a person.
+    pub fn human(&self) -> String {
+        match self {
+            Measured::Bench(v) => human(v),
+            Measured::Scale(v) => human_scale(v),
+            Measured::Against(v) => human_against(v),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_report_round_trips_through_its_json_with_a_missing_figure_as_nan() {
+        let v = Measured::Against(AgainstReport {
+            sim_time_s: 40.0,
+            runs: 1,
+            this_build: BuildRuns { path: "a".into(), realtime_factor: vec![46.0], median: 46.0 },
+            other_build: BuildRuns { path: "b".into(), realtime_factor: vec![], median: f64::NAN },
+            this_over_other: f64::NAN,
+            same_state_hash: true,
+        });
+        let text = serde_json::to_string(&v).unwrap();
+        assert!(text.contains(r#""this_over_other":null"#), "{text}");
+        let Measured::Against(back) = serde_json::from_str::<Measured>(&text).unwrap() else { panic!("read back as another report: {text}") };
+        assert!(back.this_over_other.is_nan() && back.other_build.median.is_nan());
+        assert_eq!(back.this_build.realtime_factor, [46.0]);
+    }
+
+    #[test]
+    fn a_count_that_could_not_be_made_says_why() {
+        let c: Counted = serde_json::from_str(r#"{"error":"perf is not installed"}"#).unwrap();
+        assert_eq!(c.to_string(), "not counted (perf is not installed)");
+        assert_eq!(serde_json::from_str::<Counted>("5.625").unwrap().to_string(), "5.62");
+    }
 }

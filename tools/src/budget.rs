@@ -134,7 +134,7 @@ pub fn budget(cfg: &Config, timing: &HashMap<String, Vec<TimingSample>>, quantil
     let r = response_times(&tasks);
     let e2e_max = timing
         .get(kestrel_common::topology::timing(ServiceKind::Plant).name)
-        .map_or(0, |v| v.iter().map(|s| s.e2e_ns).max().unwrap_or(0));
+        .map_or(0, |v| v.iter().map(|s| s.e2e_ns).fold(0, u64::max));
     let at = |k: ServiceKind| CHAIN.iter().position(|c| *c == k).expect("in the chain");
     let jr = |k: ServiceKind| r[at(k)].map(|r| r + tasks[at(k)].j_ns);
     let chain = match (jr(ServiceKind::Rig), jr(ServiceKind::Position), jr(ServiceKind::Attitude)) {

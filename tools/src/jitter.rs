@@ -34,7 +34,7 @@ fn us(ns: f64) -> f64 {
 }
 
 /// A distribution's upper tail, µs.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct Percentiles {
     pub count: u64,
     pub p50: f64,

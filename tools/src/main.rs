@@ -423,20 +423,15 @@ fn main() -> ExitCode {
                 eprintln!("error: --lockstep-s and --realtime-s must be > 0, --runs ≥ 1");
                 return ExitCode::from(2);
             }
+            use kestrel_tools::bench::{self, Measured};
             let result = match &against {
-                Some(dir) => kestrel_tools::bench::against(&config, dir, runs, lockstep_s),
-                None if scale => kestrel_tools::bench::scale(&config, lockstep_s),
-                None => kestrel_tools::bench::bench(&config, &cfg, lockstep_s, realtime_s),
+                Some(dir) => bench::against(&config, dir, runs, lockstep_s).map(Measured::Against),
+                None if scale => bench::scale(&config, lockstep_s).map(Measured::Scale),
+                None => bench::bench(&config, &cfg, lockstep_s, realtime_s).map(|b| Measured::Bench(Box::new(b))),
             };
             match result {
                 Ok(v) => {
-                    print!("{}", if against.is_some() {
-                        kestrel_tools::bench::human_against(&v)
-                    } else if scale {
-                        kestrel_tools::bench::human_scale(&v)
-                    } else {
-                        kestrel_tools::bench::human(&v)
-                    });
+                    print!("{}", v.human());
                     if let Some(j) = json {
                         if let Err(e) = std::fs::write(&j, serde_json::to_string_pretty(&v).unwrap_or_default()) {
                             eprintln!("error: cannot write {}: {e}", j.display());
@@ -654,7 +649,7 @@ fn main() -> ExitCode {
                 Ok(r) => {
                     eprint!("{}", r.human());
                     if r.truth_err_samples > 0 {
-                        let v = serde_json::json!({"att_err_max_deg": r.truth_err_max_deg, "samples": r.truth_err_samples});
+                        let v = kestrel_tools::summary::RigTruth { att_err_max_deg: r.truth_err_max_deg, samples: r.truth_err_samples };
                         return write_value(json.as_deref(), &v);
                     }
                     ExitCode::SUCCESS
@@ -757,14 +752,29 @@ fn check_writable(flag: &str, path: Option<&std::path::Path>) -> Result<(), Exit
 }
 
 /// The run object of a run that produced no figures: what ran, and why it failed.
+/// The run object of a run that failed before it had figures.
+#[derive(serde::Serialize)]
+struct RunFailure<'a> {
+    scenario: &'a str,
+    controller: &'static str,
+    mode: &'static str,
+    error: &'a str,
+}
+
+/// `kestrel jitter`'s `--json`: the log's (or instance's) timing, the bare loop beside it.
+#[derive(Default, serde::Serialize)]
+struct JitterOutput {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    jitter: Option<kestrel_tools::jitter::JitterReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    probe: Option<kestrel_tools::jitter::SideBySide>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    same_window: Option<kestrel_tools::jitter::SameWindow>,
+}
+
 fn write_failure_json(j: Option<&std::path::Path>, cfg: &Config, error: &str) {
     if let Some(j) = j {
-        let v = serde_json::json!({
-            "scenario": cfg.scenario,
-            "controller": cfg.controller.as_str(),
-            "mode": cfg.run.mode.as_str(),
-            "error": error,
-        });
+        let v = RunFailure { scenario: &cfg.scenario, controller: cfg.controller.as_str(), mode: cfg.run.mode.as_str(), error };
         if let Err(e) = std::fs::write(j, serde_json::to_string_pretty(&v).unwrap_or_default() + "\n") {
             eprintln!("error: cannot write {}: {e}", j.display());
         }
@@ -782,7 +792,7 @@ fn write_json<T: serde::Serialize>(j: Option<&std::path::Path>, summary: &T) -> 
     Ok(())
 }
 
-fn write_value(j: Option<&std::path::Path>, v: &serde_json::Value) -> ExitCode {
+fn write_value<T: serde::Serialize>(j: Option<&std::path::Path>, v: &T) -> ExitCode {
     if let Some(j) = j {
         if let Err(e) = std::fs::write(j, serde_json::to_string_pretty(v).unwrap_or_default() + "\n") {
             eprintln!("error: cannot write {}: {e}", j.display());
@@ -845,14 +855,14 @@ fn jitter(
             }
         }
     };
-    let mut v = serde_json::json!({});
+    let mut v = JitterOutput::default();
     let lockstep_log = log.is_some() && source.is_some() && !realtime_log;
     let (dt, plant_sched, report) = match source {
         Some((timing, dt, sched)) => {
             let report = jitter::analyze_timing(&timing, dt);
             print!("{}", report.human());
             println!("{}", jitter::text_histogram(&timing, 10, 2000));
-            v["jitter"] = serde_json::to_value(&report).unwrap_or_default();
+            v.jitter = Some(report.clone());
             (dt, sched, Some(report))
         }
         None => (2_000_000, kestrel_common::config::SchedConfig::default().plant, None),
@@ -872,7 +882,7 @@ fn jitter(
         let beside = if lockstep_log { None } else { report.as_ref() };
         let side = jitter::probe_side_by_side(cpu, s.priority, dt, cycles, beside);
         print!("{}", side.human());
-        v["probe"] = serde_json::to_value(&side).unwrap_or_default();
+        v.probe = Some(side);
     }
     write_value(json.as_deref(), &v)
 }
@@ -900,10 +910,7 @@ fn jitter_same_window(instance: &str, window: f64, json: Option<PathBuf>) -> Exi
             let report = kestrel_tools::jitter::analyze_timing(&timing, dt);
             print!("{}", report.human());
             print!("{}", same.human());
-            let v = serde_json::json!({
-                "jitter": serde_json::to_value(&report).unwrap_or_default(),
-                "same_window": serde_json::to_value(&same).unwrap_or_default(),
-            });
+            let v = JitterOutput { jitter: Some(report), probe: None, same_window: Some(same) };
             write_value(json.as_deref(), &v)
         }
         Err(e) => {
@@ -986,7 +993,13 @@ fn report(path: &std::path::Path, c: &kestrel_flightlog::LogContents, json: Opti
 fn print_log_line(path: &std::path::Path, summary: &RunSummary) {
     // The file the last logger wrote (a segment, after a restart) and its figures.
     let written = summary.log.as_ref().map_or(path.to_path_buf(), |l| PathBuf::from(&l.path));
-    let bytes = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
+    let bytes = match std::fs::metadata(&written) {
+        Ok(m) => m.len(),
+        Err(e) => {
+            println!("log: {}: {e}", written.display());
+            return;
+        }
+    };
     let messages = summary.log.as_ref().map_or(0, |l| l.messages);
     // What a long flight will need on disk, at this log's rate.
     let per_hour = if summary.sim_time_s > 0.0 { bytes as f64 / 1e9 * 3600.0 / summary.sim_time_s } else { 0.0 };

@@ -368,17 +368,16 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
         } else {
             Some((t - start) as f64 * 1e-9)
         };
-        if opts.close_after_s.zip(since_fault_t0).is_some_and(|(c, s)| s >= c) {
-            eprintln!("mti-emulator: unplugged (the line closes) {:.3} s after the start", since_fault_t0.unwrap_or(0.0));
+        if let Some(s) = opts.close_after_s.zip(since_fault_t0).filter(|(c, s)| s >= c).map(|(_, s)| s) {
+            eprintln!("mti-emulator: unplugged (the line closes) {s:.3} s after the start");
             break;
         }
-        if !stopped && opts.stop_after_s.zip(since_fault_t0).is_some_and(|(c, s)| s >= c) {
+        if let Some(s) = opts.stop_after_s.zip(since_fault_t0).filter(|(c, s)| !stopped && s >= c).map(|(_, s)| s) {
             dev.stop_streaming();
             stopped = true;
             let wall = fault_t0.map_or(0.0, |t0| rt::mono_now_ns().saturating_sub(t0) as f64 * 1e-9);
             eprintln!(
-                "mti-emulator: stopped streaming (still in measurement state) at run time {:.3} s, {wall:.3} s of wall clock after t0",
-                since_fault_t0.unwrap_or(0.0)
+                "mti-emulator: stopped streaming (still in measurement state) at run time {s:.3} s, {wall:.3} s of wall clock after t0"
             );
         }
 

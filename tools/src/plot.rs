@@ -585,7 +585,8 @@ fn draw_param_scatter(root: &Figure, f: &SweepFigures, i: usize, note: &str) -> 
     for (n, ((y_desc, get, bound), area)) in panels.into_iter().zip(areas.iter()).enumerate() {
         let ys: Vec<f64> = runs.iter().map(|r| get(r).iter().cloned().fold(0.0, f64::max)).collect();
         let lim = bound.map(|b| b.iter().cloned().fold(f64::INFINITY, f64::min));
-        let top = ys.iter().cloned().filter(|y| y.is_finite()).fold(lim.unwrap_or(0.0), f64::max);
+        // The axis reaches the largest finite run and the bound, whichever is higher.
+        let top = ys.iter().cloned().filter(|y| y.is_finite()).chain(lim).fold(0.0, f64::max);
         let top = if top > 0.0 { top * 1.08 } else { 1.0 };
         let mut chart = ChartBuilder::on(area)
             .margin_left(10)

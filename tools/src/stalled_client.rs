@@ -63,9 +63,21 @@ fn run(addr: SocketAddr, stop: &AtomicBool) -> Result<usize, String> {
     while t.elapsed() < Duration::from_secs(5) {
         match ws.read() {
             Ok(Message::Text(text)) => {
-                let v: serde_json::Value = serde_json::from_str(text.as_str()).unwrap_or_default();
-                if v["op"] == "advertise" {
-                    ids.extend(v["channels"].as_array().into_iter().flatten().filter_map(|c| c["id"].as_u64()));
+                // foxglove.websocket.v1's advertise message (other ops are skipped).
+                #[derive(serde::Deserialize)]
+                struct Advertised {
+                    id: u64,
+                }
+                #[derive(serde::Deserialize)]
+                struct ServerMessage {
+                    op: String,
+                    #[serde(default)]
+                    channels: Vec<Advertised>,
+                }
+                if let Ok(m) = serde_json::from_str::<ServerMessage>(text.as_str()) {
+                    if m.op == "advertise" {
+                        ids.extend(m.channels.iter().map(|c| c.id));
+                    }
                 }
             }
             Ok(_) => {}
@@ -75,10 +87,24 @@ fn run(addr: SocketAddr, stop: &AtomicBool) -> Result<usize, String> {
             Err(e) => return Err(format!("before any channel was advertised: {e}")),
         }
     }
-    let subs: Vec<serde_json::Value> =
-        ids.iter().enumerate().map(|(i, id)| serde_json::json!({"id": i + 1, "channelId": id})).collect();
-    ws.send(Message::Text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string().into()))
-        .map_err(|e| format!("subscribe: {e}"))?;
+    // foxglove.websocket.v1's subscribe message.
+    #[derive(serde::Serialize)]
+    struct Subscription {
+        id: usize,
+        #[serde(rename = "channelId")]
+        channel_id: u64,
+    }
+    #[derive(serde::Serialize)]
+    struct Subscribe {
+        op: &'static str,
+        subscriptions: Vec<Subscription>,
+    }
+    let msg = Subscribe {
+        op: "subscribe",
+        subscriptions: ids.iter().enumerate().map(|(i, id)| Subscription { id: i + 1, channel_id: *id }).collect(),
+    };
+    let text = serde_json::to_string(&msg).map_err(|e| format!("subscribe: {e}"))?;
+    ws.send(Message::Text(text.into())).map_err(|e| format!("subscribe: {e}"))?;
     // And now read nothing.
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(50));

@@ -158,7 +158,7 @@ pub fn exit_code(results: &[CheckResult]) -> i32 {
 /// The report as aligned text: one line per check (status, name, what was found),
 /// the fix indented on the lines below, and a closing count.
 pub fn render_table(results: &[CheckResult]) -> String {
-    let width = results.iter().map(|r| r.name.chars().count()).max().unwrap_or(0);
+    let width = results.iter().map(|r| r.name.chars().count()).fold(0, usize::max);
     let mut out = String::new();
     for r in results {
         let pad = width - r.name.chars().count();

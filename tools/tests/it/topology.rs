@@ -140,11 +140,14 @@ fn lockstep_case1_flies_in_five_processes_like_sim() {
     }
     // No allocation of ours in any service's steady-state loop (iceoryx2 0.10's
     // one Arc per loan is counted apart, see kestrel_runtime::ipc::loans).
+    // The services block reads back as the launcher's typed report.
+    let services: kestrel_tools::summary::ServicesReport = serde_json::from_value(v["services"].clone()).expect("a typed services block");
     for s in ["plant", "rig", "position", "attitude", "logger"] {
-        let ss = &v["services"][s]["steady_state"];
-        assert!(ss["cycles"].as_u64().unwrap() >= 10_000, "{s}: {ss}");
-        assert_eq!(ss["own_allocations"], 0, "{s} allocates in its loop: {ss}");
+        let ss = services.by_service[s].steady_state.flatten().unwrap_or_else(|| panic!("{s}: no steady state"));
+        assert!(ss.cycles >= 10_000, "{s}: {ss:?}");
+        assert_eq!(ss.own_allocations, 0, "{s} allocates in its loop: {ss:?}");
     }
+    assert_eq!(services.logger_ticks_matched, Some(70_000));
 }
 
 #[test]
