@@ -96,64 +96,13 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     for k in ServiceKind::ALL {
         binaries.push(service_binary(k).map_err(UpError::Input)?);
     }
-    // One launcher per instance: a second `up` of the same name fails at once and
-    // leaves the first untouched. The kernel frees the lock when we die.
-    let mut lock = rt::lock_exclusive(&format!("instance-{instance}")).map_err(|e| {
-        let why = if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-            "another `kestrel up` holds it".to_string()
-        } else {
-            e.to_string()
-        };
-        UpError::Failed(format!("instance `{instance}` is taken ({why}); pick another --instance"), None)
-    })?;
-    // Whatever a SIGKILLed earlier run of this instance left behind goes first; a
-    // live topology of the same name is refused.
-    // A dead instance's files go, squatted ones too (another user's file under our
-    // name is removed where we may, refused by secure_shared_memory where not).
-    if !Bus::remove_stale(&instance) {
-        return Err(UpError::Failed(format!("instance `{instance}` is already running; pick another --instance"), None));
-    }
+    let inst = Instance::claim(&instance, cfg, &opts.config)?;
     rt::install_termination_handler();
     eprintln!(
         "kestrel up: instance `{instance}`, {} mode (watch it live: kestrel topics --instance {instance})",
         mode.as_str()
     );
-
-    let bus = Bus::open(&instance, "launcher", mode).map_err(|e| UpError::Failed(e.to_string(), None))?;
-    // Our node just created the instance's management segment; close it to other
-    // users before any service joins.
-    if let Err(e) = ipc::secure_shared_memory(&instance) {
-        drop(bus);
-        Bus::remove_stale(&instance);
-        return Err(UpError::Failed(e.to_string(), None));
-    }
-    // `ipc.events = "futex"`: every inbox exists before any service opens a port, so
-    // each one finds the same wake-ups.
-    if cfg.ipc.events == kestrel_common::config::EventsBackend::Futex {
-        if let Err(e) = Bus::create_futex_inboxes(&instance) {
-            drop(bus);
-            Bus::remove_stale(&instance);
-            return Err(UpError::Failed(e.to_string(), None));
-        }
-    }
-    let control = bus.publisher(topology::LAUNCHER_CONTROL).map_err(|e| UpError::Failed(e.to_string(), None))?;
-    let mut status_subs: Vec<Sub<ServiceStatus>> = Vec::new();
-    for k in ServiceKind::ALL {
-        status_subs.push(
-            bus.subscriber(topology::status(k), Depth::Consumer).map_err(|e| UpError::Failed(e.to_string(), None))?,
-        );
-    }
-
-    // The services' results go to a private scratch directory: a unique name made by
-    // mkdtemp (mode 0700), so no other user can pre-create, read or redirect it.
-    // It lives in this user's runtime directory, and the instance's lock file names
-    // it: a launcher killed before it could remove it has its directory removed, by
-    // that exact path, by the next `up` of the instance.
-    remove_scratch_named_in(&mut lock);
-    let results_dir = rt::user_runtime_dir()
-        .and_then(|base| rt::private_dir_in(&base, &format!("up-{instance}")))
-        .map_err(|e| UpError::Failed(format!("scratch directory: {e}"), None))?;
-    record_scratch_in(&mut lock, &results_dir, &opts.config);
+    let (control, status_subs, results_dir) = (inst.control(), inst.status(), inst.scratch.clone());
     let result_of = |k: ServiceKind| results_dir.join(format!("{}.json", k.name()));
 
     // `rig.port = "emulated"`: our own MTi on a socket in the scratch directory, on its
@@ -161,20 +110,9 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     let mut mti = None;
     let mut rig_port = None;
     if cfg.emulated_mti() {
-        match EmulatedMti::start(opts, cfg, &instance, &results_dir) {
-            Ok(m) => {
-                rig_port = Some(m.link.clone());
-                mti = Some(m);
-            }
-            Err(e) => {
-                drop(control);
-                drop(status_subs);
-                drop(bus);
-                Bus::remove_stale(&instance);
-                let _ = std::fs::remove_dir_all(&results_dir);
-                return Err(UpError::Failed(e, None));
-            }
-        }
+        let m = EmulatedMti::start(opts, cfg, &instance, &results_dir).map_err(|e| UpError::Failed(e, None))?;
+        rig_port = Some(m.link.clone());
+        mti = Some(m);
     }
 
     let mut children: Vec<Running> = Vec::new();
@@ -202,9 +140,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         match command(*k, bin, 0).spawn() {
             Ok(child) => children.push(Running { kind: *k, child, exited: None }),
             Err(e) => {
-                stop_all(&control, &mut children);
-                drop(mti.take());
-                let _ = std::fs::remove_dir_all(&results_dir);
+                stop_all(control, &mut children);
                 return Err(UpError::Failed(format!("cannot start {}: {e}", bin.display()), None));
             }
         }
@@ -218,13 +154,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         match GroundLink::start(opts, &instance, addr, &results_dir) {
             Ok(l) => link = Some(l),
             Err(e) => {
-                stop_all(&control, &mut children);
-                drop(mti.take());
-                drop(status_subs);
-                drop(control);
-                drop(bus);
-                Bus::remove_stale(&instance);
-                let _ = std::fs::remove_dir_all(&results_dir);
+                stop_all(control, &mut children);
                 return Err(e);
             }
         }
@@ -249,10 +179,10 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             }
         }
     };
-    let outcome = supervise(opts, cfg, &control, &status_subs, &mut children, &mut respawn_logger, &mut watch_link);
+    let outcome = supervise(opts, cfg, control, status_subs, &mut children, &mut respawn_logger, &mut watch_link);
     // Whatever happened, every child is ended by its pid and reaped; the emulated
     // MTi last (its node must be gone before the instance's files are removed).
-    stop_all(&control, &mut children);
+    stop_all(control, &mut children);
     let ground_link = link.map(GroundLink::finish);
     // The emulated rig's report is written as it ends.
     let had_mti = mti.is_some();
@@ -264,20 +194,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     if had_mti && rig_truth.is_none() {
         eprintln!("kestrel up: the emulated rig reported no true attitude: the attitude bounds are checked on the MTi's measurement");
     }
-    drop(status_subs);
-    drop(control);
-    drop(bus);
-    // iceoryx2 keeps a small per-prefix management segment; with no node of this
-    // instance alive any more it is ours to remove, so nothing is left behind.
-    Bus::remove_stale(&instance);
-
-    let (wall_s, ready_info, restarts) = match outcome {
-        Ok(v) => v,
-        Err(msg) => {
-            let _ = std::fs::remove_dir_all(&results_dir);
-            return Err(UpError::Failed(msg, None));
-        }
-    };
+    let (wall_s, ready_info, restarts) = outcome.map_err(|msg| UpError::Failed(msg, None))?;
     let read = |k: ServiceKind| -> Result<ServiceResult, String> {
         let p = result_of(k);
         let text = std::fs::read_to_string(&p).map_err(|e| format!("{} left no result ({}): {e}", k.name(), p.display()))?;
@@ -286,7 +203,8 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     // Every service's result, where it wrote one: the plant's and the logger's carry
     // the run's figures; the others' only their cycle and allocation counts.
     let results: Vec<Result<ServiceResult, String>> = ServiceKind::ALL.iter().map(|k| read(*k)).collect();
-    let _ = std::fs::remove_dir_all(&results_dir);
+    // The instance's shared memory and scratch directory go here, children gone.
+    drop(inst);
     // A service that died is the first thing to say, before any missing result.
     let died: Vec<String> = children
         .iter()
@@ -316,6 +234,86 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         (Ok(s), false) => Err(UpError::Failed(died.join("; "), Some(Box::new(s)))),
         (Err(e), true) => Err(UpError::Failed(e, None)),
         (Err(e), false) => Err(UpError::Failed(format!("{} ({e})", died.join("; ")), None)),
+    }
+}
+
+/// One claimed instance, for the life of a `kestrel up`: its lock (one launcher per
+/// name; the kernel frees it when we die), the launcher's node on its bus (the
+/// management segment closed to other users, the futex inboxes made), the
+/// launcher/control publisher and the status subscriptions, and the private scratch
+/// directory the services write their results into. Dropped — on every return of
+/// `up`, once the children are gone — it closes its ports, removes the instance's
+/// shared memory and the scratch directory.
+struct Instance {
+    name: String,
+    ports: Option<(kestrel_runtime::ipc::Pub<RunControl>, Vec<Sub<ServiceStatus>>)>,
+    bus: Option<Bus>,
+    scratch: PathBuf,
+    _lock: std::fs::File,
+}
+
+impl Instance {
+    fn claim(name: &str, cfg: &Config, config: &Path) -> Result<Self, UpError> {
+        let failed = |m: String| UpError::Failed(m, None);
+        // A second `up` of the same name fails at once and leaves the first untouched.
+        let mut lock = rt::lock_exclusive(&format!("instance-{name}")).map_err(|e| {
+            let why = if e.raw_os_error() == Some(libc::EWOULDBLOCK) { "another `kestrel up` holds it".to_string() } else { e.to_string() };
+            failed(format!("instance `{name}` is taken ({why}); pick another --instance"))
+        })?;
+        // Whatever a SIGKILLed earlier run of this instance left behind goes first (a
+        // squatted file of another user's is removed where we may, refused by
+        // secure_shared_memory where not); a live topology of the same name is refused.
+        if !Bus::remove_stale(name) {
+            return Err(failed(format!("instance `{name}` is already running; pick another --instance")));
+        }
+        // The scratch directory: a unique name made by mkdtemp (mode 0700) in this
+        // user's runtime directory, so no other user can pre-create, read or redirect
+        // it; the lock file names it, so a launcher killed before it could remove it
+        // has it removed, by that exact path, by the next `up` of the instance.
+        remove_scratch_named_in(&mut lock);
+        let scratch = rt::user_runtime_dir()
+            .and_then(|base| rt::private_dir_in(&base, &format!("up-{name}")))
+            .map_err(|e| failed(format!("scratch directory: {e}")))?;
+        record_scratch_in(&mut lock, &scratch, config);
+        let mut me = Instance { name: name.to_string(), ports: None, bus: None, scratch, _lock: lock };
+        let bus = Bus::open(name, "launcher", cfg.run.mode).map_err(|e| failed(e.to_string()))?;
+        me.bus = Some(bus);
+        let bus = me.bus.as_ref().expect("just opened");
+        // Our node just created the instance's management segment; close it to other
+        // users before any service joins.
+        ipc::secure_shared_memory(name).map_err(|e| failed(e.to_string()))?;
+        // `ipc.events = "futex"`: every inbox exists before any service opens a port,
+        // so each one finds the same wake-ups.
+        if cfg.ipc.events == kestrel_common::config::EventsBackend::Futex {
+            Bus::create_futex_inboxes(name).map_err(|e| failed(e.to_string()))?;
+        }
+        let control = bus.publisher(topology::LAUNCHER_CONTROL).map_err(|e| failed(e.to_string()))?;
+        let mut status = Vec::new();
+        for k in ServiceKind::ALL {
+            status.push(bus.subscriber(topology::status(k), Depth::Consumer).map_err(|e| failed(e.to_string()))?);
+        }
+        me.ports = Some((control, status));
+        Ok(me)
+    }
+
+    fn control(&self) -> &kestrel_runtime::ipc::Pub<RunControl> {
+        &self.ports.as_ref().expect("claimed").0
+    }
+
+    fn status(&self) -> &[Sub<ServiceStatus>] {
+        &self.ports.as_ref().expect("claimed").1
+    }
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        // Ports, then the node: with no node of the instance alive any more, its
+        // files (iceoryx2 keeps a small per-prefix management segment) are ours to
+        // remove, so nothing is left behind.
+        self.ports = None;
+        self.bus = None;
+        Bus::remove_stale(&self.name);
+        let _ = std::fs::remove_dir_all(&self.scratch);
     }
 }
 
