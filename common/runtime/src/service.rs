@@ -231,6 +231,9 @@ impl ServiceRuntime {
         self.live_rejected = 0;
         self.faults = task.faults();
         self.samples_lost = task.samples_lost();
+        // The task goes before anything is written: what it holds (the attitude
+        // service's motor output) is made safe at once, not after the disk.
+        drop(task);
         self.finish(outcome, figures)
     }
 

@@ -281,6 +281,8 @@ impl<T: Sample + HasStatus + Corrupt> OutputPort for CyclePort<T> {
 struct EventPort<T: Sample> {
     topic: &'static str,
     publisher: Pub<T>,
+    /// A diagnostic: a failed send is dropped, never an end of the run.
+    best_effort: bool,
 }
 
 impl<T: Sample> OutputPort for EventPort<T> {
@@ -289,7 +291,11 @@ impl<T: Sample> OutputPort for EventPort<T> {
     }
     fn send(&mut self, s: &dyn Any, _flag: u32) -> Result<Option<(u64, Header)>, IpcError> {
         let s = *s.downcast_ref::<T>().expect("the sample's type is its topic's");
-        Ok(Some((self.publisher.send(s)?, *s.header())))
+        match self.publisher.send(s) {
+            Ok(t) => Ok(Some((t, *s.header()))),
+            Err(_) if self.best_effort => Ok(None),
+            Err(e) => Err(e),
+        }
     }
     fn cycle(&self) -> bool {
         false
@@ -320,7 +326,15 @@ impl Outputs<'_> {
     /// second.
     pub fn add_event<T: Sample>(&mut self, topic: Topic<T>) -> Result<(), IpcError> {
         let publisher = self.bus.publisher(topic)?;
-        self.ports.push(Box::new(EventPort { topic: topic.name, publisher }));
+        self.ports.push(Box::new(EventPort { topic: topic.name, publisher, best_effort: false }));
+        Ok(())
+    }
+
+    /// A diagnostic output (the serial link's counts): an event output whose failed
+    /// send is dropped, as the timing samples' are: diagnostics never stop a loop.
+    pub fn add_diagnostic<T: Sample>(&mut self, topic: Topic<T>) -> Result<(), IpcError> {
+        let publisher = self.bus.publisher(topic)?;
+        self.ports.push(Box::new(EventPort { topic: topic.name, publisher, best_effort: true }));
         Ok(())
     }
 }
@@ -497,6 +511,9 @@ impl Sink for BusSink<'_> {
 // ---------------------------------------------------------------------------------
 // The executor
 
+/// Drain rounds per wake-up at most (see `Executor::drain`).
+const MAX_ROUNDS: usize = 64;
+
 /// Run `task` until it is through or the launcher says stop: wait on the inbox
 /// (bounded by the task's timeout and the runtime's slice, or an absolute sleep to
 /// the timeout when the task awaits nothing before it), feed every buffered input
@@ -514,7 +531,7 @@ pub fn run_task<T: Task>(rt: &mut ServiceRuntime, task: &mut T) -> Result<(), In
         inputs.ports
     };
     let has_sampled = ports.iter().any(|p| p.sampled());
-    let mut ex = Executor { task, ports: &mut ports, outs: &mut outs, limits: InputLimits::from_config(&rt.cfg), rejected: false, has_sampled };
+    let mut ex = Executor { task, ports: &mut ports, outs: &mut outs, limits: InputLimits::from_config(&rt.cfg), rejected: false, has_sampled, intended: 0, pending: false };
     let r = ex.serve(rt);
     // The loop is over: what follows (the ports' teardown, in iceoryx2 an allocation
     // or two each) is not steady state.
@@ -537,6 +554,12 @@ struct Executor<'a, T: Task> {
     rejected: bool,
     /// Any input is read without waking the task ([`Inputs::sample`]).
     has_sampled: bool,
+    /// The newest publish time among the inputs that led to the next output (reset
+    /// when it goes out): when that output's cycle was meant to start.
+    intended: u64,
+    /// The last drain stopped at its bound with input still buffered: look again
+    /// before waiting.
+    pending: bool,
 }
 
 impl<T: Task> Executor<'_, T> {
@@ -546,6 +569,7 @@ impl<T: Task> Executor<'_, T> {
         let mut sink = BusSink { rt, ports: self.outs, cycles: T::CYCLES, intended, wake, compute_start, rejected: self.rejected, error: None };
         f(self.task, &mut Outbox::new(&mut sink));
         self.rejected = sink.rejected;
+        self.intended = sink.intended;
         if let Some(e) = sink.error {
             return Err(e.into());
         }
@@ -556,44 +580,52 @@ impl<T: Task> Executor<'_, T> {
     }
 
     /// Hand over every buffered input, round-robin [`Task::BATCH`] samples at a time,
-    /// the sampled inputs read before each waking one; how many.
+    /// the sampled inputs read before each waking one; how many. At most
+    /// [`MAX_ROUNDS`] rounds: a lockstep chain that answers as fast as the plant
+    /// publishes would otherwise keep one drain going for ever, with no status and
+    /// no look at the launcher's stop.
     fn drain(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<u64, Interrupt> {
         let mut n = 0;
-        let mut intended = 0u64;
-        loop {
+        self.pending = false;
+        for _ in 0..MAX_ROUNDS {
             let mut fresh = false;
             for i in 0..self.ports.len() {
                 for _ in 0..T::BATCH {
                     let Some(arrival) = self.ports[i].try_recv(&self.limits)? else { break };
+                    // Received now: the task's receive time, before the sampled inputs
+                    // are read.
+                    let received = mono_now_ns();
                     if self.ports[i].sampled() {
                         // Read here only when a waking one is not: handed over as it is.
-                        self.hand_over(rt, i, arrival, 0, wake)?;
+                        self.hand_over(rt, i, arrival, wake, received)?;
                         continue;
                     }
                     fresh = true;
                     n += 1;
                     self.drain_sampled(rt, wake)?;
                     if let Arrival::Accepted(_, h) = &arrival {
-                        intended = intended.max(h.pub_mono_ns);
+                        self.intended = self.intended.max(h.pub_mono_ns);
                     }
-                    self.hand_over(rt, i, arrival, intended, wake)?;
+                    self.hand_over(rt, i, arrival, wake, received)?;
                 }
             }
             if !fresh {
                 return Ok(n);
             }
         }
+        self.pending = true;
+        Ok(n)
     }
 
-    /// One arrival of input `i` to the task.
+    /// One arrival of input `i` to the task, received at `received`.
     #[inline]
-    fn hand_over(&mut self, rt: &mut ServiceRuntime, i: usize, arrival: Arrival<T::Input>, intended: u64, wake: u64) -> Result<(), Interrupt> {
-        let c0 = mono_now_ns();
+    fn hand_over(&mut self, rt: &mut ServiceRuntime, i: usize, arrival: Arrival<T::Input>, wake: u64, received: u64) -> Result<(), Interrupt> {
+        let times = (self.intended, wake, received);
         match arrival {
-            Arrival::Accepted(input, _) => self.call(rt, (intended, wake, c0), |t, out| t.on_input(input, c0, out)),
+            Arrival::Accepted(input, _) => self.call(rt, times, |t, out| t.on_input(input, received, out)),
             Arrival::Rejected { seq } => {
                 self.rejected = true;
-                self.call(rt, (intended, wake, c0), |t, out| t.on_rejected(i, seq, c0, out))
+                self.call(rt, times, |t, out| t.on_rejected(i, seq, received, out))
             }
         }
     }
@@ -608,10 +640,27 @@ impl<T: Task> Executor<'_, T> {
                 continue;
             }
             while let Some(arrival) = self.ports[i].try_recv(&self.limits)? {
-                self.hand_over(rt, i, arrival, 0, wake)?;
+                let received = mono_now_ns();
+                self.hand_over(rt, i, arrival, wake, received)?;
             }
         }
         Ok(())
+    }
+
+    /// The task's moment, if it has come: the sampled inputs first, then `on_timeout`.
+    fn fire_timeout(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<(), Interrupt> {
+        let Some(t) = self.task.poll_timeout() else { return Ok(()) };
+        let now = mono_now_ns();
+        if now < t {
+            return Ok(());
+        }
+        self.drain_sampled(rt, wake)?;
+        // An output of the timeout was meant for its moment, t; the inputs' publish
+        // times gathered so far still stand for the next output of an input.
+        let gathered = self.intended;
+        let r = self.call(rt, (t, wake, now), |task, out| task.on_timeout(now, out));
+        self.intended = gathered;
+        r
     }
 
     fn serve(&mut self, rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
@@ -635,22 +684,22 @@ impl<T: Task> Executor<'_, T> {
     fn cycle(&mut self, rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         let timeout = self.task.poll_timeout();
         match (self.task.inputs_awaited(), timeout) {
+            // Input still buffered from a drain that hit its bound: no wait.
+            _ if self.pending => {}
             // Nothing can come that the task awaits: sleep to its moment on the
-            // absolute clock (bounded, to see a stop).
-            (0, Some(t)) => sleep_until_ns(t.min(mono_now_ns() + crate::service::WAIT_SLICE.as_nanos() as u64)),
+            // absolute clock (bounded, to see a stop), and act at once on waking (the
+            // plant's tick: its state goes out before anything is read).
+            (0, Some(t)) => {
+                sleep_until_ns(t.min(mono_now_ns() + crate::service::WAIT_SLICE.as_nanos() as u64));
+                self.fire_timeout(rt, mono_now_ns())?;
+            }
             (n, t) => {
                 rt.wait_until_for(t, n.max(1))?;
             }
         }
         let wake = mono_now_ns();
         self.drain(rt, wake)?;
-        if let Some(t) = self.task.poll_timeout() {
-            let now = mono_now_ns();
-            if now >= t {
-                self.drain_sampled(rt, wake)?;
-                self.call(rt, (t, wake, now), |task, out| task.on_timeout(now, out))?;
-            }
-        }
+        self.fire_timeout(rt, wake)?;
         // The watchdogs' counts so far, for the status `kestrel topics` shows: gathered
         // only when a status goes out, not every tick.
         if rt.status_due(wake) {

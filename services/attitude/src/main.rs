@@ -29,8 +29,8 @@ fn open_output(cfg: &Config) -> Result<MotorOutputBox, String> {
 fn main() -> ExitCode {
     ServiceRuntime::main(ServiceKind::Attitude, |rt| {
         let motors = open_output(&rt.cfg).and_then(|o| MotorStage::new(&rt.cfg, o)).map_err(|e| Interrupt::Service(e.into()))?;
-        // When the task is dropped, so is the output: the minimum pulse on every
-        // channel, then disabled.
+        // When the run ends the task shuts the output down (the minimum pulse on every
+        // channel, then disabled), before the service writes anything.
         Ok(AttitudeTask::from_config(&rt.cfg, motors))
     })
 }

@@ -411,7 +411,11 @@ impl Task for AttitudeTask {
         AttitudeTask::faults(self)
     }
 
-    fn finish(&mut self) {}
+    /// The run is over: the motors are stopped and their output disabled now (the
+    /// drop would do it too, later).
+    fn finish(&mut self) {
+        self.motors.shutdown();
+    }
 }
 
 impl AttitudeTask {

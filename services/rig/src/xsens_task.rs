@@ -215,7 +215,7 @@ impl Task for XsensTask {
 
     fn advertise(outputs: &mut Outputs<'_>) -> Result<(), IpcError> {
         outputs.add(topology::IMU_SAMPLE)?;
-        outputs.add_event(topology::IMU_LINK)
+        outputs.add_diagnostic(topology::IMU_LINK)
     }
 
     /// The run starts: what queued on the line while nobody read it is old, and its
