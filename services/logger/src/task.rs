@@ -222,3 +222,48 @@ fn run_metadata(c: &Config, args: &ServiceArgs) -> BTreeMap<String, String> {
     .map(|(k, v)| (k.to_string(), v))
     .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kestrel_common::samples::{ActuatorCommand, AttitudeSetpoint, Header, PlantTruth};
+    use kestrel_runtime::task::Collected;
+
+    /// A logger without a file, with channels for the three joined topics.
+    fn logger() -> LoggerTask {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/case1.toml");
+        let cfg = Config::load(&p).unwrap();
+        let args = ServiceArgs { config: p.clone(), instance: "t".into(), mode: None, duration: None, result: None, log: None, segment: 0, rig_port: None };
+        let mut t = LoggerTask::open(&cfg, &args).unwrap();
+        for (name, class) in [("plant/truth", TopicClass::Data), ("ctrl/attitude_setpoint", TopicClass::Data), ("ctrl/actuator", TopicClass::Data)] {
+            t.channels.push(Channel { name, class, mcap: None, keep_one_in: 1, seq: SeqTracker::default() });
+        }
+        t
+    }
+
+    fn offer(t: &mut LoggerTask, out: &mut Collected, channel: u16, sample: AnySample) {
+        out.with(|o| t.on_input(Logged { channel, sample }, 0, o));
+    }
+
+    #[test]
+    fn every_sample_is_a_cycle_and_a_gap_is_a_loss_joined_ticks_are_counted() {
+        let mut t = logger();
+        let mut out = Collected::default();
+        let h = |k| Header::at_tick(k, 2_000_000);
+        for k in [0, 1, 3] {
+            offer(&mut t, &mut out, 0, PlantTruth { header: h(k), ..Default::default() }.into());
+            offer(&mut t, &mut out, 1, AttitudeSetpoint { header: h(k), ..Default::default() }.into());
+            offer(&mut t, &mut out, 2, ActuatorCommand { header: h(k), ..Default::default() }.into());
+        }
+        // One cycle per recorded sample, timed by no one.
+        assert_eq!(out.cycles.len(), 9);
+        assert!(out.cycles.iter().all(Option::is_none));
+        let r = t.finish();
+        // Tick 2 is missing on each of the three data topics.
+        assert_eq!(r.topics["plant/truth"].lost, 1);
+        assert_eq!(r.samples_lost, 3);
+        assert_eq!(t.samples_lost(), 3);
+        assert_eq!(r.ticks_matched, 3);
+        assert!(r.log.is_none(), "no --log, no file");
+    }
+}
