@@ -116,17 +116,20 @@ fn the_unit_has_the_settings_real_time_needs() {
 
 #[test]
 fn the_unit_uses_flags_the_cli_has() {
-    let main = Path::new(env!("CARGO_MANIFEST_DIR")).join("../src/main.rs");
-    let text = std::fs::read_to_string(&main).unwrap_or_else(|e| panic!("{}: {e}", main.display()));
-    let start = text.find("    Up {").expect("the Up subcommand");
-    let block = &text[start..start + text[start..].find("    },").expect("end of Up")];
+    // A subcommand's flags are the fields of its `Args` (tools/src/cmd/<name>.rs).
+    let args_of = |name: &str| {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../src/cmd/{name}.rs"));
+        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let start = text.find("pub struct Args {").unwrap_or_else(|| panic!("{}: no Args", p.display()));
+        text[start..start + text[start..].find("\n}").expect("end of Args")].to_string()
+    };
+    let up = args_of("up");
     for field in ["config: PathBuf", "mode: Option<", "instance: Option<String>", "log: Option<PathBuf>"] {
-        assert!(block.contains(field), "`kestrel up` has no {field}:\n{block}");
+        assert!(up.contains(field), "`kestrel up` has no {field}:\n{up}");
     }
     // The unit's ExecStartPre runs `kestrel doctor CONFIG`: a positional scenario.
-    let start = text.find("    Doctor {").expect("the Doctor subcommand");
-    let block = &text[start..start + text[start..].find("    },").expect("end of Doctor")];
-    assert!(block.contains("config: PathBuf"), "`kestrel doctor` takes no scenario:\n{block}");
+    let doctor = args_of("doctor");
+    assert!(doctor.contains("pub config: PathBuf"), "`kestrel doctor` takes no scenario:\n{doctor}");
 }
 
 #[test]

@@ -1,0 +1,14 @@
+//! `kestrel arm`.
+
+use super::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(long, help = INSTANCE_HELP)]
+    pub instance: Option<String>,
+}
+
+pub fn run(a: Args) -> ExitCode {
+    let Args { instance } = a;
+    arm_cmd(instance, kestrel_common::samples::ArmCommand::Arm)
+}

@@ -1,0 +1,24 @@
+//! `kestrel pingpong-echo`.
+
+use super::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(long)]
+    pub instance: String,
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    #[arg(long)]
+    pub priority: Option<i32>,
+}
+
+pub fn run(a: Args) -> ExitCode {
+    let Args { instance, cpu, priority } = a;
+    match kestrel_tools::bench::pingpong_echo(&instance, cpu, priority) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("echo: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,123 @@
+//! `kestrel up`.
+
+use super::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(help = CONFIG_HELP)]
+    pub config: PathBuf,
+    /// lockstep (as fast as the chain, bit-exact with `sim`) or realtime (500 Hz
+    /// deadlines) [default: the config's run.mode, lockstep if unset].
+    #[arg(long, value_parser = kestrel_runtime::service::parse_mode)]
+    pub mode: Option<kestrel_common::config::Mode>,
+    #[arg(long, help = DURATION_HELP)]
+    pub duration: Option<f64>,
+    #[arg(long, help = JSON_HELP)]
+    pub json: Option<PathBuf>,
+    /// Record every topic to this MCAP file (open it in Foxglove); about 25 MB per
+    /// simulated minute.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Topology instance name (1..32 of A-Z a-z 0-9 -): keeps two topologies on
+    /// one machine apart [default: k<pid>, printed at start].
+    #[arg(long)]
+    pub instance: Option<String>,
+    #[arg(long, help = JUNIT_HELP)]
+    pub junit: Option<PathBuf>,
+    /// Serve the flight live to Foxglove (`kestrel bridge` beside the topology)
+    /// on ADDR:PORT [default when given alone: 127.0.0.1:8765].
+    #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_ADDR)]
+    pub foxglove: Option<String>,
+    /// Let --foxglove bind a non-loopback address (the protocol has no
+    /// authentication: anyone who reaches it sees the flight).
+    #[arg(long)]
+    pub allow_remote: bool,
+}
+
+pub fn run(a: Args) -> ExitCode {
+    let Args { config, mode, duration, json, log, instance, junit, foxglove, allow_remote } = a;
+    let foxglove = match foxglove.map(|a| kestrel_bridge::parse_addr(&a, allow_remote)).transpose() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("error: argument `--foxglove`: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    up(config, mode, duration, json, log, instance, junit, foxglove)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn up(
+    config: PathBuf,
+    mode: Option<kestrel_common::config::Mode>,
+    duration: Option<f64>,
+    json: Option<PathBuf>,
+    log: Option<PathBuf>,
+    instance: Option<String>,
+    junit: Option<PathBuf>,
+    foxglove: Option<std::net::SocketAddr>,
+) -> ExitCode {
+    let mut cfg = match load(&config, duration) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    if let Some(m) = mode {
+        cfg.run.mode = m;
+    }
+    if let Err(code) = check_writable("--json", json.as_deref())
+        .and_then(|_| check_writable("--log", log.as_deref()))
+        .and_then(|_| check_writable("--junit", junit.as_deref()))
+    {
+        return code;
+    }
+    // A serial IMU (HILS): its port and device answer before anything starts.
+    match kestrel_tools::hils::preflight(&config, &cfg, mode.map(|m| m.as_str())) {
+        Ok(Some(p)) => eprintln!(
+            "kestrel up: MTi {:#010x} answers on {} at {} baud (HILS: the plant integrates the translation from its attitude)",
+            p.device_id,
+            cfg.rig.port.as_deref().unwrap_or(""),
+            cfg.rig.baud
+        ),
+        Ok(None) => {}
+        Err(msg) => {
+            eprintln!("error: {msg}");
+            return ExitCode::from(2);
+        }
+    }
+    let suite = format!("kestrel up {}", cfg.scenario);
+    let opts = UpOptions { config, mode, duration, instance, log, foxglove, ready_timeout: std::time::Duration::from_secs(20) };
+    match launcher::up(&opts, &cfg) {
+        Ok(summary) => {
+            print!("{}", summary.human(&cfg));
+            if let Some(l) = &opts.log {
+                print_log_line(l, &summary);
+            }
+            if let Err(c) = write_json(json.as_deref(), &summary) {
+                return c;
+            }
+            if let Err(c) = write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_xml(&suite, &cfg, &summary)) {
+                return c;
+            }
+            verdict(&cfg, &summary)
+        }
+        Err(UpError::Input(msg)) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(2)
+        }
+        Err(UpError::Failed(msg, summary)) => {
+            match summary {
+                Some(s) => {
+                    print!("{}", s.human(&cfg));
+                    let _ = write_json(json.as_deref(), &s);
+                    let _ = write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_xml(&suite, &cfg, &s));
+                }
+                None => {
+                    write_failure_json(json.as_deref(), &cfg, &msg);
+                    let _ = write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_failed(&suite, &cfg, &msg));
+                }
+            }
+            eprintln!("run failed: {msg}");
+            ExitCode::from(1)
+        }
+    }
+}
