@@ -38,7 +38,6 @@ pub(crate) const JSON_HELP: &str = "Write the run object (docs/design.md §4) to
 pub(crate) const JUNIT_HELP: &str = "Write a JUnit XML report (one testcase per bound; for `up` also deadline misses, samples lost and faults) for CI";
 pub(crate) const INSTANCE_HELP: &str = "Topology instance name (1..32 of A-Z a-z 0-9 -) [default: the one running]";
 
-
 /// `kestrel arm` / `kestrel disarm`: the attitude loop's answer, exit 0 when granted.
 pub(crate) fn arm_cmd(instance: Option<String>, command: kestrel_common::samples::ArmCommand) -> ExitCode {
     let r = kestrel_tools::introspect::pick_instance(instance)
@@ -107,7 +106,6 @@ pub(crate) fn check_writable(flag: &str, path: Option<&std::path::Path>) -> Resu
 }
 
 /// The run object of a run that produced no figures: what ran, and why it failed.
-/// The run object of a run that failed before it had figures.
 #[derive(serde::Serialize)]
 pub(crate) struct RunFailure<'a> {
     scenario: &'a str,
