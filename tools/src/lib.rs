@@ -18,13 +18,18 @@ pub mod mti_emulator;
 pub mod sweep;
 pub mod stalled_client;
 
-/// A tool's failure, with the exit code it means.
+/// A tool's failure, with the exit code it means: the one place a `kestrel`
+/// subcommand's outcome becomes its exit code (docs/design.md §4.2).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum CliError {
-    /// Bad input (an unknown topic, a bad argument): exit 2.
+    /// Bad input (an unknown topic, a bad argument, a config error): exit 2.
     Input(String),
-    /// The tool could not do its job (nothing running, an IPC failure): exit 1.
+    /// The tool could not do its job (nothing running, an IPC failure, a run that
+    /// failed): exit 1.
     Failed(String),
+    /// The command ran and its own report says why it did not pass (a bound broken,
+    /// arming refused, a failed check): exit with this code, nothing more to say.
+    Verdict(u8),
 }
 
 impl CliError {
@@ -32,7 +37,16 @@ impl CliError {
         std::process::ExitCode::from(match self {
             CliError::Input(_) => 2,
             CliError::Failed(_) => 1,
+            CliError::Verdict(code) => *code,
         })
+    }
+
+    /// What to print on stderr after `error: `, if anything.
+    pub fn message(&self) -> Option<&str> {
+        match self {
+            CliError::Input(m) | CliError::Failed(m) => Some(m),
+            CliError::Verdict(_) => None,
+        }
     }
 }
 
@@ -40,6 +54,7 @@ impl std::fmt::Display for CliError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             CliError::Input(m) | CliError::Failed(m) => f.write_str(m),
+            CliError::Verdict(code) => write!(f, "exit {code}"),
         }
     }
 }

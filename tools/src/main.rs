@@ -91,7 +91,7 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    match Cli::parse().cmd {
+    let outcome = match Cli::parse().cmd {
         Cmd::Sim(a) => cmd::sim::run(a),
         Cmd::Up(a) => cmd::up::run(a),
         Cmd::Bridge(a) => cmd::bridge::run(a),
@@ -112,5 +112,15 @@ fn main() -> ExitCode {
         Cmd::Sweep(a) => cmd::sweep::run(a),
         Cmd::PingpongEcho(a) => cmd::pingpong_echo::run(a),
         Cmd::StalledClient(a) => cmd::stalled_client::run(a),
+    };
+    // The one place an outcome becomes an exit code.
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            if let Some(m) = e.message() {
+                eprintln!("error: {m}");
+            }
+            e.exit_code()
+        }
     }
 }

@@ -821,3 +821,12 @@ mod tests {
         assert_eq!(percentile(&[1.0, 2.0, f64::INFINITY], 95.0), f64::INFINITY);
     }
 }
+
+impl From<SweepError> for crate::CliError {
+    fn from(e: SweepError) -> Self {
+        match e {
+            SweepError::Input(m) => crate::CliError::Input(m),
+            SweepError::Failed(m) => crate::CliError::Failed(m),
+        }
+    }
+}

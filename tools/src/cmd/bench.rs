@@ -29,15 +29,14 @@ pub struct Args {
     pub scale: bool,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { config, lockstep_s, realtime_s, json, against, runs, scale } = a;
     let cfg = match load(&config, None) {
         Ok(c) => c,
-        Err(code) => return code,
+        Err(e) => return Err(e),
     };
     if !(lockstep_s > 0.0 && realtime_s > 0.0) || runs == 0 {
-        eprintln!("error: --lockstep-s and --realtime-s must be > 0, --runs ≥ 1");
-        return ExitCode::from(2);
+        return Err(CliError::Input(format!("--lockstep-s and --realtime-s must be > 0, --runs ≥ 1")));
     }
     use kestrel_tools::bench::{self, Measured};
     let result = match &against {
@@ -50,15 +49,13 @@ pub fn run(a: Args) -> ExitCode {
             print!("{}", v.human());
             if let Some(j) = json {
                 if let Err(e) = std::fs::write(&j, serde_json::to_string_pretty(&v).unwrap_or_default()) {
-                    eprintln!("error: cannot write {}: {e}", j.display());
-                    return ExitCode::from(2);
+                    return Err(CliError::Input(format!("cannot write {}: {e}", j.display())));
                 }
             }
-            ExitCode::SUCCESS
+            Ok(())
         }
         Err(e) => {
-            eprintln!("bench failed: {e}");
-            ExitCode::from(1)
+            Err(CliError::Failed(format!("bench failed: {e}")))
         }
     }
 }

@@ -24,56 +24,49 @@ pub struct Args {
     pub with_parent: bool,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { addr, instance, config, allow_remote, json, with_parent } = a;
     bridge(&addr, instance, config, allow_remote, json, with_parent)
 }
 
 /// `kestrel bridge`: attach the ground link to a running instance.
-fn bridge(addr: &str, instance: Option<String>, config: Option<PathBuf>, allow_remote: bool, json: Option<PathBuf>, with_parent: bool) -> ExitCode {
+fn bridge(addr: &str, instance: Option<String>, config: Option<PathBuf>, allow_remote: bool, json: Option<PathBuf>, with_parent: bool) -> Result<(), CliError> {
     if with_parent {
         kestrel_runtime::rt::die_with_parent();
     }
     let addr = match kestrel_bridge::parse_addr(addr, allow_remote) {
         Ok(a) => a,
         Err(e) => {
-            eprintln!("error: argument `ADDR:PORT`: {e}");
-            return ExitCode::from(2);
+            return Err(CliError::Input(format!("argument `ADDR:PORT`: {e}")));
         }
     };
-    if let Err(code) = check_writable("--json", json.as_deref()) {
-        return code;
-    }
+    check_writable("--json", json.as_deref())?;
     let instance = match kestrel_tools::introspect::pick_instance(instance) {
         Ok(i) => i,
         Err(e) => {
-            eprintln!("error: {e}");
-            return e.exit_code();
+            return Err(e);
         }
     };
     let config = match config.map_or_else(|| launcher::instance_scenario(&instance), Ok) {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("error: {e}; name it with --config");
-            return ExitCode::from(2);
+            return Err(CliError::Input(format!("{e}; name it with --config")));
         }
     };
     let cfg = match load(&config, None) {
         Ok(c) => c,
-        Err(code) => return code,
+        Err(e) => return Err(e),
     };
     match kestrel_bridge::run(&kestrel_bridge::BridgeOptions { instance, cfg, addr, json }) {
         Ok(r) => {
             eprintln!("{}", kestrel_bridge::link::human(&r));
-            ExitCode::SUCCESS
+            Ok(())
         }
         Err(kestrel_bridge::link::BridgeError::Input(e)) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
+            Err(CliError::Input(format!("{e}")))
         }
         Err(kestrel_bridge::link::BridgeError::Failed(e)) => {
-            eprintln!("kestrel bridge failed: {e}");
-            ExitCode::from(1)
+            Err(CliError::Failed(format!("kestrel bridge failed: {e}")))
         }
     }
 }

@@ -14,34 +14,29 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { log, quantile, json } = a;
     if !(quantile > 0.5 && quantile <= 1.0) {
-        eprintln!("error: argument `--quantile {quantile}`: must be in (0.5, 1]");
-        return ExitCode::from(2);
+        return Err(CliError::Input(format!("argument `--quantile {quantile}`: must be in (0.5, 1]")));
     }
     let c = match kestrel_flightlog::LogContents::load(&log) {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("error: {}: {e}", log.display());
-            return ExitCode::from(2);
+            return Err(CliError::Input(format!("{}: {e}", log.display())));
         }
     };
     match kestrel_tools::budget::budget(&c.cfg, &c.timing, quantile) {
         Ok(b) => {
             print!("{}", kestrel_tools::budget::human(&b));
-            if let Err(code) = write_json(json.as_deref(), &b) {
-                return code;
-            }
+            write_json(json.as_deref(), &b)?;
             if b.margin_ns.is_some_and(|m| m >= 0) {
-                ExitCode::SUCCESS
+                Ok(())
             } else {
-                ExitCode::from(1)
+                Err(CliError::Verdict(1))
             }
         }
         Err(e) => {
-            eprintln!("error: {}: {e}", log.display());
-            ExitCode::from(2)
+            Err(CliError::Input(format!("{}: {e}", log.display())))
         }
     }
 }

@@ -8,7 +8,7 @@ pub struct Args {
     pub instance: Option<String>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { instance } = a;
     arm_cmd(instance, kestrel_common::samples::ArmCommand::Disarm)
 }

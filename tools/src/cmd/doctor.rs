@@ -12,14 +12,17 @@ pub struct Args {
     pub serial: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { config, serial } = a;
     let cfg = match load(&config, None) {
         Ok(c) => c,
-        Err(code) => return code,
+        Err(e) => return Err(e),
     };
     let inputs = kestrel_tools::doctor_inputs(&cfg, serial);
     let results = kestrel_doctor::doctor(&inputs);
     print!("{}", kestrel_doctor::render_table(&results));
-    ExitCode::from(kestrel_doctor::exit_code(&results) as u8)
+    match kestrel_doctor::exit_code(&results) {
+        0 => Ok(()),
+        code => Err(CliError::Verdict(code as u8)),
+    }
 }

@@ -22,7 +22,7 @@ pub struct Args {
     pub once: bool,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { topic, instance, window, hz, json, once } = a;
     // A wrong topic is bad input whether or not anything is flying.
     let r = kestrel_tools::introspect::known_topic(&topic).and_then(|_| kestrel_tools::introspect::pick_instance(instance)).and_then(|i| {
@@ -31,18 +31,16 @@ pub fn run(a: Args) -> ExitCode {
     });
     match r {
         Ok(t) if once && t.count == 0 => {
-            eprintln!("error: no sample on {} within {window} s", t.topic);
-            ExitCode::from(1)
+            Err(CliError::Failed(format!("no sample on {} within {window} s", t.topic)))
         }
         Ok(t) => {
             if !once {
                 eprintln!("{}: {} samples at {:.1} Hz from {} publisher(s)", t.topic, t.count, t.rate_hz, t.publishers);
             }
-            ExitCode::SUCCESS
+            Ok(())
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            e.exit_code()
+            Err(e)
         }
     }
 }

@@ -23,7 +23,7 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { log, instance, window, probe, probe_s, json } = a;
     jitter(log, instance, window, probe, probe_s, json)
 }
@@ -45,7 +45,7 @@ fn jitter(
     probe: bool,
     probe_s: f64,
     json: Option<PathBuf>,
-) -> ExitCode {
+) -> Result<(), CliError> {
     use kestrel_tools::jitter;
     // Live with --probe: the bare loop runs *during* the flight, in the same windows.
     if probe && log.is_none() {
@@ -66,8 +66,7 @@ fn jitter(
                 Some((c.timing, c.cfg.dt_ns(), c.cfg.sched.plant.clone()))
             }
             Err(e) => {
-                eprintln!("error: {e}");
-                return ExitCode::from(2);
+                return Err(CliError::Input(format!("{e}")));
             }
         },
         None => {
@@ -85,8 +84,7 @@ fn jitter(
                     None
                 }
                 Err(e) => {
-                    eprintln!("error: {e}");
-                    return e.exit_code();
+                    return Err(e);
                 }
             }
         }
@@ -125,7 +123,7 @@ fn jitter(
 /// `kestrel jitter --probe` on a flying instance: the plant's timer wake-ups and a
 /// bare timer loop on the plant's CPU (below every real-time service, half a tick
 /// out of phase), with cyclictest when installed, in the same 1 s windows.
-fn jitter_same_window(instance: &str, window: f64, json: Option<PathBuf>) -> ExitCode {
+fn jitter_same_window(instance: &str, window: f64, json: Option<PathBuf>) -> Result<(), CliError> {
     use kestrel_common::samples::ServiceKind;
     // The instance's own scheduling (the scenario its launcher recorded), else the
     // defaults.
@@ -149,8 +147,7 @@ fn jitter_same_window(instance: &str, window: f64, json: Option<PathBuf>) -> Exi
             write_value(json.as_deref(), &v)
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            e.exit_code()
+            Err(e)
         }
     }
 }

@@ -11,7 +11,7 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { log, json } = a;
     match kestrel_flightlog::LogContents::load(&log) {
         Ok(c) => {
@@ -20,8 +20,7 @@ pub fn run(a: Args) -> ExitCode {
             write_value(json.as_deref(), &serde_json::to_value(&r).unwrap_or_default())
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
+            Err(CliError::Input(format!("{e}")))
         }
     }
 }

@@ -9,12 +9,11 @@ pub struct Args {
     pub cmd: LogCmd,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { cmd: LogCmd::Recover { log, output } } = a;
     let out = output.unwrap_or_else(|| log.with_extension("recovered.mcap"));
     if out == log {
-        eprintln!("error: argument `--output {}`: the input itself; write elsewhere", out.display());
-        return ExitCode::from(2);
+        return Err(CliError::Input(format!("argument `--output {}`: the input itself; write elsewhere", out.display())));
     }
     match kestrel_flightlog::recover(&log, &out) {
         Ok(r) => {
@@ -25,11 +24,10 @@ pub fn run(a: Args) -> ExitCode {
                 r.metadata,
                 out.display()
             );
-            ExitCode::SUCCESS
+            Ok(())
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
+            Err(CliError::Input(format!("{e}")))
         }
     }
 }

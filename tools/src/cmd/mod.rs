@@ -28,7 +28,7 @@ pub(crate) use kestrel_tools::launcher::{self, UpError, UpOptions};
 pub(crate) use kestrel_tools::sim::Simulation;
 pub(crate) use kestrel_tools::summary::RunSummary;
 pub(crate) use std::path::PathBuf;
-pub(crate) use std::process::ExitCode;
+pub(crate) use kestrel_tools::CliError;
 
 /// Help shared by the scenario arguments.
 pub(crate) const CONFIG_HELP: &str = "Scenario config (TOML), e.g. config/case1.toml; docs/config.md lists every field";
@@ -39,39 +39,34 @@ pub(crate) const JUNIT_HELP: &str = "Write a JUnit XML report (one testcase per 
 pub(crate) const INSTANCE_HELP: &str = "Topology instance name (1..32 of A-Z a-z 0-9 -) [default: the one running]";
 
 /// `kestrel arm` / `kestrel disarm`: the attitude loop's answer, exit 0 when granted.
-pub(crate) fn arm_cmd(instance: Option<String>, command: kestrel_common::samples::ArmCommand) -> ExitCode {
+pub(crate) fn arm_cmd(instance: Option<String>, command: kestrel_common::samples::ArmCommand) -> Result<(), CliError> {
     let r = kestrel_tools::introspect::pick_instance(instance)
         .and_then(|i| kestrel_tools::arm::request(&i, command, std::time::Duration::from_millis(1000)));
     match r {
         Ok(a) => {
             print!("{}", a.human(command));
             if a.granted() {
-                ExitCode::SUCCESS
+                Ok(())
             } else {
-                ExitCode::from(1)
+                Err(CliError::Verdict(1))
             }
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            e.exit_code()
+            Err(e)
         }
     }
 }
 
-pub(crate) fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Config, ExitCode> {
-    let mut cfg = Config::load(path).map_err(|e| {
-        eprintln!("error: {e}");
-        ExitCode::from(2)
-    })?;
+pub(crate) fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Config, CliError> {
+    let mut cfg = Config::load(path).map_err(|e| CliError::Input(e.to_string()))?;
     if let Some(d) = duration {
         let max = kestrel_common::config::MAX_DURATION_S;
         if !(d > cfg.run.window_start_s && d <= max) {
-            eprintln!(
-                "error: argument `--duration {d}`: must exceed run.window_start_s = {} s of {} and be ≤ {max} s",
+            return Err(CliError::Input(format!(
+                "argument `--duration {d}`: must exceed run.window_start_s = {} s of {} and be ≤ {max} s",
                 cfg.run.window_start_s,
                 path.display()
-            );
-            return Err(ExitCode::from(2));
+            )));
         }
         cfg.run.duration_s = d;
     }
@@ -79,8 +74,7 @@ pub(crate) fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Conf
     // position box is a config error, named, before anything starts.
     let r = &cfg.run;
     if let Err(p) = kestrel_common::reference::check_path(&cfg.reference, r.duration_s, r.dt_s, cfg.failsafe.position_box_m) {
-        eprintln!("error: {}", kestrel_common::config::ConfigError::at_field(path, &p.field, p.message));
-        return Err(ExitCode::from(2));
+        return Err(CliError::Input(format!("{}", kestrel_common::config::ConfigError::at_field(path, &p.field, p.message))));
     }
     Ok(cfg)
 }
@@ -88,7 +82,7 @@ pub(crate) fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Conf
 /// An output file named on the command line must be writable before anything runs
 /// (a flight that cannot report is found out at once, not after it flew). Nothing is
 /// left behind by the check.
-pub(crate) fn check_writable(flag: &str, path: Option<&std::path::Path>) -> Result<(), ExitCode> {
+pub(crate) fn check_writable(flag: &str, path: Option<&std::path::Path>) -> Result<(), CliError> {
     let Some(p) = path else { return Ok(()) };
     let existed = p.exists();
     match std::fs::OpenOptions::new().append(true).create(true).open(p) {
@@ -99,8 +93,7 @@ pub(crate) fn check_writable(flag: &str, path: Option<&std::path::Path>) -> Resu
             Ok(())
         }
         Err(e) => {
-            eprintln!("error: argument `{flag} {}`: cannot write it: {e}", p.display());
-            Err(ExitCode::from(2))
+            Err(CliError::Input(format!("argument `{flag} {}`: cannot write it: {e}", p.display())))
         }
     }
 }
@@ -123,36 +116,34 @@ pub(crate) fn write_failure_json(j: Option<&std::path::Path>, cfg: &Config, erro
     }
 }
 
-pub(crate) fn write_json<T: serde::Serialize>(j: Option<&std::path::Path>, summary: &T) -> Result<(), ExitCode> {
+pub(crate) fn write_json<T: serde::Serialize>(j: Option<&std::path::Path>, summary: &T) -> Result<(), CliError> {
     if let Some(j) = j {
         let text = serde_json::to_string_pretty(summary).expect("summary serialises");
         if let Err(e) = std::fs::write(j, text + "\n") {
-            eprintln!("error: cannot write {}: {e}", j.display());
-            return Err(ExitCode::from(2));
+            return Err(CliError::Input(format!("cannot write {}: {e}", j.display())));
         }
     }
     Ok(())
 }
 
-pub(crate) fn write_value<T: serde::Serialize>(j: Option<&std::path::Path>, v: &T) -> ExitCode {
+pub(crate) fn write_value<T: serde::Serialize>(j: Option<&std::path::Path>, v: &T) -> Result<(), CliError> {
     if let Some(j) = j {
         if let Err(e) = std::fs::write(j, serde_json::to_string_pretty(v).unwrap_or_default() + "\n") {
-            eprintln!("error: cannot write {}: {e}", j.display());
-            return ExitCode::from(2);
+            return Err(CliError::Input(format!("cannot write {}: {e}", j.display())));
         }
     }
-    ExitCode::SUCCESS
+    Ok(())
 }
 
-pub(crate) fn verdict(cfg: &Config, summary: &RunSummary) -> ExitCode {
+pub(crate) fn verdict(cfg: &Config, summary: &RunSummary) -> Result<(), CliError> {
     let broken = summary.violations(cfg);
     if broken.is_empty() {
-        ExitCode::SUCCESS
+        Ok(())
     } else {
         for b in &broken {
             eprintln!("bound broken: {b}");
         }
-        ExitCode::from(1)
+        Err(CliError::Verdict(1))
     }
 }
 
@@ -191,10 +182,7 @@ pub(crate) fn print_log_line(path: &std::path::Path, summary: &RunSummary) {
 }
 
 /// Write a report file named on the command line (checked writable before the run).
-pub(crate) fn write_text(flag: &str, path: Option<&std::path::Path>, text: &str) -> Result<(), ExitCode> {
+pub(crate) fn write_text(flag: &str, path: Option<&std::path::Path>, text: &str) -> Result<(), CliError> {
     let Some(p) = path else { return Ok(()) };
-    std::fs::write(p, text).map_err(|e| {
-        eprintln!("error: {flag} {}: {e}", p.display());
-        ExitCode::from(1)
-    })
+    std::fs::write(p, text).map_err(|e| CliError::Failed(format!("{flag} {}: {e}", p.display())))
 }

@@ -53,13 +53,12 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { config, rig, instance, link, socket, attitude_deg, garbage_every, corrupt_every, split_every, stop_after_s, close_after_s, duration_s, priority, json } = a;
     let cfg = match Config::load(&config) {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
+            return Err(CliError::Input(format!("{e}")));
         }
     };
     let attitude_deg = [attitude_deg[0], attitude_deg[1], attitude_deg[2]];
@@ -73,11 +72,10 @@ pub fn run(a: Args) -> ExitCode {
                 let v = kestrel_tools::summary::RigTruth { att_err_max_deg: r.truth_err_max_deg, samples: r.truth_err_samples };
                 return write_value(json.as_deref(), &v);
             }
-            ExitCode::SUCCESS
+            Ok(())
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            e.exit_code()
+            Err(e)
         }
     }
 }

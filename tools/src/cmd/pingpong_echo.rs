@@ -12,13 +12,12 @@ pub struct Args {
     pub priority: Option<i32>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { instance, cpu, priority } = a;
     match kestrel_tools::bench::pingpong_echo(&instance, cpu, priority) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => Ok(()),
         Err(e) => {
-            eprintln!("echo: {e}");
-            ExitCode::from(1)
+            Err(CliError::Failed(format!("echo: {e}")))
         }
     }
 }

@@ -11,18 +11,17 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { log, out } = a;
     match kestrel_tools::plot::plot(&log, &out) {
         Ok(files) => {
             for f in files {
                 println!("{}", f.display());
             }
-            ExitCode::SUCCESS
+            Ok(())
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
+            Err(CliError::Input(format!("{e}")))
         }
     }
 }

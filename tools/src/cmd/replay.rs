@@ -14,15 +14,13 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { log, config, json } = a;
-    if let Err(code) = check_writable("--json", json.as_deref()) {
-        return code;
-    }
+    check_writable("--json", json.as_deref())?;
     let with = match &config {
         Some(c) => match load(c, None) {
             Ok(cfg) => Some((cfg, c.display().to_string())),
-            Err(code) => return code,
+            Err(e) => return Err(e),
         },
         None => None,
     };
@@ -31,21 +29,19 @@ pub fn run(a: Args) -> ExitCode {
             print!("{}", r.render());
             if let Some(j) = json {
                 if let Err(e) = std::fs::write(&j, serde_json::to_string_pretty(&r).unwrap_or_default() + "\n") {
-                    eprintln!("error: cannot write {}: {e}", j.display());
-                    return ExitCode::from(1);
+                    return Err(CliError::Failed(format!("cannot write {}: {e}", j.display())));
                 }
             }
             // Unchanged code and scenario must reproduce the flight: anything else
             // is a regression. With a new scenario a difference is the answer.
             if config.is_none() && !r.bit_exact() {
-                ExitCode::from(1)
+                Err(CliError::Verdict(1))
             } else {
-                ExitCode::SUCCESS
+                Ok(())
             }
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
+            Err(CliError::Input(format!("{e}")))
         }
     }
 }

@@ -12,20 +12,19 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { log, json } = a;
     match kestrel_flightlog::LogContents::load_segments(&log) {
         Ok(c) => report(&log[0], &c, json.as_deref()),
         Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
+            Err(CliError::Input(format!("{e}")))
         }
     }
 }
 
 /// `kestrel report`: the metrics a log gives, the window they cover, the verdicts.
 /// Exit 1 when a bound broke, the log is cut short, or no tick is in the window.
-fn report(path: &std::path::Path, c: &kestrel_flightlog::LogContents, json: Option<&std::path::Path>) -> ExitCode {
+fn report(path: &std::path::Path, c: &kestrel_flightlog::LogContents, json: Option<&std::path::Path>) -> Result<(), CliError> {
     let s = kestrel_tools::report::summarize(c);
     let w = kestrel_tools::report::window(c);
     let dt = c.cfg.run.dt_s;
@@ -55,9 +54,7 @@ fn report(path: &std::path::Path, c: &kestrel_flightlog::LogContents, json: Opti
         );
     }
     print!("{}", s.human(&c.cfg));
-    if let Err(code) = write_json(json, &s) {
-        return code;
-    }
+    write_json(json, &s)?;
     let mut failed = false;
     if !c.complete {
         eprintln!("log incomplete: its writer did not finish it (killed?); read up to its last whole chunk");
@@ -68,14 +65,14 @@ fn report(path: &std::path::Path, c: &kestrel_flightlog::LogContents, json: Opti
             "no tick of the log is in the metrics window t ≥ {} s: the errors above describe nothing",
             c.cfg.run.window_start_s
         );
-        return ExitCode::from(1);
+        return Err(CliError::Verdict(1));
     }
-    if verdict(&c.cfg, &s) != ExitCode::SUCCESS {
+    if verdict(&c.cfg, &s).is_err() {
         failed = true;
     }
     if failed {
-        ExitCode::from(1)
+        Err(CliError::Verdict(1))
     } else {
-        ExitCode::SUCCESS
+        Ok(())
     }
 }

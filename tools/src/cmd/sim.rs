@@ -14,19 +14,17 @@ pub struct Args {
     pub junit: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { config, duration, json, junit } = a;
     sim(&config, duration, json.as_deref(), junit.as_deref())
 }
 
-fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::Path>, junit: Option<&std::path::Path>) -> ExitCode {
+fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::Path>, junit: Option<&std::path::Path>) -> Result<(), CliError> {
     let cfg = match load(path, duration) {
         Ok(c) => c,
-        Err(code) => return code,
+        Err(e) => return Err(e),
     };
-    if let Err(code) = check_writable("--json", json).and_then(|_| check_writable("--junit", junit)) {
-        return code;
-    }
+    check_writable("--json", json).and_then(|_| check_writable("--junit", junit))?;
     if !cfg.fault.is_empty() {
         println!("note: the scenario's [[fault]] entries act in `kestrel up` (the publishing services inject them), not here");
     }
@@ -39,12 +37,8 @@ fn sim(path: &std::path::Path, duration: Option<f64>, json: Option<&std::path::P
     }
     let summary = Simulation::run(&cfg, cfg.steps());
     print!("{}", summary.human(&cfg));
-    if let Err(c) = write_json(json, &summary) {
-        return c;
-    }
+    write_json(json, &summary) ?;
     let suite = format!("kestrel sim {}", cfg.scenario);
-    if let Err(c) = write_text("--junit", junit, &kestrel_tools::junit::junit_xml(&suite, &cfg, &summary)) {
-        return c;
-    }
+    write_text("--junit", junit, &kestrel_tools::junit::junit_xml(&suite, &cfg, &summary)) ?;
     verdict(&cfg, &summary)
 }

@@ -12,7 +12,7 @@ pub struct Args {
     pub args: SweepArgs,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     match a.cmd {
         Some(SweepCmd::Merge { dirs, out }) => sweep_merge(&dirs, &out),
         None => sweep(a.args),
@@ -59,15 +59,14 @@ pub(crate) enum SweepCmd {
     },
 }
 /// `kestrel sweep`: fly the runs (or one slice), write the results, print the table.
-fn sweep(a: SweepArgs) -> ExitCode {
+fn sweep(a: SweepArgs) -> Result<(), CliError> {
     use kestrel_tools::sweep::{Progress, Sweep, SweepError};
     let (Some(config), Some(runs), Some(perturb)) = (a.config, a.runs, a.perturb) else {
-        eprintln!("error: kestrel sweep needs CONFIG, --runs and --perturb");
-        return ExitCode::from(2);
+        return Err(CliError::Input("kestrel sweep needs CONFIG, --runs and --perturb".into()));
     };
     let mut cfg = match load(&config, None) {
         Ok(c) => c,
-        Err(code) => return code,
+        Err(e) => return Err(e),
     };
     if kestrel_tools::sim::all_emulated(&mut cfg) {
         println!("note: a sweep flies in one process, with no serial IMU: this HILS scenario flies all emulated");
@@ -75,13 +74,7 @@ fn sweep(a: SweepArgs) -> ExitCode {
     if !cfg.fault.is_empty() {
         println!("note: the scenario's [[fault]] entries act in `kestrel up`, not in a sweep");
     }
-    let code = |e: SweepError| {
-        eprintln!("error: {e}");
-        ExitCode::from(match e {
-            SweepError::Input(_) => 2,
-            SweepError::Failed(_) => 1,
-        })
-    };
+    let code = |e: SweepError| -> Result<(), CliError> { Err(e.into()) };
     let mut sw = match Sweep::new(cfg, &config, &perturb, runs) {
         Ok(s) => s,
         Err(e) => return code(e),
@@ -89,8 +82,7 @@ fn sweep(a: SweepArgs) -> ExitCode {
     sw.plan.shard = a.shard;
     if let Some(k) = a.write_config {
         if k >= runs {
-            eprintln!("error: argument `--write-config {k}`: the sweep has runs 0..{runs}");
-            return ExitCode::from(2);
+            return Err(CliError::Input(format!("argument `--write-config {k}`: the sweep has runs 0..{runs}")));
         }
         let text = match sw.run_config_file(k) {
             Ok(t) => t,
@@ -98,20 +90,17 @@ fn sweep(a: SweepArgs) -> ExitCode {
         };
         let path = a.out.join(format!("run-{k}.toml"));
         if let Err(e) = std::fs::create_dir_all(&a.out).and_then(|_| std::fs::write(&path, text)) {
-            eprintln!("error: cannot write {}: {e}", path.display());
-            return ExitCode::from(1);
+            return Err(CliError::Failed(format!("cannot write {}: {e}", path.display())));
         }
         println!("{}: run {k}'s scenario; fly it alone with: kestrel sim {}", path.display(), path.display());
-        return ExitCode::SUCCESS;
+        return Ok(());
     }
     if let Err(e) = std::fs::create_dir_all(&a.out) {
-        eprintln!("error: argument `--out {}`: cannot create it: {e}", a.out.display());
-        return ExitCode::from(2);
+        return Err(CliError::Input(format!("argument `--out {}`: cannot create it: {e}", a.out.display())));
     }
     let jobs = match a.jobs {
         Some(0) => {
-            eprintln!("error: argument `--jobs 0`: at least one");
-            return ExitCode::from(2);
+            return Err(CliError::Input(format!("argument `--jobs 0`: at least one")));
         }
         Some(j) => j,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -138,27 +127,21 @@ fn sweep(a: SweepArgs) -> ExitCode {
                 sim_s / wall_s.max(1e-9)
             );
             println!("wrote {}/{{results.csv, summary.json, sweep.json}} and {} figures", a.out.display(), figures.len());
-            ExitCode::SUCCESS
+            Ok(())
         }
         Err(e) => code(e),
     }
 }
 /// `kestrel sweep merge`: the shards as one sweep.
-fn sweep_merge(dirs: &[PathBuf], out: &std::path::Path) -> ExitCode {
-    use kestrel_tools::sweep::SweepError;
+fn sweep_merge(dirs: &[PathBuf], out: &std::path::Path) -> Result<(), CliError> {
     let result = kestrel_tools::sweep::merge(dirs).and_then(|(sw, records)| kestrel_tools::sweep::write_outputs(&sw, &records, out));
     match result {
         Ok((summary, figures)) => {
             print!("{}", summary.human());
             println!("merged {} directories; wrote {}/{{results.csv, summary.json, sweep.json}} and {} figures", dirs.len(), out.display(), figures.len());
-            ExitCode::SUCCESS
+            Ok(())
         }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(match e {
-                SweepError::Input(_) => 2,
-                SweepError::Failed(_) => 1,
-            })
-        }
+        Err(e) => Err(e.into()),
     }
 }
+

@@ -15,20 +15,18 @@ pub struct Args {
     pub watch: bool,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { instance, window, watch } = a;
     if watch {
         match kestrel_tools::introspect::pick_instance(instance) {
         Ok(i) => match kestrel_tools::introspect::watch_tables(&i, std::time::Duration::from_secs_f64(window.max(0.05))) {
-            Ok(()) => ExitCode::SUCCESS,
+            Ok(()) => Ok(()),
             Err(e) => {
-                eprintln!("error: {e}");
-                e.exit_code()
+                Err(e)
             }
         },
         Err(e) => {
-            eprintln!("error: {e}");
-            e.exit_code()
+            Err(e)
         }
     }
     } else {
@@ -45,11 +43,10 @@ pub fn run(a: Args) -> ExitCode {
                 if let Ok(st) = kestrel_tools::introspect::service_statuses(&inst, std::time::Duration::from_millis(1100)) {
                     let _ = write!(std::io::stdout(), "\n{}", kestrel_tools::introspect::human_services(&st));
                 }
-                ExitCode::SUCCESS
+                Ok(())
             }
             Err(e) => {
-                eprintln!("error: {e}");
-                e.exit_code()
+                Err(e)
             }
         }
     }

@@ -34,13 +34,12 @@ pub struct Args {
     pub allow_remote: bool,
 }
 
-pub fn run(a: Args) -> ExitCode {
+pub fn run(a: Args) -> Result<(), CliError> {
     let Args { config, mode, duration, json, log, instance, junit, foxglove, allow_remote } = a;
     let foxglove = match foxglove.map(|a| kestrel_bridge::parse_addr(&a, allow_remote)).transpose() {
         Ok(a) => a,
         Err(e) => {
-            eprintln!("error: argument `--foxglove`: {e}");
-            return ExitCode::from(2);
+            return Err(CliError::Input(format!("argument `--foxglove`: {e}")));
         }
     };
     up(config, mode, duration, json, log, instance, junit, foxglove)
@@ -56,20 +55,18 @@ fn up(
     instance: Option<String>,
     junit: Option<PathBuf>,
     foxglove: Option<std::net::SocketAddr>,
-) -> ExitCode {
+) -> Result<(), CliError> {
     let mut cfg = match load(&config, duration) {
         Ok(c) => c,
-        Err(code) => return code,
+        Err(e) => return Err(e),
     };
     if let Some(m) = mode {
         cfg.run.mode = m;
     }
-    if let Err(code) = check_writable("--json", json.as_deref())
+    check_writable("--json", json.as_deref())
         .and_then(|_| check_writable("--log", log.as_deref()))
         .and_then(|_| check_writable("--junit", junit.as_deref()))
-    {
-        return code;
-    }
+    ?;
     // A serial IMU (HILS): its port and device answer before anything starts.
     match kestrel_tools::hils::preflight(&config, &cfg, mode.map(|m| m.as_str())) {
         Ok(Some(p)) => eprintln!(
@@ -80,8 +77,7 @@ fn up(
         ),
         Ok(None) => {}
         Err(msg) => {
-            eprintln!("error: {msg}");
-            return ExitCode::from(2);
+            return Err(CliError::Input(format!("{msg}")));
         }
     }
     let suite = format!("kestrel up {}", cfg.scenario);
@@ -92,17 +88,12 @@ fn up(
             if let Some(l) = &opts.log {
                 print_log_line(l, &summary);
             }
-            if let Err(c) = write_json(json.as_deref(), &summary) {
-                return c;
-            }
-            if let Err(c) = write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_xml(&suite, &cfg, &summary)) {
-                return c;
-            }
+            write_json(json.as_deref(), &summary) ?;
+            write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_xml(&suite, &cfg, &summary)) ?;
             verdict(&cfg, &summary)
         }
         Err(UpError::Input(msg)) => {
-            eprintln!("error: {msg}");
-            ExitCode::from(2)
+            Err(CliError::Input(format!("{msg}")))
         }
         Err(UpError::Failed(msg, summary)) => {
             match summary {
@@ -116,8 +107,7 @@ fn up(
                     let _ = write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_failed(&suite, &cfg, &msg));
                 }
             }
-            eprintln!("run failed: {msg}");
-            ExitCode::from(1)
+            Err(CliError::Failed(format!("run failed: {msg}")))
         }
     }
 }
