@@ -347,10 +347,6 @@ impl ServiceRuntime {
         self.live_rejected = rejected;
     }
 
-    /// The scheduling the OS granted this service.
-    pub fn sched(&self) -> &SchedReport {
-        &self.sched
-    }
 
     /// Realtime: the deadline of tick k's outputs, t_k+1 on CLOCK_MONOTONIC. None in
     /// lockstep (nothing is late) and before the start.

@@ -226,15 +226,6 @@ impl<I: 'static> Inputs<'_, I> {
         Ok(())
     }
 
-    /// How many ports so far: the index the next one gets.
-    pub fn len(&self) -> usize {
-        self.ports.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.ports.is_empty()
-    }
-
     fn push<T: Sample + Checked>(&mut self, topic: Topic<T>, sub: Sub<T>, wrap: impl Fn(T) -> I + 'static, sampled: bool) {
         let gate = InputGate::default();
         self.ports.push(Box::new(Port { topic: topic.name, sub, wrap, _input: core::marker::PhantomData, gate, sampled }));
@@ -339,11 +330,26 @@ impl Outputs<'_> {
     }
 }
 
+/// A sample handed to a [`Sink`], at its own type behind the object: the bus port
+/// downcasts it, a collection keeps it as an [`kestrel_common::samples::AnySample`].
+pub trait Emitted {
+    fn as_any(&self) -> &dyn Any;
+    fn to_any_sample(&self) -> kestrel_common::samples::AnySample;
+}
+
+impl<T: Sample> Emitted for T {
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+    fn to_any_sample(&self) -> kestrel_common::samples::AnySample {
+        (*self).into()
+    }
+}
+
 /// Where a task's emissions go: the bus ([`run_task`]) or a collection ([`Collected`]).
 pub trait Sink {
-    /// Send `s` (the sample, at its own type) on `topic`: its publish time, None if
-    /// nothing went out.
-    fn send(&mut self, topic: &'static str, s: &dyn Any) -> Option<u64>;
+    /// Send `s` on `topic`: its publish time, None if nothing went out.
+    fn send(&mut self, topic: &'static str, s: &dyn Emitted) -> Option<u64>;
     /// A [`Cycles::ByTask`] cycle ended, with its timing sample if it has one.
     fn cycle(&mut self, timing: Option<TimingSample>);
     fn now_ns(&self) -> u64;
@@ -432,9 +438,8 @@ impl<T: Sample> kestrel_common::samples::SampleFn for Downcast<T> {
 }
 
 impl Sink for Collected {
-    fn send(&mut self, topic: &'static str, s: &dyn Any) -> Option<u64> {
-        let any = any_of(s).expect("a bus sample type");
-        self.samples.push((topic, any));
+    fn send(&mut self, topic: &'static str, s: &dyn Emitted) -> Option<u64> {
+        self.samples.push((topic, s.to_any_sample()));
         Some(self.now_ns)
     }
     fn cycle(&mut self, timing: Option<TimingSample>) {
@@ -443,18 +448,6 @@ impl Sink for Collected {
     fn now_ns(&self) -> u64 {
         self.now_ns
     }
-}
-
-/// The [`kestrel_common::samples::AnySample`] of a sample behind `&dyn Any`.
-fn any_of(s: &dyn Any) -> Option<kestrel_common::samples::AnySample> {
-    use kestrel_common::samples::*;
-    macro_rules! try_types {
-        ($($t:ty),*) => {$(
-            if let Some(x) = s.downcast_ref::<$t>() { return Some((*x).into()); }
-        )*};
-    }
-    try_types!(RigState, NavPosition, PlantTruth, ImuSample, ImuLink, AttitudeSetpoint, ActuatorCommand, TimingSample, ServiceStatus, RunControl, ArmRequest, ArmState);
-    None
 }
 
 /// The bus sink of [`run_task`]: publishes, injects, times and counts.
@@ -473,14 +466,14 @@ struct BusSink<'r> {
 }
 
 impl Sink for BusSink<'_> {
-    fn send(&mut self, topic: &'static str, s: &dyn Any) -> Option<u64> {
+    fn send(&mut self, topic: &'static str, s: &dyn Emitted) -> Option<u64> {
         let Some(port) = self.ports.iter_mut().find(|p| p.topic() == topic) else {
             panic!("{topic}: the task emits on a topic it did not advertise");
         };
         let timed = port.cycle() && self.cycles == Cycles::PerOutput;
         let flag = if timed && std::mem::take(&mut self.rejected) { status::REJECTED_INPUT } else { 0 };
         let c1 = mono_now_ns();
-        match port.send(s, flag) {
+        match port.send(s.as_any(), flag) {
             Ok(Some((t_pub, h))) => {
                 if timed {
                     self.rt.count_output(h, t_pub, self.intended, self.wake, c1 - self.compute_start);

@@ -9,6 +9,5 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<(), CliError> {
-    let Args { instance } = a;
-    arm_cmd(instance, kestrel_common::samples::ArmCommand::Arm)
+    arm_cmd(a.instance, kestrel_common::samples::ArmCommand::Arm)
 }

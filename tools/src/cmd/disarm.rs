@@ -2,13 +2,9 @@
 
 use super::*;
 
-#[derive(clap::Args)]
-pub struct Args {
-    #[arg(long, help = INSTANCE_HELP)]
-    pub instance: Option<String>,
-}
+/// The same command line as `kestrel arm`: the instance.
+pub use super::arm::Args;
 
 pub fn run(a: Args) -> Result<(), CliError> {
-    let Args { instance } = a;
-    arm_cmd(instance, kestrel_common::samples::ArmCommand::Disarm)
+    arm_cmd(a.instance, kestrel_common::samples::ArmCommand::Disarm)
 }
