@@ -1,7 +1,8 @@
 //! `kestrel replay LOG [--config NEW.toml]`: a recorded flight's controller inputs
 //! (nav/position, imu/sample) fed, in one process, through today's position and
 //! attitude tasks — the same `PositionTask` and `AttitudeTask` the services run,
-//! with the same input checks and the same injected faults — and their outputs
+//! wired as `kestrel sim` wires them, with the same input checks and the same
+//! injected faults, the log standing in for the plant and the rig — and their outputs
 //! compared with the logged ctrl/attitude_setpoint and ctrl/actuator, field by
 //! field, bit for bit. In the spirit of copper-rs's resim: how a control change is
 //! tested against a real flight before it flies.
@@ -14,15 +15,14 @@
 //! `kestrel arm` / `disarm` requests are replayed where they arrived, between the
 //! IMU samples published before and after them.
 
-use kestrel_attitude::task::{AttitudeInput, AttitudeTask};
-use kestrel_common::checks::{InputGate, InputLimits};
+use kestrel_attitude::task::AttitudeTask;
 use kestrel_common::config::Config;
-use kestrel_common::inject::Injector;
-use kestrel_common::samples::{status, ActuatorCommand, ArmRequest, HasStatus, LogSample, AttitudeSetpoint, Header, ImuSample, NavPosition};
-use kestrel_common::topology::{self, Sample, Topic};
+use kestrel_common::samples::{ActuatorCommand, ArmRequest, AttitudeSetpoint, HasStatus, ImuSample, LogSample, NavPosition, ServiceKind};
+use kestrel_common::topology;
 use kestrel_flightlog::{decode, read_log};
 use kestrel_position::task::PositionTask;
-use kestrel_runtime::task::{Collected, Task};
+use kestrel_runtime::local::LocalBus;
+use kestrel_runtime::task::{Task, Wired};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -210,66 +210,38 @@ impl LoggedChain {
     }
 }
 
-/// One input through a task as `run_task` hands it over: checked by its port's
-/// gate, then `on_input` or `on_rejected`, the output marked `REJECTED_INPUT` after
-/// a rejection and passed through the scenario's fault injector.
-struct Driver<T: Task, O: Sample> {
-    task: T,
-    /// The output replayed (the task's other emissions are dropped).
-    output: Topic<O>,
-    limits: InputLimits,
-    inject: Injector<O>,
-    rejected: bool,
-    out: Collected,
+/// A task on one process's bus; the topology table routes its inputs.
+fn wire<T: Task>(bus: &LocalBus, kind: ServiceKind, cfg: &Config, task: T) -> Wired<T> {
+    Wired::new(bus, kind, cfg, task).unwrap_or_else(|e| panic!("{}: {e}", kind.name()))
 }
 
-impl<T: Task, O: Sample + kestrel_common::samples::HasStatus + kestrel_common::samples::Corrupt> Driver<T, O> {
-    fn new(task: T, output: Topic<O>, cfg: &Config) -> Self {
-        Self { task, output, limits: InputLimits::from_config(cfg), inject: Injector::new(cfg, output.name), rejected: false, out: Collected::default() }
-    }
-
-    fn offer<S: kestrel_common::checks::Checked + Copy>(
-        &mut self,
-        gate: &mut InputGate,
-        port: usize,
-        s: S,
-        h: Header,
-        wrap: impl FnOnce(S) -> T::Input,
-    ) -> Option<O> {
-        let task = &mut self.task;
-        match gate.admit(&s, h.seq, &self.limits) {
-            Ok(()) => self.out.with(|out| task.on_input(wrap(s), 0, out)),
-            Err(r) => {
-                self.rejected = true;
-                let seq = gate.stands_for(h.seq, r);
-                self.out.with(|out| task.on_rejected(port, seq, 0, out))
-            }
-        };
-        let o = self.out.take(self.output).pop();
-        self.out.clear();
-        o.and_then(|mut o| {
-            if std::mem::take(&mut self.rejected) {
-                *kestrel_common::samples::HasStatus::status_mut(&mut o) |= status::REJECTED_INPUT;
-            }
-            self.inject.apply(o)
-        })
-    }
-}
-
-/// Replay a log's chain through the tasks built from `cfg`.
+/// Replay a log's chain through the tasks built from `cfg`, each wired as
+/// `kestrel sim` wires it ([`Wired`]: the same input checks, fault injection and
+/// rejected-input flags as in `kestrel up`), with the log standing in for the
+/// services it replays: the plant's nav/position, the rig's imu/sample and
+/// `kestrel arm`'s requests are published from it, one sample at a time, each handed
+/// over before the next is sent.
 pub fn replay_chain(cfg: &Config, chain: &LoggedChain) -> (BTreeMap<u64, AttitudeSetpoint>, BTreeMap<u64, ActuatorCommand>) {
-    let mut position = Driver::new(PositionTask::from_config(cfg), topology::ATTITUDE_SETPOINT, cfg);
-    let motors = kestrel_attitude::motors::MotorStage::emulated(cfg).expect("a loaded config has a valid motor curve");
-    let mut attitude = Driver::new(AttitudeTask::from_config(cfg, motors), topology::ACTUATOR, cfg);
-    // The position loop's outputs, in order, each with the tick it arrives for.
-    let mut nav_gate = InputGate::default();
+    // The position loop first, on a bus of its own: every setpoint it sends, in order.
+    let bus = LocalBus::new();
+    let (nav, sent_setpoints) = (bus.publisher(topology::NAV_POSITION), bus.subscriber(topology::ATTITUDE_SETPOINT));
+    let mut position = wire(&bus, ServiceKind::Position, cfg, PositionTask::from_config(cfg));
+    position.start();
     let mut setpoints: Vec<AttitudeSetpoint> = Vec::with_capacity(chain.nav.len());
     for n in &chain.nav {
-        setpoints.extend(position.offer(&mut nav_gate, 0, *n, n.header, |s| s));
+        nav.send(*n);
+        position.drain();
+        setpoints.extend(std::iter::from_fn(|| sent_setpoints.try_recv()));
     }
-    // The attitude loop's two inputs merged in the order they arrived: by the tick
-    // each one is sent at (a sample sent again keeps its old seq, but goes out a
-    // tick after the one before it).
+    // Then the attitude loop, its inputs sent in the order they arrived: by the tick
+    // each one is sent at (a sample sent again keeps its old seq, but goes out a tick
+    // after the one before it).
+    let bus = LocalBus::new();
+    let (imu, setpoint, arm) = (bus.publisher(topology::IMU_SAMPLE), bus.publisher(topology::ATTITUDE_SETPOINT), bus.publisher(topology::ARM_REQUEST));
+    let sent_actuators = bus.subscriber(topology::ACTUATOR);
+    let motors = kestrel_attitude::motors::MotorStage::emulated(cfg).expect("a loaded config has a valid motor curve");
+    let mut attitude = wire(&bus, ServiceKind::Attitude, cfg, AttitudeTask::from_config(cfg, motors));
+    attitude.start();
     let arrival = |seqs: &mut dyn Iterator<Item = u64>| -> Vec<u64> {
         let mut last: Option<u64> = None;
         seqs.map(|s| {
@@ -281,32 +253,27 @@ pub fn replay_chain(cfg: &Config, chain: &LoggedChain) -> (BTreeMap<u64, Attitud
     };
     let imu_at = arrival(&mut chain.imu.iter().map(|s| s.header.seq));
     let sp_at = arrival(&mut setpoints.iter().map(|s| s.header.seq));
-    let (mut imu_gate, mut sp_gate, mut arm_gate) = (InputGate::default(), InputGate::default(), InputGate::default());
     let mut actuators = BTreeMap::new();
     let (mut i, mut j, mut a) = (0, 0, 0);
     while i < chain.imu.len() || j < setpoints.len() {
         // An arming request reached the loop between the IMU samples published
         // before it and those after (by the publish clock).
         while a < chain.arm.len() && chain.imu.get(i).is_none_or(|s| chain.arm[a].header.pub_mono_ns < s.header.pub_mono_ns) {
-            let r = chain.arm[a];
+            arm.send(chain.arm[a]);
             a += 1;
-            let _ = attitude.offer(&mut arm_gate, 2, r, r.header, AttitudeInput::Arm);
+            attitude.drain();
         }
         // The rig's sample of a tick before the setpoint of the same tick: the order
         // the services publish in does not change a pairing, only which one completes it.
-        let take_imu = j >= setpoints.len() || (i < chain.imu.len() && imu_at[i] <= sp_at[j]);
-        let out = if take_imu {
-            let s = chain.imu[i];
+        if j >= setpoints.len() || (i < chain.imu.len() && imu_at[i] <= sp_at[j]) {
+            imu.send(chain.imu[i]);
             i += 1;
-            attitude.offer(&mut imu_gate, 0, s, s.header, AttitudeInput::Imu)
         } else {
-            let s = setpoints[j];
+            setpoint.send(setpoints[j]);
             j += 1;
-            attitude.offer(&mut sp_gate, 1, s, s.header, AttitudeInput::Setpoint)
-        };
-        if let Some(a) = out {
-            actuators.insert(a.header.seq, a);
         }
+        attitude.drain();
+        actuators.extend(std::iter::from_fn(|| sent_actuators.try_recv()).map(|a| (a.header.seq, a)));
     }
     let setpoints = setpoints.into_iter().map(|s| (s.header.seq, s)).collect();
     (setpoints, actuators)

@@ -1,6 +1,7 @@
 //! Kestrel's IO layer, everything a service does besides its control math:
 //!
 //! * [`ipc`]: the iceoryx2 bus of one topology instance, typed by the topology table;
+//!   [`local`]: the bus of one process, for the tasks `kestrel sim` runs side by side;
 //! * [`rt`]: CPU pinning, SCHED_FIFO, mlockall, absolute-time sleeps, signals;
 //! * [`service`]: the service runtime (command line, config, scheduling, status,
 //!   start/stop) and [`task`]: the loop that owns waiting and feeds a [`task::Task`];
@@ -9,6 +10,7 @@
 pub mod alloc_count;
 pub mod futex;
 pub mod ipc;
+pub mod local;
 pub mod rt;
 pub mod service;
 pub mod task;

@@ -12,12 +12,13 @@
 //! can be driven by a test with no bus at all.
 
 use crate::ipc::{Bus, Depth, IpcError, Pub, Sub};
+use crate::local::{LocalBus, LocalPub, LocalSub};
 use crate::rt::{mono_now_ns, sleep_until_ns};
 use crate::service::{Interrupt, ServiceRuntime};
 use kestrel_common::checks::{Checked, InputGate, InputLimits};
 use kestrel_common::inject::Injector;
 use kestrel_common::results::{FaultCounts, TaskResult};
-use kestrel_common::samples::{status, Corrupt, HasStatus, Header, TimingSample};
+use kestrel_common::samples::{status, Corrupt, HasStatus, Header, ServiceKind, TimingSample};
 use kestrel_common::tick::TickClock;
 use kestrel_common::topology::{Sample, Topic};
 use std::any::Any;
@@ -126,16 +127,35 @@ trait InputPort<I> {
     fn sampled(&self) -> bool;
 }
 
-struct Port<T: Sample, I, F> {
+/// Where an input's samples come from: the bus, or the process's own ([`LocalBus`]).
+trait Source<T> {
+    fn try_recv(&mut self) -> Result<Option<T>, IpcError>;
+}
+
+impl<T: Sample> Source<T> for Sub<T> {
+    #[inline]
+    fn try_recv(&mut self) -> Result<Option<T>, IpcError> {
+        Sub::try_recv(self)
+    }
+}
+
+impl<T: Copy> Source<T> for LocalSub<T> {
+    #[inline]
+    fn try_recv(&mut self) -> Result<Option<T>, IpcError> {
+        Ok(LocalSub::try_recv(self))
+    }
+}
+
+struct Port<T: Sample, I, F, S> {
     topic: &'static str,
-    sub: Sub<T>,
+    sub: S,
     wrap: F,
-    _input: core::marker::PhantomData<fn() -> I>,
+    _input: core::marker::PhantomData<fn() -> (I, T)>,
     gate: InputGate,
     sampled: bool,
 }
 
-impl<T: Sample + Checked, I, F: Fn(T) -> I> InputPort<I> for Port<T, I, F> {
+impl<T: Sample + Checked, I, F: Fn(T) -> I, S: Source<T>> InputPort<I> for Port<T, I, F, S> {
     fn try_recv(&mut self, limits: &InputLimits) -> Result<Option<Arrival<I>>, IpcError> {
         let Some(s) = self.sub.try_recv()? else { return Ok(None) };
         let h = *s.header();
@@ -156,14 +176,14 @@ impl<T: Sample + Checked, I, F: Fn(T) -> I> InputPort<I> for Port<T, I, F> {
 }
 
 /// A recorder's input: every sample as it was sent, unchecked.
-struct RecordPort<T: Sample, I, F> {
+struct RecordPort<T: Sample, I, F, S> {
     topic: &'static str,
-    sub: Sub<T>,
+    sub: S,
     wrap: F,
-    _input: core::marker::PhantomData<fn() -> I>,
+    _input: core::marker::PhantomData<fn() -> (I, T)>,
 }
 
-impl<T: Sample, I, F: Fn(T) -> I> InputPort<I> for RecordPort<T, I, F> {
+impl<T: Sample, I, F: Fn(T) -> I, S: Source<T>> InputPort<I> for RecordPort<T, I, F, S> {
     fn try_recv(&mut self, _limits: &InputLimits) -> Result<Option<Arrival<I>>, IpcError> {
         let Some(s) = self.sub.try_recv()? else { return Ok(None) };
         let h = *s.header();
@@ -180,10 +200,18 @@ impl<T: Sample, I, F: Fn(T) -> I> InputPort<I> for RecordPort<T, I, F> {
     }
 }
 
+/// What a task's ports open on: the bus of a topology instance ([`run_task`]), or
+/// one process's ([`Wired`]).
+#[derive(Clone, Copy)]
+enum Wiring<'a> {
+    Bus(&'a Bus),
+    Local(&'a LocalBus),
+}
+
 /// The inputs a task declares, opened on the bus as it declares them.
 pub struct Inputs<'a, I> {
-    bus: &'a Bus,
-    kind: kestrel_common::samples::ServiceKind,
+    wiring: Wiring<'a>,
+    kind: ServiceKind,
     ports: Vec<Box<dyn InputPort<I>>>,
 }
 
@@ -199,9 +227,7 @@ impl<I: 'static> Inputs<'_, I> {
                 cause: format!("the topology table does not route it to {} (it would never wake it)", self.kind.name()),
             });
         }
-        let sub = self.bus.subscriber(topic, Depth::Consumer)?;
-        self.push(topic, sub, wrap, false);
-        Ok(())
+        self.push(topic, Depth::Consumer, wrap, false)
     }
 
     /// Read `topic` without being woken by it (the table lists this service among its
@@ -209,9 +235,14 @@ impl<I: 'static> Inputs<'_, I> {
     /// input is, so the task always holds the newest when it acts (the plant in HILS,
     /// the measured attitude once the actuator is in).
     pub fn sample<T: Sample + Checked>(&mut self, topic: Topic<T>, wrap: impl Fn(T) -> I + 'static) -> Result<(), IpcError> {
-        let sub = self.bus.reader(topic, self.kind, Depth::Consumer)?;
-        self.push(topic, sub, wrap, true);
-        Ok(())
+        if !topic.read_by_service(self.kind) {
+            return Err(IpcError::Open {
+                what: "reader",
+                name: topic.name.to_string(),
+                cause: format!("the topology table does not list {} among its readers", self.kind.name()),
+            });
+        }
+        self.push(topic, Depth::Consumer, wrap, true)
     }
 
     /// Record `topic`: the recorder's deep buffer, every sample handed over as it is
@@ -221,14 +252,27 @@ impl<I: 'static> Inputs<'_, I> {
         if !topic.logged {
             return Err(IpcError::Open { what: "recorder input", name: topic.name.to_string(), cause: "the topology table does not log it".into() });
         }
-        let sub = self.bus.subscriber(topic, Depth::Recorder)?;
-        self.ports.push(Box::new(RecordPort { topic: topic.name, sub, wrap, _input: core::marker::PhantomData }));
+        let name = topic.name;
+        self.ports.push(match self.wiring {
+            Wiring::Bus(bus) => {
+                let sub = bus.subscriber(topic, Depth::Recorder)?;
+                Box::new(RecordPort { topic: name, sub, wrap, _input: core::marker::PhantomData })
+            }
+            Wiring::Local(bus) => Box::new(RecordPort { topic: name, sub: bus.subscriber(topic), wrap, _input: core::marker::PhantomData }),
+        });
         Ok(())
     }
 
-    fn push<T: Sample + Checked>(&mut self, topic: Topic<T>, sub: Sub<T>, wrap: impl Fn(T) -> I + 'static, sampled: bool) {
-        let gate = InputGate::default();
-        self.ports.push(Box::new(Port { topic: topic.name, sub, wrap, _input: core::marker::PhantomData, gate, sampled }));
+    fn push<T: Sample + Checked>(&mut self, topic: Topic<T>, depth: Depth, wrap: impl Fn(T) -> I + 'static, sampled: bool) -> Result<(), IpcError> {
+        let (name, gate) = (topic.name, InputGate::default());
+        self.ports.push(match self.wiring {
+            Wiring::Bus(bus) => {
+                let sub = bus.subscriber(topic, depth)?;
+                Box::new(Port { topic: name, sub, wrap, _input: core::marker::PhantomData, gate, sampled })
+            }
+            Wiring::Local(bus) => Box::new(Port { topic: name, sub: bus.subscriber(topic), wrap, _input: core::marker::PhantomData, gate, sampled }),
+        });
+        Ok(())
     }
 }
 
@@ -246,13 +290,38 @@ trait OutputPort {
     fn connect_late_subscribers(&self);
 }
 
-struct CyclePort<T: Sample + HasStatus + Corrupt> {
+/// Where an output's samples go: the bus, or the process's own ([`LocalBus`]).
+trait Dest<T> {
+    /// Stamp, send, wake: the publish time.
+    fn send(&mut self, s: T) -> Result<u64, IpcError>;
+    fn connect_late_subscribers(&self) {}
+}
+
+impl<T: Sample> Dest<T> for Pub<T> {
+    #[inline]
+    fn send(&mut self, s: T) -> Result<u64, IpcError> {
+        Pub::send(self, s)
+    }
+    fn connect_late_subscribers(&self) {
+        Pub::connect_late_subscribers(self)
+    }
+}
+
+impl<T: Sample> Dest<T> for LocalPub<T> {
+    #[inline]
+    fn send(&mut self, s: T) -> Result<u64, IpcError> {
+        LocalPub::send(self, s);
+        Ok(0)
+    }
+}
+
+struct CyclePort<T: Sample + HasStatus + Corrupt, D> {
     topic: &'static str,
-    publisher: Pub<T>,
+    publisher: D,
     inject: Injector<T>,
 }
 
-impl<T: Sample + HasStatus + Corrupt> OutputPort for CyclePort<T> {
+impl<T: Sample + HasStatus + Corrupt, D: Dest<T>> OutputPort for CyclePort<T, D> {
     fn topic(&self) -> &'static str {
         self.topic
     }
@@ -269,14 +338,15 @@ impl<T: Sample + HasStatus + Corrupt> OutputPort for CyclePort<T> {
     fn connect_late_subscribers(&self) {}
 }
 
-struct EventPort<T: Sample> {
+struct EventPort<T: Sample, D> {
     topic: &'static str,
-    publisher: Pub<T>,
+    publisher: D,
     /// A diagnostic: a failed send is dropped, never an end of the run.
     best_effort: bool,
+    _sample: core::marker::PhantomData<fn(T)>,
 }
 
-impl<T: Sample> OutputPort for EventPort<T> {
+impl<T: Sample, D: Dest<T>> OutputPort for EventPort<T, D> {
     fn topic(&self) -> &'static str {
         self.topic
     }
@@ -298,7 +368,7 @@ impl<T: Sample> OutputPort for EventPort<T> {
 
 /// The outputs a task declares, opened on the bus as it declares them.
 pub struct Outputs<'a> {
-    bus: &'a Bus,
+    wiring: Wiring<'a>,
     cfg: &'a kestrel_common::config::Config,
     ports: Vec<Box<dyn OutputPort>>,
 }
@@ -307,8 +377,11 @@ impl Outputs<'_> {
     /// A cycle output: what the task computes each tick, with its timing sample and
     /// the scenario's `[[fault]]`s on the topic applied.
     pub fn add<T: Sample + HasStatus + Corrupt>(&mut self, topic: Topic<T>) -> Result<(), IpcError> {
-        let publisher = self.bus.publisher(topic)?;
-        self.ports.push(Box::new(CyclePort { topic: topic.name, publisher, inject: Injector::new(self.cfg, topic.name) }));
+        let (name, inject) = (topic.name, Injector::new(self.cfg, topic.name));
+        self.ports.push(match self.wiring {
+            Wiring::Bus(bus) => Box::new(CyclePort { topic: name, publisher: bus.publisher(topic)?, inject }),
+            Wiring::Local(bus) => Box::new(CyclePort { topic: name, publisher: bus.publisher(topic), inject }),
+        });
         Ok(())
     }
 
@@ -316,16 +389,21 @@ impl Outputs<'_> {
     /// counts). A subscriber that comes late is handed the newest again, about once a
     /// second.
     pub fn add_event<T: Sample>(&mut self, topic: Topic<T>) -> Result<(), IpcError> {
-        let publisher = self.bus.publisher(topic)?;
-        self.ports.push(Box::new(EventPort { topic: topic.name, publisher, best_effort: false }));
-        Ok(())
+        self.add_untimed(topic, false)
     }
 
     /// A diagnostic output (the serial link's counts): an event output whose failed
     /// send is dropped, as the timing samples' are: diagnostics never stop a loop.
     pub fn add_diagnostic<T: Sample>(&mut self, topic: Topic<T>) -> Result<(), IpcError> {
-        let publisher = self.bus.publisher(topic)?;
-        self.ports.push(Box::new(EventPort { topic: topic.name, publisher, best_effort: true }));
+        self.add_untimed(topic, true)
+    }
+
+    fn add_untimed<T: Sample>(&mut self, topic: Topic<T>, best_effort: bool) -> Result<(), IpcError> {
+        let (name, _sample) = (topic.name, core::marker::PhantomData);
+        self.ports.push(match self.wiring {
+            Wiring::Bus(bus) => Box::new(EventPort { topic: name, publisher: bus.publisher(topic)?, best_effort, _sample }),
+            Wiring::Local(bus) => Box::new(EventPort { topic: name, publisher: bus.publisher(topic), best_effort, _sample }),
+        });
         Ok(())
     }
 }
@@ -450,9 +528,45 @@ impl Sink for Collected {
     }
 }
 
-/// The bus sink of [`run_task`]: publishes, injects, times and counts.
-struct BusSink<'r> {
-    rt: &'r mut ServiceRuntime,
+/// The executor's clock, and what it tells the service about each cycle: the
+/// runtime's CLOCK_MONOTONIC, counts, timing samples and deadline accounting
+/// ([`run_task`]), or none of them ([`Wired`]: one process runs in lockstep, with no
+/// clock to hold a cycle to, and its tasks see time 0).
+trait Accounting {
+    fn now_ns(&self) -> u64;
+    fn count_output(&mut self, h: Header, t_pub: u64, intended_ns: u64, wake_ns: u64, compute_ns: u64);
+    fn count_cycle(&mut self, timing: Option<TimingSample>);
+}
+
+impl Accounting for ServiceRuntime {
+    #[inline]
+    fn now_ns(&self) -> u64 {
+        mono_now_ns()
+    }
+    #[inline]
+    fn count_output(&mut self, h: Header, t_pub: u64, intended_ns: u64, wake_ns: u64, compute_ns: u64) {
+        ServiceRuntime::count_output(self, h, t_pub, intended_ns, wake_ns, compute_ns)
+    }
+    #[inline]
+    fn count_cycle(&mut self, timing: Option<TimingSample>) {
+        ServiceRuntime::count_cycle(self, timing)
+    }
+}
+
+struct Untimed;
+
+impl Accounting for Untimed {
+    fn now_ns(&self) -> u64 {
+        0
+    }
+    fn count_output(&mut self, _: Header, _: u64, _: u64, _: u64, _: u64) {}
+    fn count_cycle(&mut self, _: Option<TimingSample>) {}
+}
+
+/// The sink of the executor: publishes on the task's ports (injecting the scenario's
+/// faults, flagging an output after a rejected input), and times and counts.
+struct PortSink<'r, A> {
+    acc: &'r mut A,
     ports: &'r mut [Box<dyn OutputPort>],
     cycles: Cycles,
     /// The newest publish time among the inputs that led to the next output: when
@@ -465,18 +579,18 @@ struct BusSink<'r> {
     error: Option<IpcError>,
 }
 
-impl Sink for BusSink<'_> {
+impl<A: Accounting> Sink for PortSink<'_, A> {
     fn send(&mut self, topic: &'static str, s: &dyn Emitted) -> Option<u64> {
         let Some(port) = self.ports.iter_mut().find(|p| p.topic() == topic) else {
             panic!("{topic}: the task emits on a topic it did not advertise");
         };
         let timed = port.cycle() && self.cycles == Cycles::PerOutput;
         let flag = if timed && std::mem::take(&mut self.rejected) { status::REJECTED_INPUT } else { 0 };
-        let c1 = mono_now_ns();
+        let c1 = self.acc.now_ns();
         match port.send(s.as_any(), flag) {
             Ok(Some((t_pub, h))) => {
                 if timed {
-                    self.rt.count_output(h, t_pub, self.intended, self.wake, c1 - self.compute_start);
+                    self.acc.count_output(h, t_pub, self.intended, self.wake, c1 - self.compute_start);
                     self.intended = 0;
                 }
                 Some(t_pub)
@@ -494,10 +608,10 @@ impl Sink for BusSink<'_> {
         }
     }
     fn cycle(&mut self, timing: Option<TimingSample>) {
-        self.rt.count_cycle(timing);
+        self.acc.count_cycle(timing);
     }
     fn now_ns(&self) -> u64 {
-        mono_now_ns()
+        self.acc.now_ns()
     }
 }
 
@@ -507,46 +621,15 @@ impl Sink for BusSink<'_> {
 /// Drain rounds per wake-up at most (see `Executor::drain`).
 const MAX_ROUNDS: usize = 64;
 
-/// Run `task` until it is through or the launcher says stop: wait on the inbox
-/// (bounded by the task's timeout and the runtime's slice, or an absolute sleep to
-/// the timeout when the task awaits nothing before it), feed every buffered input
-/// that passes its checks, publish what it emits. Ok when the task completed its run
-/// or was stopped; the task's figures are then [`Task::finish`]'s.
-pub fn run_task<T: Task>(rt: &mut ServiceRuntime, task: &mut T) -> Result<(), Interrupt> {
-    let mut outs = {
-        let mut outputs = Outputs { bus: &rt.bus, cfg: &rt.cfg, ports: Vec::new() };
-        T::advertise(&mut outputs)?;
-        outputs.ports
-    };
-    let mut ports = {
-        let mut inputs = Inputs { bus: &rt.bus, kind: rt.kind, ports: Vec::new() };
-        task.subscribe(&mut inputs)?;
-        inputs.ports
-    };
-    let has_sampled = ports.iter().any(|p| p.sampled());
-    let mut ex = Executor { task, ports: &mut ports, outs: &mut outs, limits: InputLimits::from_config(&rt.cfg), rejected: false, has_sampled, intended: 0, pending: false };
-    let r = ex.serve(rt);
-    // The loop is over: what follows (the ports' teardown, in iceoryx2 an allocation
-    // or two each) is not steady state.
-    rt.freeze_steady_state();
-    if T::DRAIN_ON_STOP {
-        // Stopped: take what is still buffered (its sends may fail now; the run is over).
-        while matches!(ex.drain(rt, mono_now_ns()), Ok(n) if n > 0) {}
-    }
-    for p in ports.iter() {
-        rt.note_rejected(p.topic(), p.rejected());
-    }
-    r
-}
-
-struct Executor<'a, T: Task> {
-    task: &'a mut T,
-    ports: &'a mut [Box<dyn InputPort<T::Input>>],
-    outs: &'a mut [Box<dyn OutputPort>],
+/// A task's opened ports, and where the executor is between its calls.
+struct Ports<I> {
+    ins: Vec<Box<dyn InputPort<I>>>,
+    outs: Vec<Box<dyn OutputPort>>,
     limits: InputLimits,
-    rejected: bool,
     /// Any input is read without waking the task ([`Inputs::sample`]).
     has_sampled: bool,
+    /// An input was rejected since the last cycle output.
+    rejected: bool,
     /// The newest publish time among the inputs that led to the next output (reset
     /// when it goes out): when that output's cycle was meant to start.
     intended: u64,
@@ -555,15 +638,56 @@ struct Executor<'a, T: Task> {
     pending: bool,
 }
 
+impl<I: 'static> Ports<I> {
+    /// The task's outputs, then its inputs, opened on `wiring`.
+    fn open<T: Task<Input = I>>(task: &mut T, wiring: Wiring<'_>, kind: ServiceKind, cfg: &kestrel_common::config::Config) -> Result<Self, IpcError> {
+        let mut outputs = Outputs { wiring, cfg, ports: Vec::new() };
+        T::advertise(&mut outputs)?;
+        let mut inputs = Inputs { wiring, kind, ports: Vec::new() };
+        task.subscribe(&mut inputs)?;
+        let has_sampled = inputs.ports.iter().any(|p| p.sampled());
+        Ok(Self { ins: inputs.ports, outs: outputs.ports, limits: InputLimits::from_config(cfg), has_sampled, rejected: false, intended: 0, pending: false })
+    }
+}
+
+/// Run `task` until it is through or the launcher says stop: wait on the inbox
+/// (bounded by the task's timeout and the runtime's slice, or an absolute sleep to
+/// the timeout when the task awaits nothing before it), feed every buffered input
+/// that passes its checks, publish what it emits. Ok when the task completed its run
+/// or was stopped; the task's figures are then [`Task::finish`]'s.
+pub fn run_task<T: Task>(rt: &mut ServiceRuntime, task: &mut T) -> Result<(), Interrupt> {
+    let mut ports = Ports::open(task, Wiring::Bus(&rt.bus), rt.kind, &rt.cfg)?;
+    let mut ex = Executor { task, p: &mut ports };
+    let r = ex.serve(rt);
+    // The loop is over: what follows (the ports' teardown, in iceoryx2 an allocation
+    // or two each) is not steady state.
+    rt.freeze_steady_state();
+    if T::DRAIN_ON_STOP {
+        // Stopped: take what is still buffered (its sends may fail now; the run is over).
+        while matches!(ex.drain(rt, mono_now_ns()), Ok(n) if n > 0) {}
+    }
+    for p in ports.ins.iter() {
+        rt.note_rejected(p.topic(), p.rejected());
+    }
+    r
+}
+
+struct Executor<'a, T: Task> {
+    task: &'a mut T,
+    p: &'a mut Ports<T::Input>,
+}
+
 impl<T: Task> Executor<'_, T> {
-    /// Call the task with an outbox on the bus; an IPC error of a send ends the run.
-    fn call(&mut self, rt: &mut ServiceRuntime, times: (u64, u64, u64), f: impl FnOnce(&mut T, &mut Outbox<'_>)) -> Result<(), Interrupt> {
+    /// Call the task with an outbox on its ports; an IPC error of a send ends the run.
+    fn call<A: Accounting>(&mut self, acc: &mut A, times: (u64, u64, u64), f: impl FnOnce(&mut T, &mut Outbox<'_>)) -> Result<(), Interrupt> {
         let (intended, wake, compute_start) = times;
-        let mut sink = BusSink { rt, ports: self.outs, cycles: T::CYCLES, intended, wake, compute_start, rejected: self.rejected, error: None };
+        let p = &mut *self.p;
+        let mut sink = PortSink { acc, ports: &mut p.outs, cycles: T::CYCLES, intended, wake, compute_start, rejected: p.rejected, error: None };
         f(self.task, &mut Outbox::new(&mut sink));
-        self.rejected = sink.rejected;
-        self.intended = sink.intended;
-        if let Some(e) = sink.error {
+        let (rejected, intended, error) = (sink.rejected, sink.intended, sink.error);
+        p.rejected = rejected;
+        p.intended = intended;
+        if let Some(e) = error {
             return Err(e.into());
         }
         match self.task.take_end() {
@@ -577,64 +701,64 @@ impl<T: Task> Executor<'_, T> {
     /// [`MAX_ROUNDS`] rounds: a lockstep chain that answers as fast as the plant
     /// publishes would otherwise keep one drain going for ever, with no status and
     /// no look at the launcher's stop.
-    fn drain(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<u64, Interrupt> {
+    fn drain<A: Accounting>(&mut self, acc: &mut A, wake: u64) -> Result<u64, Interrupt> {
         let mut n = 0;
-        self.pending = false;
+        self.p.pending = false;
         for _ in 0..MAX_ROUNDS {
             let mut fresh = false;
-            for i in 0..self.ports.len() {
+            for i in 0..self.p.ins.len() {
                 for _ in 0..T::BATCH {
-                    let Some(arrival) = self.ports[i].try_recv(&self.limits)? else { break };
+                    let Some(arrival) = self.p.ins[i].try_recv(&self.p.limits)? else { break };
                     // Received now: the task's receive time, before the sampled inputs
                     // are read.
-                    let received = mono_now_ns();
-                    if self.ports[i].sampled() {
+                    let received = acc.now_ns();
+                    if self.p.ins[i].sampled() {
                         // Read here only when a waking one is not: handed over as it is.
-                        self.hand_over(rt, i, arrival, wake, received)?;
+                        self.hand_over(acc, i, arrival, wake, received)?;
                         continue;
                     }
                     fresh = true;
                     n += 1;
-                    self.drain_sampled(rt, wake)?;
+                    self.drain_sampled(acc, wake)?;
                     if let Arrival::Accepted(_, h) = &arrival {
-                        self.intended = self.intended.max(h.pub_mono_ns);
+                        self.p.intended = self.p.intended.max(h.pub_mono_ns);
                     }
-                    self.hand_over(rt, i, arrival, wake, received)?;
+                    self.hand_over(acc, i, arrival, wake, received)?;
                 }
             }
             if !fresh {
                 return Ok(n);
             }
         }
-        self.pending = true;
+        self.p.pending = true;
         Ok(n)
     }
 
     /// One arrival of input `i` to the task, received at `received`.
     #[inline]
-    fn hand_over(&mut self, rt: &mut ServiceRuntime, i: usize, arrival: Arrival<T::Input>, wake: u64, received: u64) -> Result<(), Interrupt> {
-        let times = (self.intended, wake, received);
+    fn hand_over<A: Accounting>(&mut self, acc: &mut A, i: usize, arrival: Arrival<T::Input>, wake: u64, received: u64) -> Result<(), Interrupt> {
+        let times = (self.p.intended, wake, received);
         match arrival {
-            Arrival::Accepted(input, _) => self.call(rt, times, |t, out| t.on_input(input, received, out)),
+            Arrival::Accepted(input, _) => self.call(acc, times, |t, out| t.on_input(input, received, out)),
             Arrival::Rejected { seq } => {
-                self.rejected = true;
-                self.call(rt, times, |t, out| t.on_rejected(i, seq, received, out))
+                self.p.rejected = true;
+                self.call(acc, times, |t, out| t.on_rejected(i, seq, received, out))
             }
         }
     }
 
     /// Every sample of the sampled inputs, in order, to the task.
-    fn drain_sampled(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<(), Interrupt> {
-        if !self.has_sampled {
+    fn drain_sampled<A: Accounting>(&mut self, acc: &mut A, wake: u64) -> Result<(), Interrupt> {
+        if !self.p.has_sampled {
             return Ok(());
         }
-        for i in 0..self.ports.len() {
-            if !self.ports[i].sampled() {
+        for i in 0..self.p.ins.len() {
+            if !self.p.ins[i].sampled() {
                 continue;
             }
-            while let Some(arrival) = self.ports[i].try_recv(&self.limits)? {
-                let received = mono_now_ns();
-                self.hand_over(rt, i, arrival, wake, received)?;
+            while let Some(arrival) = self.p.ins[i].try_recv(&self.p.limits)? {
+                let received = acc.now_ns();
+                self.hand_over(acc, i, arrival, wake, received)?;
             }
         }
         Ok(())
@@ -650,9 +774,9 @@ impl<T: Task> Executor<'_, T> {
         self.drain_sampled(rt, wake)?;
         // An output of the timeout was meant for its moment, t; the inputs' publish
         // times gathered so far still stand for the next output of an input.
-        let gathered = self.intended;
+        let gathered = self.p.intended;
         let r = self.call(rt, (t, wake, now), |task, out| task.on_timeout(now, out));
-        self.intended = gathered;
+        self.p.intended = gathered;
         r
     }
 
@@ -678,7 +802,7 @@ impl<T: Task> Executor<'_, T> {
         let timeout = self.task.poll_timeout();
         match (self.task.inputs_awaited(), timeout) {
             // Input still buffered from a drain that hit its bound: no wait.
-            _ if self.pending => {}
+            _ if self.p.pending => {}
             // Nothing can come that the task awaits: sleep to its moment on the
             // absolute clock (bounded, to see a stop), and act at once on waking (the
             // plant's tick: its state goes out before anything is read).
@@ -698,14 +822,93 @@ impl<T: Task> Executor<'_, T> {
         if rt.status_due(wake) {
             // A late `kestrel echo ctrl/arm_state` gets the current state now, not
             // at the next change.
-            for p in self.outs.iter() {
+            for p in self.p.outs.iter() {
                 p.connect_late_subscribers();
             }
-            let rejected = self.ports.iter().map(|p| p.rejected()).sum();
+            let rejected = self.p.ins.iter().map(|p| p.rejected()).sum();
             rt.set_live(self.task.faults(), rejected);
         }
         rt.tick_status(wake);
         rt.check_stop()?;
         Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// One process
+
+/// A task wired to a [`LocalBus`]: the same ports, checks, fault injection and
+/// rejected-input flags as [`run_task`] gives it, without the waiting, the clock
+/// (its time is 0, and its samples' pub_mono_ns too: lockstep has only ticks), the
+/// timing samples and the status. The lockstep executor of one process
+/// (`kestrel sim`, `kestrel replay`) wires each task so and calls [`Wired::drain`]
+/// on them in the chain's order: every call hands the task what is queued for it.
+pub struct Wired<T: Task> {
+    task: T,
+    ports: Ports<T::Input>,
+    end: Option<Result<(), Interrupt>>,
+}
+
+impl<T: Task> Wired<T> {
+    /// Open `task`'s ports on `bus`, as service `kind` on scenario `cfg` (its input
+    /// limits and its `[[fault]]`s).
+    pub fn new(bus: &LocalBus, kind: ServiceKind, cfg: &kestrel_common::config::Config, mut task: T) -> Result<Self, IpcError> {
+        let ports = Ports::open(&mut task, Wiring::Local(bus), kind, cfg)?;
+        Ok(Self { task, ports, end: None })
+    }
+
+    /// The run starts, in lockstep.
+    pub fn start(&mut self) {
+        let r = Executor { task: &mut self.task, p: &mut self.ports }.call(&mut Untimed, (0, 0, 0), |t, out| t.on_start(TickClock::Lockstep, out));
+        self.note(r);
+    }
+
+    /// Hand the task everything queued on its inputs; how many (the sampled inputs
+    /// not counted). Nothing once the task is through.
+    pub fn drain(&mut self) -> u64 {
+        let mut n = 0;
+        while self.end.is_none() {
+            let r = Executor { task: &mut self.task, p: &mut self.ports }.drain(&mut Untimed, 0);
+            match r {
+                Ok(k) => n += k,
+                Err(e) => self.note(Err(e)),
+            }
+            if !self.ports.pending {
+                break;
+            }
+        }
+        n
+    }
+
+    fn note(&mut self, r: Result<(), Interrupt>) {
+        match r {
+            Ok(()) => {}
+            Err(Interrupt::Done) => self.end = Some(Ok(())),
+            Err(e) => self.end = Some(Err(e)),
+        }
+    }
+
+    /// The task is through: Ok when its run completed (the plant's last tick).
+    pub fn end(&self) -> Option<&Result<(), Interrupt>> {
+        self.end.as_ref()
+    }
+
+    pub fn task(&self) -> &T {
+        &self.task
+    }
+
+    /// Inputs that failed their checks, per topic, so far.
+    pub fn rejected_inputs(&self) -> impl Iterator<Item = (&'static str, u64)> + '_ {
+        self.ports.ins.iter().map(|p| (p.topic(), p.rejected())).filter(|(_, n)| *n > 0)
+    }
+
+    /// The run is over: what is still queued first if the task takes its tail
+    /// ([`Task::DRAIN_ON_STOP`]), then its figures.
+    pub fn finish(mut self) -> T::Result {
+        if T::DRAIN_ON_STOP {
+            self.end = None;
+            self.drain();
+        }
+        self.task.finish()
     }
 }

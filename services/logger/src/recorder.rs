@@ -160,6 +160,11 @@ impl Recorder {
     }
 
     /// The newest tick any data topic reached.
+    /// Every joined tick's state was finite.
+    pub fn finite(&self) -> bool {
+        self.metrics.finite()
+    }
+
     pub fn max_data_seq(&self) -> Option<u64> {
         self.max_data_seq
     }

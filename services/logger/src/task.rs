@@ -74,15 +74,30 @@ impl LoggerTask {
             }
             None => None,
         };
-        Ok(Self {
-            rec: Some(Recorder::new(cfg, log)),
+        Ok(Self::with_recorder(cfg, Recorder::new(cfg, log)))
+    }
+
+    /// A logger with no file: it accounts every topic and computes the run's metrics
+    /// (the one `kestrel sim` composes).
+    pub fn without_file(cfg: &Config) -> Self {
+        Self::with_recorder(cfg, Recorder::new(cfg, None))
+    }
+
+    fn with_recorder(cfg: &Config, rec: Recorder) -> Self {
+        Self {
+            rec: Some(rec),
             log: cfg.log.clone(),
             channels: Vec::new(),
             last_tick: cfg.steps().saturating_sub(1),
             next_drain_ns: 0,
             last_flush_ns: 0,
             samples_lost: 0,
-        })
+        }
+    }
+
+    /// Every state the metrics joined so far was finite.
+    pub fn finite(&self) -> bool {
+        self.rec.as_ref().is_some_and(Recorder::finite)
     }
 
     fn rec(&mut self) -> &mut Recorder {
