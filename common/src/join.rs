@@ -113,9 +113,13 @@ impl TickJoin {
     }
 
     fn complete(&mut self, seq: u64) -> Option<JoinedTick> {
-        let s = *self.slot(seq);
-        let j = JoinedTick { truth: s.truth?, setpoint: s.setpoint?, actuator: s.actuator? };
-        *self.slot(seq) = Slot::EMPTY;
+        // Looked at in place: a slot is three samples, and this runs three times a tick.
+        let s = self.slot(seq);
+        if s.truth.is_none() || s.setpoint.is_none() || s.actuator.is_none() {
+            return None;
+        }
+        let j = JoinedTick { truth: s.truth.take()?, setpoint: s.setpoint.take()?, actuator: s.actuator.take()? };
+        s.seq = Slot::EMPTY.seq;
         self.matched += 1;
         Some(j)
     }
