@@ -105,20 +105,40 @@ fn quantile(mut v: Vec<u64>, q: f64) -> u64 {
     v[i]
 }
 
+/// Why a log has no budget to give.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum BudgetError {
+    /// A task of the chain left no timing samples in the log.
+    NoTiming { topic: &'static str },
+    /// A task of the chain ran at normal priority.
+    NoPriority { service: &'static str },
+}
+
+impl std::fmt::Display for BudgetError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BudgetError::NoTiming { topic } => write!(f, "the log has no {topic}"),
+            BudgetError::NoPriority { service } => {
+                write!(f, "{service} runs at normal priority in this scenario: a response-time analysis needs SCHED_FIFO priorities ([sched])")
+            }
+        }
+    }
+}
+
+impl std::error::Error for BudgetError {}
+
 /// `quantile`: which of the measured compute times and release jitters stand for
 /// the worst case — 1.0, the max (a hard budget), or e.g. 0.999 (what the flight
 /// needs 999 ticks in 1000, on a machine whose rare spikes are not the control
 /// loop's).
-pub fn budget(cfg: &Config, timing: &HashMap<String, Vec<TimingSample>>, quantile_q: f64) -> Result<Budget, String> {
+pub fn budget(cfg: &Config, timing: &HashMap<String, Vec<TimingSample>>, quantile_q: f64) -> Result<Budget, BudgetError> {
     let t_ns = cfg.dt_ns();
     let mut tasks = Vec::new();
     let mut extra = Vec::new();
     for k in CHAIN {
         let topic = kestrel_common::topology::timing(k).name;
-        let samples = timing.get(topic).filter(|v| !v.is_empty()).ok_or_else(|| format!("the log has no {topic}"))?;
-        let prio = cfg.sched.of(k).priority.ok_or_else(|| {
-            format!("{} runs at normal priority in this scenario: a response-time analysis needs SCHED_FIFO priorities ([sched])", k.name())
-        })?;
+        let samples = timing.get(topic).filter(|v| !v.is_empty()).ok_or(BudgetError::NoTiming { topic })?;
+        let prio = cfg.sched.of(k).priority.ok_or(BudgetError::NoPriority { service: k.name() })?;
         let cpu = kestrel_runtime::service::cpu_of(k, cfg).unwrap_or_else(|| kestrel_runtime::service::auto_cpu_of(k));
         let compute_max = quantile(samples.iter().map(|s| s.compute_ns).collect(), quantile_q);
         let io: Vec<u64> = samples

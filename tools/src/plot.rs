@@ -94,19 +94,47 @@ struct Panel {
 /// Draw the figures of the log at `log` into `out_dir` (created if missing) and return
 /// the paths written, in the order of [`FIGURES`]. A figure whose topic holds no
 /// sample is left out; a log without `plant/truth` samples is an error.
-pub fn plot(log: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
-    let c = LogContents::load(log)?;
-    if c.truth.is_empty() {
-        return Err(format!("{}: no plant/truth samples to plot", log.display()));
+/// Why a figure was not drawn.
+#[derive(Debug)]
+pub enum PlotError {
+    /// The log would not read.
+    Log(String),
+    NoTruth { log: PathBuf },
+    /// A file or directory could not be written, or a figure drawn.
+    Write { path: PathBuf, error: String },
+    Font,
+}
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlotError::Log(e) => f.write_str(e),
+            PlotError::NoTruth { log } => write!(f, "{}: no plant/truth samples to plot", log.display()),
+            PlotError::Write { path, error } => write!(f, "{}: {error}", path.display()),
+            PlotError::Font => f.write_str("plot: the embedded DejaVu Sans font failed to load"),
+        }
     }
-    std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+}
+
+impl std::error::Error for PlotError {}
+
+fn write_err(path: &Path) -> impl FnOnce(Box<dyn std::error::Error>) -> PlotError + '_ {
+    move |e| PlotError::Write { path: path.to_path_buf(), error: e.to_string() }
+}
+
+pub fn plot(log: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    let c = LogContents::load(log).map_err(|e| PlotError::Log(e.to_string()))?;
+    if c.truth.is_empty() {
+        return Err(PlotError::NoTruth { log: log.to_path_buf() });
+    }
+    std::fs::create_dir_all(out_dir).map_err(|e| PlotError::Write { path: out_dir.to_path_buf(), error: e.to_string() })?;
     register_font()?;
 
     let mut written = Vec::new();
-    let mut emit = |name: &str, title: String, panels: Option<Vec<Panel>>| -> Result<(), String> {
+    let mut emit = |name: &str, title: String, panels: Option<Vec<Panel>>| -> Result<(), PlotError> {
         let Some(panels) = panels else { return Ok(()) };
         let path = out_dir.join(name);
-        write_png(&path, |root| draw_stacked(root, &title, &panels)).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_png(&path, |root| draw_stacked(root, &title, &panels)).map_err(write_err(&path))?;
         written.push(path);
         Ok(())
     };
@@ -120,19 +148,19 @@ pub fn plot(log: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, String> {
     emit(FIGURES[6], format!("Adaptive estimates — {case}"), adaptive(&c))?;
     if !c.setpoint.is_empty() {
         let path = out_dir.join(FIGURES[7]);
-        write_png(&path, |root| draw_xy(root, &format!("x–y trajectory — {case}"), &c)).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_png(&path, |root| draw_xy(root, &format!("x–y trajectory — {case}"), &c)).map_err(write_err(&path))?;
         written.push(path);
     }
     Ok(written)
 }
 
-fn register_font() -> Result<(), String> {
+fn register_font() -> Result<(), PlotError> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *ONCE.get_or_init(|| plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok());
     if ok {
         Ok(())
     } else {
-        Err("plot: the embedded DejaVu Sans font failed to load".into())
+        Err(PlotError::Font)
     }
 }
 
@@ -497,7 +525,7 @@ pub fn sweep_param_figure(field: &str) -> String {
 /// attitude error against the bounds, and per perturbed parameter the max errors
 /// against its draw, runs that broke a bound in red. Diverged runs are left out of
 /// the drawing (the CDFs count them, so they end below 1) and named in the titles.
-pub fn sweep_figures(out_dir: &Path, f: &SweepFigures) -> Result<Vec<PathBuf>, String> {
+pub fn sweep_figures(out_dir: &Path, f: &SweepFigures) -> Result<Vec<PathBuf>, PlotError> {
     register_font()?;
     let mut written = Vec::new();
     let diverged = f.runs.iter().filter(|r| !r.finite).count();
@@ -521,12 +549,12 @@ pub fn sweep_figures(out_dir: &Path, f: &SweepFigures) -> Result<Vec<PathBuf>, S
             })
             .collect();
         let title = format!("CDF of the max {what} error — {}{note}", f.title);
-        write_png(&path, |root| draw_cdf(root, &title, &format!("max {what} error per run [{unit}]"), &series, bound, unit)).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_png(&path, |root| draw_cdf(root, &title, &format!("max {what} error per run [{unit}]"), &series, bound, unit)).map_err(write_err(&path))?;
         written.push(path);
     }
     for (i, (field, _)) in f.params.iter().enumerate() {
         let path = out_dir.join(sweep_param_figure(field));
-        write_png(&path, |root| draw_param_scatter(root, f, i, &note)).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_png(&path, |root| draw_param_scatter(root, f, i, &note)).map_err(write_err(&path))?;
         written.push(path);
     }
     Ok(written)

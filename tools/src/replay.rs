@@ -175,6 +175,26 @@ pub fn compare<T: LogSample + HasStatus>(topic: &'static str, dt_s: f64, logged:
     c
 }
 
+/// Why a log cannot be replayed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ReplayError {
+    /// The file would not read, or is no Kestrel log (the message names the file).
+    Log(String),
+    /// A log without the controller inputs.
+    NothingToReplay { log: String },
+}
+
+impl std::fmt::Display for ReplayError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ReplayError::Log(m) => f.write_str(m),
+            ReplayError::NothingToReplay { log } => write!(f, "{log}: the log holds no nav/position or imu/sample to replay"),
+        }
+    }
+}
+
+impl std::error::Error for ReplayError {}
+
 /// The controller inputs and outputs of a log, in the order they were published.
 #[derive(Default)]
 pub struct LoggedChain {
@@ -187,7 +207,7 @@ pub struct LoggedChain {
 }
 
 impl LoggedChain {
-    pub fn read(bytes: &[u8]) -> Result<Self, String> {
+    pub fn read(bytes: &[u8]) -> Result<Self, kestrel_flightlog::LogError> {
         let mut c = LoggedChain::default();
         read_log(bytes, |m| match m.topic {
             t if t == topology::NAV_POSITION.name => c.nav.extend(decode::<NavPosition>(m)),
@@ -204,8 +224,7 @@ impl LoggedChain {
                 }
             }
             _ => {}
-        })
-        .map_err(|e| e.to_string())?;
+        })?;
         Ok(c)
     }
 }
@@ -281,13 +300,14 @@ pub fn replay_chain(cfg: &Config, chain: &LoggedChain) -> (BTreeMap<u64, Attitud
 
 /// `kestrel replay`: the log's chain through the tasks of `config` (already loaded,
 /// with the name to report it by), or of the scenario the log embeds when None.
-pub fn replay(log: &Path, config: Option<(Config, String)>) -> Result<ReplayReport, String> {
-    let bytes = std::fs::read(log).map_err(|e| format!("{}: {e}", log.display()))?;
-    let metadata = kestrel_flightlog::read_metadata(&bytes).map_err(|e| format!("{}: {e}", log.display()))?;
-    let embedded = kestrel_flightlog::embedded_config(log, &metadata)?;
-    let chain = LoggedChain::read(&bytes).map_err(|e| format!("{}: {e}", log.display()))?;
+pub fn replay(log: &Path, config: Option<(Config, String)>) -> Result<ReplayReport, ReplayError> {
+    let in_log = |e: &dyn std::fmt::Display| ReplayError::Log(format!("{}: {e}", log.display()));
+    let bytes = std::fs::read(log).map_err(|e| in_log(&e))?;
+    let metadata = kestrel_flightlog::read_metadata(&bytes).map_err(|e| in_log(&e))?;
+    let embedded = kestrel_flightlog::embedded_config(log, &metadata).map_err(|e| ReplayError::Log(e.to_string()))?;
+    let chain = LoggedChain::read(&bytes).map_err(|e| in_log(&e))?;
     if chain.nav.is_empty() || chain.imu.is_empty() {
-        return Err(format!("{}: the log holds no nav/position or imu/sample to replay", log.display()));
+        return Err(ReplayError::NothingToReplay { log: log.display().to_string() });
     }
     let scenario = embedded.scenario.clone();
     let (cfg, name) = config.unwrap_or((embedded, "embedded (the log's own)".to_string()));

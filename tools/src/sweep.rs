@@ -32,7 +32,7 @@ pub const SWEEP_JSON: &str = "sweep.json";
 pub const WORST: usize = 10;
 
 /// A failure, with the exit code it means.
-#[derive(Debug)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum SweepError {
     /// Bad input (a config, a perturbation file, a directory to merge): exit 2.
     Input(String),
@@ -47,6 +47,8 @@ impl std::fmt::Display for SweepError {
         }
     }
 }
+
+impl std::error::Error for SweepError {}
 
 impl From<ConfigError> for SweepError {
     fn from(e: ConfigError) -> Self {
@@ -63,8 +65,8 @@ pub struct Shard {
 
 impl Shard {
     /// Parse `I/N`, 0 ≤ I < N.
-    pub fn parse(s: &str) -> Result<Shard, String> {
-        let bad = || format!("`{s}`: a shard is I/N with 0 ≤ I < N, e.g. 0/4");
+    pub fn parse(s: &str) -> Result<Shard, SweepError> {
+        let bad = || SweepError::Input(format!("`{s}`: a shard is I/N with 0 ≤ I < N, e.g. 0/4"));
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
         let (index, count): (u64, u64) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
         if count == 0 || index >= count {
@@ -661,7 +663,7 @@ pub fn write_outputs(sweep: &Sweep, records: &[RunRecord], dir: &Path) -> Result
     write(RESULTS_CSV, write_csv(sweep, records))?;
     write(SUMMARY_JSON, serde_json::to_string_pretty(&summary).expect("a summary serializes") + "\n")?;
     write(SWEEP_JSON, serde_json::to_string_pretty(&sweep.plan).expect("a plan serializes") + "\n")?;
-    let figures = crate::plot::sweep_figures(dir, &figure_data(sweep, records)).map_err(SweepError::Failed)?;
+    let figures = crate::plot::sweep_figures(dir, &figure_data(sweep, records)).map_err(|e| SweepError::Failed(e.to_string()))?;
     Ok((summary, figures))
 }
 

@@ -162,7 +162,7 @@ pub fn apply(req: &SchedRequest) -> SchedReport {
 
     if let Some(cpu) = req.cpu {
         if let Err(p) = pin_current(cpu) {
-            problems.push(p);
+            problems.push(p.to_string());
         }
     }
 
@@ -203,22 +203,40 @@ pub fn apply(req: &SchedRequest) -> SchedReport {
     report
 }
 
+/// Why a thread was not pinned.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PinError {
+    NoSuchCpu { cpu: usize, have: usize },
+    Refused { cpu: usize, why: String },
+}
+
+impl core::fmt::Display for PinError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            PinError::NoSuchCpu { cpu, have } => write!(f, "no CPU {cpu} on this machine (have {have})"),
+            PinError::Refused { cpu, why } => write!(f, "pinning to CPU {cpu} refused: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for PinError {}
+
 /// Pins the calling thread to `cpu`, or says why not.
-fn pin_current(cpu: usize) -> Result<(), String> {
+fn pin_current(cpu: usize) -> Result<(), PinError> {
     // SAFETY: sysconf has no preconditions.
     let configured = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_CONF) };
     let have = usize::try_from(configured).unwrap_or(0);
     // Checked before core_affinity: libc's CPU_SET indexes a fixed-size array
     // and would panic on an id at or beyond CPU_SETSIZE.
     if cpu >= have || cpu >= libc::CPU_SETSIZE as usize {
-        return Err(format!("no CPU {cpu} on this machine (have {have})"));
+        return Err(PinError::NoSuchCpu { cpu, have });
     }
     if core_affinity::set_for_current(core_affinity::CoreId { id: cpu }) {
         Ok(())
     } else {
         // core_affinity's Linux path is one sched_setaffinity call, so errno
         // is still that call's.
-        Err(format!("pinning to CPU {cpu} refused: {}", describe_errno(last_errno())))
+        Err(PinError::Refused { cpu, why: describe_errno(last_errno()) })
     }
 }
 

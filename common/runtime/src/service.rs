@@ -45,11 +45,23 @@ pub struct ServiceArgs {
     pub rig_port: Option<String>,
 }
 
-pub fn parse_mode(s: &str) -> Result<Mode, String> {
+/// A `--mode` that is neither timing mode.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ModeError(pub String);
+
+impl core::fmt::Display for ModeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "`{}`: expected lockstep or realtime", self.0)
+    }
+}
+
+impl std::error::Error for ModeError {}
+
+pub fn parse_mode(s: &str) -> Result<Mode, ModeError> {
     match s {
         "lockstep" => Ok(Mode::Lockstep),
         "realtime" => Ok(Mode::Realtime),
-        _ => Err(format!("`{s}`: expected lockstep or realtime")),
+        _ => Err(ModeError(s.to_string())),
     }
 }
 

@@ -231,7 +231,7 @@ fn check_param(v: &mut Validator, i: usize, s: &ParamSpec, base: &toml::Table, e
     let path = match parse_path(&s.field) {
         Ok(p) => p,
         Err(m) => {
-            v.fail(&at("field"), &m);
+            v.fail(&at("field"), &m.to_string());
             return None;
         }
     };
@@ -291,9 +291,36 @@ fn check_param(v: &mut Validator, i: usize, s: &ParamSpec, base: &toml::Table, e
     Some(Param { spec: s.clone(), leaves })
 }
 
+/// Why a `[[param]] field` names nothing to perturb (the validator reports it at
+/// the param's `field`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum PathError {
+    NoPath(String),
+    NotANumber(String),
+    NoField(String),
+    NoElement { array: String, len: usize, index: usize },
+    NotInside { at: String, wanted: Seg },
+}
+
+impl core::fmt::Display for PathError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            PathError::NoPath(s) => write!(f, "`{s}` is no field path (e.g. plant.mass_kg, plant.inertia_kg_m2[2], plant.disturbance[].amplitude_nm)"),
+            PathError::NotANumber(at) => write!(f, "`{at}` is not a number (or an array of numbers)"),
+            PathError::NoField(at) => write!(
+                f,
+                "no field `{at}` in this scenario (docs/config.md lists the fields; an optional one, e.g. plant.rig_limit_deg, must be set in the scenario to be perturbed)"
+            ),
+            PathError::NoElement { array, len, index } => write!(f, "`{array}` has {len} elements: no [{index}]"),
+            PathError::NotInside { at, wanted: Seg::Key(k) } => write!(f, "`{at}` has no field `{k}`"),
+            PathError::NotInside { at, .. } => write!(f, "`{at}` has no elements (it is not an array)"),
+        }
+    }
+}
+
 /// `plant.inertia_kg_m2[2]`, `plant.disturbance[].amplitude_nm` → steps.
-fn parse_path(s: &str) -> Result<Vec<Seg>, String> {
-    let bad = || format!("`{s}` is no field path (e.g. plant.mass_kg, plant.inertia_kg_m2[2], plant.disturbance[].amplitude_nm)");
+fn parse_path(s: &str) -> Result<Vec<Seg>, PathError> {
+    let bad = || PathError::NoPath(s.to_string());
     let mut out = Vec::new();
     for part in s.split('.') {
         let (name, mut rest) = part.split_at(part.find('[').unwrap_or(part.len()));
@@ -331,7 +358,7 @@ fn show(path: &[Seg]) -> String {
 }
 
 /// Every number `path[at..]` names below `v` (whose own path is `here`).
-fn expand(v: &toml::Value, path: &[Seg], at: usize, here: &mut Vec<Seg>, out: &mut Vec<Leaf>) -> Result<(), String> {
+fn expand(v: &toml::Value, path: &[Seg], at: usize, here: &mut Vec<Seg>, out: &mut Vec<Leaf>) -> Result<(), PathError> {
     let number = |v: &toml::Value| match v {
         toml::Value::Float(x) => Some((*x, false)),
         toml::Value::Integer(n) => Some((*n as f64, true)),
@@ -354,7 +381,7 @@ fn expand(v: &toml::Value, path: &[Seg], at: usize, here: &mut Vec<Seg>, out: &m
                 return Ok(());
             }
         }
-        return Err(format!("`{}` is not a number (or an array of numbers)", show(here)));
+        return Err(PathError::NotANumber(show(here)));
     }
     match (&path[at], v) {
         (Seg::Key(k), toml::Value::Table(t)) => match t.get(k) {
@@ -364,10 +391,7 @@ fn expand(v: &toml::Value, path: &[Seg], at: usize, here: &mut Vec<Seg>, out: &m
                 here.pop();
                 r
             }
-            None => Err(format!(
-                "no field `{}` in this scenario (docs/config.md lists the fields; an optional one, e.g. plant.rig_limit_deg, must be set in the scenario to be perturbed)",
-                show(&[here.as_slice(), &[Seg::Key(k.clone())]].concat())
-            )),
+            None => Err(PathError::NoField(show(&[here.as_slice(), &[Seg::Key(k.clone())]].concat()))),
         },
         (Seg::Index(i), toml::Value::Array(a)) => match a.get(*i) {
             Some(x) => {
@@ -376,7 +400,7 @@ fn expand(v: &toml::Value, path: &[Seg], at: usize, here: &mut Vec<Seg>, out: &m
                 here.pop();
                 r
             }
-            None => Err(format!("`{}` has {} elements: no [{i}]", show(here), a.len())),
+            None => Err(PathError::NoElement { array: show(here), len: a.len(), index: *i }),
         },
         (Seg::All, toml::Value::Array(a)) => {
             for (i, x) in a.iter().enumerate() {
@@ -387,10 +411,7 @@ fn expand(v: &toml::Value, path: &[Seg], at: usize, here: &mut Vec<Seg>, out: &m
             }
             Ok(())
         }
-        (seg, _) => Err(format!("`{}` has no {}", show(here), match seg {
-            Seg::Key(k) => format!("field `{k}`"),
-            _ => "elements (it is not an array)".to_string(),
-        })),
+        (seg, _) => Err(PathError::NotInside { at: show(here), wanted: seg.clone() }),
     }
 }
 

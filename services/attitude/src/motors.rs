@@ -64,6 +64,31 @@ fn kind_of(s: DriverState) -> ArmStateKind {
     }
 }
 
+/// Why the motor stage could not be set up.
+#[derive(Debug)]
+pub enum MotorError {
+    /// `[motors]` gives no valid curve.
+    Curve(kestrel_pwm::CurveError),
+    Driver(kestrel_pwm::DriverError),
+    /// `arming = "at_start"` and the driver refused to arm.
+    Arm(kestrel_pwm::ArmRefusal),
+    /// The `sysfs_pwm` output would not open.
+    Output(OutputError),
+}
+
+impl core::fmt::Display for MotorError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            MotorError::Curve(e) => write!(f, "motors: {e}"),
+            MotorError::Driver(e) => write!(f, "motors: {e}"),
+            MotorError::Arm(e) => write!(f, "motors: {e}"),
+            MotorError::Output(e) => write!(f, "motors.output = \"sysfs_pwm\": {e}"),
+        }
+    }
+}
+
+impl std::error::Error for MotorError {}
+
 fn refused_bits(failed: &[PreflightCheck]) -> u32 {
     failed.iter().fold(0, |b, c| {
         b | match c {
@@ -77,14 +102,14 @@ fn refused_bits(failed: &[PreflightCheck]) -> u32 {
 impl MotorStage {
     /// Disarmed (or armed, for `arming = "at_start"`), writing nothing until the first
     /// command. The output's safe pulse must be the curve's minimum.
-    pub fn new(cfg: &Config, output: MotorOutputBox) -> Result<Self, String> {
-        let curve = motor_curve(cfg).map_err(|e| format!("motors: {e}"))?;
+    pub fn new(cfg: &Config, output: MotorOutputBox) -> Result<Self, MotorError> {
+        let curve = motor_curve(cfg).map_err(MotorError::Curve)?;
         // Signal loss is the loop's own IMU watchdog here (module doc of `task`): the
         // stage gets a command every tick it runs.
-        let mut driver = MotorDriver::new(curve, output, 0).map_err(|e| format!("motors: {e}"))?;
+        let mut driver = MotorDriver::new(curve, output, 0).map_err(MotorError::Driver)?;
         if cfg.motors.arming() == ArmingMode::AtStart {
             let all = Preflight { imu_fresh: true, attitude_within_limits: true, all_services_running: true };
-            driver.request_arm(&all).map_err(|e| format!("motors: {e}"))?;
+            driver.request_arm(&all).map_err(MotorError::Arm)?;
         }
         let max_tilt_rad = cfg.motors.arm_max_tilt_deg.to_radians();
         let mut s = Self { driver, max_tilt_rad, pending: None, output_errors: 0, first_output_error: None };
@@ -94,7 +119,7 @@ impl MotorStage {
 
     /// No motors of its own: the emulated plant reads ctrl/actuator (and the
     /// simulator, replay and tests use this).
-    pub fn emulated(cfg: &Config) -> Result<Self, String> {
+    pub fn emulated(cfg: &Config) -> Result<Self, MotorError> {
         Self::new(cfg, Box::new(kestrel_pwm::NoMotors { safe_pulse_us: cfg.motors.pulse_min_us }))
     }
 

@@ -11,5 +11,5 @@
 pub mod addr;
 pub mod link;
 
-pub use addr::{parse_addr, DEFAULT_ADDR};
+pub use addr::{parse_addr, AddrError, DEFAULT_ADDR};
 pub use link::{run, BridgeOptions, BridgeReport};

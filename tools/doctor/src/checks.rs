@@ -1,6 +1,6 @@
 //! The checks, one function each, in the order of [`crate::CHECK_IDS`].
 
-use crate::cpulist::{format_cpu_list, parse_cpu_list, parse_cpu_mask, parse_isolcpus, CpuSet};
+use crate::cpulist::{format_cpu_list, parse_cpu_list, parse_cpu_mask, parse_isolcpus, CpuSet, DoctorError};
 use crate::host::{has_cap, parse_cap_eff, CAP_IPC_LOCK, CAP_SYS_NICE};
 use crate::{CheckResult, DoctorInputs, HostFacts, Roots, Status};
 use std::path::{Path, PathBuf};
@@ -12,7 +12,7 @@ struct Ctx<'a> {
     inputs: &'a DoctorInputs,
     rt: CpuSet,
     /// The kernel command line's parameters (before any `--`), or why it is unreadable.
-    cmdline: Result<Vec<(String, Option<String>)>, String>,
+    cmdline: Result<Vec<(String, Option<String>)>, DoctorError>,
     /// The CPUs the kernel command line or sysfs isolates (`isolcpus=` with the domain
     /// flag, `nohz_full=`, `<sys>/devices/system/cpu/isolated`).
     isolated: CpuSet,
@@ -49,8 +49,8 @@ pub(crate) fn run(roots: &Roots, host: &HostFacts, inputs: &DoctorInputs) -> Vec
     ]
 }
 
-fn read(path: &Path) -> Result<String, String> {
-    std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
+fn read(path: &Path) -> Result<String, DoctorError> {
+    std::fs::read_to_string(path).map_err(|e| DoctorError::Read { path: path.display().to_string(), error: e.to_string() })
 }
 
 fn pass(id: &'static str, name: &'static str, found: String) -> CheckResult {
@@ -150,14 +150,14 @@ fn rt_throttling(ctx: &Ctx) -> CheckResult {
     const NAME: &str = "RT throttling";
     let kernel = ctx.roots.proc.join("sys/kernel");
     let runtime = match read(&kernel.join("sched_rt_runtime_us")) {
-        Ok(t) => t.trim().parse::<i64>().map_err(|_| format!("sched_rt_runtime_us = `{}` is not a number", t.trim())),
+        Ok(t) => t.trim().parse::<i64>().map_err(|_| DoctorError::NotANumber { name: "sched_rt_runtime_us", value: t.trim().to_string() }),
         Err(e) => Err(e),
     };
     let fix = "sysctl -w kernel.sched_rt_runtime_us=-1, and make it last: install tools/deploy/sysctl/90-kestrel.conf \
         in /etc/sysctl.d/";
     let runtime = match runtime {
         Ok(r) => r,
-        Err(e) => return not_ready(ID, NAME, Status::Warn, e, fix.into()),
+        Err(e) => return not_ready(ID, NAME, Status::Warn, e.to_string(), fix.into()),
     };
     if runtime < 0 {
         return pass(ID, NAME, "sched_rt_runtime_us = -1 (off)".into());
@@ -194,7 +194,7 @@ fn rt_cpus(ctx: &Ctx) -> CheckResult {
     let online = match read(&online_path).and_then(|t| parse_cpu_list(&t)) {
         Ok(o) => o,
         Err(e) => {
-            return not_ready(ID, NAME, Status::Warn, e, "check that sysfs is mounted at /sys".into());
+            return not_ready(ID, NAME, Status::Warn, e.to_string(), "check that sysfs is mounted at /sys".into());
         }
     };
     let missing: CpuSet = ctx.rt.difference(&online).copied().collect();
@@ -235,7 +235,7 @@ fn rt_cpus(ctx: &Ctx) -> CheckResult {
 /// `isolcpus=`, `nohz_full=` or `rcu_nocbs=`: present, and covering the real-time CPUs.
 fn cmdline_cpus(ctx: &Ctx, param: &'static str, name: &'static str) -> CheckResult {
     if let Err(e) = &ctx.cmdline {
-        return not_ready(param, name, Status::Warn, e.clone(), "check that procfs is mounted at /proc".into());
+        return not_ready(param, name, Status::Warn, e.to_string(), "check that procfs is mounted at /proc".into());
     }
     let wanted = if ctx.rt.is_empty() { "<the real-time CPUs>".to_string() } else { ctx.rt_list() };
     let value = match ctx.param(param) {
@@ -330,7 +330,7 @@ fn irq_default_affinity(ctx: &Ctx) -> CheckResult {
     let raw = read(&ctx.roots.proc.join("irq/default_smp_affinity"));
     let mask = match raw.as_deref().map_err(Clone::clone).and_then(parse_cpu_mask) {
         Ok(m) => m,
-        Err(e) => return not_ready(ID, NAME, Status::Warn, e, fix),
+        Err(e) => return not_ready(ID, NAME, Status::Warn, e.to_string(), fix),
     };
     let on_rt: CpuSet = mask.intersection(&ctx.rt).copied().collect();
     if on_rt.is_empty() {

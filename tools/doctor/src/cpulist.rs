@@ -7,17 +7,47 @@ use std::collections::BTreeSet;
 /// A set of CPU indices.
 pub type CpuSet = BTreeSet<usize>;
 
+/// What the doctor could not read or parse.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DoctorError {
+    /// A file of the kernel's view would not read.
+    Read { path: String, error: String },
+    /// An item of a cpulist is no CPU and no range.
+    CpuList { part: String, list: String },
+    /// A leading item of `isolcpus=` is no flag the kernel knows.
+    IsolcpusFlag { flag: String, value: String },
+    IsolcpusNoCpu { value: String },
+    CpuMask { mask: String },
+    /// A kernel setting that should be a number.
+    NotANumber { name: &'static str, value: String },
+}
+
+impl core::fmt::Display for DoctorError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            DoctorError::Read { path, error } => write!(f, "cannot read {path}: {error}"),
+            DoctorError::CpuList { part, list } => write!(f, "`{part}` in CPU list `{list}` is not a CPU or a range a-b"),
+            DoctorError::IsolcpusFlag { flag, value } => write!(f, "`{flag}` in isolcpus={value} is not a flag the kernel knows (domain, nohz, managed_irq)"),
+            DoctorError::IsolcpusNoCpu { value } => write!(f, "isolcpus={value} names no CPU"),
+            DoctorError::CpuMask { mask } => write!(f, "`{mask}` is not a hex CPU mask"),
+            DoctorError::NotANumber { name, value } => write!(f, "{name} = `{value}` is not a number"),
+        }
+    }
+}
+
+impl std::error::Error for DoctorError {}
+
 /// Parses a cpulist: comma-separated CPUs and ranges `a-b`, also the kernel's strided
 /// form `a-b:used/group` (of each group of `group` CPUs from `a`, the first `used`).
 /// Whitespace around the whole list is ignored; an empty list is the empty set.
-pub fn parse_cpu_list(s: &str) -> Result<CpuSet, String> {
+pub fn parse_cpu_list(s: &str) -> Result<CpuSet, DoctorError> {
     let s = s.trim();
     let mut set = CpuSet::new();
     if s.is_empty() {
         return Ok(set);
     }
     for part in s.split(',') {
-        let bad = || format!("`{part}` in CPU list `{s}` is not a CPU or a range a-b");
+        let bad = || DoctorError::CpuList { part: part.to_string(), list: s.to_string() };
         let (range, stride) = match part.split_once(':') {
             Some((r, st)) => {
                 let (used, group) = st.split_once('/').ok_or_else(bad)?;
@@ -90,25 +120,25 @@ const ISOLCPUS_FLAGS: [&str; 3] = ["domain", "nohz", "managed_irq"];
 
 /// Parses the value of `isolcpus=`: `[flag,...,]cpulist`, e.g. `managed_irq,domain,2-3`.
 /// A flag is a leading comma-separated item that starts with a letter.
-pub fn parse_isolcpus(s: &str) -> Result<Isolcpus, String> {
+pub fn parse_isolcpus(s: &str) -> Result<Isolcpus, DoctorError> {
     let items: Vec<&str> = s.trim().split(',').collect();
     let n_flags = items.iter().take_while(|i| i.starts_with(|c: char| c.is_ascii_alphabetic())).count();
     let flags: Vec<String> = items[..n_flags].iter().map(|f| f.to_string()).collect();
     if let Some(f) = flags.iter().find(|f| !ISOLCPUS_FLAGS.contains(&f.as_str())) {
-        return Err(format!("`{f}` in isolcpus={} is not a flag the kernel knows (domain, nohz, managed_irq)", s.trim()));
+        return Err(DoctorError::IsolcpusFlag { flag: f.clone(), value: s.trim().to_string() });
     }
     let cpus = parse_cpu_list(&items[n_flags..].join(","))?;
     if cpus.is_empty() {
-        return Err(format!("isolcpus={} names no CPU", s.trim()));
+        return Err(DoctorError::IsolcpusNoCpu { value: s.trim().to_string() });
     }
     Ok(Isolcpus { flags, cpus })
 }
 
 /// Parses a hex CPU mask as in `/proc/irq/default_smp_affinity`: 32-bit words,
 /// most significant first, separated by commas (`ff,00000003`).
-pub fn parse_cpu_mask(s: &str) -> Result<CpuSet, String> {
+pub fn parse_cpu_mask(s: &str) -> Result<CpuSet, DoctorError> {
     let s = s.trim();
-    let bad = || format!("`{s}` is not a hex CPU mask");
+    let bad = || DoctorError::CpuMask { mask: s.to_string() };
     if s.is_empty() {
         return Err(bad());
     }
