@@ -53,6 +53,9 @@ pub struct Watchdogs {
     pub failsafe_thrust_n: f64,
     pub f_min_n: f64,
     pub dt_ns: u64,
+    /// The run's ticks: no watchdog acts for a tick past the last one (the plant has
+    /// ended, and the launcher's stop is on its way: nothing is late).
+    pub steps: u64,
 }
 
 impl Watchdogs {
@@ -67,6 +70,7 @@ impl Watchdogs {
             failsafe_thrust_n: cfg.vehicle.mass_kg * (cfg.vehicle.gravity_m_s2 - f.descent_accel_m_s2),
             f_min_n: cfg.vehicle.f_min_n,
             dt_ns: cfg.dt_ns(),
+            steps: cfg.steps(),
         }
     }
 }
@@ -328,8 +332,12 @@ impl AttitudeTask {
         Some(self.emit(cmd))
     }
 
-    /// The watchdog's moment for the tick the loop owes next (realtime).
+    /// The watchdog's moment for the tick the loop owes next (realtime), while the
+    /// run has ticks left.
     pub fn poll_timeout(&self) -> Option<u64> {
+        if self.next_k >= self.dogs.steps {
+            return None;
+        }
         Some(self.clock.wake_ns(self.next_k)? + self.dogs.wait_ns)
     }
 
@@ -352,6 +360,9 @@ impl AttitudeTask {
             }
             TickClock::Lockstep => return None,
         };
+        if k >= self.dogs.steps {
+            return None;
+        }
         let cmd = self.decide(k);
         Some(self.emit(cmd))
     }
@@ -498,6 +509,23 @@ mod tests {
         t.step_input(AttitudeInput::Imu(imu(0)), 0);
         t.step_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap();
         assert_eq!(t.poll_timeout(), Some(T0 + DT + wait), "the next tick's moment");
+    }
+
+    /// The plant ends after the last tick and the launcher's stop takes a moment to
+    /// arrive: ticks past the run's end are nobody's, and no watchdog flies them.
+    #[test]
+    fn no_watchdog_acts_past_the_runs_last_tick() {
+        let mut c = cfg();
+        c.run.duration_s = 2.0 * c.run.dt_s;
+        let mut t = realtime(&c);
+        for k in 0..2 {
+            t.step_input(AttitudeInput::Imu(imu(k)), 0);
+            t.step_input(AttitudeInput::Setpoint(sp(k)), 0).expect("a pair");
+        }
+        assert_eq!(t.poll_timeout(), None, "tick 2 is past the end");
+        // Woken late anyway (a stall): nothing for ticks past the end either.
+        assert_eq!(t.step_timeout(T0 + 10 * DT), None);
+        assert!(!t.faults().any(), "{:?}", t.faults());
     }
 
     #[test]
