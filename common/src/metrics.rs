@@ -2,12 +2,16 @@
 //! samples of each tick, so the simulator, the launcher and `kestrel report` compute
 //! them the same way from the same samples.
 //!
-//! Position error: truth ξ − ξ_d. Attitude error: truth η − η_d, where η_d is the
-//! command-filtered attitude the inner loop tracks (published in ctrl/actuator), the
-//! yaw error wrapped to (−π, π].
+//! Position error: truth ξ − ξ_d, ξ_d the reference at the tick's time (what the
+//! position loop's setpoint carries, computed here so that a setpoint a fault
+//! corrupted does not stand for the reference). Attitude error: truth η − η_d, where
+//! η_d is the command-filtered attitude the inner loop tracks (published in
+//! ctrl/actuator; on a tick whose published one is not finite, a fault's, the last
+//! finite one), the yaw error wrapped to (−π, π].
 
 use crate::config::{Config, ReferencePath};
 use crate::math::wrap_pi;
+use crate::reference::ReferenceGenerator;
 use crate::samples::{ActuatorCommand, AttitudeSetpoint, PlantTruth};
 use serde::{Deserialize, Serialize};
 
@@ -102,7 +106,11 @@ pub fn position_error_m(truth: &PlantTruth, sp: &AttitudeSetpoint) -> [f64; 3] {
 /// Attitude error η − η_d, rad, where η_d is the command-filtered attitude the inner
 /// loop tracked (published in ctrl/actuator); the yaw error wrapped to (−π, π].
 pub fn attitude_error_rad(truth: &PlantTruth, act: &ActuatorCommand) -> [f64; 3] {
-    let mut e: [f64; 3] = core::array::from_fn(|i| truth.eta_rad[i] - act.eta_d_rad[i]);
+    attitude_error_from(truth, &act.eta_d_rad)
+}
+
+fn attitude_error_from(truth: &PlantTruth, eta_d_rad: &[f64; 3]) -> [f64; 3] {
+    let mut e: [f64; 3] = core::array::from_fn(|i| truth.eta_rad[i] - eta_d_rad[i]);
     e[2] = wrap_pi(e[2]);
     e
 }
@@ -117,6 +125,9 @@ pub struct Metrics {
     att_sq: [f64; 3],
     finite: bool,
     case3: Option<Case3Tracker>,
+    reference: ReferenceGenerator,
+    /// The newest finite η_d published.
+    eta_d_rad: [f64; 3],
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -166,12 +177,19 @@ impl Metrics {
             att_sq: [0.0; 3],
             finite: true,
             case3,
+            reference: ReferenceGenerator::from_config(&cfg.reference),
+            eta_d_rad: [0.0; 3],
         }
     }
 
-    pub fn update(&mut self, truth: &PlantTruth, sp: &AttitudeSetpoint, act: &ActuatorCommand) {
+    /// One tick's truth and commands. The setpoint is not read: its ξ_d is the
+    /// reference, computed here (see the module doc).
+    pub fn update(&mut self, truth: &PlantTruth, _sp: &AttitudeSetpoint, act: &ActuatorCommand) {
         let t = truth.header.t_s();
         self.finite &= truth.pos_m.iter().chain(truth.eta_rad.iter()).all(|x| x.is_finite());
+        if act.eta_d_rad.iter().all(|x| x.is_finite()) {
+            self.eta_d_rad = act.eta_d_rad;
+        }
         if let Some(c) = &mut self.case3 {
             c.update(t, &truth.pos_m);
         }
@@ -179,7 +197,9 @@ impl Metrics {
             return;
         }
         self.n += 1;
-        let (ep, ea) = (position_error_m(truth, sp), attitude_error_rad(truth, act));
+        let xi_d = self.reference.at(t).pos;
+        let ep: [f64; 3] = core::array::from_fn(|i| truth.pos_m[i] - xi_d[i]);
+        let ea = attitude_error_from(truth, &self.eta_d_rad);
         for i in 0..3 {
             let e = ep[i];
             self.pos_max[i] = self.pos_max[i].max(e.abs());

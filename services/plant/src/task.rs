@@ -27,6 +27,16 @@ pub enum PlantInput {
     Imu(ImuSample),
 }
 
+/// What became of actuator[k].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Command {
+    InTime { received_ns: u64 },
+    /// It came, and failed its checks.
+    Rejected,
+    /// The deadline passed without it (realtime).
+    Late,
+}
+
 /// Where the plant is in tick k.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
@@ -94,28 +104,27 @@ impl PlantTask {
         self.phase = Phase::Await { intended_ns, wake_ns, t_pub_ns: t_rig.unwrap_or(t_truth) };
     }
 
-    /// Actuator[k] came in time (`Some(receive time)`) or did not (`None`): integrate
-    /// [t_k, t_k+1] with what the hold gives, time the tick, go on to k+1.
-    fn complete(&mut self, received_ns: Option<u64>, out: &mut Outbox<'_>) {
+    /// Actuator[k] came in time, came unusable, or did not come by the deadline:
+    /// integrate [t_k, t_k+1] with what the hold gives, time the tick, go on to k+1.
+    fn complete(&mut self, command: Command, out: &mut Outbox<'_>) {
         let Phase::Await { intended_ns, wake_ns, t_pub_ns } = self.phase else { return };
         let k = self.k;
         let (mut st, mut e2e_ns) = (0, 0);
-        match received_ns {
-            Some(t_recv) => {
-                e2e_ns = t_recv.saturating_sub(t_pub_ns).max(1);
+        match command {
+            // In time. A command the attitude loop made from held inputs or in its
+            // failsafe is not a miss here: the attitude loop counts those ticks under
+            // their own names (held, failsafe), and a lockstep run has no misses.
+            Command::InTime { received_ns } => {
+                e2e_ns = received_ns.saturating_sub(t_pub_ns).max(1);
                 let _ = self.e2e.record(e2e_ns);
-                // A command the attitude loop made from held inputs or its failsafe
-                // came in time, but this tick's fresh command did not: a miss too
-                // (so a run without misses is the lockstep trajectory).
-                if self.hold.command().status & (status::HELD | status::FAILSAFE) != 0 {
-                    st = timing::DEADLINE_MISS;
-                    self.first_fault_tick.get_or_insert(k);
-                }
             }
-            None => {
+            // Held (then cut), counted as held; a miss only when it was late.
+            Command::Rejected | Command::Late => {
                 self.hold.miss();
                 self.held_ticks += u64::from(!self.hold.cut());
-                st = timing::DEADLINE_MISS;
+                if command == Command::Late {
+                    st = timing::DEADLINE_MISS;
+                }
                 self.first_fault_tick.get_or_insert(k);
             }
         }
@@ -187,18 +196,19 @@ impl Task for PlantTask {
             PlantInput::Imu(s) => self.imu = Some(s),
             PlantInput::Actuator(a) => {
                 if matches!(self.phase, Phase::Await { .. }) && self.hold.offer(&a) {
-                    self.complete(Some(now_ns), out);
+                    self.complete(Command::InTime { received_ns: now_ns }, out);
                 }
             }
         }
     }
 
     /// Tick k's command came and is unusable (non-finite, out of [f_min, f_max], not
-    /// moving forward): never applied, and a miss now, not at the deadline (in
-    /// lockstep there is none), so a fault run stays reproducible.
+    /// moving forward): never applied, and the tick held now, not at the deadline (in
+    /// lockstep there is none), so a fault run stays reproducible. Held, not late: no
+    /// deadline miss.
     fn on_rejected(&mut self, port: usize, seq: u64, _now_ns: u64, out: &mut Outbox<'_>) {
         if port == 0 && seq == self.k && matches!(self.phase, Phase::Await { .. }) {
-            self.complete(None, out);
+            self.complete(Command::Rejected, out);
         }
     }
 
@@ -224,7 +234,7 @@ impl Task for PlantTask {
                 self.end = Some(Err(Interrupt::ChainSilent { tick: self.k, silent_s: LOCKSTEP_SILENCE_NS / 1_000_000_000 }));
             }
             // The deadline passed without actuator[k]: the hold's command.
-            Phase::Await { .. } => self.complete(None, out),
+            Phase::Await { .. } => self.complete(Command::Late, out),
             Phase::Done => {}
         }
     }
@@ -340,14 +350,15 @@ mod tests {
     }
 
     #[test]
-    fn a_rejected_actuator_of_the_tick_is_a_miss_at_once_and_lockstep_silence_ends_the_run() {
+    fn a_rejected_actuator_of_the_tick_is_held_at_once_not_a_miss_and_lockstep_silence_ends_the_run() {
         let c = cfg();
         let mut t = PlantTask::from_config(&c);
         let mut out = Collected::default();
         out.with(|o| t.on_start(TickClock::Lockstep, o));
         out.take(topology::RIG_STATE);
         out.with(|o| t.on_rejected(0, 0, 0, o));
-        assert_eq!(out.cycles.pop().flatten().map(|s| s.status), Some(timing::DEADLINE_MISS));
+        assert_eq!(out.cycles.pop().flatten().map(|s| s.status), Some(0), "held, and not late");
+        assert_eq!((t.faults().held_ticks, t.faults().first_fault_tick), (1, Some(0)));
         assert_eq!(out.one(topology::RIG_STATE).map(|s| s.header.seq), Some(1), "tick 1 went out");
         // Silence: the lockstep plant gives up on the chain at its timeout.
         let at = t.poll_timeout().expect("a silence timeout");

@@ -248,6 +248,14 @@ fn bad_samples_on_every_input_topic_are_all_rejected_and_the_flight_goes_on_repr
         let rejected = v["faults"][consumer]["rejected_inputs"][topic].as_u64().unwrap_or(0);
         assert_eq!(rejected, 500, "{topic} ({kind}): {rejected} of 500 rejected by {consumer}\n{text}");
         let pos: Vec<f64> = serde_json::from_value(v["pos_err_max_m"].clone()).unwrap();
+        // The errors are measured against the reference, not a corrupted sample: all
+        // finite (a `null` here was a NaN, from an altered setpoint or actuator).
+        for k in ["pos_err_max_m", "pos_err_rms_m", "att_err_max_deg", "att_err_rms_deg"] {
+            let e: Vec<Option<f64>> = serde_json::from_value(v[k].clone()).unwrap();
+            assert!(e.iter().all(|x| x.is_some_and(f64::is_finite)), "{topic} ({kind}): {k} = {e:?}");
+        }
+        // Lockstep: nothing is late. Held and failsafe ticks are counted as such.
+        assert_eq!(v["ipc"]["deadline_misses"], 0, "{topic} ({kind}): a lockstep run has no misses\n{text}");
         println!("{kind} on {topic}: 500/500 rejected by {consumer}; max position error after t = 30 s {pos:?} m; faults {}", v["faults"]);
     }
     // A fault run in lockstep is reproducible bit for bit.

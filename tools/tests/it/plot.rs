@@ -70,6 +70,6 @@ fn draws_every_figure_from_a_topology_log() {
 
     // A missing log is an error naming the file.
     let missing = dir.join("nope.mcap");
-    let err = kestrel_tools::plot::plot(&missing, &figs).unwrap_err();
+    let err = kestrel_tools::plot::plot(&missing, &figs).unwrap_err().to_string();
     assert!(err.contains("nope.mcap"), "{err}");
 }

@@ -177,11 +177,17 @@ fn realtime_run_matches_lockstep_unless_it_missed_a_deadline() {
     let wall = r["ipc"]["wall_s"].as_f64().unwrap();
     assert!(wall >= 5.9, "a realtime run of 6 s took {wall} s");
     let _ = std::fs::remove_dir_all(tmp("rt6"));
-    if misses == 0 {
-        println!("realtime: no deadline miss — the hash must equal lockstep's");
+    // A watchdog that acted (a held input, a failsafe) changes the trajectory as a miss
+    // does, and is counted under its own name.
+    let watchdogs: u64 = r["faults"]
+        .as_object()
+        .map(|f| f.values().map(|s| ["held_ticks", "failsafe_entries", "failsafe_ticks"].iter().map(|k| s[k].as_u64().unwrap_or(0)).sum::<u64>()).sum())
+        .unwrap_or(0);
+    if misses == 0 && watchdogs == 0 {
+        println!("realtime: no deadline miss, no watchdog acted — the hash must equal lockstep's");
         assert_eq!(r["state_hash"], l["state_hash"]);
     } else {
-        println!("realtime: {misses} deadline misses (commands held) — the trajectories may differ");
+        println!("realtime: {misses} deadline misses, {watchdogs} watchdog ticks — the trajectories may differ");
         assert_ne!(r["state_hash"], l["state_hash"], "a held command should change the trajectory");
     }
 }
