@@ -157,13 +157,11 @@ impl ServiceRuntime {
         rt::die_with_parent();
         let args = ServiceArgs::parse();
         let name = kind.name();
-        let mut cfg = Config::load(&args.config).map_err(|e| {
+        // The launcher's `--mode` is the mode that runs; it checked what the mode rules out.
+        let mut cfg = Config::load_in_mode(&args.config, args.mode).map_err(|e| {
             eprintln!("{name}: error: {e}");
             ExitCode::from(2)
         })?;
-        if let Some(m) = args.mode {
-            cfg.run.mode = m;
-        }
         if let Some(d) = args.duration {
             cfg.run.duration_s = d;
         }

@@ -140,22 +140,40 @@ pub struct Config {
 impl Config {
     /// Read, parse and validate a config file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        Self::load_in_mode(path, None)
+    }
+
+    /// Read, parse and validate a config file to be run in `mode` when one is given
+    /// (a `--mode` that overrides `run.mode`). The checks of what a timing mode rules
+    /// out (`Config::hils_combination`, `MotorsConfig::mode_conflict`) are then left
+    /// to the caller, who names the flag that chose the mode (`kestrel up`'s
+    /// preflight): the file's own `run.mode` is not the one that will run.
+    pub fn load_in_mode(path: &Path, mode: Option<Mode>) -> Result<Config, ConfigError> {
         let src = std::fs::read_to_string(path).map_err(|e| ConfigError {
             file: path.to_path_buf(),
             line: None,
             field: None,
             message: format!("cannot read the config: {e}"),
         })?;
-        Self::parse(&src, path)
+        Self::parse_in_mode(&src, path, mode)
     }
 
     /// Parse and validate TOML text; `file` only names it in errors.
     pub fn parse(src: &str, file: &Path) -> Result<Config, ConfigError> {
+        Self::parse_in_mode(src, file, None)
+    }
+
+    /// [`Config::parse`], to be run in `mode` when one is given (see
+    /// [`Config::load_in_mode`]).
+    pub fn parse_in_mode(src: &str, file: &Path, mode: Option<Mode>) -> Result<Config, ConfigError> {
         let locator = Locator::new(src);
-        let cfg: Config = toml::from_str(src).map_err(|e| deserialize_error(&e, src, file, &locator))?;
+        let mut cfg: Config = toml::from_str(src).map_err(|e| deserialize_error(&e, src, file, &locator))?;
         cfg.require_tables(src, file)?;
+        if let Some(m) = mode {
+            cfg.run.mode = m;
+        }
         let mut v = Validator::new(file, &locator, src);
-        cfg.validate(&mut v);
+        cfg.validate(&mut v, mode.is_none());
         v.finish()?;
         Ok(cfg)
     }
@@ -249,15 +267,16 @@ impl Config {
         }
     }
 
-    /// Section by section; the first failure is the one reported.
-    fn validate(&self, v: &mut Validator) {
+    /// Section by section; the first failure is the one reported. `mode_checks`: also
+    /// what the timing mode of the file rules out.
+    fn validate(&self, v: &mut Validator, mode_checks: bool) {
         self.run.validate(v);
         v.check("scenario", !self.scenario.trim().is_empty(), "must not be empty");
         self.vehicle.validate(v);
         self.plant.validate(v, self.run.dt_s);
         self.imu.validate(v);
         self.rig.validate(v, self.run.dt_s);
-        if let Some((field, msg)) = self.hils_combination() {
+        if let Some((field, msg)) = self.hils_combination().filter(|_| mode_checks) {
             v.fail(field, &msg);
         }
         self.reference.validate(v);
@@ -269,7 +288,7 @@ impl Config {
         }
         self.sched.validate(v);
         self.failsafe.validate(v, self.vehicle.gravity_m_s2);
-        self.motors.validate(v, self.run.mode == Mode::Lockstep);
+        self.motors.validate(v, mode_checks.then_some(self.run.mode == Mode::Lockstep));
         self.ground.validate(v);
         self.log.validate(v);
         for (i, f) in self.fault.iter().enumerate() {

@@ -128,7 +128,9 @@ impl MotorsConfig {
         None
     }
 
-    pub(super) fn validate(&self, v: &mut Validator, lockstep: bool) {
+    /// `lockstep`: the timing mode to check the stage against, None when the caller
+    /// checks it (see `Config::load_in_mode`).
+    pub(super) fn validate(&self, v: &mut Validator, lockstep: Option<bool>) {
         v.check(
             "motors.arm_max_tilt_deg",
             self.arm_max_tilt_deg.is_finite() && (0.0..=90.0).contains(&self.arm_max_tilt_deg),
@@ -137,7 +139,7 @@ impl MotorsConfig {
         if self.output == MotorOutput::SysfsPwm && self.arming == Some(ArmingMode::AtStart) {
             v.fail("motors.arming", "real motors (motors.output = \"sysfs_pwm\") arm only by command: set motors.arming = \"command\"");
         }
-        if let Some((field, msg)) = self.mode_conflict(lockstep) {
+        if let Some((field, msg)) = lockstep.and_then(|l| self.mode_conflict(l)) {
             v.fail(field, msg);
         }
         v.check("motors.pwm_root", !self.pwm_root.trim().is_empty(), "must not be empty");

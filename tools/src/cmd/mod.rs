@@ -58,7 +58,14 @@ pub(crate) fn arm_cmd(instance: Option<String>, command: kestrel_common::samples
 }
 
 pub(crate) fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Config, CliError> {
-    let mut cfg = Config::load(path).map_err(|e| CliError::Input(e.to_string()))?;
+    load_in_mode(path, duration, None)
+}
+
+/// [`load`], to be run in `mode` when `--mode` gave one: the file's `run.mode` is then
+/// not the one that runs (`Config::load_in_mode`; the caller checks what the mode
+/// rules out, naming the flag).
+pub(crate) fn load_in_mode(path: &std::path::Path, duration: Option<f64>, mode: Option<kestrel_common::config::Mode>) -> Result<Config, CliError> {
+    let mut cfg = Config::load_in_mode(path, mode).map_err(|e| CliError::Input(e.to_string()))?;
     if let Some(d) = duration {
         let max = kestrel_common::config::MAX_DURATION_S;
         if !(d > cfg.run.window_start_s && d <= max) {

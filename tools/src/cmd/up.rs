@@ -56,13 +56,9 @@ fn up(
     junit: Option<PathBuf>,
     foxglove: Option<std::net::SocketAddr>,
 ) -> Result<(), CliError> {
-    let mut cfg = match load(&config, duration) {
-        Ok(c) => c,
-        Err(e) => return Err(e),
-    };
-    if let Some(m) = mode {
-        cfg.run.mode = m;
-    }
+    // The mode `--mode` gives is the one validated; the preflight below checks what
+    // it rules out, naming the flag.
+    let cfg = load_in_mode(&config, duration, mode)?;
     check_writable("--json", json.as_deref())
         .and_then(|_| check_writable("--log", log.as_deref()))
         .and_then(|_| check_writable("--junit", junit.as_deref()))

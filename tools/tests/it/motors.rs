@@ -70,10 +70,15 @@ struct Up(Child);
 
 impl Up {
     fn start(cfg: &Path, inst: &str, duration_s: u32) -> Up {
+        Self::start_with(cfg, inst, duration_s, &[])
+    }
+
+    fn start_with(cfg: &Path, inst: &str, duration_s: u32, extra: &[&str]) -> Up {
         let child = kestrel()
             .arg("up")
             .arg(cfg)
             .args(["--instance", inst, "--duration", &duration_s.to_string()])
+            .args(extra)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -240,4 +245,20 @@ fn real_motors_in_lockstep_or_armed_by_the_config_are_bad_input_before_anything_
     let t = text(&out);
     assert!(t.contains("motors.toml:") && t.contains("motors.arming"), "file, line and field: {t}");
     assert_eq!(read_attr(&pwm, "duty_cycle"), [0; 4], "nothing was written");
+}
+
+/// docs/config.md: `--mode` overrides `run.mode`, so the checks of what a mode rules
+/// out see the mode that runs: real motors armed by command in a lockstep file, flown
+/// with `--mode realtime`, start (and stay at the minimum pulse, never armed).
+#[test]
+fn a_lockstep_file_flown_with_mode_realtime_is_checked_as_realtime() {
+    let _one = crate::support::exclusive();
+    let dir = Scratch::new("motors-mode");
+    let pwm = fake_pwm(&dir.0);
+    let cfg = config(&dir, &pwm, "");
+    let src = std::fs::read_to_string(&cfg).unwrap().replacen("mode = \"realtime\"", "mode = \"lockstep\"", 1);
+    std::fs::write(&cfg, src).unwrap();
+    let (code, t) = Up::start_with(&cfg, &instance("m"), 2, &["--mode", "realtime"]).finish(Duration::from_secs(30));
+    assert_eq!(code, Some(0), "{t}");
+    assert!(t.contains("realtime mode"), "{t}");
 }
