@@ -25,6 +25,16 @@ pub fn run(a: Args) -> Result<(), CliError> {
             return Err(CliError::Input(format!("{}: {e}", log.display())));
         }
     };
+    // Lockstep loops wait for one another, never for the clock: their figures bound
+    // nothing against a deadline (a chain bound below the measured latency, "meets
+    // its deadline" of a deadline no one had).
+    if c.mode != "realtime" {
+        return Err(CliError::Input(format!(
+            "{}: a {} log: no loop slept on a deadline, so it has no response times to bound (fly it with kestrel up … --mode realtime --log …)",
+            log.display(),
+            c.mode
+        )));
+    }
     match kestrel_tools::budget::budget(&c.cfg, &c.timing, quantile) {
         Ok(b) => {
             print!("{}", kestrel_tools::budget::human(&b));

@@ -431,6 +431,11 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
     assert_eq!(out.status.code(), Some(0));
     let c = kestrel_flightlog::LogContents::load(&log).unwrap();
     assert!(c.complete, "the logger finished the file");
+    // No loop of a lockstep flight slept on a deadline: there is no budget to give.
+    let b = Command::new(env!("CARGO_BIN_EXE_kestrel")).arg("budget").arg(&log).output().unwrap();
+    let bt = String::from_utf8_lossy(&b.stderr);
+    assert_eq!(b.status.code(), Some(2), "budget of a lockstep log: {bt}");
+    assert!(bt.contains("a lockstep log") && bt.contains("--mode realtime"), "{bt}");
     // Lockstep log time is simulated time: the log spans the flight's 40 s, however
     // fast the chain flew it (tick 0 at 0, the last tick at 39.998 s).
     assert_eq!(c.log_time_ns, Some((0, 19_999 * 2_000_000)));
