@@ -8,6 +8,9 @@ use crate::CliError;
 use kestrel_runtime::ipc::Bus;
 use std::time::{Duration, Instant};
 
+/// What to do when there is nothing to look at.
+const START_ONE: &str = " (start one, e.g. `kestrel up config/case1.toml --mode realtime`, and look again while it flies)";
+
 /// The instance to look at: the one given, or the only live one on this machine.
 /// Liveness is iceoryx2's node liveness; what stale instances left behind is
 /// removed on the way. Nothing is created for an instance that is not running.
@@ -17,7 +20,7 @@ pub fn pick_instance(given: Option<String>) -> Result<String, CliError> {
             return Err(CliError::Input(format!("argument `--instance {i}`: use 1..32 of [A-Za-z0-9-]")));
         }
         if !Bus::instance_alive(&i) {
-            return Err(CliError::Failed(format!("instance `{i}` is not running")));
+            return Err(CliError::Failed(format!("instance `{i}` is not running{START_ONE}")));
         }
         return Ok(i);
     }
@@ -31,7 +34,7 @@ pub fn pick_instance(given: Option<String>) -> Result<String, CliError> {
     }
     match live.as_slice() {
         [one] => Ok(one.clone()),
-        [] => Err(CliError::Failed("no Kestrel topology is running".into())),
+        [] => Err(CliError::Failed(format!("no Kestrel topology is running{START_ONE}"))),
         many => Err(CliError::Failed(format!("several topologies are running ({}); pick one with --instance", many.join(", ")))),
     }
 }
@@ -86,7 +89,26 @@ fn observe<T: Sample>(
 /// The error for a topic the table does not have, listing the ones it has.
 fn unknown_topic(name: &str) -> CliError {
     let known: Vec<&str> = topology::topic_infos().iter().map(|t| t.name).collect();
-    CliError::Input(format!("unknown topic `{name}`; the topics are: {}", known.join(", ")))
+    // The nearest name, if it is a typo away (an `s` too many, a letter swapped).
+    let nearest = known.iter().map(|k| (edit_distance(name, k), *k)).min().filter(|(d, _)| *d <= 3);
+    let hint = nearest.map(|(_, k)| format!(" (did you mean `{k}`?)")).unwrap_or_default();
+    CliError::Input(format!("unknown topic `{name}`{hint}; the topics are: {}", known.join(", ")))
+}
+
+/// Levenshtein distance: insertions, deletions and substitutions, one each.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let up = row[j + 1];
+            row[j + 1] = (up + 1).min(row[j] + 1).min(diag + usize::from(ca != *cb));
+            diag = up;
+        }
+    }
+    row[b.len()]
 }
 
 /// Ok when the topology table has a topic of that name; else the list of those it has.
@@ -453,4 +475,20 @@ pub fn human_services(st: &[(ServiceKind, Option<ServiceStatus>)]) -> String {
     }
     s += "(running*: has been in a failsafe; held/failsafe/fs ticks are its watchdogs' counts, rejected its input checks')\n";
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_unknown_topic_a_typo_away_is_named_and_a_far_one_is_not() {
+        assert_eq!(edit_distance("ctrl/actuators", "ctrl/actuator"), 1);
+        assert_eq!(edit_distance("", "abc"), 3);
+        let m = unknown_topic("ctrl/actuators").to_string();
+        assert!(m.contains("did you mean `ctrl/actuator`?"), "{m}");
+        let m = unknown_topic("motors").to_string();
+        assert!(!m.contains("did you mean"), "{m}");
+        assert!(m.contains("ctrl/actuator"), "every topic still listed: {m}");
+    }
 }
