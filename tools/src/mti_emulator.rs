@@ -39,7 +39,7 @@ use kestrel_rig::xsens::{mount_of, truth_of};
 use kestrel_rig::EmulatedImu;
 use kestrel_runtime::ipc::{Bus, Sub};
 use kestrel_runtime::rt;
-use kestrel_xsens::device::{EmulatedMti, EmulatorStats, Mode as DeviceMode, DEFAULT_BASE_RATE_HZ};
+use kestrel_xsens::device::{EmulatedMti, EmulatorStats, Mode as DeviceMode, TruthSample, DEFAULT_BASE_RATE_HZ};
 use kestrel_xsens::mount::Mount;
 use kestrel_xsens::pty::{open_pty, Pty};
 use std::collections::VecDeque;
@@ -280,6 +280,64 @@ enum Source {
 /// Runs the emulator until a signal, `--duration-s`, or the unplug. Errors are bad
 /// input (exit 2) or a failure to set up (exit 1), told apart by the caller.
 pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate::CliError> {
+    validate(opts)?;
+    rt::install_termination_handler();
+    let (mut line, _link, named) = open_line(opts)?;
+    {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "mti-emulator: MTi {DEVICE_ID:#010x} on {named}");
+        let _ = out.flush();
+    }
+    if let Some(p) = opts.priority {
+        let got = rt::apply(&rt::SchedRequest { cpu: None, fifo_priority: Some(p), mlockall: true, prefault_stack_bytes: 64 * 1024 });
+        for problem in &got.problems {
+            eprintln!("mti-emulator: {problem} (the device loop runs at normal priority)");
+        }
+    }
+    let mut emu = Emulator::new(opts, cfg);
+    let mut link = Link::Waiting;
+    let mut buf = [0u8; 1024];
+    let mut j: u64 = 0;
+    loop {
+        let t = emu.start + j * emu.step_ns;
+        rt::sleep_until_ns(t);
+        if rt::termination_requested() || opts.duration_s.is_some_and(|d| (t - emu.start) as f64 * 1e-9 >= d) {
+            break;
+        }
+        if emu.timed_faults(t) {
+            break;
+        }
+        let n = line.read(&mut buf);
+        if n > 0 {
+            emu.dev.receive(&buf[..n]);
+        }
+        emu.follow_instance(&mut link, t, j);
+        // Physics: the rig moves from the run's t0 on, with the newest command held.
+        if let Source::Rig { rig, running: true, cmd, .. } = &mut emu.source {
+            if emu.fault_t0.is_some_and(|t0| t >= t0) {
+                rig.step(cmd);
+            }
+        }
+        emu.queue_device_writes(j);
+        let socket = matches!(line, Line::Socket { .. });
+        emu.writer.flush(line.host_fd(), socket);
+        j += 1;
+    }
+    // Leave the instance (so that it can be cleaned up), and clean it if we are last.
+    let was_joined = matches!(link, Link::Joined { .. } | Link::Left);
+    drop(link);
+    if let (true, Some(inst)) = (was_joined, &opts.instance) {
+        Bus::remove_stale(inst);
+    }
+    let mut report = emu.report;
+    report.device = emu.dev.stats();
+    report.bytes_dropped = emu.writer.dropped;
+    drop(line);
+    Ok(report)
+}
+
+/// The checks on the arguments that need no device: bad input, exit 2.
+fn validate(opts: &EmulatorOptions) -> Result<(), crate::CliError> {
     use crate::CliError;
     if opts.rig && opts.instance.is_none() {
         return Err(CliError::Input("--rig needs --instance NAME: the instance whose ctrl/actuator drives the rig".into()));
@@ -294,8 +352,14 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
             return Err(CliError::Input(format!("argument `{flag} 0`: must be ≥ 1")));
         }
     }
-    rt::install_termination_handler();
-    let (mut line, _link, named) = match &opts.socket {
+    Ok(())
+}
+
+/// Opens the device's end of the line (the socket, or a pty and its `--link`), and
+/// names it for the banner.
+fn open_line(opts: &EmulatorOptions) -> Result<(Line, Option<LinkFile>, String), crate::CliError> {
+    use crate::CliError;
+    Ok(match &opts.socket {
         Some(p) => {
             let bad = |e: std::io::Error| CliError::Input(format!("argument `--socket {}`: cannot serve it: {e}", p.display()));
             let listener = bind_socket(p).map_err(bad)?;
@@ -317,202 +381,205 @@ pub fn run(opts: &EmulatorOptions, cfg: &Config) -> Result<EmulatorReport, crate
             let named = format!("{}{link_s}", pty.slave_path);
             (Line::Pty(pty), link, named)
         }
-    };
-    {
-        let mut out = std::io::stdout().lock();
-        let _ = writeln!(out, "mti-emulator: MTi {DEVICE_ID:#010x} on {named}");
-        let _ = out.flush();
+    })
+}
+
+/// The device loop's state, carried from one physics step to the next.
+struct Emulator<'a> {
+    opts: &'a EmulatorOptions,
+    cfg: &'a Config,
+    mount: Mount,
+    dev: EmulatedMti,
+    step_ns: u64,
+    source: Source,
+    writer: Writer,
+    report: EmulatorReport,
+    start: u64,
+    /// The rig moves from the run's t0 (wall clock) on.
+    fault_t0: Option<u64>,
+    /// Faults count on the run's own clock with --rig: the newest actuator command's
+    /// tick time, so a start lead or this process running late on a loaded machine
+    /// never moves a fault off its tick. Without --rig, from our start.
+    run_ns: Option<u64>,
+    /// `--stop-after-s` has silenced the device.
+    stopped: bool,
+}
+
+impl<'a> Emulator<'a> {
+    fn new(opts: &'a EmulatorOptions, cfg: &'a Config) -> Self {
+        let mount: Mount = mount_of(&cfg.rig);
+        let dev = EmulatedMti::new(DEVICE_ID);
+        let step_ns = 1_000_000_000 / (u64::from(DEFAULT_BASE_RATE_HZ) * STEPS_PER_DEVICE_TICK);
+        let source = if opts.rig {
+            Source::Rig {
+                rig: Box::new(BallJointRig::from_config(cfg, step_ns)),
+                imu: EmulatedImu::from_config(cfg),
+                noisy: cfg.plant.profile == Profile::Realistic,
+                cmd: ActuatorCommand::default(),
+                running: false,
+            }
+        } else {
+            Source::Fixed { eta: opts.attitude_deg.map(f64::to_radians) }
+        };
+        let writer = Writer { pending: VecDeque::new(), dropped: 0 };
+        let start = rt::mono_now_ns();
+        let fault_t0 = if opts.rig { None } else { Some(start) };
+        Emulator { opts, cfg, mount, dev, step_ns, source, writer, report: EmulatorReport::default(), start, fault_t0, run_ns: None, stopped: false }
     }
 
-    if let Some(p) = opts.priority {
-        let got = rt::apply(&rt::SchedRequest { cpu: None, fifo_priority: Some(p), mlockall: true, prefault_stack_bytes: 64 * 1024 });
-        for problem in &got.problems {
-            eprintln!("mti-emulator: {problem} (the device loop runs at normal priority)");
-        }
-    }
-    let mount: Mount = mount_of(&cfg.rig);
-    let mut dev = EmulatedMti::new(DEVICE_ID);
-    let step_ns = 1_000_000_000 / (u64::from(DEFAULT_BASE_RATE_HZ) * STEPS_PER_DEVICE_TICK);
-    let mut source = if opts.rig {
-        Source::Rig {
-            rig: Box::new(BallJointRig::from_config(cfg, step_ns)),
-            imu: EmulatedImu::from_config(cfg),
-            noisy: cfg.plant.profile == Profile::Realistic,
-            cmd: ActuatorCommand::default(),
-            running: false,
-        }
-    } else {
-        Source::Fixed { eta: opts.attitude_deg.map(f64::to_radians) }
-    };
-    let mut link = Link::Waiting;
-    let mut writer = Writer { pending: VecDeque::new(), dropped: 0 };
-    let mut report = EmulatorReport::default();
-    let start = rt::mono_now_ns();
-    // The rig moves from the run's t0 (wall clock) on.
-    let mut fault_t0 = if opts.rig { None } else { Some(start) };
-    // Faults count on the run's own clock with --rig: the newest actuator command's
-    // tick time, so a start lead or this process running late on a loaded machine
-    // never moves a fault off its tick. Without --rig, from our start.
-    let mut run_ns: Option<u64> = None;
-    let mut buf = [0u8; 1024];
-    let mut stopped = false;
-    let mut j: u64 = 0;
-    loop {
-        let t = start + j * step_ns;
-        rt::sleep_until_ns(t);
-        if rt::termination_requested() || opts.duration_s.is_some_and(|d| (t - start) as f64 * 1e-9 >= d) {
-            break;
-        }
+    /// Applies `--stop-after-s` once its time has come; true when `--close-after-s`
+    /// has (the unplug: the loop ends).
+    fn timed_faults(&mut self, t: u64) -> bool {
+        let opts = self.opts;
         let since_fault_t0 = if opts.rig {
-            run_ns.map(|ns| ns as f64 * 1e-9)
+            self.run_ns.map(|ns| ns as f64 * 1e-9)
         } else {
-            Some((t - start) as f64 * 1e-9)
+            Some((t - self.start) as f64 * 1e-9)
         };
         if let Some(s) = opts.close_after_s.zip(since_fault_t0).filter(|(c, s)| s >= c).map(|(_, s)| s) {
             eprintln!("mti-emulator: unplugged (the line closes) {s:.3} s after the start");
-            break;
+            return true;
         }
-        if let Some(s) = opts.stop_after_s.zip(since_fault_t0).filter(|(c, s)| !stopped && s >= c).map(|(_, s)| s) {
-            dev.stop_streaming();
-            stopped = true;
-            let wall = fault_t0.map_or(0.0, |t0| rt::mono_now_ns().saturating_sub(t0) as f64 * 1e-9);
+        if let Some(s) = opts.stop_after_s.zip(since_fault_t0).filter(|(c, s)| !self.stopped && s >= c).map(|(_, s)| s) {
+            self.dev.stop_streaming();
+            self.stopped = true;
+            let wall = self.fault_t0.map_or(0.0, |t0| rt::mono_now_ns().saturating_sub(t0) as f64 * 1e-9);
             eprintln!(
                 "mti-emulator: stopped streaming (still in measurement state) at run time {s:.3} s, {wall:.3} s of wall clock after t0"
             );
         }
+        false
+    }
 
-        let n = line.read(&mut buf);
-        if n > 0 {
-            dev.receive(&buf[..n]);
-        }
-
-        // The instance: join it once it flies, follow its start and stop.
-        if let (Some(inst), Source::Rig { rig, imu, cmd, running, .. }) = (&opts.instance, &mut source) {
-            let poll_bus = j % 40 == 0; // every 20 ms
-            match &mut link {
-                Link::Waiting if poll_bus => {
-                    if let Some(l) = join(inst) {
-                        link = l;
-                    }
+    /// The instance: join it once it flies, follow its start and stop.
+    fn follow_instance(&mut self, link: &mut Link, t: u64, j: u64) {
+        let (Some(inst), Source::Rig { .. }) = (&self.opts.instance, &self.source) else { return };
+        let poll_bus = j % 40 == 0; // every 20 ms
+        match link {
+            Link::Waiting if poll_bus => {
+                if let Some(l) = join(inst) {
+                    *link = l;
                 }
-                Link::Left if poll_bus => {
-                    // Back to waiting once every process of that run is gone and its
-                    // files are removed (ours are the last: we have left).
-                    if Bus::remove_stale(inst) {
-                        link = Link::Waiting;
-                    }
+            }
+            Link::Left if poll_bus => {
+                // Back to waiting once every process of that run is gone and its
+                // files are removed (ours are the last: we have left).
+                if Bus::remove_stale(inst) {
+                    *link = Link::Waiting;
                 }
-                Link::Joined { actuator, control, .. } => {
-                    let mut leave = false;
-                    while let Ok(Some(c)) = control.try_recv() {
-                        if c.command == RunCommand::Start as u32 && !*running {
-                            report.truth_err_max_deg = [0.0; 3];
-                            report.truth_err_samples = 0;
-                            // The rig at rest at t = 0 of the run, as the plant starts.
-                            **rig = BallJointRig::from_config(cfg, step_ns);
-                            *imu = EmulatedImu::from_config(cfg);
-                            *cmd = ActuatorCommand::default();
-                            *running = true;
-                            report.runs += 1;
-                            fault_t0 = Some(if c.t0_mono_ns != 0 { c.t0_mono_ns } else { t });
-                            run_ns = Some(0);
-                        } else if c.command == RunCommand::Stop as u32 {
-                            leave = true;
-                        }
-                    }
-                    while let Ok(Some(a)) = actuator.try_recv() {
-                        if *running {
-                            run_ns = Some(a.header.stamp_ns);
-                            if a.header.stamp_ns as f64 * 1e-9 >= cfg.run.window_start_s {
-                                let eta = rig.eta();
-                                for (i, (m, (e, d))) in report.truth_err_max_deg.iter_mut().zip(eta.iter().zip(a.eta_d_rad)).enumerate() {
-                                    let mut err = e - d;
-                                    if i == 2 {
-                                        // Yaw wraps: the shortest way round.
-                                        err = (err + core::f64::consts::PI).rem_euclid(2.0 * core::f64::consts::PI) - core::f64::consts::PI;
-                                    }
-                                    *m = m.max(err.abs().to_degrees());
-                                }
-                                report.truth_err_samples += 1;
-                            }
-                        }
-                        *cmd = a;
-                        report.actuators += 1;
-                    }
-                    if leave {
+            }
+            Link::Joined { actuator, control, .. } => {
+                let leave = self.take_run_control(control, t);
+                self.take_actuator_commands(actuator);
+                if leave {
+                    if let Source::Rig { cmd, running, .. } = &mut self.source {
                         *running = false;
                         *cmd = ActuatorCommand::default();
-                        link = Link::Left;
                     }
+                    *link = Link::Left;
                 }
-                _ => {}
             }
+            _ => {}
         }
-
-        // Physics: the rig moves from the run's t0 on, with the newest command held.
-        if let Source::Rig { rig, running: true, cmd, .. } = &mut source {
-            if fault_t0.is_some_and(|t0| t >= t0) {
-                rig.step(cmd);
-            }
-        }
-
-        if j % STEPS_PER_DEVICE_TICK == 0 {
-            let frame_no = dev.stats().mtdata2_frames + 1;
-            if dev.mode() == DeviceMode::Measurement && !stopped {
-                let every = |n: Option<u64>| n.is_some_and(|n| frame_no % n == 0);
-                if every(opts.garbage_every) {
-                    dev.inject_garbage(NOISE);
-                }
-                if every(opts.corrupt_every) {
-                    dev.corrupt_next_frame();
-                }
-                if every(opts.split_every) {
-                    dev.split_next_frame(&[1, 4, 30]);
-                }
-            }
-            let truth = match &mut source {
-                Source::Fixed { eta } => truth_of(&mount, *eta, [0.0; 3]),
-                Source::Rig { rig, imu, noisy, .. } => {
-                    let (eta, rate) = (rig.eta(), rig.eta_rate());
-                    let (eta, rate) = if *noisy {
-                        let r = imu.step(&RigState { eta_rad: eta, eta_rate_rad_s: rate, ..Default::default() });
-                        (r.eta_rad, r.eta_rate_rad_s)
-                    } else {
-                        (eta, rate)
-                    };
-                    truth_of(&mount, eta, rate)
-                }
-            };
-            let before = dev.queued_writes();
-            dev.tick(&truth);
-            let pieces = dev.queued_writes() - before;
-            let mut i = 0;
-            while let Some(w) = dev.pop_write() {
-                i += 1;
-                // The pieces of a split frame (the last `pieces` writes) pause between.
-                let pause = pieces > 1 && i > before && i < before + pieces;
-                writer.pending.push_back((w, pause));
-            }
-        } else {
-            // Replies to the host's configuration go out at once.
-            while let Some(w) = dev.pop_write() {
-                writer.pending.push_back((w, false));
-            }
-        }
-        let socket = matches!(line, Line::Socket { .. });
-        writer.flush(line.host_fd(), socket);
-        j += 1;
     }
-    // Leave the instance (so that it can be cleaned up), and clean it if we are last.
-    let was_joined = matches!(link, Link::Joined { .. } | Link::Left);
-    drop(link);
-    if let (true, Some(inst)) = (was_joined, &opts.instance) {
-        Bus::remove_stale(inst);
+
+    /// The launcher's start and stop: a start sets the rig at rest at t = 0 of the
+    /// run, as the plant starts. True when the run stopped (time to leave).
+    fn take_run_control(&mut self, control: &Sub<RunControl>, t: u64) -> bool {
+        let Source::Rig { rig, imu, cmd, running, .. } = &mut self.source else { return false };
+        let mut leave = false;
+        while let Ok(Some(c)) = control.try_recv() {
+            if c.command == RunCommand::Start as u32 && !*running {
+                self.report.truth_err_max_deg = [0.0; 3];
+                self.report.truth_err_samples = 0;
+                **rig = BallJointRig::from_config(self.cfg, self.step_ns);
+                *imu = EmulatedImu::from_config(self.cfg);
+                *cmd = ActuatorCommand::default();
+                *running = true;
+                self.report.runs += 1;
+                self.fault_t0 = Some(if c.t0_mono_ns != 0 { c.t0_mono_ns } else { t });
+                self.run_ns = Some(0);
+            } else if c.command == RunCommand::Stop as u32 {
+                leave = true;
+            }
+        }
+        leave
     }
-    report.device = dev.stats();
-    report.bytes_dropped = writer.dropped;
-    drop(line);
-    Ok(report)
+
+    /// The attitude loop's commands: the newest is held for the physics, and while a
+    /// run flies they move the run's clock and, in its window, the truth error.
+    fn take_actuator_commands(&mut self, actuator: &Sub<ActuatorCommand>) {
+        let Source::Rig { rig, cmd, running, .. } = &mut self.source else { return };
+        while let Ok(Some(a)) = actuator.try_recv() {
+            if *running {
+                self.run_ns = Some(a.header.stamp_ns);
+                if a.header.stamp_ns as f64 * 1e-9 >= self.cfg.run.window_start_s {
+                    self.report.record_truth_err(rig.eta(), a.eta_d_rad);
+                }
+            }
+            *cmd = a;
+            self.report.actuators += 1;
+        }
+    }
+
+    /// Queues what the device writes this step: on a base-rate tick its measurement
+    /// (with the frame faults due), otherwise its replies to the host, at once.
+    fn queue_device_writes(&mut self, j: u64) {
+        if j % STEPS_PER_DEVICE_TICK != 0 {
+            while let Some(w) = self.dev.pop_write() {
+                self.writer.pending.push_back((w, false));
+            }
+            return;
+        }
+        self.inject_frame_faults();
+        let truth = self.truth();
+        let dev = &mut self.dev;
+        let before = dev.queued_writes();
+        dev.tick(&truth);
+        let pieces = dev.queued_writes() - before;
+        let mut i = 0;
+        while let Some(w) = dev.pop_write() {
+            i += 1;
+            // The pieces of a split frame (the last `pieces` writes) pause between.
+            let pause = pieces > 1 && i > before && i < before + pieces;
+            self.writer.pending.push_back((w, pause));
+        }
+    }
+
+    /// `--garbage-every`, `--corrupt-every` and `--split-every` on the next frame.
+    fn inject_frame_faults(&mut self) {
+        let frame_no = self.dev.stats().mtdata2_frames + 1;
+        if self.dev.mode() == DeviceMode::Measurement && !self.stopped {
+            let every = |n: Option<u64>| n.is_some_and(|n| frame_no % n == 0);
+            if every(self.opts.garbage_every) {
+                self.dev.inject_garbage(NOISE);
+            }
+            if every(self.opts.corrupt_every) {
+                self.dev.corrupt_next_frame();
+            }
+            if every(self.opts.split_every) {
+                self.dev.split_next_frame(&[1, 4, 30]);
+            }
+        }
+    }
+
+    /// What the device measures this tick (the rig's reading through the `[imu]`
+    /// model on the realistic profile).
+    fn truth(&mut self) -> TruthSample {
+        match &mut self.source {
+            Source::Fixed { eta } => truth_of(&self.mount, *eta, [0.0; 3]),
+            Source::Rig { rig, imu, noisy, .. } => {
+                let (eta, rate) = (rig.eta(), rig.eta_rate());
+                let (eta, rate) = if *noisy {
+                    let r = imu.step(&RigState { eta_rad: eta, eta_rate_rad_s: rate, ..Default::default() });
+                    (r.eta_rad, r.eta_rate_rad_s)
+                } else {
+                    (eta, rate)
+                };
+                truth_of(&self.mount, eta, rate)
+            }
+        }
+    }
 }
 
 /// Joins `inst` once its launcher and services have made its topics: never before,
@@ -531,6 +598,18 @@ fn join(inst: &str) -> Option<Link> {
 }
 
 impl EmulatorReport {
+    /// |η − η_d| of one command into the per-axis max; yaw wraps the shortest way round.
+    fn record_truth_err(&mut self, eta: [f64; 3], eta_d: [f64; 3]) {
+        for (i, (m, (e, d))) in self.truth_err_max_deg.iter_mut().zip(eta.iter().zip(eta_d)).enumerate() {
+            let mut err = e - d;
+            if i == 2 {
+                err = (err + core::f64::consts::PI).rem_euclid(2.0 * core::f64::consts::PI) - core::f64::consts::PI;
+            }
+            *m = m.max(err.abs().to_degrees());
+        }
+        self.truth_err_samples += 1;
+    }
+
     pub fn human(&self) -> String {
         let d = &self.device;
         format!(
