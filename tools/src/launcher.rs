@@ -70,28 +70,7 @@ fn describe(status: &std::process::ExitStatus) -> String {
 
 pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     let instance = opts.instance.clone().unwrap_or_else(|| format!("k{}", std::process::id()));
-    if !kestrel_runtime::ipc::valid_instance(&instance) {
-        return Err(UpError::Input(format!("argument `--instance {instance}`: use 1..32 of [A-Za-z0-9-]")));
-    }
-    let mode = cfg.run.mode;
-    // `drop`, `kill` and `pause` act on the wall clock; a lockstep chain would only
-    // wait for what they take away.
-    if mode == Mode::Lockstep {
-        if let Some((i, f)) = cfg.fault.iter().enumerate().find(|(_, f)| f.kind.realtime_only()) {
-            let e = kestrel_common::config::ConfigError::at_field(
-                &opts.config,
-                &format!("fault[{i}].kind"),
-                format!("`{}` faults are realtime only (run with --mode realtime)", f.kind.as_str()),
-            );
-            return Err(UpError::Input(e.to_string()));
-        }
-    }
-    if let Some(l) = &opts.log {
-        let dir = l.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        if !dir.is_dir() {
-            return Err(UpError::Input(format!("argument `--log {}`: directory {} does not exist", l.display(), dir.display())));
-        }
-    }
+    check_inputs(opts, cfg, &instance)?;
     let mut binaries = Vec::new();
     for k in ServiceKind::ALL {
         binaries.push(service_binary(k).map_err(UpError::Input)?);
@@ -100,72 +79,28 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     rt::install_termination_handler();
     eprintln!(
         "kestrel up: instance `{instance}`, {} mode (watch it live: kestrel topics --instance {instance})",
-        mode.as_str()
+        cfg.run.mode.as_str()
     );
     let (control, status_subs, results_dir) = (inst.control(), inst.status(), inst.scratch.clone());
-    let result_of = |k: ServiceKind| results_dir.join(format!("{}.json", k.name()));
 
     // `rig.port = "emulated"`: our own MTi on a socket in the scratch directory, on its
     // ball-joint rig, for this run only; the rig service opens it instead of rig.port.
-    let mut mti = None;
-    let mut rig_port = None;
-    if cfg.emulated_mti() {
-        let m = EmulatedMti::start(opts, cfg, &instance, &results_dir).map_err(|e| UpError::Failed(e, None))?;
-        rig_port = Some(m.link.clone());
-        mti = Some(m);
-    }
-
-    let mut children: Vec<Running> = Vec::new();
-    let mode_s = mode.as_str();
-    let command = |k: ServiceKind, bin: &Path, segment: u32| -> Command {
-        let mut cmd = Command::new(bin);
-        cmd.arg("--config")
-            .arg(&opts.config)
-            .args(["--instance", &instance, "--mode", mode_s, "--duration"])
-            .arg(cfg.run.duration_s.to_string())
-            .arg("--result")
-            .arg(result_of(k))
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit());
-        if let (ServiceKind::Logger, Some(l)) = (k, &opts.log) {
-            cmd.arg("--log").arg(segment_path(l, segment)).arg("--segment").arg(segment.to_string());
-        }
-        if let (ServiceKind::Rig, Some(p)) = (k, &rig_port) {
-            cmd.arg("--rig-port").arg(p);
-        }
-        cmd
+    let mti = if cfg.emulated_mti() {
+        Some(EmulatedMti::start(opts, cfg, &instance, &results_dir).map_err(|e| UpError::Failed(e, None))?)
+    } else {
+        None
     };
-    for (k, bin) in ServiceKind::ALL.iter().zip(&binaries) {
-        match command(*k, bin, 0).spawn() {
-            Ok(child) => children.push(Running { kind: *k, child, exited: None }),
-            Err(e) => {
-                stop_all(control, &mut children);
-                return Err(UpError::Failed(format!("cannot start {}: {e}", bin.display()), None));
-            }
-        }
-    }
-
-    // `--foxglove`: the ground link, at normal priority off the real-time CPUs. It
-    // opens its observers before tick 0 (the run starts once it listens), and a link
-    // that cannot listen (a port in use) stops the run before anything flies.
-    let mut link = None;
-    if let Some(addr) = opts.foxglove {
-        match GroundLink::start(opts, &instance, addr, &results_dir) {
-            Ok(l) => link = Some(l),
-            Err(e) => {
-                stop_all(control, &mut children);
-                return Err(e);
-            }
-        }
-    }
+    let rig_port = mti.as_ref().map(|m| m.link.clone());
+    let services = ServiceCommands { opts, cfg, instance: &instance, results_dir: &results_dir, rig_port };
+    let mut children = start_services(&services, &binaries, control)?;
+    let mut link = start_ground_link(opts, &instance, &results_dir, control, &mut children)?;
 
     // A dead logger is started again into the next segment of the log. Its dead
     // node's ports go first, so no publisher keeps waiting on its full buffer.
     let logger_bin = binaries[ServiceKind::Logger as usize].clone();
     let mut respawn_logger = |segment: u32| -> Result<Child, String> {
         let _ = Bus::cleanup_dead_nodes(&instance);
-        command(ServiceKind::Logger, &logger_bin, segment).spawn().map_err(|e| format!("cannot restart the logger: {e}"))
+        services.command(ServiceKind::Logger, &logger_bin, segment).spawn().map_err(|e| format!("cannot restart the logger: {e}"))
     };
     // The ground link is not critical: if it ends, its dead node's ports go at once
     // (in lockstep its full buffers would otherwise hold every publisher back), and
@@ -184,7 +119,152 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     // MTi last (its node must be gone before the instance's files are removed).
     stop_all(control, &mut children);
     let ground_link = link.map(GroundLink::finish);
-    // The emulated rig's report is written as it ends.
+    let rig_truth = end_emulated_mti(mti, &results_dir);
+    let (wall_s, mut ready_info, restarts) = outcome.map_err(|msg| UpError::Failed(msg, None))?;
+    // Every service's result, where it wrote one: the plant's and the logger's carry
+    // the run's figures; the others' only their cycle and allocation counts.
+    let results: Vec<Result<ServiceResult, String>> = ServiceKind::ALL.iter().map(|k| services.read_result(*k)).collect();
+    // The instance's shared memory and scratch directory go here, children gone.
+    drop(inst);
+    // A service that died is the first thing to say, before any missing result.
+    let died: Vec<String> = children
+        .iter()
+        .filter_map(|c| c.exited.filter(|s| !s.success()).map(|s| format!("{} {}", c.kind.name(), describe(&s))))
+        .collect();
+    add_service_figures(&mut ready_info, &results);
+    let assembled = assemble(cfg, &results, wall_s, ready_info).map(|mut s| {
+        if !restarts.is_empty() {
+            s.logger_restarts = Some(restarts);
+        }
+        s.ground_link = ground_link.flatten();
+        s.rig_truth = rig_truth;
+        s
+    });
+    verdict(assembled, &died)
+}
+
+/// The run's outcome: a service that died fails it, even with a summary assembled.
+fn verdict(assembled: Result<RunSummary, String>, died: &[String]) -> Result<RunSummary, UpError> {
+    match (assembled, died.is_empty()) {
+        (Ok(s), true) => Ok(s),
+        (Ok(s), false) => Err(UpError::Failed(died.join("; "), Some(Box::new(s)))),
+        (Err(e), true) => Err(UpError::Failed(e, None)),
+        (Err(e), false) => Err(UpError::Failed(format!("{} ({e})", died.join("; ")), None)),
+    }
+}
+
+/// `--foxglove`: the ground link, at normal priority off the real-time CPUs. It
+/// opens its observers before tick 0 (the run starts once it listens), and a link
+/// that cannot listen (a port in use) stops the run before anything flies.
+fn start_ground_link(
+    opts: &UpOptions,
+    instance: &str,
+    results_dir: &Path,
+    control: &kestrel_runtime::ipc::Pub<RunControl>,
+    children: &mut [Running],
+) -> Result<Option<GroundLink>, UpError> {
+    let Some(addr) = opts.foxglove else { return Ok(None) };
+    match GroundLink::start(opts, instance, addr, results_dir) {
+        Ok(l) => Ok(Some(l)),
+        Err(e) => {
+            stop_all(control, children);
+            Err(e)
+        }
+    }
+}
+
+/// The checks `up` makes before it claims anything: bad input, exit 2.
+fn check_inputs(opts: &UpOptions, cfg: &Config, instance: &str) -> Result<(), UpError> {
+    if !kestrel_runtime::ipc::valid_instance(instance) {
+        return Err(UpError::Input(format!("argument `--instance {instance}`: use 1..32 of [A-Za-z0-9-]")));
+    }
+    // `drop`, `kill` and `pause` act on the wall clock; a lockstep chain would only
+    // wait for what they take away.
+    if cfg.run.mode == Mode::Lockstep {
+        if let Some((i, f)) = cfg.fault.iter().enumerate().find(|(_, f)| f.kind.realtime_only()) {
+            let e = kestrel_common::config::ConfigError::at_field(
+                &opts.config,
+                &format!("fault[{i}].kind"),
+                format!("`{}` faults are realtime only (run with --mode realtime)", f.kind.as_str()),
+            );
+            return Err(UpError::Input(e.to_string()));
+        }
+    }
+    if let Some(l) = &opts.log {
+        let dir = l.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if !dir.is_dir() {
+            return Err(UpError::Input(format!("argument `--log {}`: directory {} does not exist", l.display(), dir.display())));
+        }
+    }
+    Ok(())
+}
+
+/// How a service of this run is started, and where it writes its result.
+struct ServiceCommands<'a> {
+    opts: &'a UpOptions,
+    cfg: &'a Config,
+    instance: &'a str,
+    results_dir: &'a Path,
+    /// The emulated MTi's socket, which the rig service opens instead of rig.port.
+    rig_port: Option<PathBuf>,
+}
+
+impl ServiceCommands<'_> {
+    fn result_of(&self, k: ServiceKind) -> PathBuf {
+        self.results_dir.join(format!("{}.json", k.name()))
+    }
+
+    /// The command line of service `k`; the logger's writes log segment `segment`.
+    fn command(&self, k: ServiceKind, bin: &Path, segment: u32) -> Command {
+        let mut cmd = Command::new(bin);
+        cmd.arg("--config")
+            .arg(&self.opts.config)
+            .args(["--instance", self.instance, "--mode", self.cfg.run.mode.as_str(), "--duration"])
+            .arg(self.cfg.run.duration_s.to_string())
+            .arg("--result")
+            .arg(self.result_of(k))
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit());
+        if let (ServiceKind::Logger, Some(l)) = (k, &self.opts.log) {
+            cmd.arg("--log").arg(segment_path(l, segment)).arg("--segment").arg(segment.to_string());
+        }
+        if let (ServiceKind::Rig, Some(p)) = (k, &self.rig_port) {
+            cmd.arg("--rig-port").arg(p);
+        }
+        cmd
+    }
+
+    fn read_result(&self, k: ServiceKind) -> Result<ServiceResult, String> {
+        let p = self.result_of(k);
+        let text = std::fs::read_to_string(&p).map_err(|e| format!("{} left no result ({}): {e}", k.name(), p.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}'s result {}: {e}", k.name(), p.display()))
+    }
+}
+
+/// Every service, in `ServiceKind::ALL` order; if one cannot start, those already
+/// started are stopped.
+fn start_services(
+    services: &ServiceCommands,
+    binaries: &[PathBuf],
+    control: &kestrel_runtime::ipc::Pub<RunControl>,
+) -> Result<Vec<Running>, UpError> {
+    let mut children: Vec<Running> = Vec::new();
+    for (k, bin) in ServiceKind::ALL.iter().zip(binaries) {
+        match services.command(*k, bin, 0).spawn() {
+            Ok(child) => children.push(Running { kind: *k, child, exited: None }),
+            Err(e) => {
+                stop_all(control, &mut children);
+                return Err(UpError::Failed(format!("cannot start {}: {e}", bin.display()), None));
+            }
+        }
+    }
+    Ok(children)
+}
+
+/// Ends the emulated MTi, if the run had one, and reads the rig's true attitude it
+/// writes as it ends.
+fn end_emulated_mti(mti: Option<EmulatedMti>, results_dir: &Path) -> Option<crate::summary::RigTruth> {
     let had_mti = mti.is_some();
     drop(mti);
     let rig_truth: Option<crate::summary::RigTruth> = had_mti
@@ -194,24 +274,12 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     if had_mti && rig_truth.is_none() {
         eprintln!("kestrel up: the emulated rig reported no true attitude: the attitude bounds are checked on the MTi's measurement");
     }
-    let (wall_s, ready_info, restarts) = outcome.map_err(|msg| UpError::Failed(msg, None))?;
-    let read = |k: ServiceKind| -> Result<ServiceResult, String> {
-        let p = result_of(k);
-        let text = std::fs::read_to_string(&p).map_err(|e| format!("{} left no result ({}): {e}", k.name(), p.display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{}'s result {}: {e}", k.name(), p.display()))
-    };
-    // Every service's result, where it wrote one: the plant's and the logger's carry
-    // the run's figures; the others' only their cycle and allocation counts.
-    let results: Vec<Result<ServiceResult, String>> = ServiceKind::ALL.iter().map(|k| read(*k)).collect();
-    // The instance's shared memory and scratch directory go here, children gone.
-    drop(inst);
-    // A service that died is the first thing to say, before any missing result.
-    let died: Vec<String> = children
-        .iter()
-        .filter_map(|c| c.exited.filter(|s| !s.success()).map(|s| format!("{} {}", c.kind.name(), describe(&s))))
-        .collect();
-    let mut ready_info = ready_info;
-    for (k, r) in ServiceKind::ALL.iter().zip(&results) {
+    rig_truth
+}
+
+/// Each service's own figures from its result into its view of the run.
+fn add_service_figures(ready_info: &mut ServicesReport, results: &[Result<ServiceResult, String>]) {
+    for (k, r) in ServiceKind::ALL.iter().zip(results) {
         if let (Some(m), Ok(r)) = (ready_info.by_service.get_mut(k.name()), r) {
             let per = |n: u64| if r.cycles > 0 { n as f64 / r.cycles as f64 } else { 0.0 };
             m.steady_state = Some(r.steady_state);
@@ -220,20 +288,6 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             m.context_switches_per_cycle =
                 Some(PerCycle { voluntary: per(r.context_switches.voluntary), involuntary: per(r.context_switches.involuntary) });
         }
-    }
-    let assembled = assemble(cfg, &results, wall_s, ready_info).map(|mut s| {
-        if !restarts.is_empty() {
-            s.logger_restarts = Some(restarts);
-        }
-        s.ground_link = ground_link.flatten();
-        s.rig_truth = rig_truth;
-        s
-    });
-    match (assembled, died.is_empty()) {
-        (Ok(s), true) => Ok(s),
-        (Ok(s), false) => Err(UpError::Failed(died.join("; "), Some(Box::new(s)))),
-        (Err(e), true) => Err(UpError::Failed(e, None)),
-        (Err(e), false) => Err(UpError::Failed(format!("{} ({e})", died.join("; ")), None)),
     }
 }
 
@@ -400,116 +454,16 @@ fn supervise(
     respawn_logger: &mut dyn FnMut(u32) -> Result<Child, String>,
     watch_link: &mut dyn FnMut(),
 ) -> Result<(f64, ServicesReport, Vec<LoggerRestart>), String> {
-    let n = ServiceKind::ALL.len();
-    let mut last: Vec<Option<ServiceStatus>> = vec![None; n];
-    let poll = Duration::from_millis(5);
-    let check_children = |children: &mut [Running]| -> Result<(), String> {
-        for c in children.iter_mut() {
-            if c.exited.is_none() {
-                if let Ok(Some(s)) = c.child.try_wait() {
-                    c.exited = Some(s);
-                    if c.kind == ServiceKind::Attitude && !s.success() {
-                        cut_motors(cfg);
-                    }
-                    if c.kind != ServiceKind::Plant || !s.success() {
-                        return Err(format!("{} {} (pid {})", c.kind.name(), describe(&s), c.child.id()));
-                    }
-                }
-            }
-        }
-        Ok(())
-    };
-    let refresh = |last: &mut Vec<Option<ServiceStatus>>| {
-        for (i, s) in subs.iter().enumerate() {
-            while let Ok(Some(v)) = s.try_recv() {
-                last[i] = Some(v);
-            }
-        }
-    };
-
+    let sv = Supervisor { opts, cfg, control, subs };
     // 1. Every service connected (ports open) before tick 0.
-    let t_ready = Instant::now();
-    loop {
-        refresh(&mut last);
-        if let Some(i) = last.iter().position(|s| s.is_some_and(|s| s.state == ServiceState::Failed as u32)) {
-            return Err(format!("{} failed to start", ServiceKind::ALL[i].name()));
-        }
-        if last.iter().all(|s| s.is_some_and(|s| s.state >= ServiceState::Ready as u32)) {
-            break;
-        }
-        check_children(children)?;
-        if rt::termination_requested() {
-            return Err("interrupted before start".into());
-        }
-        if t_ready.elapsed() > opts.ready_timeout {
-            let missing: Vec<&str> = last
-                .iter()
-                .zip(ServiceKind::ALL)
-                .filter(|(s, _)| s.is_none())
-                .map(|(_, k)| k.name())
-                .collect();
-            return Err(format!("services not ready after {:?}: {}", opts.ready_timeout, missing.join(", ")));
-        }
-        std::thread::sleep(poll);
-    }
-    let ready_info = sched_view(cfg, &last, children);
+    let ready_info = sv.wait_until_ready(children)?;
 
     // 2. Tick 0.
     let t0_mono_ns = send_control(control, RunCommand::Start);
     let t0 = Instant::now();
 
-    // 3. Until the plant has flown every tick. The logger is not critical: a dead one
-    // is restarted at once into a new segment, and told the run's start again.
-    let mut restarts: Vec<LoggerRestart> = Vec::new();
-    // A restarted logger joins late: the start is sent again (the same t0; the others
-    // ignore a second one) until its status says it runs.
-    let mut starting_logger: Option<Instant> = None;
-    let mut process_faults = ProcessFaults::new(cfg);
-    loop {
-        process_faults.carry_out(t0.elapsed().as_secs_f64(), children);
-        // An observer that joins mid-run (`kestrel mti-emulator`, `kestrel echo
-        // launcher/control`) gets the start from the control topic's history now,
-        // not at the stop.
-        control.connect_late_subscribers();
-        if let Some(sent) = starting_logger {
-            let mut running = false;
-            while let Ok(Some(v)) = subs[ServiceKind::Logger as usize].try_recv() {
-                running |= v.state == ServiceState::Running as u32;
-            }
-            if running {
-                starting_logger = None;
-            } else if sent.elapsed() >= Duration::from_millis(50) {
-                send_control_at(control, RunCommand::Start, t0_mono_ns);
-                starting_logger = Some(Instant::now());
-            }
-        }
-        let logger = &mut children[ServiceKind::Logger as usize];
-        if let Ok(Some(s)) = logger.child.try_wait() {
-            let segment = restarts.len() as u32 + 1;
-            if segment > MAX_LOGGER_RESTARTS {
-                logger.exited = Some(s);
-                return Err(format!("logger {} (pid {}), after {MAX_LOGGER_RESTARTS} restarts", describe(&s), logger.child.id()));
-            }
-            // What the dead one last said must not pass for the new one's status.
-            while let Ok(Some(_)) = subs[ServiceKind::Logger as usize].try_recv() {}
-            logger.child = respawn_logger(segment)?;
-            starting_logger = Some(Instant::now() - Duration::from_secs(1));
-            let why = describe(&s);
-            eprintln!("kestrel up: the logger {why}; restarted into segment {segment}");
-            let log = opts.log.as_ref().map(|l| segment_path(l, segment).display().to_string());
-            restarts.push(LoggerRestart { segment, died: why, at_wall_s: t0.elapsed().as_secs_f64(), log });
-        }
-        check_children(children)?;
-        watch_link();
-        let plant = &children[ServiceKind::Plant as usize];
-        if plant.exited.is_some() {
-            break;
-        }
-        if rt::termination_requested() {
-            return Err("stopped by a termination signal".into());
-        }
-        std::thread::sleep(poll);
-    }
+    // 3. Until the plant has flown every tick.
+    let restarts = sv.fly(children, respawn_logger, watch_link, t0_mono_ns, t0)?;
     let wall_s = t0.elapsed().as_secs_f64();
     // The others finish on Stop; their exit codes are checked in `up`.
     send_control(control, RunCommand::Stop);
@@ -520,12 +474,165 @@ fn supervise(
                 c.exited = Some(s);
             }
         }
-        std::thread::sleep(poll);
+        std::thread::sleep(SUPERVISE_POLL);
     }
     if let Some(c) = children.iter().find(|c| c.exited.is_none()) {
         return Err(format!("{} did not stop within 10 s of the stop command", c.kind.name()));
     }
     Ok((wall_s, ready_info, restarts))
+}
+
+/// How often the supervisor looks at the children and their status.
+const SUPERVISE_POLL: Duration = Duration::from_millis(5);
+
+/// What supervising a run reads from: the scenario and the launcher's ports.
+struct Supervisor<'a> {
+    opts: &'a UpOptions,
+    cfg: &'a Config,
+    control: &'a kestrel_runtime::ipc::Pub<RunControl>,
+    subs: &'a [Sub<ServiceStatus>],
+}
+
+impl Supervisor<'_> {
+    /// A child that ended is an error of the run, except a plant that finished its
+    /// ticks; a dead attitude service has the motors cut at once.
+    fn check_children(&self, children: &mut [Running]) -> Result<(), String> {
+        for c in children.iter_mut() {
+            if c.exited.is_none() {
+                if let Ok(Some(s)) = c.child.try_wait() {
+                    c.exited = Some(s);
+                    if c.kind == ServiceKind::Attitude && !s.success() {
+                        cut_motors(self.cfg);
+                    }
+                    if c.kind != ServiceKind::Plant || !s.success() {
+                        return Err(format!("{} {} (pid {})", c.kind.name(), describe(&s), c.child.id()));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Until every service says Ready (or one failed, died, or took too long); then
+    /// each one's status and /proc view.
+    fn wait_until_ready(&self, children: &mut [Running]) -> Result<ServicesReport, String> {
+        let mut last: Vec<Option<ServiceStatus>> = vec![None; ServiceKind::ALL.len()];
+        let t_ready = Instant::now();
+        loop {
+            for (i, s) in self.subs.iter().enumerate() {
+                while let Ok(Some(v)) = s.try_recv() {
+                    last[i] = Some(v);
+                }
+            }
+            if let Some(i) = last.iter().position(|s| s.is_some_and(|s| s.state == ServiceState::Failed as u32)) {
+                return Err(format!("{} failed to start", ServiceKind::ALL[i].name()));
+            }
+            if last.iter().all(|s| s.is_some_and(|s| s.state >= ServiceState::Ready as u32)) {
+                break;
+            }
+            self.check_children(children)?;
+            if rt::termination_requested() {
+                return Err("interrupted before start".into());
+            }
+            if t_ready.elapsed() > self.opts.ready_timeout {
+                let missing: Vec<&str> = last
+                    .iter()
+                    .zip(ServiceKind::ALL)
+                    .filter(|(s, _)| s.is_none())
+                    .map(|(_, k)| k.name())
+                    .collect();
+                return Err(format!("services not ready after {:?}: {}", self.opts.ready_timeout, missing.join(", ")));
+            }
+            std::thread::sleep(SUPERVISE_POLL);
+        }
+        Ok(sched_view(self.cfg, &last, children))
+    }
+
+    /// From tick 0 until the plant has flown every tick, carrying out the process
+    /// faults. The logger is not critical: a dead one is restarted at once into a new
+    /// segment, and told the run's start again. Returns the logger's restarts.
+    fn fly(
+        &self,
+        children: &mut [Running],
+        respawn_logger: &mut dyn FnMut(u32) -> Result<Child, String>,
+        watch_link: &mut dyn FnMut(),
+        t0_mono_ns: u64,
+        t0: Instant,
+    ) -> Result<Vec<LoggerRestart>, String> {
+        let mut logger = LoggerWatch { restarts: Vec::new(), starting: None };
+        let mut process_faults = ProcessFaults::new(self.cfg);
+        loop {
+            process_faults.carry_out(t0.elapsed().as_secs_f64(), children);
+            // An observer that joins mid-run (`kestrel mti-emulator`, `kestrel echo
+            // launcher/control`) gets the start from the control topic's history now,
+            // not at the stop.
+            self.control.connect_late_subscribers();
+            logger.confirm_start(self, t0_mono_ns);
+            logger.restart_if_dead(self, &mut children[ServiceKind::Logger as usize], respawn_logger, t0)?;
+            self.check_children(children)?;
+            watch_link();
+            let plant = &children[ServiceKind::Plant as usize];
+            if plant.exited.is_some() {
+                break;
+            }
+            if rt::termination_requested() {
+                return Err("stopped by a termination signal".into());
+            }
+            std::thread::sleep(SUPERVISE_POLL);
+        }
+        Ok(logger.restarts)
+    }
+}
+
+/// The logger's restarts in one run.
+struct LoggerWatch {
+    restarts: Vec<LoggerRestart>,
+    /// A restarted logger joins late: the start is sent again (the same t0; the
+    /// others ignore a second one) until its status says it runs. When it was last sent.
+    starting: Option<Instant>,
+}
+
+impl LoggerWatch {
+    /// Sends the start again every 50 ms until a restarted logger runs.
+    fn confirm_start(&mut self, sv: &Supervisor, t0_mono_ns: u64) {
+        let Some(sent) = self.starting else { return };
+        let mut running = false;
+        while let Ok(Some(v)) = sv.subs[ServiceKind::Logger as usize].try_recv() {
+            running |= v.state == ServiceState::Running as u32;
+        }
+        if running {
+            self.starting = None;
+        } else if sent.elapsed() >= Duration::from_millis(50) {
+            send_control_at(sv.control, RunCommand::Start, t0_mono_ns);
+            self.starting = Some(Instant::now());
+        }
+    }
+
+    /// A logger that died is started again into the next segment, up to
+    /// [`MAX_LOGGER_RESTARTS`] times; one more death fails the run.
+    fn restart_if_dead(
+        &mut self,
+        sv: &Supervisor,
+        logger: &mut Running,
+        respawn_logger: &mut dyn FnMut(u32) -> Result<Child, String>,
+        t0: Instant,
+    ) -> Result<(), String> {
+        let Ok(Some(s)) = logger.child.try_wait() else { return Ok(()) };
+        let segment = self.restarts.len() as u32 + 1;
+        if segment > MAX_LOGGER_RESTARTS {
+            logger.exited = Some(s);
+            return Err(format!("logger {} (pid {}), after {MAX_LOGGER_RESTARTS} restarts", describe(&s), logger.child.id()));
+        }
+        // What the dead one last said must not pass for the new one's status.
+        while let Ok(Some(_)) = sv.subs[ServiceKind::Logger as usize].try_recv() {}
+        logger.child = respawn_logger(segment)?;
+        self.starting = Some(Instant::now() - Duration::from_secs(1));
+        let why = describe(&s);
+        eprintln!("kestrel up: the logger {why}; restarted into segment {segment}");
+        let log = sv.opts.log.as_ref().map(|l| segment_path(l, segment).display().to_string());
+        self.restarts.push(LoggerRestart { segment, died: why, at_wall_s: t0.elapsed().as_secs_f64(), log });
+        Ok(())
+    }
 }
 
 /// Per service: the config's request, the service's own report, and /proc.
