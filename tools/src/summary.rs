@@ -1,6 +1,7 @@
 //! The run JSON of docs/design.md §4 and the human summary beside the paper's figures.
 
-use kestrel_common::config::{Config, ControllerKind};
+use kestrel_common::config::{Bounds, Config, ControllerKind};
+use std::fmt::Write;
 use kestrel_common::metrics::{Case3Metrics, ErrorSummary};
 pub use kestrel_common::results::LatencyUs;
 use serde::Serialize;
@@ -278,43 +279,7 @@ impl RunSummary {
             }
         }
         if let Some(c) = &self.case3 {
-            let secs = |x: Option<f64>, none: &str| x.map_or(none.to_string(), |v| format!("{v:.2} s"));
-            if let Some(lim) = b.rise_time_max_s {
-                v.push(Verdict {
-                    name: "rise time (10→90 %)".into(),
-                    measured: secs(c.rise_time_s, "never reached the goal"),
-                    bound: format!("≤ {lim} s"),
-                    paper: "< 2.5 s",
-                    ok: c.rise_time_s.is_some_and(|r| r <= lim),
-                });
-            }
-            if let Some(lim) = b.overshoot_max_pct {
-                v.push(Verdict {
-                    name: "overshoot".into(),
-                    measured: format!("{:.1} %", c.overshoot_pct),
-                    bound: format!("≤ {lim} %"),
-                    paper: "< 20 %",
-                    ok: c.overshoot_pct <= lim,
-                });
-            }
-            if let Some(lim) = b.hover_band_max_m {
-                v.push(Verdict {
-                    name: "hover band before the bumps".into(),
-                    measured: format!("±{:.4} m", c.hover_band_m),
-                    bound: format!("≤ {lim} m"),
-                    paper: "±0.05 m",
-                    ok: c.hover_band_m <= lim,
-                });
-            }
-            if let Some(lim) = b.recovery_max_s {
-                v.push(Verdict {
-                    name: "back in the band after the last bump".into(),
-                    measured: secs(c.recovery_s, "never"),
-                    bound: format!("≤ {lim} s"),
-                    paper: "recovers",
-                    ok: c.recovery_s.is_some_and(|r| r <= lim),
-                });
-            }
+            case3_verdicts(c, b, &mut v);
         }
         v
     }
@@ -330,8 +295,20 @@ impl RunSummary {
 
     /// The summary a person reads, with the paper's figures beside ours.
     pub fn human(&self, cfg: &Config) -> String {
-        use std::fmt::Write;
         let mut s = String::new();
+        self.write_errors(&mut s, cfg);
+        self.write_bounds(&mut s, cfg);
+        self.write_ipc(&mut s);
+        self.write_faults(&mut s);
+        self.write_imu_link(&mut s);
+        self.write_log_faults(&mut s);
+        self.write_logger_restarts(&mut s);
+        let _ = writeln!(s, "state_hash {}", self.state_hash);
+        s
+    }
+
+    /// The headline, the error table (with ŝ for RISE-II), and case 3's figures.
+    fn write_errors(&self, s: &mut String, cfg: &Config) {
         if self.wall_s > 0.0 {
             let _ = writeln!(
                 s,
@@ -350,12 +327,12 @@ impl RunSummary {
         let row = |s: &mut String, name: &str, v: &[f64; 3], unit: &str| {
             let _ = writeln!(s, "  {name:<22}{:>10.4}  {:>10.4}  {:>10.4} {unit}", v[0], v[1], v[2]);
         };
-        row(&mut s, "position max", &self.pos_err_max_m, "m");
-        row(&mut s, "position rms", &self.pos_err_rms_m, "m");
-        row(&mut s, "attitude max", &self.att_err_max_deg, "deg");
-        row(&mut s, "attitude rms", &self.att_err_rms_deg, "deg");
+        row(s, "position max", &self.pos_err_max_m, "m");
+        row(s, "position rms", &self.pos_err_rms_m, "m");
+        row(s, "attitude max", &self.att_err_max_deg, "deg");
+        row(s, "attitude rms", &self.att_err_rms_deg, "deg");
         if let Some(t) = &self.rig_truth {
-            row(&mut s, "attitude max, rig", &t.att_err_max_deg, "deg");
+            row(s, "attitude max, rig", &t.att_err_max_deg, "deg");
             let _ = writeln!(s, "  (HILS: the rows above are the MTi's measured attitude, its noise included; \"rig\" is the emulated rig's true attitude, which the bounds are checked on)");
         }
         if cfg.controller == ControllerKind::RiseIi {
@@ -377,6 +354,10 @@ impl RunSummary {
                 f(c.recovery_s)
             );
         }
+    }
+
+    /// The bounds table (the verdicts), and the note on the PD baseline.
+    fn write_bounds(&self, s: &mut String, cfg: &Config) {
         let verdicts = self.verdicts(cfg);
         if verdicts.is_empty() {
             let _ = writeln!(s, "bounds: none in this scenario (add a [bounds] table to check any)");
@@ -395,78 +376,92 @@ impl RunSummary {
                  acceleration, which PD has no term for, is the main error source"
             );
         }
-        if let Some(i) = &self.ipc {
-            let l = &i.e2e_latency_us;
-            let _ = writeln!(
-                s,
-                "ipc: {} deadline misses, {} samples lost{}; state→actuator latency p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
-                i.deadline_misses,
-                i.samples_lost,
-                if i.samples_lost > 0 {
-                    format!(" ({} ticks skipped by a late producer, {} dropped by a full buffer)", i.ticks_skipped, i.samples_dropped)
-                } else {
-                    String::new()
-                },
-                l.p50,
-                l.p99,
-                l.p999,
-                l.max
-            );
-        }
-        if let Some(f) = &self.faults {
-            let mut lines = Vec::new();
-            for (name, sf) in f {
-                let c = &sf.counts;
-                let rejected: u64 = sf.rejected_inputs.values().sum();
-                if c.any() || rejected > 0 {
-                    let first = c.first_fault_tick.map_or(String::new(), |k| format!(", first at tick {k}"));
-                    lines.push(format!(
-                        "{name}: {} ticks held, {} failsafe entries, {} ticks in failsafe, {rejected} inputs rejected{first}",
-                        c.held_ticks, c.failsafe_entries, c.failsafe_ticks
-                    ));
-                }
-            }
-            if lines.is_empty() {
-                let _ = writeln!(s, "faults: none");
+    }
+
+    fn write_ipc(&self, s: &mut String) {
+        let Some(i) = &self.ipc else { return };
+        let l = &i.e2e_latency_us;
+        let _ = writeln!(
+            s,
+            "ipc: {} deadline misses, {} samples lost{}; state→actuator latency p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+            i.deadline_misses,
+            i.samples_lost,
+            if i.samples_lost > 0 {
+                format!(" ({} ticks skipped by a late producer, {} dropped by a full buffer)", i.ticks_skipped, i.samples_dropped)
             } else {
-                for l in lines {
-                    let _ = writeln!(s, "faults: {l}");
-                }
+                String::new()
+            },
+            l.p50,
+            l.p99,
+            l.p999,
+            l.max
+        );
+    }
+
+    /// Per service, what its watchdogs did and the inputs it rejected.
+    fn write_faults(&self, s: &mut String) {
+        let Some(f) = &self.faults else { return };
+        let mut lines = Vec::new();
+        for (name, sf) in f {
+            let c = &sf.counts;
+            let rejected: u64 = sf.rejected_inputs.values().sum();
+            if c.any() || rejected > 0 {
+                let first = c.first_fault_tick.map_or(String::new(), |k| format!(", first at tick {k}"));
+                lines.push(format!(
+                    "{name}: {} ticks held, {} failsafe entries, {} ticks in failsafe, {rejected} inputs rejected{first}",
+                    c.held_ticks, c.failsafe_entries, c.failsafe_ticks
+                ));
             }
         }
-        if let Some(l) = &self.imu_link {
+        if lines.is_empty() {
+            let _ = writeln!(s, "faults: none");
+        } else {
+            for l in lines {
+                let _ = writeln!(s, "faults: {l}");
+            }
+        }
+    }
+
+    /// The serial link to the IMU: its counters, and whether the device fell silent,
+    /// behind, or was unplugged.
+    fn write_imu_link(&self, s: &mut String) {
+        let Some(l) = &self.imu_link else { return };
+        let _ = writeln!(
+            s,
+            "imu link: {} at {} baud, MTi {:#010x}: {} frames, {} garbage bytes, {} bad checksums, {} cut short, {} oversize, {} unusable; {} device samples missing; {} stale ticks; newest sample at most {:.2} ms old",
+            l.port, l.baud, l.device_id, l.frames, l.garbage_bytes, l.bad_checksum, l.truncated, l.oversize, l.unusable,
+            l.counter_gaps, l.stale_ticks, l.max_age_ms
+        );
+        match (l.silent_from_tick, l.first_stale_tick) {
+            (Some(k), _) => {
+                let _ = writeln!(s, "imu link: the device fell silent: its sample stale from tick {k} to the end (held, the attitude loop's IMU watchdog takes over)");
+            }
+            (None, Some(k)) => {
+                let _ = writeln!(s, "imu link: the device fell behind: {} ticks stale, the first at tick {k}", l.stale_ticks);
+            }
+            (None, None) => {}
+        }
+        if let Some(k) = l.disconnected_at_tick {
+            let _ = writeln!(s, "imu link: the device was disconnected (unplugged) at tick {k}");
+        }
+    }
+
+    fn write_log_faults(&self, s: &mut String) {
+        let Some(f) = &self.log_faults else { return };
+        if f.is_empty() {
+            let _ = writeln!(s, "faults in the log: none");
+        }
+        for (topic, x) in f {
+            let first = x.first_tick.map_or(String::new(), |k| format!(", first at tick {k}"));
             let _ = writeln!(
                 s,
-                "imu link: {} at {} baud, MTi {:#010x}: {} frames, {} garbage bytes, {} bad checksums, {} cut short, {} oversize, {} unusable; {} device samples missing; {} stale ticks; newest sample at most {:.2} ms old",
-                l.port, l.baud, l.device_id, l.frames, l.garbage_bytes, l.bad_checksum, l.truncated, l.oversize, l.unusable,
-                l.counter_gaps, l.stale_ticks, l.max_age_ms
+                "faults in the log: {topic}: {} held, {} failsafe, {} after a rejected input{first}",
+                x.held, x.failsafe, x.rejected_input
             );
-            match (l.silent_from_tick, l.first_stale_tick) {
-                (Some(k), _) => {
-                    let _ = writeln!(s, "imu link: the device fell silent: its sample stale from tick {k} to the end (held, the attitude loop's IMU watchdog takes over)");
-                }
-                (None, Some(k)) => {
-                    let _ = writeln!(s, "imu link: the device fell behind: {} ticks stale, the first at tick {k}", l.stale_ticks);
-                }
-                (None, None) => {}
-            }
-            if let Some(k) = l.disconnected_at_tick {
-                let _ = writeln!(s, "imu link: the device was disconnected (unplugged) at tick {k}");
-            }
         }
-        if let Some(f) = &self.log_faults {
-            if f.is_empty() {
-                let _ = writeln!(s, "faults in the log: none");
-            }
-            for (topic, x) in f {
-                let first = x.first_tick.map_or(String::new(), |k| format!(", first at tick {k}"));
-                let _ = writeln!(
-                    s,
-                    "faults in the log: {topic}: {} held, {} failsafe, {} after a rejected input{first}",
-                    x.held, x.failsafe, x.rejected_input
-                );
-            }
-        }
+    }
+
+    fn write_logger_restarts(&self, s: &mut String) {
         for r in self.logger_restarts.iter().flatten() {
             let into = r.log.as_deref().map_or(String::new(), |l| format!(", logging on into {l}"));
             let _ = writeln!(
@@ -475,7 +470,46 @@ impl RunSummary {
                 r.died, r.at_wall_s, r.segment
             );
         }
-        let _ = writeln!(s, "state_hash {}", self.state_hash);
-        s
+    }
+}
+
+/// The verdicts of case 3's step response, for the bounds the scenario sets.
+fn case3_verdicts(c: &Case3Metrics, b: &Bounds, v: &mut Vec<Verdict>) {
+    let secs = |x: Option<f64>, none: &str| x.map_or(none.to_string(), |v| format!("{v:.2} s"));
+    if let Some(lim) = b.rise_time_max_s {
+        v.push(Verdict {
+            name: "rise time (10→90 %)".into(),
+            measured: secs(c.rise_time_s, "never reached the goal"),
+            bound: format!("≤ {lim} s"),
+            paper: "< 2.5 s",
+            ok: c.rise_time_s.is_some_and(|r| r <= lim),
+        });
+    }
+    if let Some(lim) = b.overshoot_max_pct {
+        v.push(Verdict {
+            name: "overshoot".into(),
+            measured: format!("{:.1} %", c.overshoot_pct),
+            bound: format!("≤ {lim} %"),
+            paper: "< 20 %",
+            ok: c.overshoot_pct <= lim,
+        });
+    }
+    if let Some(lim) = b.hover_band_max_m {
+        v.push(Verdict {
+            name: "hover band before the bumps".into(),
+            measured: format!("±{:.4} m", c.hover_band_m),
+            bound: format!("≤ {lim} m"),
+            paper: "±0.05 m",
+            ok: c.hover_band_m <= lim,
+        });
+    }
+    if let Some(lim) = b.recovery_max_s {
+        v.push(Verdict {
+            name: "back in the band after the last bump".into(),
+            measured: secs(c.recovery_s, "never"),
+            bound: format!("≤ {lim} s"),
+            paper: "recovers",
+            ok: c.recovery_s.is_some_and(|r| r <= lim),
+        });
     }
 }
