@@ -78,50 +78,9 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
     // on this thread.
     let inst = instance.clone();
     let h = std::thread::scope(|s| {
-        s.spawn(move || -> Result<Histogram<u64>, String> {
-            let bus = Bus::open(&inst, "parent", Mode::Realtime).map_err(|e| e.to_string())?;
-            let ping = bus.publisher(PING).map_err(|e| e.to_string())?;
-            let pong = bus.subscriber(PONG, Depth::Consumer).map_err(|e| e.to_string())?;
-            let inbox = bus.inbox_listener(ServiceKind::Plant).map_err(|e| e.to_string())?;
-            let r = rt::apply(&SchedRequest { cpu, fifo_priority: p_prio, mlockall: true, prefault_stack_bytes: 64 * 1024 });
-            for p in &r.problems {
-                eprintln!("bench: scheduling: {p}");
-            }
-            let mut h = kestrel_runtime::latency_histogram();
-            std::thread::sleep(Duration::from_millis(200)); // the echo connects
-            let t0 = mono_now_ns() + 10_000_000;
-            let mut k = 0;
-            let mut lost = 0;
-            while k < n {
-                rt::sleep_until_ns(t0 + k * dt);
-                let sent = ping
-                    .send(RigState { header: kestrel_common::samples::Header { seq: k, ..Default::default() }, ..Default::default() })
-                    .map_err(|e| e.to_string())?;
-                let deadline = sent + dt;
-                let mut got = false;
-                while !got && mono_now_ns() < deadline {
-                    inbox.wait(Duration::from_nanos(deadline.saturating_sub(mono_now_ns()))).map_err(|e| e.to_string())?;
-                    while let Some(s) = pong.try_recv().map_err(|e| e.to_string())? {
-                        if s.header.seq == k {
-                            let _ = h.record(((mono_now_ns() - sent) / 2).max(1));
-                            got = true;
-                        }
-                    }
-                }
-                lost += !got as u64;
-                k += 1;
-            }
-            if lost > 0 {
-                eprintln!("bench: {lost} of {n} pings got no answer within a tick");
-            }
-            let _ = ping.send(RigState {
-                header: kestrel_common::samples::Header { seq: u64::MAX, ..Default::default() },
-                ..Default::default()
-            });
-            Ok(h)
-        })
-        .join()
-        .unwrap_or_else(|_| Err("ping thread panicked".into()))
+        s.spawn(move || ping_side(&inst, cpu, p_prio, dt, n))
+            .join()
+            .unwrap_or_else(|_| Err("ping thread panicked".into()))
     });
     if h.is_err() {
         let _ = child.kill();
@@ -129,6 +88,51 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
     let _ = child.wait();
     Bus::remove_stale(&instance);
     h
+}
+
+/// The parent side of the ping-pong, on a thread of its own (its scheduling applied
+/// to it alone): `n` pings at one per tick `dt`, each answered within a tick or lost.
+fn ping_side(inst: &str, cpu: Option<usize>, p_prio: Option<i32>, dt: u64, n: u64) -> Result<Histogram<u64>, String> {
+    let bus = Bus::open(inst, "parent", Mode::Realtime).map_err(|e| e.to_string())?;
+    let ping = bus.publisher(PING).map_err(|e| e.to_string())?;
+    let pong = bus.subscriber(PONG, Depth::Consumer).map_err(|e| e.to_string())?;
+    let inbox = bus.inbox_listener(ServiceKind::Plant).map_err(|e| e.to_string())?;
+    let r = rt::apply(&SchedRequest { cpu, fifo_priority: p_prio, mlockall: true, prefault_stack_bytes: 64 * 1024 });
+    for p in &r.problems {
+        eprintln!("bench: scheduling: {p}");
+    }
+    let mut h = kestrel_runtime::latency_histogram();
+    std::thread::sleep(Duration::from_millis(200)); // the echo connects
+    let t0 = mono_now_ns() + 10_000_000;
+    let mut k = 0;
+    let mut lost = 0;
+    while k < n {
+        rt::sleep_until_ns(t0 + k * dt);
+        let sent = ping
+            .send(RigState { header: kestrel_common::samples::Header { seq: k, ..Default::default() }, ..Default::default() })
+            .map_err(|e| e.to_string())?;
+        let deadline = sent + dt;
+        let mut got = false;
+        while !got && mono_now_ns() < deadline {
+            inbox.wait(Duration::from_nanos(deadline.saturating_sub(mono_now_ns()))).map_err(|e| e.to_string())?;
+            while let Some(s) = pong.try_recv().map_err(|e| e.to_string())? {
+                if s.header.seq == k {
+                    let _ = h.record(((mono_now_ns() - sent) / 2).max(1));
+                    got = true;
+                }
+            }
+        }
+        lost += !got as u64;
+        k += 1;
+    }
+    if lost > 0 {
+        eprintln!("bench: {lost} of {n} pings got no answer within a tick");
+    }
+    let _ = ping.send(RigState {
+        header: kestrel_common::samples::Header { seq: u64::MAX, ..Default::default() },
+        ..Default::default()
+    });
+    Ok(h)
 }
 
 /// A figure that may be missing from a run (NaN: it could not be measured), written
@@ -592,6 +596,26 @@ fn same_window_beside(instance: &str, cfg: &Config, listen_s: f64) -> Option<cra
 }
 
 pub fn human(v: &BenchReport) -> String {
+    let mut s = human_lockstep(v);
+    s += &human_realtime(v);
+    s += &human_load(v);
+    s
+}
+
+/// Context switches per cycle of each real-time service, one backend a row.
+fn switches_rows(a: &SwitchesPerCycle, b: &SwitchesPerCycle) -> String {
+    let row = |m: &SwitchesPerCycle| {
+        ServiceKind::REALTIME
+            .iter()
+            .map(|k| format!("{} {:.2}", k.name(), m.get(k.name()).copied().flatten().unwrap_or(f64::NAN)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    format!("  context switches per cycle: unix_datagram {}\n                              futex         {}\n", row(a), row(b))
+}
+
+/// The lockstep flights against the sim, and the waits that yield against sleeping.
+fn human_lockstep(v: &BenchReport) -> String {
     let (u, x) = (&v.backends.unix_datagram, &v.backends.futex);
     let r = &v.futex_over_unix_datagram;
     let mut s = format!(
@@ -606,17 +630,7 @@ pub fn human(v: &BenchReport) -> String {
         "  topology / sim                  {:>11.3}  {:>9.3}\n  same state_hash as the sim      {:>11}  {:>9}\n",
         u.lockstep.topology_over_sim, x.lockstep.topology_over_sim, u.lockstep.same_state_hash, x.lockstep.same_state_hash
     );
-    let sw = |a: &SwitchesPerCycle, b: &SwitchesPerCycle| {
-        let row = |m: &SwitchesPerCycle| {
-            ServiceKind::REALTIME
-                .iter()
-                .map(|k| format!("{} {:.2}", k.name(), m.get(k.name()).copied().flatten().unwrap_or(f64::NAN)))
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        format!("  context switches per cycle: unix_datagram {}\n                              futex         {}\n", row(a), row(b))
-    };
-    s += &sw(&u.lockstep.context_switches_per_cycle, &x.lockstep.context_switches_per_cycle);
+    s += &switches_rows(&u.lockstep.context_switches_per_cycle, &x.lockstep.context_switches_per_cycle);
     let w = &v.lockstep_waits;
     s += &format!(
         "  futex waits that yield once before they sleep (ipc.lockstep_yield), against sleeping at once, {} runs each, alternating: median {:.0}× against {:.0}× = {:.2} (same state_hash: {})\n",
@@ -628,8 +642,15 @@ pub fn human(v: &BenchReport) -> String {
         "  syscalls per tick, whole topology with its start and stop (perf stat, a run of each): yielding {}, sleeping {}\n",
         w.syscalls_per_tick.yielding, w.syscalls_per_tick.sleeping
     );
-    s += &format!("realtime, {} s at 500 Hz\n", v.realtime_s);
-    s += &sw(&u.realtime.context_switches_per_cycle, &x.realtime.context_switches_per_cycle);
+    s
+}
+
+/// The realtime flights: their latency against the raw ping-pong's, per backend.
+fn human_realtime(v: &BenchReport) -> String {
+    let (u, x) = (&v.backends.unix_datagram, &v.backends.futex);
+    let r = &v.futex_over_unix_datagram;
+    let mut s = format!("realtime, {} s at 500 Hz\n", v.realtime_s);
+    s += &switches_rows(&u.realtime.context_switches_per_cycle, &x.realtime.context_switches_per_cycle);
     s += &format!(
         "  deadline misses / samples lost {:>7} / {:<5} {:>4} / {}\n",
         u.realtime.deadline_misses, u.realtime.samples_lost, x.realtime.deadline_misses, x.realtime.samples_lost
@@ -654,8 +675,13 @@ pub fn human(v: &BenchReport) -> String {
         "futex / unix_datagram: lockstep speed {:.2}×; state → actuator p50 {:.2}, p99 {:.2}; raw hop p50 {:.2}, p99 {:.2}\n",
         r.lockstep_speed, r.e2e_p50, r.e2e_p99, r.raw_hop_p50, r.raw_hop_p99
     );
+    s
+}
+
+/// What the observers (the logger, the ground link and its stalled client) cost.
+fn human_load(v: &BenchReport) -> String {
     let l = &v.load;
-    s += &format!("what observing costs the loops: realtime, {} s each, futex, one after another\n", v.realtime_s);
+    let mut s = format!("what observing costs the loops: realtime, {} s each, futex, one after another\n", v.realtime_s);
     s += "                                         misses  skipped  dropped   state → actuator p50 / p99 / p99.9 / max [µs]\n";
     for (x, name) in [(&l.plain, "no logger, no link"), (&l.log, "--log"), (&l.stalled_client, "--foxglove, a client reading nothing")] {
         let e = &x.e2e_latency_us;
@@ -702,55 +728,80 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<ScaleReport, String> {
         c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
         let config = dir.join("scenario.toml");
         std::fs::write(&config, toml::to_string(&c).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
-        let config = config.as_path();
-        let spawn = |tag: &str, log: Option<&Path>| -> Result<(std::process::Child, std::path::PathBuf), String> {
-            let json = dir.join(format!("{tag}.json"));
-            let mut cmd = Command::new(&exe);
-            lockstep_up(&mut cmd, config, lockstep_s, &format!("bs{}-{tag}", std::process::id()), &json);
-            if let Some(l) = log {
-                cmd.arg("--log").arg(l);
-            }
-            let child = cmd.spawn().map_err(|e| format!("cannot start kestrel up: {e}"))?;
-            Ok((child, json))
-        };
+        let flights = ScaleFlights { exe: &exe, dir: &dir, config: &config, lockstep_s };
         let mut rows = Vec::new();
         for n in [1usize, 2, 4] {
-            let mut runs = Vec::new();
-            let mut spawned = Ok(());
-            for i in 0..n {
-                match spawn(&format!("{n}-{i}"), None) {
-                    Ok(r) => runs.push(r),
-                    Err(e) => {
-                        spawned = Err(e);
-                        break;
-                    }
-                }
-            }
-            // Every child started is waited for (ended by its pid first if the rest
-            // could not start), so none outlives the bench.
-            if spawned.is_err() {
-                for (c, _) in runs.iter_mut() {
-                    let _ = c.kill();
-                }
-            }
-            let statuses: Vec<_> = runs.iter_mut().map(|(c, _)| c.wait()).collect();
-            spawned?;
-            let mut per_instance = Vec::new();
-            for ((_, json), status) in runs.iter().zip(statuses) {
-                let status = status.map_err(|e| e.to_string())?;
-                if !status.success() {
-                    return Err(format!("an instance of {n} failed ({status})"));
-                }
-                let v = read_run(json)?;
-                let wall = v.ipc.as_ref().ok_or_else(|| format!("{}: no ipc block", json.display()))?.wall_s;
-                per_instance.push(v.steps as f64 / wall);
-            }
-            let total: f64 = per_instance.iter().sum();
-            rows.push(ScaleRow { instances: n, ticks_per_s: total, per_instance_ticks_per_s: per_instance });
+            rows.push(flights.side_by_side(n)?);
         }
-        // The logger on one topology.
-        let log = dir.join("scale.mcap");
-        let (mut child, json) = spawn("log", Some(&log))?;
+        Ok(ScaleReport { lockstep_s, instances: rows, logger: flights.logger_cost()? })
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+/// The `kestrel up`s of `kestrel bench --scale`: lockstep flights of the written-out
+/// scenario, each writing its run JSON into the scratch directory.
+struct ScaleFlights<'a> {
+    exe: &'a Path,
+    dir: &'a Path,
+    config: &'a Path,
+    lockstep_s: f64,
+}
+
+impl ScaleFlights<'_> {
+    /// Starts one flight, tagged `tag` (its instance and JSON), recording to `log`.
+    fn spawn(&self, tag: &str, log: Option<&Path>) -> Result<(std::process::Child, std::path::PathBuf), String> {
+        let json = self.dir.join(format!("{tag}.json"));
+        let mut cmd = Command::new(self.exe);
+        lockstep_up(&mut cmd, self.config, self.lockstep_s, &format!("bs{}-{tag}", std::process::id()), &json);
+        if let Some(l) = log {
+            cmd.arg("--log").arg(l);
+        }
+        let child = cmd.spawn().map_err(|e| format!("cannot start kestrel up: {e}"))?;
+        Ok((child, json))
+    }
+
+    /// `n` instances flying side by side: each one's ticks/s, and their sum.
+    fn side_by_side(&self, n: usize) -> Result<ScaleRow, String> {
+        let mut runs = Vec::new();
+        let mut spawned = Ok(());
+        for i in 0..n {
+            match self.spawn(&format!("{n}-{i}"), None) {
+                Ok(r) => runs.push(r),
+                Err(e) => {
+                    spawned = Err(e);
+                    break;
+                }
+            }
+        }
+        // Every child started is waited for (ended by its pid first if the rest
+        // could not start), so none outlives the bench.
+        if spawned.is_err() {
+            for (c, _) in runs.iter_mut() {
+                let _ = c.kill();
+            }
+        }
+        let statuses: Vec<_> = runs.iter_mut().map(|(c, _)| c.wait()).collect();
+        spawned?;
+        let mut per_instance = Vec::new();
+        for ((_, json), status) in runs.iter().zip(statuses) {
+            let status = status.map_err(|e| e.to_string())?;
+            if !status.success() {
+                return Err(format!("an instance of {n} failed ({status})"));
+            }
+            let v = read_run(json)?;
+            let wall = v.ipc.as_ref().ok_or_else(|| format!("{}: no ipc block", json.display()))?.wall_s;
+            per_instance.push(v.steps as f64 / wall);
+        }
+        let total: f64 = per_instance.iter().sum();
+        Ok(ScaleRow { instances: n, ticks_per_s: total, per_instance_ticks_per_s: per_instance })
+    }
+
+    /// The logger on one topology: its CPU, what it wrote, and the zstd ratio.
+    fn logger_cost(&self) -> Result<LoggerCost, String> {
+        let lockstep_s = self.lockstep_s;
+        let log = self.dir.join("scale.mcap");
+        let (mut child, json) = self.spawn("log", Some(&log))?;
         let status = child.wait().map_err(|e| e.to_string())?;
         if !status.success() {
             return Err(format!("the logged instance failed ({status})"));
@@ -768,24 +819,18 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<ScaleReport, String> {
             .and_then(|l| l.cpu_time_s)
             .ok_or("the logged run reports no logger CPU time")?;
         let cpu_per_flight_s = cpu / lockstep_s;
-        Ok(ScaleReport {
-            lockstep_s,
-            instances: rows,
-            logger: LoggerCost {
-                cpu_time_s: cpu,
-                cpu_pct_of_one_core: 100.0 * cpu / wall,
-                wall_s: wall,
-                written_mb_per_wall_s: file_bytes / 1e6 / wall,
-                data_mb_per_flight_s: raw as f64 / 1e6 / lockstep_s,
-                file_mb_per_flight_s: file_bytes / 1e6 / lockstep_s,
-                zstd_ratio: raw as f64 / file_bytes,
-                cpu_s_per_flight_s: cpu_per_flight_s,
-                realtime_topologies_one_logger_keeps_up_with: (1.0 / cpu_per_flight_s).floor(),
-            },
+        Ok(LoggerCost {
+            cpu_time_s: cpu,
+            cpu_pct_of_one_core: 100.0 * cpu / wall,
+            wall_s: wall,
+            written_mb_per_wall_s: file_bytes / 1e6 / wall,
+            data_mb_per_flight_s: raw as f64 / 1e6 / lockstep_s,
+            file_mb_per_flight_s: file_bytes / 1e6 / lockstep_s,
+            zstd_ratio: raw as f64 / file_bytes,
+            cpu_s_per_flight_s: cpu_per_flight_s,
+            realtime_topologies_one_logger_keeps_up_with: (1.0 / cpu_per_flight_s).floor(),
         })
-    })();
-    let _ = std::fs::remove_dir_all(&dir);
-    result
+    }
 }
 
 /// `kestrel bench --scale`.
