@@ -30,6 +30,23 @@ impl StalledClient {
 }
 
 fn run(addr: SocketAddr, stop: &AtomicBool) -> Result<usize, String> {
+    let stream = connect(addr, stop)?;
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(500)));
+    let mut req = format!("ws://{addr}/").into_client_request().map_err(|e| e.to_string())?;
+    req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().expect("a header value"));
+    let (mut ws, _) = tungstenite::client::client(req, stream).map_err(|e| format!("handshake: {e}"))?;
+    let ids = advertised_channels(&mut ws)?;
+    subscribe_all(&mut ws, &ids)?;
+    // And now read nothing.
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Ok(ids.len())
+}
+
+/// Connects, retrying for up to 20 s (unless told to stop), with a small receive
+/// buffer: the kernel holds little, so the server's queue fills.
+fn connect(addr: SocketAddr, stop: &AtomicBool) -> Result<TcpStream, String> {
     let t = Instant::now();
     let stream = loop {
         match TcpStream::connect(addr) {
@@ -40,7 +57,6 @@ fn run(addr: SocketAddr, stop: &AtomicBool) -> Result<usize, String> {
             Err(e) => return Err(format!("the stalled client could not connect to {addr}: {e}")),
         }
     };
-    // A small receive buffer: the kernel holds little, so the server's queue fills.
     let size: libc::c_int = 4096;
     // SAFETY: setsockopt on a socket we own, with a c_int of the size we pass.
     unsafe {
@@ -53,11 +69,12 @@ fn run(addr: SocketAddr, stop: &AtomicBool) -> Result<usize, String> {
             std::mem::size_of::<libc::c_int>() as libc::socklen_t,
         );
     }
-    let _ = stream.set_read_timeout(Some(Duration::from_millis(500)));
-    let mut req = format!("ws://{addr}/").into_client_request().map_err(|e| e.to_string())?;
-    req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().expect("a header value"));
-    let (mut ws, _) = tungstenite::client::client(req, stream).map_err(|e| format!("handshake: {e}"))?;
-    // The advertised channels (they may come in several messages).
+    Ok(stream)
+}
+
+/// The advertised channels' ids (they may come in several messages), read for up
+/// to 5 s.
+fn advertised_channels(ws: &mut tungstenite::WebSocket<TcpStream>) -> Result<Vec<u64>, String> {
     let mut ids = Vec::new();
     let t = Instant::now();
     while t.elapsed() < Duration::from_secs(5) {
@@ -87,7 +104,11 @@ fn run(addr: SocketAddr, stop: &AtomicBool) -> Result<usize, String> {
             Err(e) => return Err(format!("before any channel was advertised: {e}")),
         }
     }
-    // foxglove.websocket.v1's subscribe message.
+    Ok(ids)
+}
+
+/// Subscribes to every channel in `ids` (foxglove.websocket.v1's subscribe message).
+fn subscribe_all(ws: &mut tungstenite::WebSocket<TcpStream>, ids: &[u64]) -> Result<(), String> {
     #[derive(serde::Serialize)]
     struct Subscription {
         id: usize,
@@ -104,10 +125,5 @@ fn run(addr: SocketAddr, stop: &AtomicBool) -> Result<usize, String> {
         subscriptions: ids.iter().enumerate().map(|(i, id)| Subscription { id: i + 1, channel_id: *id }).collect(),
     };
     let text = serde_json::to_string(&msg).map_err(|e| format!("subscribe: {e}"))?;
-    ws.send(Message::Text(text.into())).map_err(|e| format!("subscribe: {e}"))?;
-    // And now read nothing.
-    while !stop.load(Ordering::Relaxed) {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    Ok(ids.len())
+    ws.send(Message::Text(text.into())).map_err(|e| format!("subscribe: {e}"))
 }

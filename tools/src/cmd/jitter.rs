@@ -53,10 +53,46 @@ fn jitter(
             return jitter_same_window(&inst, window, json);
         }
     }
-    // The timing streams, the tick period and the plant's scheduling; None: nothing
-    // to report on (only the probe runs).
+    let (source, realtime_log) = timing_source(log.as_deref(), &instance, window, probe)?;
+    let mut v = JitterOutput::default();
+    let lockstep_log = log.is_some() && source.is_some() && !realtime_log;
+    let (dt, plant_sched, report) = match source {
+        Some((timing, dt, sched)) => {
+            let report = jitter::analyze_timing(&timing, dt);
+            print!("{}", report.human());
+            println!("{}", jitter::text_histogram(&timing, 10, 2000));
+            v.jitter = Some(report.clone());
+            (dt, sched, Some(report))
+        }
+        None => (2_000_000, kestrel_common::config::SchedConfig::default().plant, None),
+    };
+    if probe {
+        let s = &plant_sched;
+        let cpu = match &s.cpu {
+            kestrel_common::config::CpuSel::Index(c) => Some(*c),
+            kestrel_common::config::CpuSel::Name(_) => Some(kestrel_runtime::service::auto_cpu_of(kestrel_common::samples::ServiceKind::Plant)),
+        };
+        let cycles = ((probe_s.clamp(0.1, 60.0) * 1e9) as u64 / dt).max(1);
+        if log.is_some() {
+            println!("note: the log's flight is over, so the bare loop runs now, not in its windows; `kestrel jitter --probe` on a flying instance compares them window by window");
+        }
+        // A lockstep log's loops never slept on a timer: beside a bare timer loop they
+        // would compare nothing.
+        let beside = if lockstep_log { None } else { report.as_ref() };
+        let side = jitter::probe_side_by_side(cpu, s.priority, dt, cycles, beside);
+        print!("{}", side.human());
+        v.probe = Some(side);
+    }
+    write_value(json.as_deref(), &v)
+}
+/// The timing streams, the tick period (ns) and the plant's scheduling.
+type TimingSource = (std::collections::HashMap<String, Vec<kestrel_common::samples::TimingSample>>, u64, kestrel_common::config::ServiceSched);
+
+/// What `kestrel jitter` reports on, from the log or the running topology, and
+/// whether that log flew in realtime; None: nothing to report on (only the probe runs).
+fn timing_source(log: Option<&std::path::Path>, instance: &Option<String>, window: f64, probe: bool) -> Result<(Option<TimingSource>, bool), CliError> {
     let mut realtime_log = false;
-    let source = match &log {
+    let source = match log {
         Some(l) => match kestrel_flightlog::LogContents::load(l) {
             Ok(c) => {
                 realtime_log = c.mode == kestrel_common::config::Mode::Realtime.as_str();
@@ -89,36 +125,7 @@ fn jitter(
             }
         }
     };
-    let mut v = JitterOutput::default();
-    let lockstep_log = log.is_some() && source.is_some() && !realtime_log;
-    let (dt, plant_sched, report) = match source {
-        Some((timing, dt, sched)) => {
-            let report = jitter::analyze_timing(&timing, dt);
-            print!("{}", report.human());
-            println!("{}", jitter::text_histogram(&timing, 10, 2000));
-            v.jitter = Some(report.clone());
-            (dt, sched, Some(report))
-        }
-        None => (2_000_000, kestrel_common::config::SchedConfig::default().plant, None),
-    };
-    if probe {
-        let s = &plant_sched;
-        let cpu = match &s.cpu {
-            kestrel_common::config::CpuSel::Index(c) => Some(*c),
-            kestrel_common::config::CpuSel::Name(_) => Some(kestrel_runtime::service::auto_cpu_of(kestrel_common::samples::ServiceKind::Plant)),
-        };
-        let cycles = ((probe_s.clamp(0.1, 60.0) * 1e9) as u64 / dt).max(1);
-        if log.is_some() {
-            println!("note: the log's flight is over, so the bare loop runs now, not in its windows; `kestrel jitter --probe` on a flying instance compares them window by window");
-        }
-        // A lockstep log's loops never slept on a timer: beside a bare timer loop they
-        // would compare nothing.
-        let beside = if lockstep_log { None } else { report.as_ref() };
-        let side = jitter::probe_side_by_side(cpu, s.priority, dt, cycles, beside);
-        print!("{}", side.human());
-        v.probe = Some(side);
-    }
-    write_value(json.as_deref(), &v)
+    Ok((source, realtime_log))
 }
 /// `kestrel jitter --probe` on a flying instance: the plant's timer wake-ups and a
 /// bare timer loop on the plant's CPU (below every real-time service, half a tick
