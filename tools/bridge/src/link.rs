@@ -298,54 +298,10 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
     rt::install_termination_handler();
     let bus = Bus::open(&opts.instance, &format!("bridge-{}", std::process::id()), opts.cfg.run.mode)?;
     let (control, _) = bus.observer(topology::LAUNCHER_CONTROL)?;
-    // The topics exist once their publishers do: a link started beside a topology
-    // that is still starting waits for them (a few seconds at most).
-    let (ctx, mut forwards) = {
-        let t = Instant::now();
-        loop {
-            let ctx = Context::new();
-            let mut open = OpenForwards { bus: &bus, ctx: &ctx, cfg: &opts.cfg, out: Vec::new(), error: None };
-            topology::for_each_topic(&mut open);
-            let OpenForwards { out, error, .. } = open;
-            match error {
-                None => break (ctx, out),
-                Some(e) if t.elapsed() > OPEN_TIMEOUT || rt::termination_requested() => return Err(e),
-                Some(_) => std::thread::sleep(Duration::from_millis(20)),
-            }
-        }
-    };
-    let g = &opts.cfg.ground;
-    let view_rate = |topic: &str, default: f64| g.rate_hz.get(topic).copied().unwrap_or(default);
-    let d = ViewRates::default();
-    let rates = ViewRates {
-        tf_hz: view_rate(kestrel_scene::TF_TOPIC, d.tf_hz),
-        scene_hz: view_rate(kestrel_scene::SCENE_TOPIC, d.scene_hz),
-        ..d
-    };
-    let mut view = ViewChannels {
-        view: SceneView::new(&opts.cfg, rates),
-        tf: view_channel(&ctx, kestrel_scene::TF_TOPIC, kestrel_scene::tf_schema())?,
-        scene: view_channel(&ctx, kestrel_scene::SCENE_TOPIC, kestrel_scene::scene_schema())?,
-        offered: [0; 2],
-    };
-
+    let (ctx, mut forwards) = open_forwards(&bus, &opts.cfg)?;
+    let mut view = open_view(&ctx, &opts.cfg)?;
     let counts = Arc::new(Counts::default());
-    let server = WebSocketServer::new()
-        .context(&ctx)
-        .name(format!("kestrel {}", opts.instance))
-        .bind(opts.addr.ip().to_string(), opts.addr.port())
-        .message_backlog_size(g.client_backlog)
-        .listener(counts.clone())
-        .start_blocking()
-        .map_err(|e| match e {
-            FoxgloveError::Bind(io) => BridgeError::Input(format!("cannot listen on {}: {io}", opts.addr)),
-            other => BridgeError::Failed(format!("the WebSocket server: {other}")),
-        })?;
-    let host = match opts.addr {
-        SocketAddr::V6(a) => format!("[{}]", a.ip()),
-        SocketAddr::V4(a) => a.ip().to_string(),
-    };
-    let url = format!("ws://{host}:{}", server.port());
+    let (server, url) = start_server(opts, &ctx, &counts)?;
     {
         use std::io::Write;
         let mut out = std::io::stdout();
@@ -354,37 +310,13 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
     }
 
     let t0 = Instant::now();
-    let mut last_alive_check = Instant::now();
-    let outcome = loop {
-        let mut stop = false;
-        match control.try_recv() {
-            Ok(Some(c)) if c.command == RunCommand::Stop as u32 => stop = true,
-            Ok(_) => {}
-            Err(e) => break Err(e.into()),
-        }
-        if let Err(e) = forwards.iter_mut().try_for_each(|f| f.pump(&mut view).map(drop)) {
-            break Err(e.into());
-        }
-        if stop || rt::termination_requested() {
-            break Ok(());
-        }
-        // A launcher killed before its Stop: its instance lock is free (our own node
-        // keeps the instance "alive" in iceoryx2's eyes, so that cannot tell).
-        if last_alive_check.elapsed() > Duration::from_secs(1) {
-            last_alive_check = Instant::now();
-            if launcher_gone(&opts.instance) {
-                eprintln!("kestrel bridge: the instance's launcher is gone");
-                break Ok(());
-            }
-        }
-        std::thread::sleep(DRAIN_PERIOD);
-    };
+    let outcome = forward_until_stop(&opts.instance, &control, &mut forwards, &mut view);
     let mut report = BridgeReport {
         instance: opts.instance.clone(),
         url,
         clients_connected: counts.clients.load(Ordering::Relaxed),
         subscriptions: counts.subscriptions.load(Ordering::Relaxed),
-        client_backlog: g.client_backlog,
+        client_backlog: opts.cfg.ground.client_backlog,
         slow_client_reports: SLOW_CLIENT.load(Ordering::Relaxed),
         clients_dropped: DROPPED_CLIENT.load(Ordering::Relaxed),
         max_rss_kib: max_rss_kib(),
@@ -421,6 +353,96 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
     }
     written?;
     outcome.map(|()| report)
+}
+
+/// An observer and a channel per logged topic, in a context of their own. The
+/// topics exist once their publishers do: a link started beside a topology that is
+/// still starting waits for them (a few seconds at most).
+fn open_forwards(bus: &Bus, cfg: &Config) -> Result<(Arc<Context>, Vec<Box<dyn Pump>>), BridgeError> {
+    let t = Instant::now();
+    loop {
+        let ctx = Context::new();
+        let mut open = OpenForwards { bus, ctx: &ctx, cfg, out: Vec::new(), error: None };
+        topology::for_each_topic(&mut open);
+        let OpenForwards { out, error, .. } = open;
+        match error {
+            None => return Ok((ctx, out)),
+            Some(e) if t.elapsed() > OPEN_TIMEOUT || rt::termination_requested() => return Err(e),
+            Some(_) => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
+}
+
+/// The 3D view's `/tf` and `/scene` channels, at the rates `[ground]` asks for.
+fn open_view(ctx: &Arc<Context>, cfg: &Config) -> Result<ViewChannels, BridgeError> {
+    let g = &cfg.ground;
+    let view_rate = |topic: &str, default: f64| g.rate_hz.get(topic).copied().unwrap_or(default);
+    let d = ViewRates::default();
+    let rates = ViewRates {
+        tf_hz: view_rate(kestrel_scene::TF_TOPIC, d.tf_hz),
+        scene_hz: view_rate(kestrel_scene::SCENE_TOPIC, d.scene_hz),
+        ..d
+    };
+    Ok(ViewChannels {
+        view: SceneView::new(cfg, rates),
+        tf: view_channel(ctx, kestrel_scene::TF_TOPIC, kestrel_scene::tf_schema())?,
+        scene: view_channel(ctx, kestrel_scene::SCENE_TOPIC, kestrel_scene::scene_schema())?,
+        offered: [0; 2],
+    })
+}
+
+/// The SDK's WebSocket server on `opts.addr`, and the `ws://` URL it serves.
+fn start_server(opts: &BridgeOptions, ctx: &Arc<Context>, counts: &Arc<Counts>) -> Result<(foxglove::WebSocketServerHandle, String), BridgeError> {
+    let server = WebSocketServer::new()
+        .context(ctx)
+        .name(format!("kestrel {}", opts.instance))
+        .bind(opts.addr.ip().to_string(), opts.addr.port())
+        .message_backlog_size(opts.cfg.ground.client_backlog)
+        .listener(counts.clone())
+        .start_blocking()
+        .map_err(|e| match e {
+            FoxgloveError::Bind(io) => BridgeError::Input(format!("cannot listen on {}: {io}", opts.addr)),
+            other => BridgeError::Failed(format!("the WebSocket server: {other}")),
+        })?;
+    let host = match opts.addr {
+        SocketAddr::V6(a) => format!("[{}]", a.ip()),
+        SocketAddr::V4(a) => a.ip().to_string(),
+    };
+    let url = format!("ws://{host}:{}", server.port());
+    Ok((server, url))
+}
+
+/// Drains the bus into the channels every [`DRAIN_PERIOD`] until the launcher's
+/// Stop, a termination signal, or a launcher that is gone.
+fn forward_until_stop(
+    instance: &str,
+    control: &Sub<kestrel_common::samples::RunControl>,
+    forwards: &mut [Box<dyn Pump>],
+    view: &mut ViewChannels,
+) -> Result<(), BridgeError> {
+    let mut last_alive_check = Instant::now();
+    loop {
+        let mut stop = false;
+        match control.try_recv() {
+            Ok(Some(c)) if c.command == RunCommand::Stop as u32 => stop = true,
+            Ok(_) => {}
+            Err(e) => return Err(e.into()),
+        }
+        forwards.iter_mut().try_for_each(|f| f.pump(view).map(drop))?;
+        if stop || rt::termination_requested() {
+            return Ok(());
+        }
+        // A launcher killed before its Stop: its instance lock is free (our own node
+        // keeps the instance "alive" in iceoryx2's eyes, so that cannot tell).
+        if last_alive_check.elapsed() > Duration::from_secs(1) {
+            last_alive_check = Instant::now();
+            if launcher_gone(instance) {
+                eprintln!("kestrel bridge: the instance's launcher is gone");
+                return Ok(());
+            }
+        }
+        std::thread::sleep(DRAIN_PERIOD);
+    }
 }
 
 /// The end-of-run lines of `kestrel bridge`.
