@@ -218,71 +218,80 @@ pub fn parse_mtdata2(payload: &[u8]) -> Result<MtData2, ParseError> {
         let data = &payload[data_start..data_start + size];
         pos = data_start + size;
 
-        let precision = Precision::of(id);
-        let decoded = match id & TYPE_MASK {
-            // Integer fields have no format bits; any other nibble is unknown to us.
-            data_id::PACKET_COUNTER if id == data_id::PACKET_COUNTER => match data {
-                [a, b] => Some(set_once(
-                    &mut out.packet_counter,
-                    u16::from_be_bytes([*a, *b]),
-                    id,
-                )),
-                _ => None,
-            },
-            data_id::SAMPLE_TIME_FINE if id == data_id::SAMPLE_TIME_FINE => match data {
-                [a, b, c, d] => Some(set_once(
-                    &mut out.sample_time_fine,
-                    u32::from_be_bytes([*a, *b, *c, *d]),
-                    id,
-                )),
-                _ => None,
-            },
-            data_id::STATUS_WORD if id == data_id::STATUS_WORD => match data {
-                [a, b, c, d] => Some(set_once(
-                    &mut out.status_word,
-                    u32::from_be_bytes([*a, *b, *c, *d]),
-                    id,
-                )),
-                _ => None,
-            },
-            data_id::QUATERNION => match (
-                read_components::<4>(data, precision),
-                CoordinateFrame::of(id),
-            ) {
-                (Some(q), Some(frame)) => Some(
-                    set_once(&mut out.quaternion, q, id)
-                        .and_then(|()| set_orientation_frame(&mut out, frame)),
-                ),
-                _ => None,
-            },
-            data_id::EULER_ANGLES => match (
-                read_components::<3>(data, precision),
-                CoordinateFrame::of(id),
-            ) {
-                (Some(e), Some(frame)) => Some(
-                    set_once(&mut out.euler_deg, e, id)
-                        .and_then(|()| set_orientation_frame(&mut out, frame)),
-                ),
-                _ => None,
-            },
-            // Sensor-frame vectors: the coordinate bits do not apply to them.
-            data_id::ACCELERATION => read_components::<3>(data, precision)
-                .map(|a| set_once(&mut out.acceleration_m_s2, a, id)),
-            data_id::RATE_OF_TURN => read_components::<3>(data, precision)
-                .map(|w| set_once(&mut out.rate_of_turn_rad_s, w, id)),
-            data_id::TEMPERATURE => read_components::<1>(data, precision)
-                .map(|[t]| set_once(&mut out.temperature_c, t, id)),
-            _ => {
-                out.skipped_packets = out.skipped_packets.saturating_add(1);
-                continue;
-            }
-        };
-        match decoded {
-            Some(result) => result?,
-            None => out.rejected_packets = out.rejected_packets.saturating_add(1),
-        }
+        decode_packet(&mut out, id, data)?;
     }
     Ok(out)
+}
+
+/// Decodes one packet into `out`. An unknown id is counted as skipped and a known one
+/// of the wrong size as rejected; a duplicate field or a conflicting frame fails.
+fn decode_packet(out: &mut MtData2, id: u16, data: &[u8]) -> Result<(), ParseError> {
+    let precision = Precision::of(id);
+    let decoded = match id & TYPE_MASK {
+        // Integer fields have no format bits; any other nibble is unknown to us.
+        data_id::PACKET_COUNTER if id == data_id::PACKET_COUNTER => match data {
+            [a, b] => Some(set_once(
+                &mut out.packet_counter,
+                u16::from_be_bytes([*a, *b]),
+                id,
+            )),
+            _ => None,
+        },
+        data_id::SAMPLE_TIME_FINE if id == data_id::SAMPLE_TIME_FINE => match data {
+            [a, b, c, d] => Some(set_once(
+                &mut out.sample_time_fine,
+                u32::from_be_bytes([*a, *b, *c, *d]),
+                id,
+            )),
+            _ => None,
+        },
+        data_id::STATUS_WORD if id == data_id::STATUS_WORD => match data {
+            [a, b, c, d] => Some(set_once(
+                &mut out.status_word,
+                u32::from_be_bytes([*a, *b, *c, *d]),
+                id,
+            )),
+            _ => None,
+        },
+        data_id::QUATERNION => match (
+            read_components::<4>(data, precision),
+            CoordinateFrame::of(id),
+        ) {
+            (Some(q), Some(frame)) => Some(
+                set_once(&mut out.quaternion, q, id)
+                    .and_then(|()| set_orientation_frame(out, frame)),
+            ),
+            _ => None,
+        },
+        data_id::EULER_ANGLES => match (
+            read_components::<3>(data, precision),
+            CoordinateFrame::of(id),
+        ) {
+            (Some(e), Some(frame)) => Some(
+                set_once(&mut out.euler_deg, e, id)
+                    .and_then(|()| set_orientation_frame(out, frame)),
+            ),
+            _ => None,
+        },
+        // Sensor-frame vectors: the coordinate bits do not apply to them.
+        data_id::ACCELERATION => read_components::<3>(data, precision)
+            .map(|a| set_once(&mut out.acceleration_m_s2, a, id)),
+        data_id::RATE_OF_TURN => read_components::<3>(data, precision)
+            .map(|w| set_once(&mut out.rate_of_turn_rad_s, w, id)),
+        data_id::TEMPERATURE => read_components::<1>(data, precision)
+            .map(|[t]| set_once(&mut out.temperature_c, t, id)),
+        _ => {
+            out.skipped_packets = out.skipped_packets.saturating_add(1);
+            return Ok(());
+        }
+    };
+    match decoded {
+        Some(result) => result,
+        None => {
+            out.rejected_packets = out.rejected_packets.saturating_add(1);
+            Ok(())
+        }
+    }
 }
 
 /// The data ids [`encode_mtdata2`] writes for `data`, in that order: the fields present,
