@@ -279,6 +279,27 @@ pub struct FlaggedSamples {
     pub first_tick: Option<u64>,
 }
 
+/// Counts a data sample whose status word says a watchdog or a check acted. Every
+/// data sample's header and status word, wherever its type: the CDR bytes are the
+/// repr(C) bytes behind a 4-byte header.
+fn count_flagged(flagged: &mut BTreeMap<String, FlaggedSamples>, m: &LoggedMessage) {
+    if m.data.len() < 4 + STATUS_OFFSET + 4 {
+        return;
+    }
+    let word = |at: usize| m.data.get(4 + at..4 + at + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+    let seq = m.data.get(4..12).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    if let (Some(st), Some(seq)) = (word(STATUS_OFFSET), seq) {
+        let bits = st & (status::HELD | status::FAILSAFE | status::REJECTED_INPUT);
+        if bits != 0 {
+            let f = flagged.entry(m.topic.to_string()).or_default();
+            f.held += u64::from(st & status::HELD != 0);
+            f.failsafe += u64::from(st & status::FAILSAFE != 0);
+            f.rejected_input += u64::from(st & status::REJECTED_INPUT != 0);
+            f.first_tick = Some(f.first_tick.map_or(seq, |t: u64| t.min(seq)));
+        }
+    }
+}
+
 impl LogContents {
     /// Read a log written by the logger service; a torn tail (a killed writer) is
     /// read up to its last whole chunk and `complete` says so.
@@ -310,48 +331,10 @@ impl LogContents {
                 Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
                 None => (m.log_time, m.log_time),
             });
-            // Every data sample's header and status word, wherever its type: the CDR
-            // bytes are the repr(C) bytes behind a 4-byte header.
-            if data_topics.contains(&m.topic) && m.data.len() >= 4 + STATUS_OFFSET + 4 {
-                let word = |at: usize| m.data.get(4 + at..4 + at + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
-                let seq = m.data.get(4..12).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
-                if let (Some(st), Some(seq)) = (word(STATUS_OFFSET), seq) {
-                    let bits = st & (status::HELD | status::FAILSAFE | status::REJECTED_INPUT);
-                    if bits != 0 {
-                        let f = c.flagged.entry(m.topic.to_string()).or_default();
-                        f.held += u64::from(st & status::HELD != 0);
-                        f.failsafe += u64::from(st & status::FAILSAFE != 0);
-                        f.rejected_input += u64::from(st & status::REJECTED_INPUT != 0);
-                        f.first_tick = Some(f.first_tick.map_or(seq, |t: u64| t.min(seq)));
-                    }
-                }
+            if data_topics.contains(&m.topic) {
+                count_flagged(&mut c.flagged, m);
             }
-            match m.topic {
-                t if t == topology::PLANT_TRUTH.name => {
-                    if let Some(s) = decode::<PlantTruth>(m) {
-                        c.truth.insert(s.header.seq, s);
-                        c.ticks.extend(join.offer_truth(&s));
-                    }
-                }
-                t if t == topology::ATTITUDE_SETPOINT.name => {
-                    if let Some(s) = decode::<AttitudeSetpoint>(m) {
-                        c.setpoint.insert(s.header.seq, s);
-                        c.ticks.extend(join.offer_setpoint(&s));
-                    }
-                }
-                t if t == topology::ACTUATOR.name => {
-                    if let Some(s) = decode::<ActuatorCommand>(m) {
-                        c.actuator.insert(s.header.seq, s);
-                        c.ticks.extend(join.offer_actuator(&s));
-                    }
-                }
-                t if m.schema_name == TimingSample::SCHEMA_NAME => {
-                    if let Some(s) = decode::<TimingSample>(m) {
-                        c.timing.entry(t.to_string()).or_default().push(s);
-                    }
-                }
-                _ => {}
-            }
+            c.take_sample(&mut join, m);
         })
         .map_err(|e| format!("{}: {e}", path.display()))?;
         // The metrics sum in tick order, as the simulator does (float sums are
@@ -362,6 +345,37 @@ impl LogContents {
         let ticks = c.truth.keys().next().copied().zip(c.truth.keys().next_back().copied());
         c.segments = vec![Segment { path: path.display().to_string(), ticks, complete }];
         Ok(c)
+    }
+
+    /// Keeps a sample of the topics the metrics and the timing figures are made from
+    /// (truth, setpoint, actuator, diag/timing/*), joining ticks as they complete.
+    fn take_sample(&mut self, join: &mut TickJoin, m: &LoggedMessage) {
+        match m.topic {
+            t if t == topology::PLANT_TRUTH.name => {
+                if let Some(s) = decode::<PlantTruth>(m) {
+                    self.truth.insert(s.header.seq, s);
+                    self.ticks.extend(join.offer_truth(&s));
+                }
+            }
+            t if t == topology::ATTITUDE_SETPOINT.name => {
+                if let Some(s) = decode::<AttitudeSetpoint>(m) {
+                    self.setpoint.insert(s.header.seq, s);
+                    self.ticks.extend(join.offer_setpoint(&s));
+                }
+            }
+            t if t == topology::ACTUATOR.name => {
+                if let Some(s) = decode::<ActuatorCommand>(m) {
+                    self.actuator.insert(s.header.seq, s);
+                    self.ticks.extend(join.offer_actuator(&s));
+                }
+            }
+            t if m.schema_name == TimingSample::SCHEMA_NAME => {
+                if let Some(s) = decode::<TimingSample>(m) {
+                    self.timing.entry(t.to_string()).or_default().push(s);
+                }
+            }
+            _ => {}
+        }
     }
 
     /// The segments of one run's log read as one: a logger killed mid-flight and
