@@ -538,7 +538,7 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, S
             });
             let run = up(&opts, &c);
             let same = probe.and_then(|h| h.join().ok()).flatten();
-            let subscribed = client.map(|c| c.finish()).transpose()?;
+            let subscribed = client.map(|c| c.finish()).transpose().map_err(|e| e.to_string())?;
             let run = run.map_err(|e| match e {
                 UpError::Input(m) | UpError::Failed(m, _) => m,
             })?;
