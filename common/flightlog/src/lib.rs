@@ -16,7 +16,7 @@ use kestrel_common::topology;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub struct McapRecorder {
     writer: mcap::Writer<mcap::write::NoSeek<BufWriter<File>>>,
@@ -34,6 +34,50 @@ impl std::error::Error for LogError {}
 impl std::fmt::Display for LogError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.0)
+    }
+}
+
+/// Why a log could not be read into [`LogContents`] (or its scenario out of it).
+#[derive(Debug)]
+pub enum LoadError {
+    /// The file could not be read.
+    Read { path: PathBuf, source: std::io::Error },
+    /// Not an MCAP file, or one whose records cannot be read.
+    Mcap { path: PathBuf, source: LogError },
+    /// The log has no `kestrel.run` metadata.
+    NoRunMetadata { path: PathBuf },
+    /// Its `kestrel.run` metadata holds no config.
+    NoConfig { path: PathBuf },
+    /// The embedded config is not a valid scenario.
+    Config(kestrel_common::config::ConfigError),
+    /// [`LogContents::load_segments`] of no file.
+    NoLogGiven,
+    /// A segment of another run (another scenario or tick) than the first.
+    NotASegment { path: PathBuf, first: PathBuf },
+}
+
+impl std::fmt::Display for LoadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LoadError::Read { path, source } => write!(f, "{}: {source}", path.display()),
+            LoadError::Mcap { path, source } => write!(f, "{}: {source}", path.display()),
+            LoadError::NoRunMetadata { path } => write!(f, "{}: no kestrel.run metadata", path.display()),
+            LoadError::NoConfig { path } => write!(f, "{}: the log holds no config", path.display()),
+            LoadError::Config(e) => write!(f, "{e}"),
+            LoadError::NoLogGiven => f.write_str("no log given"),
+            LoadError::NotASegment { path, first } => {
+                write!(f, "{}: not a segment of {}: another scenario or tick", path.display(), first.display())
+            }
+        }
+    }
+}
+
+impl std::error::Error for LoadError {}
+
+/// For the callers that still report errors as text (their message, unchanged).
+impl From<LoadError> for String {
+    fn from(e: LoadError) -> Self {
+        e.to_string()
     }
 }
 
@@ -221,10 +265,10 @@ pub fn read_metadata(bytes: &[u8]) -> Result<BTreeMap<String, BTreeMap<String, S
 
 /// The scenario a log embeds (its `kestrel.run` metadata), with the run's length as
 /// flown (`steps`); `path` only names it in errors.
-pub fn embedded_config(path: &Path, metadata: &BTreeMap<String, BTreeMap<String, String>>) -> Result<Config, String> {
-    let run = metadata.get("kestrel.run").ok_or_else(|| format!("{}: no kestrel.run metadata", path.display()))?;
-    let toml = run.get("config_toml").ok_or_else(|| format!("{}: the log holds no config", path.display()))?;
-    let mut cfg = Config::parse(toml, Path::new(&format!("{} (embedded config)", path.display()))).map_err(|e| e.to_string())?;
+pub fn embedded_config(path: &Path, metadata: &BTreeMap<String, BTreeMap<String, String>>) -> Result<Config, LoadError> {
+    let run = metadata.get("kestrel.run").ok_or_else(|| LoadError::NoRunMetadata { path: path.to_path_buf() })?;
+    let toml = run.get("config_toml").ok_or_else(|| LoadError::NoConfig { path: path.to_path_buf() })?;
+    let mut cfg = Config::parse(toml, Path::new(&format!("{} (embedded config)", path.display()))).map_err(LoadError::Config)?;
     if let Some(steps) = run.get("steps").and_then(|s| s.parse::<u64>().ok()) {
         cfg.run.duration_s = steps as f64 * cfg.run.dt_s;
     }
@@ -303,9 +347,10 @@ fn count_flagged(flagged: &mut BTreeMap<String, FlaggedSamples>, m: &LoggedMessa
 impl LogContents {
     /// Read a log written by the logger service; a torn tail (a killed writer) is
     /// read up to its last whole chunk and `complete` says so.
-    pub fn load(path: &Path) -> Result<LogContents, String> {
-        let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let metadata = read_metadata(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn load(path: &Path) -> Result<LogContents, LoadError> {
+        let mcap = |source: LogError| LoadError::Mcap { path: path.to_path_buf(), source };
+        let bytes = std::fs::read(path).map_err(|source| LoadError::Read { path: path.to_path_buf(), source })?;
+        let metadata = read_metadata(&bytes).map_err(mcap)?;
         let cfg = embedded_config(path, &metadata)?;
         let mode = metadata.get("kestrel.run").and_then(|r| r.get("mode")).cloned().unwrap_or_default();
         let mut c = LogContents {
@@ -336,7 +381,7 @@ impl LogContents {
             }
             c.take_sample(&mut join, m);
         })
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(mcap)?;
         // The metrics sum in tick order, as the simulator does (float sums are
         // order-sensitive); the log's order is the logger's receive order.
         c.ticks.sort_by_key(|j| j.truth.header.seq);
@@ -383,14 +428,14 @@ impl LogContents {
     /// segment must be of the same run (the same embedded scenario and tick). The
     /// whole is `complete` when its last segment is: an earlier one ends where its
     /// logger died, and the ticks between segments are reported by [`Self::gaps`].
-    pub fn load_segments(paths: &[std::path::PathBuf]) -> Result<LogContents, String> {
-        let (first, rest) = paths.split_first().ok_or("no log given")?;
+    pub fn load_segments(paths: &[std::path::PathBuf]) -> Result<LogContents, LoadError> {
+        let (first, rest) = paths.split_first().ok_or(LoadError::NoLogGiven)?;
         let mut all = LogContents::load(first)?;
         let run = |c: &LogContents| c.metadata.get("kestrel.run").map(|r| (r.get("config_toml").cloned(), r.get("dt_ns").cloned()));
         for p in rest {
             let c = LogContents::load(p)?;
             if run(&c) != run(&all) {
-                return Err(format!("{}: not a segment of {}: another scenario or tick", p.display(), first.display()));
+                return Err(LoadError::NotASegment { path: p.clone(), first: first.clone() });
             }
             all.truth.extend(c.truth);
             all.setpoint.extend(c.setpoint);
