@@ -38,6 +38,146 @@ pub enum UpError {
     Failed(String, Option<Box<RunSummary>>),
 }
 
+/// What went wrong inside `up` (and in reading an instance's scenario); [`UpError`]
+/// is what `up` returns, with the exit code: see `From<LaunchError> for UpError`.
+#[derive(Debug)]
+pub enum LaunchError {
+    /// The `kestrel` binary cannot find itself.
+    OwnBinary(std::io::Error),
+    /// The `kestrel` binary's path has no directory.
+    NoBinaryDir,
+    /// A service binary is not beside the `kestrel` binary.
+    ServiceBinaryMissing(PathBuf),
+    /// The emulated MTi: the `kestrel` binary to run it cannot be found.
+    EmulatorBinary(std::io::Error),
+    /// The emulated MTi could not be started.
+    EmulatorSpawn(std::io::Error),
+    /// The emulated MTi ended before it served its socket.
+    EmulatorEnded(std::process::ExitStatus),
+    /// The emulated MTi served no socket within 5 s.
+    EmulatorNoSocket,
+    /// A service reported Failed before tick 0.
+    FailedToStart(ServiceKind),
+    /// A termination signal came before tick 0.
+    InterruptedBeforeStart,
+    /// Services still not ready after the ready timeout (these did not report).
+    NotReady { after: Duration, missing: Vec<&'static str> },
+    /// A service ended (a plant only if it failed).
+    ServiceEnded { kind: ServiceKind, status: std::process::ExitStatus, pid: u32 },
+    /// A dead logger could not be started again.
+    LoggerRespawn(std::io::Error),
+    /// The logger died once more after [`MAX_LOGGER_RESTARTS`] restarts.
+    LoggerKeptDying { status: std::process::ExitStatus, pid: u32 },
+    /// A termination signal during the flight.
+    Terminated,
+    /// A service still running 10 s after the Stop.
+    DidNotStop(ServiceKind),
+    /// A service's result file, unread.
+    Result(ResultFileError),
+    /// The plant's result carries no plant figures.
+    NoPlantFigures,
+    /// The logger's result carries no logger figures.
+    NoLoggerFigures,
+    /// The plant did not fly every tick.
+    PlantStoppedShort { steps: u64, of: u64 },
+    /// This user's runtime directory (where the instance locks are).
+    RuntimeDir(std::io::Error),
+    /// An instance's lock file could not be read.
+    LockFile { instance: String, path: PathBuf, source: std::io::Error },
+    /// An instance's lock file names no scenario.
+    NoScenarioRecorded { instance: String },
+}
+
+/// A service's result file that could not be read: missing, or not a result. Its
+/// sources are shared, so that the summary can report the same error again.
+#[derive(Debug, Clone)]
+pub enum ResultFileError {
+    Missing { kind: ServiceKind, path: PathBuf, source: std::sync::Arc<std::io::Error> },
+    Malformed { kind: ServiceKind, path: PathBuf, source: std::sync::Arc<serde_json::Error> },
+}
+
+impl std::fmt::Display for ResultFileError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Missing { kind, path, source } => write!(f, "{} left no result ({}): {source}", kind.name(), path.display()),
+            Self::Malformed { kind, path, source } => write!(f, "{}'s result {}: {source}", kind.name(), path.display()),
+        }
+    }
+}
+
+impl std::fmt::Display for LaunchError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::OwnBinary(e) => write!(f, "cannot find my own binary: {e}"),
+            Self::NoBinaryDir => f.write_str("binary has no directory"),
+            Self::ServiceBinaryMissing(p) => write!(
+                f,
+                "service binary {} not found: build every binary of the workspace (`cargo build --release` at its root)",
+                p.display()
+            ),
+            Self::EmulatorBinary(e) => write!(f, "the emulated MTi: cannot find the kestrel binary: {e}"),
+            Self::EmulatorSpawn(e) => write!(f, "cannot start the emulated MTi: {e}"),
+            Self::EmulatorEnded(s) => write!(f, "the emulated MTi {} before it served its socket", describe(s)),
+            Self::EmulatorNoSocket => f.write_str("the emulated MTi served no socket within 5 s"),
+            Self::FailedToStart(k) => write!(f, "{} failed to start", k.name()),
+            Self::InterruptedBeforeStart => f.write_str("interrupted before start"),
+            Self::NotReady { after, missing } => write!(f, "services not ready after {after:?}: {}", missing.join(", ")),
+            Self::ServiceEnded { kind, status, pid } => write!(f, "{} {} (pid {pid})", kind.name(), describe(status)),
+            Self::LoggerRespawn(e) => write!(f, "cannot restart the logger: {e}"),
+            Self::LoggerKeptDying { status, pid } => {
+                write!(f, "logger {} (pid {pid}), after {MAX_LOGGER_RESTARTS} restarts", describe(status))
+            }
+            Self::Terminated => f.write_str("stopped by a termination signal"),
+            Self::DidNotStop(k) => write!(f, "{} did not stop within 10 s of the stop command", k.name()),
+            Self::Result(e) => write!(f, "{e}"),
+            Self::NoPlantFigures => f.write_str("the plant wrote no plant figures"),
+            Self::NoLoggerFigures => f.write_str("the logger wrote no logger figures"),
+            Self::PlantStoppedShort { steps, of } => write!(f, "the plant stopped after {steps} of {of} ticks"),
+            Self::RuntimeDir(e) => write!(f, "the runtime directory: {e}"),
+            Self::LockFile { instance, path, source } => write!(f, "instance `{instance}`: {}: {source}", path.display()),
+            Self::NoScenarioRecorded { instance } => write!(f, "instance `{instance}`: its launcher recorded no scenario"),
+        }
+    }
+}
+
+impl std::error::Error for LaunchError {}
+
+impl LaunchError {
+    /// Bad input (exit 2): a workspace built without its service binaries, or an
+    /// instance whose scenario cannot be found; anything else fails the run (exit 1).
+    fn is_input(&self) -> bool {
+        matches!(
+            self,
+            Self::OwnBinary(_)
+                | Self::NoBinaryDir
+                | Self::ServiceBinaryMissing(_)
+                | Self::RuntimeDir(_)
+                | Self::LockFile { .. }
+                | Self::NoScenarioRecorded { .. }
+        )
+    }
+}
+
+impl From<LaunchError> for UpError {
+    fn from(e: LaunchError) -> Self {
+        if e.is_input() {
+            UpError::Input(e.to_string())
+        } else {
+            UpError::Failed(e.to_string(), None)
+        }
+    }
+}
+
+impl From<LaunchError> for crate::CliError {
+    fn from(e: LaunchError) -> Self {
+        if e.is_input() {
+            crate::CliError::Input(e.to_string())
+        } else {
+            crate::CliError::Failed(e.to_string())
+        }
+    }
+}
+
 struct Running {
     kind: ServiceKind,
     child: Child,
@@ -45,17 +185,14 @@ struct Running {
 }
 
 /// Directory of the `kestrel` binary: the service binaries sit beside it.
-fn service_binary(kind: ServiceKind) -> Result<PathBuf, String> {
-    let exe = std::env::current_exe().map_err(|e| format!("cannot find my own binary: {e}"))?;
-    let dir = exe.parent().ok_or("binary has no directory")?;
+fn service_binary(kind: ServiceKind) -> Result<PathBuf, LaunchError> {
+    let exe = std::env::current_exe().map_err(LaunchError::OwnBinary)?;
+    let dir = exe.parent().ok_or(LaunchError::NoBinaryDir)?;
     let p = dir.join(format!("kestrel-{}", kind.name()));
     if p.exists() {
         Ok(p)
     } else {
-        Err(format!(
-            "service binary {} not found: build every binary of the workspace (`cargo build --release` at its root)",
-            p.display()
-        ))
+        Err(LaunchError::ServiceBinaryMissing(p))
     }
 }
 
@@ -73,7 +210,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     check_inputs(opts, cfg, &instance)?;
     let mut binaries = Vec::new();
     for k in ServiceKind::ALL {
-        binaries.push(service_binary(k).map_err(UpError::Input)?);
+        binaries.push(service_binary(k)?);
     }
     let inst = Instance::claim(&instance, cfg, &opts.config)?;
     rt::install_termination_handler();
@@ -86,7 +223,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     // `rig.port = "emulated"`: our own MTi on a socket in the scratch directory, on its
     // ball-joint rig, for this run only; the rig service opens it instead of rig.port.
     let mti = if cfg.emulated_mti() {
-        Some(EmulatedMti::start(opts, cfg, &instance, &results_dir).map_err(|e| UpError::Failed(e, None))?)
+        Some(EmulatedMti::start(opts, cfg, &instance, &results_dir)?)
     } else {
         None
     };
@@ -98,9 +235,9 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     // A dead logger is started again into the next segment of the log. Its dead
     // node's ports go first, so no publisher keeps waiting on its full buffer.
     let logger_bin = binaries[ServiceKind::Logger as usize].clone();
-    let mut respawn_logger = |segment: u32| -> Result<Child, String> {
+    let mut respawn_logger = |segment: u32| -> Result<Child, LaunchError> {
         let _ = Bus::cleanup_dead_nodes(&instance);
-        services.command(ServiceKind::Logger, &logger_bin, segment).spawn().map_err(|e| format!("cannot restart the logger: {e}"))
+        services.command(ServiceKind::Logger, &logger_bin, segment).spawn().map_err(LaunchError::LoggerRespawn)
     };
     // The ground link is not critical: if it ends, its dead node's ports go at once
     // (in lockstep its full buffers would otherwise hold every publisher back), and
@@ -120,10 +257,10 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     stop_all(control, &mut children);
     let ground_link = link.map(GroundLink::finish);
     let rig_truth = end_emulated_mti(mti, &results_dir);
-    let (wall_s, mut ready_info, restarts) = outcome.map_err(|msg| UpError::Failed(msg, None))?;
+    let (wall_s, mut ready_info, restarts) = outcome?;
     // Every service's result, where it wrote one: the plant's and the logger's carry
     // the run's figures; the others' only their cycle and allocation counts.
-    let results: Vec<Result<ServiceResult, String>> = ServiceKind::ALL.iter().map(|k| services.read_result(*k)).collect();
+    let results: Vec<Result<ServiceResult, ResultFileError>> = ServiceKind::ALL.iter().map(|k| services.read_result(*k)).collect();
     // The instance's shared memory and scratch directory go here, children gone.
     drop(inst);
     // A service that died is the first thing to say, before any missing result.
@@ -144,11 +281,11 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
 }
 
 /// The run's outcome: a service that died fails it, even with a summary assembled.
-fn verdict(assembled: Result<RunSummary, String>, died: &[String]) -> Result<RunSummary, UpError> {
+fn verdict(assembled: Result<RunSummary, LaunchError>, died: &[String]) -> Result<RunSummary, UpError> {
     match (assembled, died.is_empty()) {
         (Ok(s), true) => Ok(s),
         (Ok(s), false) => Err(UpError::Failed(died.join("; "), Some(Box::new(s)))),
-        (Err(e), true) => Err(UpError::Failed(e, None)),
+        (Err(e), true) => Err(UpError::Failed(e.to_string(), None)),
         (Err(e), false) => Err(UpError::Failed(format!("{} ({e})", died.join("; ")), None)),
     }
 }
@@ -235,10 +372,13 @@ impl ServiceCommands<'_> {
         cmd
     }
 
-    fn read_result(&self, k: ServiceKind) -> Result<ServiceResult, String> {
+    fn read_result(&self, k: ServiceKind) -> Result<ServiceResult, ResultFileError> {
         let p = self.result_of(k);
-        let text = std::fs::read_to_string(&p).map_err(|e| format!("{} left no result ({}): {e}", k.name(), p.display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{}'s result {}: {e}", k.name(), p.display()))
+        let text = match std::fs::read_to_string(&p) {
+            Ok(t) => t,
+            Err(e) => return Err(ResultFileError::Missing { kind: k, path: p, source: e.into() }),
+        };
+        serde_json::from_str(&text).map_err(|e| ResultFileError::Malformed { kind: k, path: p, source: e.into() })
     }
 }
 
@@ -278,7 +418,7 @@ fn end_emulated_mti(mti: Option<EmulatedMti>, results_dir: &Path) -> Option<crat
 }
 
 /// Each service's own figures from its result into its view of the run.
-fn add_service_figures(ready_info: &mut ServicesReport, results: &[Result<ServiceResult, String>]) {
+fn add_service_figures(ready_info: &mut ServicesReport, results: &[Result<ServiceResult, ResultFileError>]) {
     for (k, r) in ServiceKind::ALL.iter().zip(results) {
         if let (Some(m), Ok(r)) = (ready_info.by_service.get_mut(k.name()), r) {
             let per = |n: u64| if r.cycles > 0 { n as f64 / r.cycles as f64 } else { 0.0 };
@@ -451,9 +591,9 @@ fn supervise(
     control: &kestrel_runtime::ipc::Pub<RunControl>,
     subs: &[Sub<ServiceStatus>],
     children: &mut [Running],
-    respawn_logger: &mut dyn FnMut(u32) -> Result<Child, String>,
+    respawn_logger: &mut dyn FnMut(u32) -> Result<Child, LaunchError>,
     watch_link: &mut dyn FnMut(),
-) -> Result<(f64, ServicesReport, Vec<LoggerRestart>), String> {
+) -> Result<(f64, ServicesReport, Vec<LoggerRestart>), LaunchError> {
     let sv = Supervisor { opts, cfg, control, subs };
     // 1. Every service connected (ports open) before tick 0.
     let ready_info = sv.wait_until_ready(children)?;
@@ -477,7 +617,7 @@ fn supervise(
         std::thread::sleep(SUPERVISE_POLL);
     }
     if let Some(c) = children.iter().find(|c| c.exited.is_none()) {
-        return Err(format!("{} did not stop within 10 s of the stop command", c.kind.name()));
+        return Err(LaunchError::DidNotStop(c.kind));
     }
     Ok((wall_s, ready_info, restarts))
 }
@@ -496,7 +636,7 @@ struct Supervisor<'a> {
 impl Supervisor<'_> {
     /// A child that ended is an error of the run, except a plant that finished its
     /// ticks; a dead attitude service has the motors cut at once.
-    fn check_children(&self, children: &mut [Running]) -> Result<(), String> {
+    fn check_children(&self, children: &mut [Running]) -> Result<(), LaunchError> {
         for c in children.iter_mut() {
             if c.exited.is_none() {
                 if let Ok(Some(s)) = c.child.try_wait() {
@@ -505,7 +645,7 @@ impl Supervisor<'_> {
                         cut_motors(self.cfg);
                     }
                     if c.kind != ServiceKind::Plant || !s.success() {
-                        return Err(format!("{} {} (pid {})", c.kind.name(), describe(&s), c.child.id()));
+                        return Err(LaunchError::ServiceEnded { kind: c.kind, status: s, pid: c.child.id() });
                     }
                 }
             }
@@ -515,7 +655,7 @@ impl Supervisor<'_> {
 
     /// Until every service says Ready (or one failed, died, or took too long); then
     /// each one's status and /proc view.
-    fn wait_until_ready(&self, children: &mut [Running]) -> Result<ServicesReport, String> {
+    fn wait_until_ready(&self, children: &mut [Running]) -> Result<ServicesReport, LaunchError> {
         let mut last: Vec<Option<ServiceStatus>> = vec![None; ServiceKind::ALL.len()];
         let t_ready = Instant::now();
         loop {
@@ -525,23 +665,23 @@ impl Supervisor<'_> {
                 }
             }
             if let Some(i) = last.iter().position(|s| s.is_some_and(|s| s.state == ServiceState::Failed as u32)) {
-                return Err(format!("{} failed to start", ServiceKind::ALL[i].name()));
+                return Err(LaunchError::FailedToStart(ServiceKind::ALL[i]));
             }
             if last.iter().all(|s| s.is_some_and(|s| s.state >= ServiceState::Ready as u32)) {
                 break;
             }
             self.check_children(children)?;
             if rt::termination_requested() {
-                return Err("interrupted before start".into());
+                return Err(LaunchError::InterruptedBeforeStart);
             }
             if t_ready.elapsed() > self.opts.ready_timeout {
-                let missing: Vec<&str> = last
+                let missing: Vec<&'static str> = last
                     .iter()
                     .zip(ServiceKind::ALL)
                     .filter(|(s, _)| s.is_none())
                     .map(|(_, k)| k.name())
                     .collect();
-                return Err(format!("services not ready after {:?}: {}", self.opts.ready_timeout, missing.join(", ")));
+                return Err(LaunchError::NotReady { after: self.opts.ready_timeout, missing });
             }
             std::thread::sleep(SUPERVISE_POLL);
         }
@@ -554,11 +694,11 @@ impl Supervisor<'_> {
     fn fly(
         &self,
         children: &mut [Running],
-        respawn_logger: &mut dyn FnMut(u32) -> Result<Child, String>,
+        respawn_logger: &mut dyn FnMut(u32) -> Result<Child, LaunchError>,
         watch_link: &mut dyn FnMut(),
         t0_mono_ns: u64,
         t0: Instant,
-    ) -> Result<Vec<LoggerRestart>, String> {
+    ) -> Result<Vec<LoggerRestart>, LaunchError> {
         let mut logger = LoggerWatch { restarts: Vec::new(), starting: None };
         let mut process_faults = ProcessFaults::new(self.cfg);
         loop {
@@ -576,7 +716,7 @@ impl Supervisor<'_> {
                 break;
             }
             if rt::termination_requested() {
-                return Err("stopped by a termination signal".into());
+                return Err(LaunchError::Terminated);
             }
             std::thread::sleep(SUPERVISE_POLL);
         }
@@ -614,14 +754,14 @@ impl LoggerWatch {
         &mut self,
         sv: &Supervisor,
         logger: &mut Running,
-        respawn_logger: &mut dyn FnMut(u32) -> Result<Child, String>,
+        respawn_logger: &mut dyn FnMut(u32) -> Result<Child, LaunchError>,
         t0: Instant,
-    ) -> Result<(), String> {
+    ) -> Result<(), LaunchError> {
         let Ok(Some(s)) = logger.child.try_wait() else { return Ok(()) };
         let segment = self.restarts.len() as u32 + 1;
         if segment > MAX_LOGGER_RESTARTS {
             logger.exited = Some(s);
-            return Err(format!("logger {} (pid {}), after {MAX_LOGGER_RESTARTS} restarts", describe(&s), logger.child.id()));
+            return Err(LaunchError::LoggerKeptDying { status: s, pid: logger.child.id() });
         }
         // What the dead one last said must not pass for the new one's status.
         while let Ok(Some(_)) = sv.subs[ServiceKind::Logger as usize].try_recv() {}
@@ -769,8 +909,8 @@ impl GroundLink {
 }
 
 impl EmulatedMti {
-    fn start(opts: &UpOptions, cfg: &Config, instance: &str, dir: &Path) -> Result<Self, String> {
-        let exe = std::env::current_exe().map_err(|e| format!("the emulated MTi: cannot find the kestrel binary: {e}"))?;
+    fn start(opts: &UpOptions, cfg: &Config, instance: &str, dir: &Path) -> Result<Self, LaunchError> {
+        let exe = std::env::current_exe().map_err(LaunchError::EmulatorBinary)?;
         // A Unix socket, not a pty: a pty's bytes reach the rig through a kernel worker
         // at normal priority, which the flight's own load on two CPUs held back for
         // milliseconds (IMU watchdog trips, deadline misses). A real MTi is a tty; the
@@ -793,15 +933,15 @@ impl EmulatedMti {
         if let Some(p) = emulator_priority(cfg) {
             cmd.arg("--priority").arg(p.to_string());
         }
-        let child = cmd.spawn().map_err(|e| format!("cannot start the emulated MTi: {e}"))?;
+        let child = cmd.spawn().map_err(LaunchError::EmulatorSpawn)?;
         let mut m = EmulatedMti { child: AuxProcess(child), link };
         let t = Instant::now();
         while std::fs::symlink_metadata(&m.link).is_err() {
             if let Ok(Some(s)) = m.child.0.try_wait() {
-                return Err(format!("the emulated MTi {} before it served its socket", describe(&s)));
+                return Err(LaunchError::EmulatorEnded(s));
             }
             if t.elapsed() > Duration::from_secs(5) {
-                return Err("the emulated MTi served no socket within 5 s".into());
+                return Err(LaunchError::EmulatorNoSocket);
             }
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -851,13 +991,18 @@ fn stop_all(control: &kestrel_runtime::ipc::Pub<RunControl>, children: &mut [Run
 
 /// The run summary from the services' typed results: the plant's and the logger's
 /// are required, and a plant that stopped short of its last tick fails the run.
-fn assemble(cfg: &Config, results: &[Result<ServiceResult, String>], wall_s: f64, mut services: ServicesReport) -> Result<RunSummary, String> {
-    let plant_r = results[ServiceKind::Plant as usize].as_ref().map_err(Clone::clone)?;
-    let logger_r = results[ServiceKind::Logger as usize].as_ref().map_err(Clone::clone)?;
-    let plant = plant_r.plant.as_ref().ok_or("the plant wrote no plant figures")?;
-    let logger = logger_r.logger.as_ref().ok_or("the logger wrote no logger figures")?;
+fn assemble(
+    cfg: &Config,
+    results: &[Result<ServiceResult, ResultFileError>],
+    wall_s: f64,
+    mut services: ServicesReport,
+) -> Result<RunSummary, LaunchError> {
+    let plant_r = results[ServiceKind::Plant as usize].as_ref().map_err(|e| LaunchError::Result(e.clone()))?;
+    let logger_r = results[ServiceKind::Logger as usize].as_ref().map_err(|e| LaunchError::Result(e.clone()))?;
+    let plant = plant_r.plant.as_ref().ok_or(LaunchError::NoPlantFigures)?;
+    let logger = logger_r.logger.as_ref().ok_or(LaunchError::NoLoggerFigures)?;
     if !plant.completed || plant.steps != cfg.steps() {
-        return Err(format!("the plant stopped after {} of {} ticks", plant.steps, cfg.steps()));
+        return Err(LaunchError::PlantStoppedShort { steps: plant.steps, of: cfg.steps() });
     }
     let mut s = RunSummary::from_parts(
         cfg,
@@ -933,13 +1078,16 @@ fn record_scratch_in(lock: &mut std::fs::File, dir: &Path, config: &Path) {
 }
 
 /// The scenario a running instance's `kestrel up` was given (from its lock file).
-pub fn instance_scenario(instance: &str) -> Result<PathBuf, String> {
-    let base = rt::user_runtime_dir().map_err(|e| format!("the runtime directory: {e}"))?;
+pub fn instance_scenario(instance: &str) -> Result<PathBuf, LaunchError> {
+    let base = rt::user_runtime_dir().map_err(LaunchError::RuntimeDir)?;
     let path = base.join(format!("instance-{instance}.lock"));
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("instance `{instance}`: {}: {e}", path.display()))?;
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(source) => return Err(LaunchError::LockFile { instance: instance.to_string(), path, source }),
+    };
     text.lines()
         .nth(1)
         .filter(|l| !l.is_empty())
         .map(PathBuf::from)
-        .ok_or_else(|| format!("instance `{instance}`: its launcher recorded no scenario"))
+        .ok_or_else(|| LaunchError::NoScenarioRecorded { instance: instance.to_string() })
 }
