@@ -13,7 +13,7 @@ use kestrel_common::samples::{RigState, ServiceKind};
 use kestrel_common::topology::{Producer, Topic, TopicClass};
 use kestrel_runtime::ipc::Depth;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -22,38 +22,168 @@ use std::time::Duration;
 const PING: Topic<RigState> = Topic::new("bench/ping", Producer::Service(ServiceKind::Plant), &[ServiceKind::Attitude], TopicClass::Data, false);
 const PONG: Topic<RigState> = Topic::new("bench/pong", Producer::Service(ServiceKind::Attitude), &[ServiceKind::Plant], TopicClass::Data, false);
 
+/// Why `kestrel bench` (or its ping-pong echo) could not measure.
+#[derive(Debug)]
+pub enum BenchError {
+    /// An IPC call of the ping-pong failed.
+    Ipc(kestrel_runtime::ipc::IpcError),
+    /// An I/O call without a file to name (the own binary, a child, a write).
+    Io(std::io::Error),
+    /// A file, named, that could not be read.
+    File { path: PathBuf, source: std::io::Error },
+    /// The ping-pong's parent thread panicked.
+    PingThreadPanicked,
+    /// A flight of the bench failed (its message as `kestrel up` says it).
+    Flight(UpError),
+    /// A run's JSON is not a run object.
+    RunJson { path: PathBuf, source: serde_json::Error },
+    /// A realtime flight reported no ipc block.
+    NoIpcBlock,
+    /// A run of `--scale` reported no ipc block.
+    NoIpcBlockIn(PathBuf),
+    /// The logged run of `--scale` reported no ipc block.
+    LoggedRunNoIpcBlock,
+    /// The logged run of `--scale` reported no logger CPU time.
+    LoggedRunNoLoggerCpu,
+    /// The `kestrel` binary cannot find itself.
+    KestrelBinary(std::io::Error),
+    /// A scratch directory could not be made.
+    ScratchDir(std::io::Error),
+    /// A scenario could not be written out as TOML.
+    Toml(toml::ser::Error),
+    /// The scenario of `--scale` does not load.
+    Config(kestrel_common::config::ConfigError),
+    /// No free loopback port for the ground link.
+    FreePort(std::io::Error),
+    /// The stalled client of the load runs.
+    StalledClient(crate::stalled_client::StalledClientError),
+    /// One of the three load runs is missing.
+    LoadRunMissing,
+    /// A `kestrel up` of `--scale` could not be started.
+    SpawnUp(std::io::Error),
+    /// One of `n` instances flying side by side failed.
+    InstanceFailed { n: usize, status: std::process::ExitStatus },
+    /// The logged instance of `--scale` failed.
+    LoggedInstanceFailed(std::process::ExitStatus),
+    /// The log of `--scale` could not be read.
+    Log(kestrel_flightlog::LogError),
+    /// A `kestrel` build wrote no run JSON.
+    NoRunJson { kestrel: PathBuf, status: std::process::ExitStatus, source: std::io::Error },
+    /// A `kestrel` build wrote a run JSON that is not one.
+    BadRunJson { kestrel: PathBuf, source: serde_json::Error },
+    /// `--against DIR`: there is no `DIR/kestrel`.
+    NoOtherBuild(PathBuf),
+}
+
+impl std::fmt::Display for BenchError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Ipc(e) => write!(f, "{e}"),
+            Self::Io(e) => write!(f, "{e}"),
+            Self::File { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::PingThreadPanicked => f.write_str("ping thread panicked"),
+            Self::Flight(UpError::Input(m) | UpError::Failed(m, _)) => f.write_str(m),
+            Self::RunJson { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::NoIpcBlock => f.write_str("no ipc block"),
+            Self::NoIpcBlockIn(p) => write!(f, "{}: no ipc block", p.display()),
+            Self::LoggedRunNoIpcBlock => f.write_str("the logged run has no ipc block"),
+            Self::LoggedRunNoLoggerCpu => f.write_str("the logged run reports no logger CPU time"),
+            Self::KestrelBinary(e) => write!(f, "cannot find the kestrel binary: {e}"),
+            Self::ScratchDir(e) => write!(f, "scratch directory: {e}"),
+            Self::Toml(e) => write!(f, "{e}"),
+            Self::Config(e) => write!(f, "{e}"),
+            Self::FreePort(e) => write!(f, "a free port: {e}"),
+            Self::StalledClient(e) => write!(f, "{e}"),
+            Self::LoadRunMissing => f.write_str("a load run is missing"),
+            Self::SpawnUp(e) => write!(f, "cannot start kestrel up: {e}"),
+            Self::InstanceFailed { n, status } => write!(f, "an instance of {n} failed ({status})"),
+            Self::LoggedInstanceFailed(status) => write!(f, "the logged instance failed ({status})"),
+            Self::Log(e) => write!(f, "{e}"),
+            Self::NoRunJson { kestrel, status, source } => write!(f, "{} wrote no run JSON ({status}): {source}", kestrel.display()),
+            Self::BadRunJson { kestrel, source } => write!(f, "{}: bad run JSON: {source}", kestrel.display()),
+            Self::NoOtherBuild(p) => write!(f, "{} does not exist", p.display()),
+        }
+    }
+}
+
+impl std::error::Error for BenchError {}
+
+/// A bench that could not measure failed (exit 1), as `kestrel bench` says today.
+impl From<BenchError> for crate::CliError {
+    fn from(e: BenchError) -> Self {
+        crate::CliError::Failed(e.to_string())
+    }
+}
+
+impl From<kestrel_runtime::ipc::IpcError> for BenchError {
+    fn from(e: kestrel_runtime::ipc::IpcError) -> Self {
+        BenchError::Ipc(e)
+    }
+}
+
+/// Why a syscall count could not be made (written into the report as its text).
+#[derive(Debug)]
+enum CountError {
+    NoPerf,
+    Perf(std::io::Error),
+    PerfFailed(std::process::ExitStatus),
+    CountedRun(BenchError),
+    NoTicks,
+    Counts(std::io::Error),
+    NoCount,
+    BadCount(String),
+}
+
+impl std::fmt::Display for CountError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoPerf => f.write_str("perf is not installed"),
+            Self::Perf(e) => write!(f, "perf: {e}"),
+            Self::PerfFailed(status) => write!(f, "perf stat -- kestrel up: {status}"),
+            Self::CountedRun(e) => write!(f, "the counted run: {e}"),
+            Self::NoTicks => f.write_str("the counted run flew no ticks"),
+            Self::Counts(e) => write!(f, "perf's counts: {e}"),
+            Self::NoCount => f.write_str("perf counted no raw_syscalls:sys_enter"),
+            Self::BadCount(field) => write!(
+                f,
+                "raw_syscalls:sys_enter: `{field}` (is the tracepoint open to this user? kernel.perf_event_paranoid)"
+            ),
+        }
+    }
+}
+
 /// The echo side of the ping-pong (a hidden subcommand, run as a child process):
 /// pinned and prioritised like the attitude service.
-pub fn pingpong_echo(instance: &str, cpu: Option<usize>, priority: Option<i32>) -> Result<(), String> {
+pub fn pingpong_echo(instance: &str, cpu: Option<usize>, priority: Option<i32>) -> Result<(), BenchError> {
     rt::install_termination_handler();
     rt::die_with_parent();
-    let bus = Bus::open(instance, "echo", Mode::Realtime).map_err(|e| e.to_string())?;
-    let ping = bus.subscriber(PING, Depth::Consumer).map_err(|e| e.to_string())?;
-    let pong = bus.publisher(PONG).map_err(|e| e.to_string())?;
-    let inbox = bus.inbox_listener(ServiceKind::Attitude).map_err(|e| e.to_string())?;
+    let bus = Bus::open(instance, "echo", Mode::Realtime)?;
+    let ping = bus.subscriber(PING, Depth::Consumer)?;
+    let pong = bus.publisher(PONG)?;
+    let inbox = bus.inbox_listener(ServiceKind::Attitude)?;
     let r = rt::apply(&SchedRequest { cpu, fifo_priority: priority, mlockall: true, prefault_stack_bytes: 64 * 1024 });
     for p in &r.problems {
         eprintln!("echo: scheduling: {p}");
     }
     while !rt::termination_requested() {
-        inbox.wait(Duration::from_millis(100)).map_err(|e| e.to_string())?;
-        while let Some(s) = ping.try_recv().map_err(|e| e.to_string())? {
+        inbox.wait(Duration::from_millis(100))?;
+        while let Some(s) = ping.try_recv()? {
             if s.header.seq == u64::MAX {
                 return Ok(());
             }
-            pong.send(s).map_err(|e| e.to_string())?;
+            pong.send(s)?;
         }
     }
     Ok(())
 }
 
 /// One-hop latency distribution (round trip / 2) of `n` pings at the tick rate.
-fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
+fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, BenchError> {
     let instance = format!("b{}", std::process::id());
     let _ = Bus::cleanup_dead_nodes(&instance);
     let cpu = Some(kestrel_runtime::service::auto_cpu_of(ServiceKind::Plant));
     let (p_prio, e_prio) = (cfg.sched.plant.priority, cfg.sched.attitude.priority);
-    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let exe = std::env::current_exe().map_err(BenchError::Io)?;
     let mut cmd = Command::new(exe);
     cmd.args(["__pingpong-echo", "--instance", &instance]);
     if let Some(c) = cpu {
@@ -63,13 +193,13 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
         cmd.args(["--priority", &p.to_string()]);
     }
     if cfg.ipc.events == kestrel_common::config::EventsBackend::Futex {
-        Bus::create_futex_inboxes(&instance).map_err(|e| e.to_string())?;
+        Bus::create_futex_inboxes(&instance)?;
     }
     let mut child = match cmd.stdin(Stdio::null()).stdout(Stdio::null()).spawn() {
         Ok(c) => c,
         Err(e) => {
             Bus::remove_stale(&instance);
-            return Err(e.to_string());
+            return Err(BenchError::Io(e));
         }
     };
     // Apply our scheduling on a thread of its own, so the caller's thread keeps its.
@@ -80,7 +210,7 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
     let h = std::thread::scope(|s| {
         s.spawn(move || ping_side(&inst, cpu, p_prio, dt, n))
             .join()
-            .unwrap_or_else(|_| Err("ping thread panicked".into()))
+            .unwrap_or_else(|_| Err(BenchError::PingThreadPanicked))
     });
     if h.is_err() {
         let _ = child.kill();
@@ -92,11 +222,11 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, String> {
 
 /// The parent side of the ping-pong, on a thread of its own (its scheduling applied
 /// to it alone): `n` pings at one per tick `dt`, each answered within a tick or lost.
-fn ping_side(inst: &str, cpu: Option<usize>, p_prio: Option<i32>, dt: u64, n: u64) -> Result<Histogram<u64>, String> {
-    let bus = Bus::open(inst, "parent", Mode::Realtime).map_err(|e| e.to_string())?;
-    let ping = bus.publisher(PING).map_err(|e| e.to_string())?;
-    let pong = bus.subscriber(PONG, Depth::Consumer).map_err(|e| e.to_string())?;
-    let inbox = bus.inbox_listener(ServiceKind::Plant).map_err(|e| e.to_string())?;
+fn ping_side(inst: &str, cpu: Option<usize>, p_prio: Option<i32>, dt: u64, n: u64) -> Result<Histogram<u64>, BenchError> {
+    let bus = Bus::open(inst, "parent", Mode::Realtime)?;
+    let ping = bus.publisher(PING)?;
+    let pong = bus.subscriber(PONG, Depth::Consumer)?;
+    let inbox = bus.inbox_listener(ServiceKind::Plant)?;
     let r = rt::apply(&SchedRequest { cpu, fifo_priority: p_prio, mlockall: true, prefault_stack_bytes: 64 * 1024 });
     for p in &r.problems {
         eprintln!("bench: scheduling: {p}");
@@ -109,13 +239,12 @@ fn ping_side(inst: &str, cpu: Option<usize>, p_prio: Option<i32>, dt: u64, n: u6
     while k < n {
         rt::sleep_until_ns(t0 + k * dt);
         let sent = ping
-            .send(RigState { header: kestrel_common::samples::Header { seq: k, ..Default::default() }, ..Default::default() })
-            .map_err(|e| e.to_string())?;
+            .send(RigState { header: kestrel_common::samples::Header { seq: k, ..Default::default() }, ..Default::default() })?;
         let deadline = sent + dt;
         let mut got = false;
         while !got && mono_now_ns() < deadline {
-            inbox.wait(Duration::from_nanos(deadline.saturating_sub(mono_now_ns()))).map_err(|e| e.to_string())?;
-            while let Some(s) = pong.try_recv().map_err(|e| e.to_string())? {
+            inbox.wait(Duration::from_nanos(deadline.saturating_sub(mono_now_ns())))?;
+            while let Some(s) = pong.try_recv()? {
                 if s.header.seq == k {
                     let _ = h.record(((mono_now_ns() - sent) / 2).max(1));
                     got = true;
@@ -345,9 +474,9 @@ struct RunWall {
     wall_s: f64,
 }
 
-fn read_run(json: &Path) -> Result<RunFigures, String> {
-    let text = std::fs::read_to_string(json).map_err(|e| format!("{}: {e}", json.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))
+fn read_run(json: &Path) -> Result<RunFigures, BenchError> {
+    let text = std::fs::read_to_string(json).map_err(|source| BenchError::File { path: json.to_path_buf(), source })?;
+    serde_json::from_str(&text).map_err(|source| BenchError::RunJson { path: json.to_path_buf(), source })
 }
 
 fn switches(s: &crate::summary::RunSummary) -> SwitchesPerCycle {
@@ -363,15 +492,12 @@ fn switches(s: &crate::summary::RunSummary) -> SwitchesPerCycle {
 /// Both event backends side by side in one run: per backend a lockstep flight
 /// (against the single-process sim), a realtime flight and the raw ping-pong; then
 /// the ratios futex / unix datagram.
-pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<BenchReport, String> {
+pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<BenchReport, BenchError> {
     use kestrel_common::config::EventsBackend;
     let mut c = cfg.clone();
     c.run.duration_s = lockstep_s;
     c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
     let sim = Simulation::run(&c, c.steps());
-    let failed = |e: UpError| match e {
-        UpError::Input(m) | UpError::Failed(m, _) => m,
-    };
     let opts = |mode, d| UpOptions {
         config: config.to_path_buf(),
         mode: Some(mode),
@@ -381,21 +507,21 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         foxglove: None,
         ready_timeout: Duration::from_secs(20),
     };
-    let fly = |events: EventsBackend| -> Result<BackendRuns, String> {
+    let fly = |events: EventsBackend| -> Result<BackendRuns, BenchError> {
         // The launcher's config decides the instance's wake-ups (it creates the futex
         // inboxes, or not); the services follow what it made.
         let mut cl = c.clone();
         cl.run.mode = Mode::Lockstep;
         cl.ipc.events = events;
-        let lock = up(&opts(Mode::Lockstep, lockstep_s), &cl).map_err(failed)?;
+        let lock = up(&opts(Mode::Lockstep, lockstep_s), &cl).map_err(BenchError::Flight)?;
         let mut cr = cfg.clone();
         cr.run.mode = Mode::Realtime;
         cr.run.duration_s = realtime_s;
         cr.run.window_start_s = cr.run.window_start_s.min(realtime_s * 0.5);
         cr.ipc.events = events;
-        let real = up(&opts(Mode::Realtime, realtime_s), &cr).map_err(failed)?;
+        let real = up(&opts(Mode::Realtime, realtime_s), &cr).map_err(BenchError::Flight)?;
         let hop = pingpong(&cr, (realtime_s / cfg.run.dt_s) as u64)?;
-        let ipc = real.ipc.as_ref().ok_or("no ipc block")?;
+        let ipc = real.ipc.as_ref().ok_or(BenchError::NoIpcBlock)?;
         let three_hops_p50 = hop.value_at_quantile(0.5) as f64 * 1e-3 * 3.0;
         Ok(BackendRuns {
             lockstep: LockstepFlight {
@@ -440,11 +566,11 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
 /// Lockstep on the futex inboxes, waits that yield once before they sleep
 /// (`ipc.lockstep_yield`) against waits that sleep at once, `runs` flights each,
 /// alternating, with this build.
-fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<LockstepWaits, String> {
-    let me = std::env::current_exe().map_err(|e| format!("cannot find the kestrel binary: {e}"))?;
-    let dir = rt::private_dir("kestrel-bench-waits").map_err(|e| format!("scratch directory: {e}"))?;
+fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<LockstepWaits, BenchError> {
+    let me = std::env::current_exe().map_err(BenchError::KestrelBinary)?;
+    let dir = rt::private_dir("kestrel-bench-waits").map_err(BenchError::ScratchDir)?;
     let result = (|| {
-        let write = |name: &str, yield_first: bool| -> Result<std::path::PathBuf, String> {
+        let write = |name: &str, yield_first: bool| -> Result<std::path::PathBuf, BenchError> {
             let mut c = cfg.clone();
             c.run.mode = Mode::Lockstep;
             c.run.duration_s = lockstep_s;
@@ -454,7 +580,7 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<Locks
             // At SCHED_FIFO nothing yields: both would fly alike.
             c.sched.fifo_in_lockstep = false;
             let path = dir.join(name);
-            std::fs::write(&path, toml::to_string(&c).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+            std::fs::write(&path, toml::to_string(&c).map_err(BenchError::Toml)?).map_err(BenchError::Io)?;
             Ok(path)
         };
         let yielding = write("yield.toml", true)?;
@@ -482,7 +608,7 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<Locks
         // Counted in runs of their own, so the count never slows the timed ones.
         let per_tick = |config: &Path, tag: &str| match syscalls_per_tick(&me, config, lockstep_s, &dir, tag) {
             Ok(n) => Counted::Count(n),
-            Err(error) => Counted::NotCounted { error },
+            Err(error) => Counted::NotCounted { error: error.to_string() },
         };
         Ok(LockstepWaits {
             syscalls_per_tick: SyscallCounts { yielding: per_tick(&yielding, "bsy"), sleeping: per_tick(&sleeping, "bss") },
@@ -501,8 +627,8 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<Locks
 /// What the flight's observers cost the real-time loops: realtime case 1 on the
 /// default wake-ups, one after another in one run, plain, with `--log`, and with the
 /// ground link and a client that subscribes to every channel and reads nothing.
-fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, String> {
-    let dir = rt::private_dir("kestrel-bench-load").map_err(|e| format!("scratch directory: {e}"))?;
+fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, BenchError> {
+    let dir = rt::private_dir("kestrel-bench-load").map_err(BenchError::ScratchDir)?;
     let result = (|| {
         let mut c = cfg.clone();
         c.run.mode = Mode::Realtime;
@@ -513,8 +639,8 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, S
             let log = (variant == "log").then(|| dir.join("bench.mcap"));
             // A free loopback port for the link (bound, read, released).
             let link = if variant == "stalled_client" {
-                let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| format!("a free port: {e}"))?;
-                Some(l.local_addr().map_err(|e| e.to_string())?)
+                let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(BenchError::FreePort)?;
+                Some(l.local_addr().map_err(BenchError::Io)?)
             } else {
                 None
             };
@@ -538,13 +664,11 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, S
             });
             let run = up(&opts, &c);
             let same = probe.and_then(|h| h.join().ok()).flatten();
-            let subscribed = client.map(|c| c.finish()).transpose().map_err(|e| e.to_string())?;
-            let run = run.map_err(|e| match e {
-                UpError::Input(m) | UpError::Failed(m, _) => m,
-            })?;
-            let ipc = run.ipc.as_ref().ok_or("no ipc block")?;
+            let subscribed = client.map(|c| c.finish()).transpose().map_err(BenchError::StalledClient)?;
+            let run = run.map_err(BenchError::Flight)?;
+            let ipc = run.ipc.as_ref().ok_or(BenchError::NoIpcBlock)?;
             let log_mb_per_s = match &log {
-                Some(l) => Some(std::fs::metadata(l).map_err(|e| format!("{}: {e}", l.display()))?.len() as f64 / 1e6 / realtime_s),
+                Some(l) => Some(std::fs::metadata(l).map_err(|source| BenchError::File { path: l.clone(), source })?.len() as f64 / 1e6 / realtime_s),
                 None => None,
             };
             out.push(LoadRun {
@@ -569,7 +693,7 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, S
             });
         }
         let mut runs = out.into_iter();
-        let mut next = || runs.next().ok_or("a load run is missing");
+        let mut next = || runs.next().ok_or(BenchError::LoadRunMissing);
         Ok(LoadRuns { plain: next()?, log: next()?, stalled_client: next()? })
     })();
     let _ = std::fs::remove_dir_all(&dir);
@@ -717,17 +841,17 @@ fn human_load(v: &BenchReport) -> String {
 /// with `--log`: the logger's CPU, the MB/s it wrote and the zstd ratio, against one
 /// topology's data rate, and how many topologies flying in real time one logger
 /// keeps up with (its CPU seconds per flight second, on one core).
-pub fn scale(config: &Path, lockstep_s: f64) -> Result<ScaleReport, String> {
-    let exe = std::env::current_exe().map_err(|e| format!("cannot find the kestrel binary: {e}"))?;
-    let dir = rt::private_dir("kestrel-bench-scale").map_err(|e| format!("scratch directory: {e}"))?;
+pub fn scale(config: &Path, lockstep_s: f64) -> Result<ScaleReport, BenchError> {
+    let exe = std::env::current_exe().map_err(BenchError::KestrelBinary)?;
+    let dir = rt::private_dir("kestrel-bench-scale").map_err(BenchError::ScratchDir)?;
     let result = (|| {
         // The scenario with its error window inside the flight, as the other benches
         // fly it, written out for the `kestrel up`s.
-        let mut c = Config::load(config).map_err(|e| e.to_string())?;
+        let mut c = Config::load(config).map_err(BenchError::Config)?;
         c.run.duration_s = lockstep_s;
         c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
         let config = dir.join("scenario.toml");
-        std::fs::write(&config, toml::to_string(&c).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+        std::fs::write(&config, toml::to_string(&c).map_err(BenchError::Toml)?).map_err(BenchError::Io)?;
         let flights = ScaleFlights { exe: &exe, dir: &dir, config: &config, lockstep_s };
         let mut rows = Vec::new();
         for n in [1usize, 2, 4] {
@@ -750,19 +874,19 @@ struct ScaleFlights<'a> {
 
 impl ScaleFlights<'_> {
     /// Starts one flight, tagged `tag` (its instance and JSON), recording to `log`.
-    fn spawn(&self, tag: &str, log: Option<&Path>) -> Result<(std::process::Child, std::path::PathBuf), String> {
+    fn spawn(&self, tag: &str, log: Option<&Path>) -> Result<(std::process::Child, std::path::PathBuf), BenchError> {
         let json = self.dir.join(format!("{tag}.json"));
         let mut cmd = Command::new(self.exe);
         lockstep_up(&mut cmd, self.config, self.lockstep_s, &format!("bs{}-{tag}", std::process::id()), &json);
         if let Some(l) = log {
             cmd.arg("--log").arg(l);
         }
-        let child = cmd.spawn().map_err(|e| format!("cannot start kestrel up: {e}"))?;
+        let child = cmd.spawn().map_err(BenchError::SpawnUp)?;
         Ok((child, json))
     }
 
     /// `n` instances flying side by side: each one's ticks/s, and their sum.
-    fn side_by_side(&self, n: usize) -> Result<ScaleRow, String> {
+    fn side_by_side(&self, n: usize) -> Result<ScaleRow, BenchError> {
         let mut runs = Vec::new();
         let mut spawned = Ok(());
         for i in 0..n {
@@ -785,12 +909,12 @@ impl ScaleFlights<'_> {
         spawned?;
         let mut per_instance = Vec::new();
         for ((_, json), status) in runs.iter().zip(statuses) {
-            let status = status.map_err(|e| e.to_string())?;
+            let status = status.map_err(BenchError::Io)?;
             if !status.success() {
-                return Err(format!("an instance of {n} failed ({status})"));
+                return Err(BenchError::InstanceFailed { n, status });
             }
             let v = read_run(json)?;
-            let wall = v.ipc.as_ref().ok_or_else(|| format!("{}: no ipc block", json.display()))?.wall_s;
+            let wall = v.ipc.as_ref().ok_or_else(|| BenchError::NoIpcBlockIn(json.clone()))?.wall_s;
             per_instance.push(v.steps as f64 / wall);
         }
         let total: f64 = per_instance.iter().sum();
@@ -798,26 +922,26 @@ impl ScaleFlights<'_> {
     }
 
     /// The logger on one topology: its CPU, what it wrote, and the zstd ratio.
-    fn logger_cost(&self) -> Result<LoggerCost, String> {
+    fn logger_cost(&self) -> Result<LoggerCost, BenchError> {
         let lockstep_s = self.lockstep_s;
         let log = self.dir.join("scale.mcap");
         let (mut child, json) = self.spawn("log", Some(&log))?;
-        let status = child.wait().map_err(|e| e.to_string())?;
+        let status = child.wait().map_err(BenchError::Io)?;
         if !status.success() {
-            return Err(format!("the logged instance failed ({status})"));
+            return Err(BenchError::LoggedInstanceFailed(status));
         }
         let v = read_run(&json)?;
-        let file_bytes = std::fs::metadata(&log).map_err(|e| format!("{}: {e}", log.display()))?.len() as f64;
-        let bytes = std::fs::read(&log).map_err(|e| e.to_string())?;
+        let file_bytes = std::fs::metadata(&log).map_err(|source| BenchError::File { path: log.clone(), source })?.len() as f64;
+        let bytes = std::fs::read(&log).map_err(BenchError::Io)?;
         let mut raw = 0u64;
-        kestrel_flightlog::read_log(&bytes, |m| raw += m.data.len() as u64).map_err(|e| e.to_string())?;
-        let wall = v.ipc.as_ref().ok_or("the logged run has no ipc block")?.wall_s;
+        kestrel_flightlog::read_log(&bytes, |m| raw += m.data.len() as u64).map_err(BenchError::Log)?;
+        let wall = v.ipc.as_ref().ok_or(BenchError::LoggedRunNoIpcBlock)?.wall_s;
         let cpu = v
             .services
             .as_ref()
             .and_then(|s| s.by_service.get(ServiceKind::Logger.name()))
             .and_then(|l| l.cpu_time_s)
-            .ok_or("the logged run reports no logger CPU time")?;
+            .ok_or(BenchError::LoggedRunNoLoggerCpu)?;
         let cpu_per_flight_s = cpu / lockstep_s;
         Ok(LoggerCost {
             cpu_time_s: cpu,
@@ -894,18 +1018,19 @@ fn lockstep_up<'c>(cmd: &'c mut Command, config: &Path, lockstep_s: f64, instanc
 }
 
 /// One lockstep `kestrel up` of the binary `kestrel`: its realtime factor and state hash.
-fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Result<(f64, String), String> {
-    let dir = rt::private_dir("kestrel-bench").map_err(|e| format!("scratch directory: {e}"))?;
+fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Result<(f64, String), BenchError> {
+    let dir = rt::private_dir("kestrel-bench").map_err(BenchError::ScratchDir)?;
     let json = dir.join("run.json");
     let instance = format!("{tag}{}", std::process::id());
     let out = lockstep_up(&mut Command::new(kestrel), config, lockstep_s, &instance, &json)
         .status()
-        .map_err(|e| format!("{}: {e}", kestrel.display()));
+        .map_err(|source| BenchError::File { path: kestrel.to_path_buf(), source });
     let text = std::fs::read_to_string(&json);
     let _ = std::fs::remove_dir_all(&dir);
     let status = out?;
-    let v: RunFigures = serde_json::from_str(&text.map_err(|e| format!("{} wrote no run JSON ({status}): {e}", kestrel.display()))?)
-        .map_err(|e| format!("{}: bad run JSON: {e}", kestrel.display()))?;
+    let text = text.map_err(|source| BenchError::NoRunJson { kestrel: kestrel.to_path_buf(), status, source })?;
+    let v: RunFigures =
+        serde_json::from_str(&text).map_err(|source| BenchError::BadRunJson { kestrel: kestrel.to_path_buf(), source })?;
     Ok((v.realtime_factor, v.state_hash))
 }
 
@@ -913,24 +1038,24 @@ fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Re
 /// the launcher and logger too, their start and stop included), counted by `perf
 /// stat` on the `raw_syscalls:sys_enter` tracepoint; why not, when it cannot (no perf,
 /// the tracepoint closed to this user by `kernel.perf_event_paranoid`, a failed run).
-fn syscalls_per_tick(kestrel: &Path, config: &Path, lockstep_s: f64, dir: &Path, tag: &str) -> Result<f64, String> {
-    let perf = crate::jitter::on_path("perf").ok_or("perf is not installed")?;
+fn syscalls_per_tick(kestrel: &Path, config: &Path, lockstep_s: f64, dir: &Path, tag: &str) -> Result<f64, CountError> {
+    let perf = crate::jitter::on_path("perf").ok_or(CountError::NoPerf)?;
     let (counts, json) = (dir.join(format!("{tag}.perf")), dir.join(format!("{tag}.json")));
     let instance = format!("{tag}{}", std::process::id());
     let mut cmd = Command::new(perf);
     cmd.args(["stat", "-x", ",", "-e", "raw_syscalls:sys_enter", "-o"]).arg(&counts).arg("--").arg(kestrel);
     let status = lockstep_up(&mut cmd, config, lockstep_s, &instance, &json)
         .status()
-        .map_err(|e| format!("perf: {e}"))?;
+        .map_err(CountError::Perf)?;
     if !status.success() {
-        return Err(format!("perf stat -- kestrel up: {status}"));
+        return Err(CountError::PerfFailed(status));
     }
-    let run = read_run(&json).map_err(|e| format!("the counted run: {e}"))?;
-    let steps = Some(run.steps as f64).filter(|s| *s > 0.0).ok_or("the counted run flew no ticks")?;
-    let text = std::fs::read_to_string(&counts).map_err(|e| format!("perf's counts: {e}"))?;
-    let line = text.lines().find(|l| l.contains("raw_syscalls:sys_enter")).ok_or("perf counted no raw_syscalls:sys_enter")?;
+    let run = read_run(&json).map_err(CountError::CountedRun)?;
+    let steps = Some(run.steps as f64).filter(|s| *s > 0.0).ok_or(CountError::NoTicks)?;
+    let text = std::fs::read_to_string(&counts).map_err(CountError::Counts)?;
+    let line = text.lines().find(|l| l.contains("raw_syscalls:sys_enter")).ok_or(CountError::NoCount)?;
     let field = line.split(',').next().unwrap_or("").trim();
-    let n: f64 = field.parse().map_err(|_| format!("raw_syscalls:sys_enter: `{field}` (is the tracepoint open to this user? kernel.perf_event_paranoid)"))?;
+    let n: f64 = field.parse().map_err(|_| CountError::BadCount(field.to_string()))?;
     Ok(n / steps)
 }
 
@@ -942,11 +1067,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// This build's lockstep topology against another build's (`DIR/kestrel`), flown
 /// alternately `runs` times each on the same machine, so that both see the same load.
-pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64) -> Result<AgainstReport, String> {
-    let me = std::env::current_exe().map_err(|e| e.to_string())?;
+pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64) -> Result<AgainstReport, BenchError> {
+    let me = std::env::current_exe().map_err(BenchError::Io)?;
     let other = dir.join("kestrel");
     if !other.is_file() {
-        return Err(format!("{} does not exist", other.display()));
+        return Err(BenchError::NoOtherBuild(other));
     }
     let (mut ours, mut theirs) = (Vec::new(), Vec::new());
     let (mut our_hash, mut their_hash) = (String::new(), String::new());

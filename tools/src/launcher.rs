@@ -31,6 +31,7 @@ pub struct UpOptions {
 }
 
 /// What went wrong, for the exit code.
+#[derive(Debug)]
 pub enum UpError {
     /// Bad input: exit 2.
     Input(String),
