@@ -185,7 +185,7 @@ fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, BenchError> {
     let (p_prio, e_prio) = (cfg.sched.plant.priority, cfg.sched.attitude.priority);
     let exe = std::env::current_exe().map_err(BenchError::Io)?;
     let mut cmd = Command::new(exe);
-    cmd.args(["__pingpong-echo", "--instance", &instance]);
+    kestrel_runtime::rt::spawned_by_us(&mut cmd).args(["__pingpong-echo", "--instance", &instance]);
     if let Some(c) = cpu {
         cmd.args(["--cpu", &c.to_string()]);
     }

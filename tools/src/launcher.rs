@@ -355,7 +355,8 @@ impl ServiceCommands<'_> {
     /// The command line of service `k`; the logger's writes log segment `segment`.
     fn command(&self, k: ServiceKind, bin: &Path, segment: u32) -> Command {
         let mut cmd = Command::new(bin);
-        cmd.arg("--config")
+        kestrel_runtime::rt::spawned_by_us(&mut cmd)
+            .arg("--config")
             .arg(&self.opts.config)
             .args(["--instance", self.instance, "--mode", self.cfg.run.mode.as_str(), "--duration"])
             .arg(self.cfg.run.duration_s.to_string())
@@ -861,7 +862,8 @@ impl GroundLink {
         let exe = std::env::current_exe().map_err(|e| UpError::Failed(format!("the ground link: {e}"), None))?;
         let report = dir.join("bridge.json");
         let mut cmd = Command::new(exe);
-        cmd.arg("bridge")
+        kestrel_runtime::rt::spawned_by_us(&mut cmd)
+            .arg("bridge")
             .arg(addr.to_string())
             .args(["--instance", instance, "--with-parent", "--config"])
             .arg(&opts.config)

@@ -74,13 +74,6 @@ impl std::fmt::Display for LoadError {
 
 impl std::error::Error for LoadError {}
 
-/// For the callers that still report errors as text (their message, unchanged).
-impl From<LoadError> for String {
-    fn from(e: LoadError) -> Self {
-        e.to_string()
-    }
-}
-
 impl McapRecorder {
     pub fn create(path: &Path) -> Result<Self, LogError> {
         Self::create_with(path, 0)
@@ -268,7 +261,9 @@ pub fn read_metadata(bytes: &[u8]) -> Result<BTreeMap<String, BTreeMap<String, S
 pub fn embedded_config(path: &Path, metadata: &BTreeMap<String, BTreeMap<String, String>>) -> Result<Config, LoadError> {
     let run = metadata.get("kestrel.run").ok_or_else(|| LoadError::NoRunMetadata { path: path.to_path_buf() })?;
     let toml = run.get("config_toml").ok_or_else(|| LoadError::NoConfig { path: path.to_path_buf() })?;
-    let mut cfg = Config::parse(toml, Path::new(&format!("{} (embedded config)", path.display()))).map_err(LoadError::Config)?;
+    // In the mode the run flew (a `--mode` may have overridden the file's run.mode).
+    let mode = run.get("mode").and_then(|m| kestrel_common::config::Mode::from_name(m));
+    let mut cfg = Config::parse_in_mode(toml, Path::new(&format!("{} (embedded config)", path.display())), mode).map_err(LoadError::Config)?;
     if let Some(steps) = run.get("steps").and_then(|s| s.parse::<u64>().ok()) {
         cfg.run.duration_s = steps as f64 * cfg.run.dt_s;
     }

@@ -677,12 +677,31 @@ pub fn termination_requested() -> bool {
     STOP.load(core::sync::atomic::Ordering::SeqCst)
 }
 
+/// Where a parent that spawns a child calling [`die_with_parent`] writes its pid
+/// ([`spawned_by_us`]).
+pub const PARENT_PID_ENV: &str = "KESTREL_PARENT_PID";
+
+/// Tell the child `cmd` starts who its parent is, for [`die_with_parent`].
+pub fn spawned_by_us(cmd: &mut std::process::Command) -> &mut std::process::Command {
+    cmd.env(PARENT_PID_ENV, std::process::id().to_string())
+}
+
 /// Ask the kernel to send SIGTERM to this process when its parent dies, so a
-/// SIGKILLed launcher never leaves a topology flying on its own.
+/// SIGKILLed launcher never leaves a topology flying on its own. A parent that died
+/// before the ask sends no signal: when the parent that spawned us said its pid
+/// ([`spawned_by_us`]) and ours is another now, we were orphaned already, and end
+/// here, before anything is opened (called first thing, as the services do).
 pub fn die_with_parent() {
     // SAFETY: plain prctl.
     unsafe {
         libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+    }
+    let parent = std::env::var(PARENT_PID_ENV).ok().and_then(|p| p.parse::<i32>().ok());
+    // SAFETY: getppid has no preconditions.
+    let ppid = unsafe { libc::getppid() };
+    if let Some(p) = parent.filter(|p| *p != ppid) {
+        eprintln!("the process that started this one ({p}) is gone: not starting");
+        std::process::exit(0);
     }
 }
 

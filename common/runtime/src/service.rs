@@ -58,11 +58,7 @@ impl core::fmt::Display for ModeError {
 impl std::error::Error for ModeError {}
 
 pub fn parse_mode(s: &str) -> Result<Mode, ModeError> {
-    match s {
-        "lockstep" => Ok(Mode::Lockstep),
-        "realtime" => Ok(Mode::Realtime),
-        _ => Err(ModeError(s.to_string())),
-    }
+    Mode::from_name(s).ok_or_else(|| ModeError(s.to_string()))
 }
 
 /// A bounded wait: every loop wakes at least this often to check for stop and to
@@ -601,6 +597,40 @@ pub mod testing {
         assert!(err.contains("/nonexistent/k.toml"), "{err}");
         let out = Command::new(binary).arg("--bogus").output().expect("runs");
         assert_eq!(out.status.code(), Some(2), "unknown argument");
+    }
+
+    /// A service whose launcher died before the service asked to die with it (the
+    /// kernel then sends it nothing) ends at once, instead of waiting for a start no
+    /// one will send: its `KESTREL_PARENT_PID` is not its parent's.
+    pub fn assert_ends_when_orphaned_at_birth(binary: &str, config: &std::path::Path) {
+        let gone = std::process::id() + 1; // not the child's parent, which is us
+        let mut child = Command::new(binary)
+            .arg("--config")
+            .arg(config)
+            .args(["--instance", &format!("orphan{}", std::process::id())])
+            .env(crate::rt::PARENT_PID_ENV, gone.to_string())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("the service binary runs");
+        let t0 = std::time::Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().expect("wait") {
+                break Some(s);
+            }
+            if t0.elapsed() > std::time::Duration::from_secs(10) {
+                break None;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        };
+        let Some(status) = status else {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{binary}: an orphan still waits for its start after 10 s");
+        };
+        assert_eq!(status.code(), Some(0));
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().expect("piped"), &mut err).expect("stderr");
+        assert!(err.contains("is gone: not starting"), "{err}");
     }
 }
 

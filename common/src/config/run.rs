@@ -24,6 +24,11 @@ impl Mode {
             Mode::Realtime => "realtime",
         }
     }
+
+    /// The mode of a TOML spelling, if it is one.
+    pub fn from_name(s: &str) -> Option<Mode> {
+        [Mode::Lockstep, Mode::Realtime].into_iter().find(|m| m.as_str() == s)
+    }
 }
 
 impl fmt::Display for Mode {
