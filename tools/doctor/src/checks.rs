@@ -496,7 +496,7 @@ fn serial_irq_affinity(ctx: &Ctx) -> CheckResult {
             NAME,
             Status::Warn,
             "no serial device configured: the IMU's IRQ cannot be checked".into(),
-            "give the doctor the IMU's serial device (e.g. /dev/ttyUSB0)".into(),
+            "give the doctor the IMU's serial device: kestrel doctor --serial /dev/ttyUSB0".into(),
         );
     };
     if ctx.rt.is_empty() {

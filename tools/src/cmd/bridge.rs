@@ -4,7 +4,7 @@ use super::*;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Where to listen [default: 127.0.0.1:8765, loopback only].
+    /// Where to listen (loopback only, unless --allow-remote).
     #[arg(value_name = "ADDR:PORT", default_value = kestrel_bridge::DEFAULT_ADDR)]
     pub addr: String,
     #[arg(long, help = INSTANCE_HELP)]

@@ -10,7 +10,9 @@ pub struct Args {
     /// stands for the worst case: 1 (the max, a hard budget) or e.g. 0.999.
     #[arg(long, default_value_t = 1.0)]
     pub quantile: f64,
-    #[arg(long, help = JSON_HELP)]
+    /// Write the budget (each task's C, T, D, J and response time, the chain's bound
+    /// and the margin) as JSON to this file.
+    #[arg(long)]
     pub json: Option<PathBuf>,
 }
 

@@ -11,8 +11,9 @@ pub struct Args {
     /// Live: seconds to listen (≥ 0.1).
     #[arg(long, default_value_t = 5.0)]
     pub window: f64,
-    /// Also run a bare timer loop (and cyclictest, if installed) at the plant's CPU
-    /// and priority, side by side.
+    /// Also run a bare timer loop (and cyclictest, if installed) on the plant's CPU,
+    /// side by side: beside a live flight one priority below its lowest service (so
+    /// it never preempts the chain), beside a log at the plant's priority.
     #[arg(long)]
     pub probe: bool,
     /// Probe length in seconds (0.1 to 60).
@@ -25,6 +26,9 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<(), CliError> {
     let Args { log, instance, window, probe, probe_s, json } = a;
+    if !(window >= 0.1) {
+        return Err(CliError::Input(format!("argument `--window {window}`: must be ≥ 0.1 s")));
+    }
     jitter(log, instance, window, probe, probe_s, json)
 }
 

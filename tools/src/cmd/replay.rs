@@ -10,7 +10,9 @@ pub struct Args {
     /// scenario the log embeds].
     #[arg(long)]
     pub config: Option<PathBuf>,
-    #[arg(long, help = JSON_HELP)]
+    /// Write the comparison (per output topic: ticks compared and identical, the first
+    /// divergence, the largest difference) as JSON to this file.
+    #[arg(long)]
     pub json: Option<PathBuf>,
 }
 

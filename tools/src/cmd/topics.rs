@@ -17,6 +17,9 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<(), CliError> {
     let Args { instance, window, watch } = a;
+    if !(window >= 0.05) {
+        return Err(CliError::Input(format!("argument `--window {window}`: must be ≥ 0.05 s")));
+    }
     if watch {
         match kestrel_tools::introspect::pick_instance(instance) {
         Ok(i) => match kestrel_tools::introspect::watch_tables(&i, std::time::Duration::from_secs_f64(window.max(0.05))) {

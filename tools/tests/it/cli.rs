@@ -116,3 +116,14 @@ fn case1_passes_its_bounds_with_exit_0() {
     assert_eq!(out.status.code(), Some(0), "{text}{}", String::from_utf8_lossy(&out.stderr));
     assert!(text.contains("within ±0.1 m") && text.contains("state_hash"), "{text}");
 }
+
+/// A window the help rules out is refused, not silently raised to the minimum.
+#[test]
+fn a_window_below_the_minimum_exits_2_naming_it() {
+    for (cmd, min) in [("topics", "0.05"), ("jitter", "0.1")] {
+        let out = kestrel().args([cmd, "--window", "0.01"]).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("--window 0.01") && err.contains(min), "{cmd}: {err}");
+    }
+}
