@@ -241,6 +241,11 @@ pub fn decode<T: LogSample>(m: &LoggedMessage) -> Option<T> {
 
 /// The metadata records of a log, by name (a torn tail is ignored).
 pub fn read_metadata(bytes: &[u8]) -> Result<BTreeMap<String, BTreeMap<String, String>>, LogError> {
+    // The reader is lazy: a file that is no MCAP at all would read as one without
+    // metadata (and be reported as a log without Kestrel's), so its start is checked.
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(LogError("not an MCAP file (it does not start with MCAP's magic bytes)".into()));
+    }
     let opts = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
     let reader = mcap::read::LinearReader::new_with_options(bytes, opts).map_err(|e| LogError(format!("not an MCAP file: {e}")))?;
     let mut out = BTreeMap::new();

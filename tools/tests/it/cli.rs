@@ -127,3 +127,16 @@ fn a_window_below_the_minimum_exits_2_naming_it() {
         assert!(err.contains("--window 0.01") && err.contains(min), "{cmd}: {err}");
     }
 }
+
+/// A file that is no MCAP at all is named as such, not as a log without Kestrel's
+/// metadata.
+#[test]
+fn a_file_that_is_no_log_is_named_not_an_mcap_file() {
+    let readme = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md");
+    for cmd in ["report", "replay"] {
+        let out = kestrel().arg(cmd).arg(&readme).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("README.md") && err.contains("not an MCAP file"), "{cmd}: {err}");
+    }
+}
