@@ -22,7 +22,7 @@ use kestrel_common::topology;
 use kestrel_flightlog::{decode, read_log};
 use kestrel_position::task::PositionTask;
 use kestrel_runtime::local::LocalBus;
-use kestrel_runtime::task::{Task, Wired};
+use crate::sim::wire;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -229,13 +229,8 @@ impl LoggedChain {
     }
 }
 
-/// A task on one process's bus; the topology table routes its inputs.
-fn wire<T: Task>(bus: &LocalBus, kind: ServiceKind, cfg: &Config, task: T) -> Wired<T> {
-    Wired::new(bus, kind, cfg, task).unwrap_or_else(|e| panic!("{}: {e}", kind.name()))
-}
-
 /// Replay a log's chain through the tasks built from `cfg`, each wired as
-/// `kestrel sim` wires it ([`Wired`]: the same input checks, fault injection and
+/// `kestrel sim` wires it (`kestrel_runtime::task::Wired`: the same input checks, fault injection and
 /// rejected-input flags as in `kestrel up`), with the log standing in for the
 /// services it replays: the plant's nav/position, the rig's imu/sample and
 /// `kestrel arm`'s requests are published from it, one sample at a time, each handed

@@ -74,7 +74,7 @@ pub struct Simulation {
 
 /// A task on the local bus: its routing is the topology table's, checked as the
 /// services' is (a table that does not route a task's inputs is a bug, not an input).
-fn wire<T: Task>(bus: &LocalBus, kind: ServiceKind, cfg: &Config, task: T) -> Wired<T> {
+pub(crate) fn wire<T: Task>(bus: &LocalBus, kind: ServiceKind, cfg: &Config, task: T) -> Wired<T> {
     Wired::new(bus, kind, cfg, task).unwrap_or_else(|e| panic!("{}: {e}", kind.name()))
 }
 

@@ -345,19 +345,6 @@ impl Bus {
         Ok(Sub { subscriber })
     }
 
-    /// A subscriber for a service that reads `topic` without being woken by it: the
-    /// table must list `kind` among the topic's readers (`Topic::reads`).
-    pub fn reader<T: Sample>(&self, topic: Topic<T>, kind: ServiceKind, depth: Depth) -> Result<Sub<T>, IpcError> {
-        if !topic.read_by_service(kind) {
-            return Err(IpcError::Open {
-                what: "reader",
-                name: topic.name.to_string(),
-                cause: format!("the topology table does not list {} among its readers", kind.name()),
-            });
-        }
-        self.subscriber(topic, depth)
-    }
-
     /// A tool's subscriber on an existing topic, whatever its QoS (`kestrel echo`,
     /// `kestrel topics`), with the number of publishers it has. On a lossless
     /// (lockstep) topic a slow observer slows the chain: drain it promptly.
