@@ -2,16 +2,16 @@
 //! samples of each tick, so the simulator, the launcher and `kestrel report` compute
 //! them the same way from the same samples.
 //!
-//! Position error: truth ξ − ξ_d, ξ_d the reference at the tick's time (what the
-//! position loop's setpoint carries, computed here so that a setpoint a fault
-//! corrupted does not stand for the reference). Attitude error: truth η − η_d, where
+//! Position error: truth ξ − ξ_d, ξ_d the reference at the tick's time on the flight's
+//! clock (what the position loop's setpoint carries, computed here so that a setpoint
+//! a fault corrupted does not stand for the reference). Attitude error: truth η − η_d, where
 //! η_d is the command-filtered attitude the inner loop tracks (published in
 //! ctrl/actuator; on a tick whose published one is not finite, a fault's, the last
 //! finite one), the yaw error wrapped to (−π, π].
 
 use crate::config::{Config, ReferencePath};
 use crate::math::wrap_pi;
-use crate::reference::ReferenceGenerator;
+use crate::reference::{FlightClock, ReferenceGenerator};
 use crate::samples::{ActuatorCommand, AttitudeSetpoint, PlantTruth};
 use serde::{Deserialize, Serialize};
 
@@ -126,6 +126,10 @@ pub struct Metrics {
     finite: bool,
     case3: Option<Case3Tracker>,
     reference: ReferenceGenerator,
+    /// The reference's clock, as the position loop keeps it (from the plant's
+    /// `DISARMED` bit), and the tick length.
+    clock: FlightClock,
+    dt_ns: u64,
     /// The newest finite η_d published.
     eta_d_rad: [f64; 3],
 }
@@ -178,6 +182,8 @@ impl Metrics {
             finite: true,
             case3,
             reference: ReferenceGenerator::from_config(&cfg.reference),
+            clock: FlightClock::new(cfg.motors.arming() == crate::config::ArmingMode::AtStart),
+            dt_ns: cfg.dt_ns(),
             eta_d_rad: [0.0; 3],
         }
     }
@@ -186,6 +192,8 @@ impl Metrics {
     /// reference, computed here (see the module doc).
     pub fn update(&mut self, truth: &PlantTruth, _sp: &AttitudeSetpoint, act: &ActuatorCommand) {
         let t = truth.header.t_s();
+        let stopped = truth.status & crate::samples::status::DISARMED != 0;
+        self.clock.observe(stopped, truth.header.stamp_ns.saturating_sub(self.dt_ns));
         self.finite &= truth.pos_m.iter().chain(truth.eta_rad.iter()).all(|x| x.is_finite());
         if act.eta_d_rad.iter().all(|x| x.is_finite()) {
             self.eta_d_rad = act.eta_d_rad;
@@ -197,7 +205,7 @@ impl Metrics {
             return;
         }
         self.n += 1;
-        let xi_d = self.reference.at(t).pos;
+        let xi_d = self.reference.at(self.clock.t_s(truth.header.stamp_ns)).pos;
         let ep: [f64; 3] = core::array::from_fn(|i| truth.pos_m[i] - xi_d[i]);
         let ea = attitude_error_from(truth, &self.eta_d_rad);
         for i in 0..3 {

@@ -8,6 +8,45 @@
 use crate::config::{ReferenceConfig, ReferencePath};
 use crate::math::{SmoothStep, Vec3};
 
+/// The reference's clock: the flight's time, from the arming (the paper's t, 0 at the
+/// lift-off), held at 0 while the motors are stopped. Beyond the paper, for
+/// `motors.arming = "command"`: the vehicle waits on the ground for its arming, and
+/// each arming starts the flight, and its path, afresh. Armed at the start (the
+/// emulator's default, all the paper's runs) it is the run's clock, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FlightClock {
+    /// The stamp of the first tick flown armed; None while the motors are stopped.
+    armed_at_ns: Option<u64>,
+}
+
+impl FlightClock {
+    pub fn new(armed_at_start: bool) -> Self {
+        Self { armed_at_ns: armed_at_start.then_some(0) }
+    }
+
+    /// Whether the motors are stopped at tick stamp `armed_from_ns` on: true when
+    /// they were just armed (a new flight begins; `armed_from_ns` is its first tick).
+    pub fn observe(&mut self, stopped: bool, armed_from_ns: u64) -> bool {
+        match (stopped, self.armed_at_ns) {
+            (true, _) => {
+                self.armed_at_ns = None;
+                false
+            }
+            (false, None) => {
+                self.armed_at_ns = Some(armed_from_ns);
+                true
+            }
+            (false, Some(_)) => false,
+        }
+    }
+
+    /// The flight's time at tick stamp `stamp_ns`, s.
+    pub fn t_s(&self, stamp_ns: u64) -> f64 {
+        // With armed_at 0 this is `Header::t_s` exactly.
+        self.armed_at_ns.map_or(0.0, |a| stamp_ns.saturating_sub(a) as f64 * 1e-9)
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RefPoint {
     pub pos: Vec3,
@@ -293,5 +332,24 @@ mod tests {
         let g = ReferenceGenerator::from_config(&base(step()));
         let p = g.at(7.5).pos;
         assert!((p.x - 2.0).abs() < 1e-12 && (p.y - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_flight_clock_is_the_runs_when_armed_at_the_start_and_restarts_at_each_arming() {
+        let mut c = FlightClock::new(true);
+        for k in [0u64, 1, 7, 12_345] {
+            assert!(!c.observe(false, k * 2_000_000));
+            assert_eq!(c.t_s(k * 2_000_000).to_bits(), crate::samples::Header::at_tick(k, 2_000_000).t_s().to_bits());
+        }
+        let mut c = FlightClock::new(false);
+        assert!(!c.observe(true, 0));
+        assert_eq!(c.t_s(4_000_000), 0.0, "held at 0 on the ground");
+        assert!(c.observe(false, 10_000_000), "armed: a flight begins");
+        assert!(!c.observe(false, 12_000_000));
+        assert!((c.t_s(12_000_000) - 0.002).abs() < 1e-15);
+        assert!(!c.observe(true, 20_000_000));
+        assert_eq!(c.t_s(22_000_000), 0.0);
+        assert!(c.observe(false, 30_000_000), "re-armed: a new flight");
+        assert_eq!(c.t_s(30_000_000), 0.0);
     }
 }

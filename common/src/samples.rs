@@ -49,7 +49,9 @@ pub mod status {
     pub const ON_GROUND: u32 = 1 << 5;
     /// The rig's ±limit on roll/pitch is active (plant only).
     pub const RIG_LIMIT: u32 = 1 << 6;
-    /// The motors are not armed: every motor commanded stopped (ctrl/actuator only).
+    /// The motors are not armed: every motor commanded stopped (ctrl/actuator). On
+    /// the plant's samples: the command it applied last was so (or, arming by
+    /// command, there has been none yet).
     pub const DISARMED: u32 = 1 << 7;
 
     /// Every bit with its name, for people reading a sample.
@@ -94,6 +96,9 @@ macro_rules! sample {
             fn floats(&self, f: &mut dyn FnMut(&'static str, &[f64])) {
                 $( FieldValue::floats(&self.$f, stringify!($f), f); )*
             }
+            fn integers(&self, f: &mut dyn FnMut(&'static str, u64)) {
+                $( FieldValue::integer(&self.$f, stringify!($f), f); )*
+            }
         }
 
         impl Stamped for $name {
@@ -112,12 +117,22 @@ macro_rules! ros2msg_type {
     ([f64; $n:literal]) => { concat!("float64[", stringify!($n), "]") };
 }
 
-/// A field's floats, if it holds any (f64 and arrays of them).
+/// A field's floats, if it holds any (f64 and arrays of them), or its integer (u32,
+/// u64; the header is neither).
 trait FieldValue {
     fn floats(&self, _name: &'static str, _f: &mut dyn FnMut(&'static str, &[f64])) {}
+    fn integer(&self, _name: &'static str, _f: &mut dyn FnMut(&'static str, u64)) {}
 }
-impl FieldValue for u32 {}
-impl FieldValue for u64 {}
+impl FieldValue for u32 {
+    fn integer(&self, name: &'static str, f: &mut dyn FnMut(&'static str, u64)) {
+        f(name, (*self).into())
+    }
+}
+impl FieldValue for u64 {
+    fn integer(&self, name: &'static str, f: &mut dyn FnMut(&'static str, u64)) {
+        f(name, *self)
+    }
+}
 impl FieldValue for Header {}
 impl FieldValue for f64 {
     fn floats(&self, name: &'static str, f: &mut dyn FnMut(&'static str, &[f64])) {
@@ -242,6 +257,10 @@ sample! {
         pub s_hat: [f64; 3],
         /// β of eq. (29) (or the exact variant), N·s/m.
         pub beta: [f64; 3],
+        /// How many nav/position samples the loop had received (accepted or rejected)
+        /// when it computed this setpoint: what `kestrel replay` feeds it, a realtime
+        /// loop that fell behind having lost some to its full queue.
+        pub nav_in: u64,
     }
 }
 
@@ -261,6 +280,17 @@ sample! {
         /// η_d and η̇_d after the command filter: what the inner loop tracked, rad, rad/s.
         pub eta_d_rad: [f64; 3],
         pub eta_d_rate_rad_s: [f64; 3],
+        /// What the command was decided on: how many imu/sample, ctrl/attitude_setpoint
+        /// and ctrl/arm_request samples the loop had received (accepted or rejected),
+        /// and the ticks of the newest IMU sample and setpoint it had accepted
+        /// (u64::MAX: none yet). A realtime loop decides some ticks on the clock, an
+        /// input late, and loses samples to a full queue when it falls behind;
+        /// `kestrel replay` feeds it what these say to reproduce its flight.
+        pub imu_in: u64,
+        pub imu_seq: u64,
+        pub setpoint_in: u64,
+        pub setpoint_seq: u64,
+        pub arm_in: u64,
     }
 }
 
@@ -507,6 +537,8 @@ pub trait LogSample: Stamped + Copy + 'static {
     const FIELD_NAMES: &'static [&'static str];
     /// Each field that holds floats, by name, with its values.
     fn floats(&self, f: &mut dyn FnMut(&'static str, &[f64]));
+    /// Each integer field (`status`, `reserved`, counts), by name, with its value.
+    fn integers(&self, f: &mut dyn FnMut(&'static str, u64));
 }
 
 /// The separator ROS 2 tooling puts between a message and its dependencies.
@@ -668,8 +700,8 @@ mod tests {
         assert_eq!(size_of::<NavPosition>(), 32 + 6 * 8);
         assert_eq!(size_of::<PlantTruth>(), 32 + (3 * 5 + 8) * 8);
         assert_eq!(size_of::<ImuSample>(), 32 + 6 * 8);
-        assert_eq!(size_of::<AttitudeSetpoint>(), 32 + (1 + 3 * 7) * 8);
-        assert_eq!(size_of::<ActuatorCommand>(), 32 + (1 + 3 + 4 + 4 + 3 + 3) * 8);
+        assert_eq!(size_of::<AttitudeSetpoint>(), 32 + (1 + 3 * 7 + 1) * 8);
+        assert_eq!(size_of::<ActuatorCommand>(), 32 + (1 + 3 + 4 + 4 + 3 + 3 + 5) * 8);
         assert_eq!(align_of::<ActuatorCommand>(), 8);
         assert_eq!(size_of::<TimingSample>(), 32 + 5 * 8);
         assert_eq!(size_of::<ServiceStatus>(), 24 + 8 * 4 + 7 * 8);

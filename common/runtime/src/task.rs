@@ -859,8 +859,23 @@ impl<T: Task> Wired<T> {
 
     /// The run starts, in lockstep.
     pub fn start(&mut self) {
-        let r = Executor { task: &mut self.task, p: &mut self.ports }.call(&mut Untimed, (0, 0, 0), |t, out| t.on_start(TickClock::Lockstep, out));
+        self.start_on(TickClock::Lockstep);
+    }
+
+    /// The run starts on `clock`: lockstep, or a realtime flight's ticks (as
+    /// `kestrel replay` reproduces one, firing the task's timeouts where it did).
+    pub fn start_on(&mut self, clock: TickClock) {
+        let r = Executor { task: &mut self.task, p: &mut self.ports }.call(&mut Untimed, (0, 0, 0), |t, out| t.on_start(clock, out));
         self.note(r);
+    }
+
+    /// The task's timeout at `now_ns` on its clock: what the realtime executor does
+    /// when [`Task::poll_timeout`]'s moment has come.
+    pub fn timeout(&mut self, now_ns: u64) {
+        if self.end.is_none() {
+            let r = Executor { task: &mut self.task, p: &mut self.ports }.call(&mut Untimed, (0, 0, 0), |t, out| t.on_timeout(now_ns, out));
+            self.note(r);
+        }
     }
 
     /// Hand the task everything queued on its inputs; how many (the sampled inputs

@@ -66,6 +66,8 @@ impl AttitudeLoop {
             motor_speed_rad_s: m.motor_speed_rad_s,
             eta_d_rad: arr3(&eta_d),
             eta_d_rate_rad_s: arr3(&eta_d_rate),
+            // What the command was decided on is the task's to say (it counts the arrivals).
+            ..Default::default()
         }
     }
 }

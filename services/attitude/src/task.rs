@@ -38,6 +38,17 @@ pub enum AttitudeInput {
     Arm(ArmRequest),
 }
 
+impl AttitudeInput {
+    /// The input's port: the order of `subscribe`.
+    fn port(&self) -> usize {
+        match self {
+            AttitudeInput::Imu(_) => 0,
+            AttitudeInput::Setpoint(_) => 1,
+            AttitudeInput::Arm(_) => 2,
+        }
+    }
+}
+
 /// The watchdogs' settings, from `[failsafe]` and `[vehicle]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Watchdogs {
@@ -113,6 +124,9 @@ pub struct AttitudeTask {
     /// The newest tick whose IMU sample / setpoint failed its checks.
     bad_imu: Option<u64>,
     bad_setpoint: Option<u64>,
+    /// Arrivals so far on each input, accepted or rejected: IMU, setpoint, arming
+    /// (stamped on every command as what it was decided on).
+    received: [u64; 3],
     pub counts: WatchdogCounts,
 }
 
@@ -130,6 +144,7 @@ impl AttitudeTask {
             mode: Mode::Normal,
             bad_imu: None,
             bad_setpoint: None,
+            received: [0; 3],
             counts: WatchdogCounts::default(),
         }
     }
@@ -168,6 +183,10 @@ impl AttitudeTask {
 
     fn emit(&mut self, mut cmd: ActuatorCommand) -> ActuatorCommand {
         self.motors.gate(&mut cmd);
+        [cmd.imu_in, cmd.setpoint_in, cmd.arm_in] = self.received;
+        let (imu, sp) = self.pair.latest();
+        cmd.imu_seq = imu.map_or(u64::MAX, |s| s.header.seq);
+        cmd.setpoint_seq = sp.map_or(u64::MAX, |s| s.header.seq);
         self.next_k = cmd.header.seq + 1;
         if cmd.status & status::FAILSAFE != 0 {
             self.counts.failsafe_ticks += 1;
@@ -279,6 +298,11 @@ impl AttitudeTask {
         (2 - here(imu.map(|s| s.header.seq)) - here(sp.map(|s| s.header.seq))).max(1)
     }
 
+    /// Tick k's command has gone out (or the loop has passed it).
+    pub fn has_decided(&self, k: u64) -> bool {
+        k < self.next_k
+    }
+
     pub fn start(&mut self, clock: TickClock) {
         self.clock = clock;
     }
@@ -287,6 +311,7 @@ impl AttitudeTask {
     pub fn step_input(&mut self, input: AttitudeInput, _now_ns: u64) -> Option<ActuatorCommand> {
         // The tick this arrival may complete: a pair, or one half whose other half of
         // the same tick was rejected (a known-bad input need not be waited for).
+        self.received[input.port()] += 1;
         let (k, other_bad) = match input {
             AttitudeInput::Imu(s) => {
                 self.pair.offer_a(s);
@@ -314,6 +339,7 @@ impl AttitudeTask {
     pub fn step_rejected(&mut self, port: usize, seq: u64, _now_ns: u64) -> Option<ActuatorCommand> {
         // Port 0 is the IMU, port 1 the setpoint, port 2 arming (the order of
         // `subscribe`): a bad arming request is counted, and arms nothing.
+        self.received[port] += 1;
         if port == 2 {
             return None;
         }
@@ -456,6 +482,10 @@ mod tests {
     fn imu(k: u64) -> ImuSample {
         ImuSample { header: h(k), eta_rad: [0.0, 0.0, 0.3], ..Default::default() }
     }
+    /// The law's part of a command, without what the task says it was decided on.
+    fn law_part(c: ActuatorCommand) -> ActuatorCommand {
+        ActuatorCommand { imu_in: 0, imu_seq: 0, setpoint_in: 0, setpoint_seq: 0, arm_in: 0, ..c }
+    }
     fn sp(k: u64) -> AttitudeSetpoint {
         AttitudeSetpoint { header: h(k), thrust_n: 9.8, eta_d_rad: [0.05, 0.0, 0.3], ..Default::default() }
     }
@@ -475,12 +505,14 @@ mod tests {
         // Tick 0: the IMU first, then the setpoint completes the pair.
         assert!(task.step_input(AttitudeInput::Imu(imu(0)), 0).is_none());
         let a0 = task.step_input(AttitudeInput::Setpoint(sp(0)), 0).expect("pair of tick 0");
-        assert_eq!(a0, reference.step(&imu(0), &sp(0)));
+        assert_eq!(law_part(a0), reference.step(&imu(0), &sp(0)));
+        assert_eq!((a0.imu_in, a0.imu_seq, a0.setpoint_in, a0.setpoint_seq, a0.arm_in), (1, 0, 1, 0, 0), "decided on one of each");
         // Tick 1 in the other order; a repeated sample of tick 1 makes no second actuator.
         assert!(task.step_input(AttitudeInput::Setpoint(sp(1)), 0).is_none());
         let a1 = task.step_input(AttitudeInput::Imu(imu(1)), 0).expect("pair of tick 1");
         assert_eq!(a1.header.seq, 1);
-        assert_eq!(a1, reference.step(&imu(1), &sp(1)));
+        assert_eq!(law_part(a1), reference.step(&imu(1), &sp(1)));
+        assert_eq!((a1.imu_in, a1.imu_seq, a1.setpoint_in, a1.setpoint_seq), (2, 1, 2, 1));
         assert!(task.step_input(AttitudeInput::Imu(imu(1)), 0).is_none());
         assert_eq!(task.poll_timeout(), None, "lockstep: no watchdog moment");
     }
@@ -543,6 +575,8 @@ mod tests {
             let a = t.step_timeout(at).expect("acts at the watchdog moment");
             assert_eq!(a.header.seq, k);
             assert_ne!(a.status & status::HELD, 0, "tick {k}: the last setpoint held");
+            // Decided on the clock: k + 1 IMU samples, the one setpoint of tick 0.
+            assert_eq!((a.imu_in, a.imu_seq, a.setpoint_in, a.setpoint_seq), (k + 1, k, 1, 0), "tick {k}: what it was decided on");
         }
         let k = n + 1;
         t.step_input(AttitudeInput::Imu(imu(k)), 0);
@@ -635,10 +669,10 @@ mod tests {
         // A 400 Hz device at 500 Hz ticks: tick 1 carries tick 0's sample (seq 1, stamp t_0).
         let repeat = |k: u64, data_tick: u64| ImuSample { header: Header { seq: k, stamp_ns: data_tick * DT, pub_mono_ns: 0 }, ..imu(k) };
         t.step_input(AttitudeInput::Imu(repeat(0, 0)), 0);
-        assert_eq!(t.step_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap(), reference.step(&imu(0), &sp(0)));
+        assert_eq!(law_part(t.step_input(AttitudeInput::Setpoint(sp(0)), 0).unwrap()), reference.step(&imu(0), &sp(0)));
         t.step_input(AttitudeInput::Imu(repeat(1, 0)), 0);
         let a = t.step_input(AttitudeInput::Setpoint(sp(1)), 0).unwrap();
-        assert_eq!(a, reference.step(&imu(1), &sp(1)), "the law runs on the one-tick-old sample");
+        assert_eq!(law_part(a), reference.step(&imu(1), &sp(1)), "the law runs on the one-tick-old sample");
         assert_eq!(a.status & (status::HELD | status::FAILSAFE), 0);
         assert_eq!(t.counts.first_fault_tick, None);
         // The device stops: two ticks old is beyond the tolerance, the command is held

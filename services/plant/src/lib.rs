@@ -85,6 +85,10 @@ pub struct PlantEmulator {
     /// HILS (`plant.mode = "hils"`): the attitude is measured, not integrated; only
     /// the translation of eq. (1) is.
     hils: bool,
+    /// The command last applied was `DISARMED` (before the first, whether the run
+    /// arms by command): the plant's samples carry the bit, so the position loop and
+    /// the metrics see when a flight begins (`FlightClock`).
+    motors_stopped: bool,
 }
 
 impl PlantEmulator {
@@ -95,11 +99,12 @@ impl PlantEmulator {
         x[ETA + 2] = cfg.plant.initial_yaw_deg.to_radians();
         let mut plant = Self::new(p, cfg.plant.disturbance.clone(), cfg.plant.bump.clone(), x, cfg.dt_ns());
         plant.hils = cfg.plant.mode == PlantMode::Hils;
+        plant.motors_stopped = cfg.motors.arming() == kestrel_common::config::ArmingMode::Command;
         plant
     }
 
     pub fn new(p: PlantParams, disturbance: Vec<Sinusoid>, bumps: Vec<Bump>, x0: State, dt_ns: u64) -> Self {
-        Self { p, disturbance, bumps, x: x0, k: 0, dt_s: dt_ns as f64 * 1e-9, dt_ns, hasher: StateHasher::new(), hils: false }
+        Self { p, disturbance, bumps, x: x0, k: 0, dt_s: dt_ns as f64 * 1e-9, dt_ns, hasher: StateHasher::new(), hils: false, motors_stopped: false }
     }
 
     /// Whether this plant integrates only the translation (HILS).
@@ -140,6 +145,9 @@ impl PlantEmulator {
         let mut st = status::VALID;
         if x[POS + 2] <= 0.0 {
             st |= status::ON_GROUND;
+        }
+        if self.motors_stopped {
+            st |= status::DISARMED;
         }
         if let Some(l) = self.p.rig_limit_rad {
             if x[ETA].abs() >= l || x[ETA + 1].abs() >= l {
@@ -190,7 +198,8 @@ impl PlantEmulator {
         // Beyond the paper: a vehicle whose motors are not armed rests on its legs on
         // the ground, level as it stands, whatever d(t) does (armed commands, all
         // the paper's runs, never take this path).
-        let resting = cmd.status & status::DISARMED != 0 && self.x[POS + 2] <= 0.0;
+        self.motors_stopped = cmd.status & status::DISARMED != 0;
+        let resting = self.motors_stopped && self.x[POS + 2] <= 0.0;
         if resting {
             self.x[RATE..RATE + 3].fill(0.0);
         }
@@ -509,6 +518,18 @@ mod tests {
         };
         assert_eq!(run(status::DISARMED), 0.0, "on its legs: level");
         assert!(run(status::VALID).abs() > 0.1, "armed at zero lift, d(t) turns it (the paper's model)");
+    }
+
+    #[test]
+    fn the_plants_samples_say_when_the_command_it_applied_last_had_the_motors_stopped() {
+        let mut p = PlantEmulator::new(ideal(), vec![], vec![], [0.0; NX], 2_000_000);
+        assert_eq!(p.publish().nav.status & status::DISARMED, 0, "armed at the start: never");
+        p.apply(&ActuatorCommand { status: status::DISARMED, ..cmd([0.0; 4]) });
+        let out = p.publish();
+        assert_ne!(out.nav.status & status::DISARMED, 0);
+        assert_ne!(out.truth.status & status::DISARMED, 0, "truth says the same (the metrics read it)");
+        p.apply(&ActuatorCommand { status: status::VALID, ..cmd([2.0; 4]) });
+        assert_eq!(p.publish().nav.status & status::DISARMED, 0, "armed again");
     }
 
     #[test]

@@ -71,7 +71,8 @@ impl PlantTask {
     pub fn from_config(cfg: &Config) -> Self {
         Self {
             plant: PlantEmulator::from_config(cfg),
-            hold: CommandHold::new(cfg.failsafe.actuator_hold_ticks, CommandHold::idle_command(cfg.vehicle.f_min_n)),
+            hold: CommandHold::new(cfg.failsafe.actuator_hold_ticks, CommandHold::idle_command(cfg.vehicle.f_min_n))
+                .before_the_first(cfg.motors.arming() == kestrel_common::config::ArmingMode::Command),
             clock: TickClock::Lockstep,
             steps: cfg.steps(),
             dt_ns: cfg.dt_ns(),

@@ -38,6 +38,15 @@ impl CommandHold {
         }
     }
 
+    /// What is held before the first command arrives: zero lift, and with arming by
+    /// command the motors stopped (`DISARMED`), as they are until the arming.
+    pub fn before_the_first(mut self, disarmed: bool) -> Self {
+        if disarmed {
+            self.held.status = kestrel_common::samples::status::DISARMED;
+        }
+        self
+    }
+
     /// The idle command: every motor at `f_min_n`, flagged FAILSAFE.
     pub fn idle_command(f_min_n: f64) -> ActuatorCommand {
         ActuatorCommand {

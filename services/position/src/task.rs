@@ -11,11 +11,13 @@ pub struct PositionTask {
     /// The last output, held (restamped, `HELD`) for a tick whose input was rejected.
     pub last: Option<AttitudeSetpoint>,
     pub law: PositionLoop,
+    /// Arrivals so far, accepted or rejected (stamped on every setpoint).
+    received: u64,
 }
 
 impl PositionTask {
     pub fn from_config(cfg: &kestrel_common::config::Config) -> Self {
-        Self { last: None, law: PositionLoop::from_config(cfg) }
+        Self { last: None, law: PositionLoop::from_config(cfg), received: 0 }
     }
 }
 
@@ -32,7 +34,8 @@ impl Task for PositionTask {
     }
 
     fn on_input(&mut self, nav: NavPosition, _now_ns: u64, out: &mut Outbox<'_>) {
-        let o = self.law.step(&nav);
+        self.received += 1;
+        let o = AttitudeSetpoint { nav_in: self.received, ..self.law.step(&nav) };
         self.last = Some(o);
         out.emit(topology::ATTITUDE_SETPOINT, o);
     }
@@ -41,8 +44,9 @@ impl Task for PositionTask {
     /// output goes out again for it, `HELD`, its stamp still the time of its data (so
     /// the consumer's watchdog sees how old it is).
     fn on_rejected(&mut self, _port: usize, seq: u64, _now_ns: u64, out: &mut Outbox<'_>) {
+        self.received += 1;
         if let Some(o) = kestrel_common::samples::held_for(self.last, seq) {
-            out.emit(topology::ATTITUDE_SETPOINT, o);
+            out.emit(topology::ATTITUDE_SETPOINT, AttitudeSetpoint { nav_in: self.received, ..o });
         }
     }
 

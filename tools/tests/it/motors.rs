@@ -262,3 +262,54 @@ fn a_lockstep_file_flown_with_mode_realtime_is_checked_as_realtime() {
     assert_eq!(code, Some(0), "{t}");
     assert!(t.contains("realtime mode"), "{t}");
 }
+
+/// Disarmed in flight, then armed again: the vehicle falls back to the ground, and
+/// the second arming starts a fresh flight, the reference from its beginning and
+/// nothing the position loop's estimator gathered before (it had been winding up
+/// against a path that went on without the vehicle: 0.29 m of z error, ŝ at −13).
+#[test]
+fn a_rearmed_vehicle_lifts_off_again_on_a_fresh_path_with_a_fresh_estimator() {
+    let _one = crate::support::exclusive();
+    let dir = Scratch::new("rearm");
+    let mut s = std::fs::read_to_string(root().join("config/case1.toml")).unwrap();
+    for (from, to) in [("window_start_s = 30.0", "window_start_s = 1.0"), ("mode = \"lockstep\"", "mode = \"realtime\"")] {
+        assert!(s.contains(from), "edit `{from}` matches nothing");
+        s = s.replacen(from, to, 1);
+    }
+    s = s.replace("pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]", "") + "\n[motors]\narming = \"command\"\n";
+    let cfg = dir.0.join("rearm.toml");
+    std::fs::write(&cfg, s).unwrap();
+    let log = dir.0.join("rearm.mcap");
+    let inst = instance("r");
+    let up = Up::start_with(&cfg, &inst, 7, &["--log", log.to_str().unwrap()]);
+    wait_running(&inst);
+    for (verb, then_ms) in [("arm", 500), ("disarm", 400), ("arm", 0)] {
+        let a = arm(&inst, verb);
+        assert_eq!(a.status.code(), Some(0), "{verb}: {}", text(&a));
+        std::thread::sleep(Duration::from_millis(then_ms));
+    }
+    let (code, out) = up.finish(Duration::from_secs(30));
+    assert_eq!(code, Some(0), "{out}");
+    assert_clean(&inst);
+
+    let chain = kestrel_tools::replay::LoggedChain::read(&std::fs::read(&log).unwrap()).unwrap();
+    // Where each flight begins, as the position loop sees it: the first nav/position
+    // sample whose tick the plant flew armed after one it flew disarmed.
+    let disarmed = kestrel_common::samples::status::DISARMED;
+    let begins: Vec<u64> = chain.nav.windows(2).filter(|w| w[0].status & disarmed != 0 && w[1].status & disarmed == 0).map(|w| w[1].header.seq).collect();
+    assert_eq!(begins.len(), 2, "armed twice: flights begin at {begins:?}");
+    let e = begins[1];
+    let last = chain.nav.last().unwrap().header.seq;
+    assert!(last >= e + 500, "the second flight needs a second to judge; it began at tick {e} of {last}");
+    // Its first setpoint is the path's start (z_d(dt) of a 5 s lift from 0 m), from
+    // the estimator's initial ŝ ...
+    let first = chain.setpoint[&e];
+    assert!(first.xi_d_m[2] < 1e-4, "the path starts again on the ground: z_d = {} m at tick {e}", first.xi_d_m[2]);
+    assert_eq!(first.s_hat, [0.0; 3], "the estimator starts again from its initial ŝ");
+    // ... and the vehicle follows it from the ground up.
+    let nav: std::collections::BTreeMap<u64, [f64; 3]> = chain.nav.iter().map(|n| (n.header.seq, n.pos_m)).collect();
+    let worst = (e..=last).filter_map(|k| Some((nav.get(&k)?[2] - chain.setpoint.get(&k)?.xi_d_m[2]).abs())).fold(0.0, f64::max);
+    assert!(worst < 0.05, "z error after the re-arm: {worst} m");
+    let s_end = chain.setpoint.values().last().unwrap().s_hat;
+    assert!(s_end.iter().all(|s| s.abs() < 1.0), "ŝ at the end: {s_end:?}");
+}

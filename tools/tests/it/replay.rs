@@ -1,4 +1,4 @@
-//! `kestrel replay`: a lockstep flight's log, faults included, reproduced bit for bit
+//! `kestrel replay`: a lockstep and a realtime flight's log, faults included, reproduced bit for bit
 //! by today's code; a gain change shows where it first diverges.
 
 use crate::support::{root, Scratch};
@@ -59,4 +59,48 @@ fn a_logged_flight_with_faults_replays_bit_for_bit_and_a_gain_change_is_located(
     // A log that is not there is bad input.
     let (code, text) = kestrel(&["replay", dir.0.join("missing.mcap").to_str().unwrap()]);
     assert_eq!(code, Some(2), "{text}");
+}
+
+/// A realtime flight decides ticks on the clock: a paused position loop (the
+/// attitude loop holds its setpoint, and the position loop loses navigation samples
+/// to its full queue), a paused attitude loop (it skips ticks and loses inputs), a
+/// dropped IMU stream, stale navigation samples and NaN IMU samples. Each command
+/// says what it was decided on, and the replay reproduces every one bit for bit.
+#[test]
+fn a_realtime_flight_with_stalls_and_lost_samples_replays_bit_for_bit() {
+    let _cpus = crate::support::exclusive();
+    let dir = Scratch::new("replay-rt");
+    let faults = [
+        ("1.0", "0.03", "pause", "service = \"position\""),
+        ("1.3", "0.03", "pause", "service = \"attitude\""),
+        ("1.6", "0.01", "drop", "topic = \"imu/sample\""),
+        ("1.8", "0.01", "stale", "topic = \"nav/position\""),
+        ("2.0", "0.01", "nan", "topic = \"imu/sample\""),
+    ];
+    let mut cfg = std::fs::read_to_string(root().join("config/case1.toml"))
+        .unwrap()
+        .replace("pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]", "")
+        .replace("window_start_s = 30.0", "window_start_s = 1.0");
+    for (at, d, kind, target) in faults {
+        cfg += &format!("\n[[fault]]\nat_s = {at}\nduration_s = {d}\nkind = \"{kind}\"\n{target}\n");
+    }
+    let path = dir.0.join("stalls.toml");
+    std::fs::write(&path, cfg).unwrap();
+    let log = dir.0.join("rt.mcap");
+    let inst = format!("rr{}", std::process::id());
+    let (code, text) = kestrel(&["up", path.to_str().unwrap(), "--instance", &inst, "--mode", "realtime", "--duration", "2.5", "--log", log.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("attitude: ") && text.contains("ticks held"), "the loop decided ticks on the clock: {text}");
+
+    let json = dir.0.join("replay.json");
+    let (code, text) = kestrel(&["replay", log.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("every logged ctrl/* sample reproduced bit for bit"), "{text}");
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for o in r["outputs"].as_array().unwrap() {
+        assert!(o["compared"].as_u64().unwrap() > 1150, "nearly every tick has its output: {o}");
+        assert_eq!(o["identical"], o["compared"], "{o}");
+        assert_eq!(o["only_in_log"], 0, "{o}");
+    }
+    assert!(kestrel_runtime::ipc::Bus::files_of(&inst).is_empty());
 }
