@@ -52,7 +52,7 @@ impl ArmAnswer {
 /// Sends `command` to `instance` and waits up to `timeout` for the answer.
 pub fn request(instance: &str, command: ArmCommand, timeout: Duration) -> Result<ArmAnswer, CliError> {
     // Every service's last status (each sends one about once a second).
-    let statuses = service_statuses(instance, Duration::from_millis(1100))?;
+    let statuses = service_statuses(instance, crate::introspect::STATUS_WINDOW)?;
     let not_running: Vec<String> = statuses
         .iter()
         .filter(|(_, s)| !s.is_some_and(|s| s.state == ServiceState::Running as u32))

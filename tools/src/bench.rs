@@ -492,6 +492,16 @@ fn switches(s: &crate::summary::RunSummary) -> SwitchesPerCycle {
 /// Both event backends side by side in one run: per backend a lockstep flight
 /// (against the single-process sim), a realtime flight and the raw ping-pong; then
 /// the ratios futex / unix datagram.
+/// What `kestrel bench` flies, and how long (the CLI's defaults, and the README's
+/// account of the run: `tools/tests/it/readme.rs` checks it against these).
+pub const LOCKSTEP_S: f64 = 140.0;
+pub const REALTIME_S: f64 = 10.0;
+/// Lockstep flights of each kind of wait (yield first, sleep at once).
+pub const WAIT_RUNS: u32 = 3;
+/// The realtime flights of what observing costs: not observed, `--log`, and a
+/// Foxglove client that reads nothing.
+pub const OBSERVED: [&str; 3] = ["plain", "log", "stalled_client"];
+
 pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<BenchReport, BenchError> {
     use kestrel_common::config::EventsBackend;
     let mut c = cfg.clone();
@@ -550,7 +560,7 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
         raw_hop_p50: f.realtime.raw_hop_latency_us.p50 / u.realtime.raw_hop_latency_us.p50,
         raw_hop_p99: f.realtime.raw_hop_latency_us.p99 / u.realtime.raw_hop_latency_us.p99,
     };
-    let lockstep_waits = yield_against_sleep(cfg, lockstep_s, 3)?;
+    let lockstep_waits = yield_against_sleep(cfg, lockstep_s, WAIT_RUNS)?;
     let load = load_runs(config, cfg, realtime_s)?;
     Ok(BenchReport {
         lockstep_s,
@@ -635,7 +645,7 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, B
         c.run.duration_s = realtime_s;
         c.run.window_start_s = c.run.window_start_s.min(realtime_s * 0.5);
         let mut out = Vec::new();
-        for variant in ["plain", "log", "stalled_client"] {
+        for variant in OBSERVED {
             let log = (variant == "log").then(|| dir.join("bench.mcap"));
             // A free loopback port for the link (bound, read, released).
             let link = if variant == "stalled_client" {

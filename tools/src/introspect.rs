@@ -367,8 +367,9 @@ pub fn tick_period_ns(timing: &std::collections::HashMap<String, Vec<TimingSampl
     p.windows(2).filter_map(|w| w[1].header.stamp_ns.checked_sub(w[0].header.stamp_ns)).filter(|d| *d > 0).min()
 }
 
-/// Each service's newest status over `window` (they publish about once a second):
-/// its state and what its watchdogs and input checks did so far.
+/// Each service's status (they publish about once a second): its state and what its
+/// watchdogs and input checks did so far. As soon as every service has sent one, or
+/// after `window` with those that did.
 pub fn service_statuses(instance: &str, window: Duration) -> Result<Vec<(ServiceKind, Option<ServiceStatus>)>, CliError> {
     let bus = Bus::open(instance, "kestrel-status", Mode::Lockstep)?;
     let mut subs = Vec::new();
@@ -383,9 +384,28 @@ pub fn service_statuses(instance: &str, window: Duration) -> Result<Vec<(Service
                 *last = Some(s);
             }
         }
+        if subs.iter().all(|(_, _, s)| s.is_some()) {
+            break;
+        }
         std::thread::sleep(Duration::from_millis(5));
     }
     Ok(subs.into_iter().map(|(k, _, s)| (k, s)).collect())
+}
+
+/// How long a status can take to come: the services publish about once a second.
+pub const STATUS_WINDOW: Duration = Duration::from_millis(1100);
+
+/// Both of `kestrel topics`' tables, measured side by side: the topics' rates over
+/// `window`, and the services' statuses on a thread beside them (so the whole takes
+/// the window, not the window and then a status period). The statuses are None
+/// when they could not be read (a service whose status topic is not there yet).
+pub fn snapshot(instance: &str, window: Duration) -> Result<(Vec<TopicStats>, Option<Vec<(ServiceKind, Option<ServiceStatus>)>>), CliError> {
+    std::thread::scope(|scope| {
+        let statuses = scope.spawn(|| service_statuses(instance, window.max(STATUS_WINDOW)));
+        let measured = topics(instance, window);
+        let st = statuses.join().map_err(|_| CliError::Failed("the status reader panicked".into()))?;
+        Ok((measured?, st.ok()))
+    })
 }
 
 /// `kestrel topics --watch`: both tables, measured in one window (the services'
@@ -395,17 +415,11 @@ pub fn watch_tables(instance: &str, window: Duration) -> Result<(), CliError> {
     use std::io::{IsTerminal, Write};
     kestrel_runtime::rt::install_termination_handler();
     let tty = std::io::stdout().is_terminal();
-    // The services publish their status about once a second.
-    let status_window = window.max(Duration::from_millis(1100));
     loop {
-        let inst = instance.to_string();
-        let statuses = std::thread::spawn(move || service_statuses(&inst, status_window));
-        let measured = topics(instance, window);
-        let st = statuses.join().map_err(|_| CliError::Failed("the status reader panicked".into()))?;
         // The instance may end between two redraws: that is the watch's end, not an error.
-        let (topics, st) = match (measured, st) {
-            (Ok(t), Ok(s)) => (t, s),
-            (Err(e), _) | (_, Err(e)) => {
+        let (topics, st) = match snapshot(instance, window) {
+            Ok(both) => both,
+            Err(e) => {
                 if Bus::instance_alive(instance) {
                     return Err(e);
                 }
@@ -418,9 +432,9 @@ pub fn watch_tables(instance: &str, window: Duration) -> Result<(), CliError> {
         let screen = format!(
             "{}kestrel topics --watch: instance `{instance}` (every {:.1} s; Ctrl-C to stop)\n\n{}\n{}",
             if tty { "\x1b[H\x1b[2J" } else { "" },
-            status_window.as_secs_f64(),
+            window.as_secs_f64(),
             human_topics(&topics),
-            human_services(&st)
+            st.as_deref().map(human_services).unwrap_or_default()
         );
         // A closed pipe ends the watch.
         if out.write_all(screen.as_bytes()).and_then(|_| out.flush()).is_err() {

@@ -60,7 +60,9 @@ enum Cmd {
     Disarm(cmd::disarm::Args),
     /// Print a topic's samples (like `ros2 topic echo`).
     Echo(cmd::echo::Args),
-    /// PNG figures like the paper's Figs. 4–17 from a log.
+    /// PNG figures from a log: those the paper draws for its case (Figs. 4–9 from a
+    /// case-1 log, 10–11 from case 2, 12–17 from case 3), the rotor forces and the x–y
+    /// path; the errors with their bounds and the metrics window, ŝ with the true K.
     Plot(cmd::plot::Args),
     /// Wake-up latency, period jitter, compute time and slack to the deadline per
     /// service, from a log or (without LOG) from a live topology's diag/timing/*.

@@ -1,5 +1,11 @@
-//! `kestrel plot LOG.mcap OUT_DIR`: the paper's figures (Figs. 4–17 of Zhao et al.)
-//! drawn from a flight log as PNG files.
+//! `kestrel plot LOG.mcap OUT_DIR`: a flight log's figures as PNG files, those the
+//! paper draws for its cases (Zhao et al.): from a case-1 log its Figs. 4–9 (position,
+//! position error, attitude, attitude error, thrust and torques, ŝ), from case 2 its
+//! Figs. 10–11 (the two errors), from case 3 its Figs. 12–17 (the x–y path, position
+//! and error, attitude, attitude error, thrust and torques, ŝ); and for every log the
+//! rotor forces and the x–y path. The error figures draw the scenario's bounds and
+//! shade the time before the metrics window; the ŝ figure draws the plant's true K
+//! (what ŝ estimates); the x–y path is coloured by its horizontal error.
 //!
 //! Every figure is drawn by the pure-Rust bitmap backend of `plotters` into an RGB
 //! buffer and written by the `png` crate ([`write_png`]); text uses the DejaVu Sans
@@ -89,6 +95,37 @@ struct Series {
 struct Panel {
     y_label: String,
     series: Vec<Series>,
+    /// Shade t before this: outside the metrics window (the error figures).
+    shade_before_s: Option<f64>,
+}
+
+impl Panel {
+    fn new(y_label: String, series: Vec<Series>) -> Self {
+        Self { y_label, series, shade_before_s: None }
+    }
+}
+
+const GUIDE: RGBColor = RGBColor(110, 110, 110);
+
+/// The run's first and last tick times, s.
+fn span_s(c: &LogContents) -> (f64, f64) {
+    let dt = c.cfg.run.dt_s;
+    let k = |k: Option<&u64>| k.map_or(0.0, |k| *k as f64 * dt);
+    (k(c.truth.keys().next()), k(c.truth.keys().next_back()))
+}
+
+/// ±`b` over the run, dashed grey, labelled once.
+fn bound_lines(c: &LogContents, b: f64, unit: &str) -> [Series; 2] {
+    let (t0, t1) = span_s(c);
+    let line = |label: String, y: f64| Series { label, color: GUIDE, dashed: true, pts: vec![(t0, y), (t1, y)] };
+    [line(format!("bound ±{b} {unit}"), b), line(String::new(), -b)]
+}
+
+/// An error panel: the error, the scenario's bound on it, the metrics window.
+fn error_panel(c: &LogContents, y_label: String, error: Series, bound: Option<f64>, unit: &str) -> Panel {
+    let mut series = vec![error];
+    series.extend(bound.into_iter().flat_map(|b| bound_lines(c, b, unit)));
+    Panel { y_label, series, shade_before_s: Some(c.cfg.run.window_start_s) }
 }
 
 /// Draw the figures of the log at `log` into `out_dir` (created if missing) and return
@@ -173,12 +210,14 @@ fn position(c: &LogContents) -> Option<Vec<Panel>> {
     let dt = c.cfg.run.dt_s;
     Some(
         (0..3)
-            .map(|i| Panel {
-                y_label: format!("{} [m]", XYZ[i]),
-                series: vec![
-                    desired(format!("{}_d", XYZ[i]), c.setpoint.iter().map(|(k, s)| (*k as f64 * dt, s.xi_d_m[i]))),
-                    actual(XYZ[i].to_string(), c.truth.iter().map(|(k, s)| (*k as f64 * dt, s.pos_m[i]))),
-                ],
+            .map(|i| {
+                Panel::new(
+                    format!("{} [m]", XYZ[i]),
+                    vec![
+                        desired(format!("{}_d", XYZ[i]), c.setpoint.iter().map(|(k, s)| (*k as f64 * dt, s.xi_d_m[i]))),
+                        actual(XYZ[i].to_string(), c.truth.iter().map(|(k, s)| (*k as f64 * dt, s.pos_m[i]))),
+                    ],
+                )
             })
             .collect(),
     )
@@ -193,7 +232,8 @@ fn position_error(c: &LogContents) -> Option<Vec<Panel>> {
         (0..3)
             .map(|i| {
                 let pts = c.ticks.iter().map(|j| (j.truth.header.seq as f64 * dt, position_error_m(&j.truth, &j.setpoint)[i]));
-                Panel { y_label: format!("e_{} [m]", XYZ[i]), series: vec![actual(format!("e_{}", XYZ[i]), pts)] }
+                let bound = c.cfg.bounds.as_ref().and_then(|b| b.pos_err_max_m).map(|b| b[i]);
+                error_panel(c, format!("e_{} [m]", XYZ[i]), actual(format!("e_{}", XYZ[i]), pts), bound, "m")
             })
             .collect(),
     )
@@ -203,12 +243,14 @@ fn attitude(c: &LogContents) -> Option<Vec<Panel>> {
     let dt = c.cfg.run.dt_s;
     Some(
         (0..3)
-            .map(|i| Panel {
-                y_label: format!("{} [deg]", ANGLES[i]),
-                series: vec![
-                    desired(format!("{}_d", ANGLES[i]), c.actuator.iter().map(|(k, s)| (*k as f64 * dt, s.eta_d_rad[i].to_degrees()))),
-                    actual(ANGLES[i].to_string(), c.truth.iter().map(|(k, s)| (*k as f64 * dt, s.eta_rad[i].to_degrees()))),
-                ],
+            .map(|i| {
+                Panel::new(
+                    format!("{} [deg]", ANGLES[i]),
+                    vec![
+                        desired(format!("{}_d", ANGLES[i]), c.actuator.iter().map(|(k, s)| (*k as f64 * dt, s.eta_d_rad[i].to_degrees()))),
+                        actual(ANGLES[i].to_string(), c.truth.iter().map(|(k, s)| (*k as f64 * dt, s.eta_rad[i].to_degrees()))),
+                    ],
+                )
             })
             .collect(),
     )
@@ -223,7 +265,8 @@ fn attitude_error(c: &LogContents) -> Option<Vec<Panel>> {
         (0..3)
             .map(|i| {
                 let pts = c.ticks.iter().map(|j| (j.truth.header.seq as f64 * dt, attitude_error_rad(&j.truth, &j.actuator)[i].to_degrees()));
-                Panel { y_label: format!("e_{} [deg]", ANGLES[i]), series: vec![actual(format!("e_{}", ANGLES[i]), pts)] }
+                let bound = c.cfg.bounds.as_ref().and_then(|b| b.att_err_max_deg).map(|b| b[i]);
+                error_panel(c, format!("e_{} [deg]", ANGLES[i]), actual(format!("e_{}", ANGLES[i]), pts), bound, "°")
             })
             .collect(),
     )
@@ -234,15 +277,10 @@ fn thrust_torque(c: &LogContents) -> Option<Vec<Panel>> {
         return None;
     }
     let dt = c.cfg.run.dt_s;
-    let mut panels = vec![Panel {
-        y_label: "u_t [N]".into(),
-        series: vec![actual("u_t".into(), c.actuator.iter().map(|(k, a)| (*k as f64 * dt, a.thrust_n)))],
-    }];
+    let mut panels = vec![Panel::new("u_t [N]".into(), vec![actual("u_t".into(), c.actuator.iter().map(|(k, a)| (*k as f64 * dt, a.thrust_n)))])];
     for i in 0..3 {
-        panels.push(Panel {
-            y_label: format!("τ{} [N·m]", i + 1),
-            series: vec![actual(format!("τ{}", i + 1), c.actuator.iter().map(|(k, a)| (*k as f64 * dt, a.tau_n[i])))],
-        });
+        let tau = actual(format!("τ{}", i + 1), c.actuator.iter().map(|(k, a)| (*k as f64 * dt, a.tau_n[i])));
+        panels.push(Panel::new(format!("τ{} [N·m]", i + 1), vec![tau]));
     }
     Some(panels)
 }
@@ -257,7 +295,7 @@ fn rotor_forces(c: &LogContents) -> Option<Vec<Panel>> {
             pts: decimate(c.truth.iter().map(|(k, s)| (*k as f64 * dt, s.motor_force_n[i])).collect()),
         })
         .collect();
-    Some(vec![Panel { y_label: "rotor force [N]".into(), series }])
+    Some(vec![Panel::new("rotor force [N]".into(), series)])
 }
 
 fn adaptive(c: &LogContents) -> Option<Vec<Panel>> {
@@ -265,11 +303,15 @@ fn adaptive(c: &LogContents) -> Option<Vec<Panel>> {
         return None;
     }
     let dt = c.cfg.run.dt_s;
+    // ŝ estimates s = (K1, K2, K3): the plant's true drag, after its profile.
+    let k_true = kestrel_plant::PlantParams::from_config(&c.cfg.plant).drag;
+    let (t0, t1) = span_s(c);
     Some(
         (0..3)
-            .map(|i| Panel {
-                y_label: format!("ŝ{} [N·s/m]", i + 1),
-                series: vec![actual(format!("ŝ{}", i + 1), c.setpoint.iter().map(|(k, s)| (*k as f64 * dt, s.s_hat[i])))],
+            .map(|i| {
+                let s_hat = actual(format!("ŝ{}", i + 1), c.setpoint.iter().map(|(k, s)| (*k as f64 * dt, s.s_hat[i])));
+                let truth = Series { label: format!("K{} (the plant's)", i + 1), color: DESIRED, dashed: true, pts: vec![(t0, k_true[i]), (t1, k_true[i])] };
+                Panel::new(format!("ŝ{} [N·s/m]", i + 1), vec![s_hat, truth])
             })
             .collect(),
     )
@@ -383,6 +425,13 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, panel: &Panel, t: (f64, 
         mesh.x_desc("t [s]");
     }
     mesh.draw()?;
+    if let Some(w) = panel.shade_before_s.filter(|w| *w > t.0) {
+        let shade = RGBColor(0, 0, 0).mix(0.07).filled();
+        chart
+            .draw_series(std::iter::once(Rectangle::new([(t.0, y.0), (w.min(t.1), y.1)], shade)))?
+            .label(format!("before the metrics window (t < {w} s)"))
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], shade));
+    }
     draw_series(&mut chart, &panel.series)?;
     Ok(())
 }
@@ -408,7 +457,9 @@ fn draw_series<'a>(
         } else {
             chart.draw_series(LineSeries::new(s.pts.iter().copied(), style))?
         };
-        anno.label(s.label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        if !s.label.is_empty() {
+            anno.label(s.label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
     }
     chart
         .configure_series_labels()
@@ -441,10 +492,40 @@ fn format_tick(v: f64, span: f64) -> String {
     }
 }
 
+/// What the x–y path is coloured by, in eight steps: its horizontal error, from the
+/// data line's blue (none) to red (the run's largest).
+const ERROR_RAMP: [RGBColor; 8] = [
+    ACTUAL,
+    RGBColor(23, 162, 184),
+    RGBColor(44, 160, 44),
+    RGBColor(140, 190, 40),
+    RGBColor(220, 200, 30),
+    RGBColor(255, 160, 20),
+    RGBColor(255, 100, 20),
+    DESIRED,
+];
+
+/// The flown x–y path, at most [`MAX_POINTS`] of its ticks, each with its horizontal
+/// error |(e_x, e_y)|, m.
+fn xy_with_error(c: &LogContents) -> Vec<((f64, f64), f64)> {
+    let step = c.ticks.len().div_ceil(MAX_POINTS).max(1);
+    c.ticks
+        .iter()
+        .step_by(step)
+        .map(|j| {
+            let e = position_error_m(&j.truth, &j.setpoint);
+            ((j.truth.pos_m[0], j.truth.pos_m[1]), e[0].hypot(e[1]))
+        })
+        .filter(|((x, y), e)| x.is_finite() && y.is_finite() && e.is_finite())
+        .collect()
+}
+
 fn draw_xy(root: &Figure, title: &str, c: &LogContents) -> DynResult {
-    let des = desired("desired".into(), c.setpoint.values().map(|s| (s.xi_d_m[0], s.xi_d_m[1])));
-    let act = actual("actual".into(), c.truth.values().map(|s| (s.pos_m[0], s.pos_m[1])));
-    let series = vec![act, des];
+    let flown = xy_with_error(c);
+    let e_max = flown.iter().map(|(_, e)| *e).fold(0.0, f64::max);
+    let des = Series { label: "desired".into(), color: RGBColor(0, 0, 0), dashed: true, pts: decimate(c.setpoint.values().map(|s| (s.xi_d_m[0], s.xi_d_m[1])).collect()) };
+    let act = Series { label: String::new(), color: ACTUAL, dashed: false, pts: flown.iter().map(|(p, _)| *p).collect() };
+    let series = vec![act, des.clone()];
     root.fill(&WHITE)?;
     let root = root.titled(title, (FONT, 22))?;
     // Equal scales on both axes: widen the narrower range to the plot's aspect ratio.
@@ -472,7 +553,15 @@ fn draw_xy(root: &Figure, title: &str, c: &LogContents) -> DynResult {
         .x_label_formatter(&|v| format_tick(*v, x.1 - x.0))
         .y_label_formatter(&|v| format_tick(*v, y.1 - y.0))
         .draw()?;
-    draw_series(&mut chart, &series)?;
+    let bin = |e: f64| if e_max > 0.0 { ((e / e_max) * 7.999) as usize } else { 0 };
+    chart
+        .draw_series(flown.windows(2).map(|w| PathElement::new(vec![w[0].0, w[1].0], ERROR_RAMP[bin(w[1].1)].stroke_width(2))))?
+        .label(format!("flown, coloured by horizontal error: blue 0 → red {:.1} mm", e_max * 1e3))
+        .legend(|(x, y)| {
+            let seg = |i: usize| PathElement::new(vec![(x + 3 * i as i32, y), (x + 3 * i as i32 + 3, y)], ERROR_RAMP[i].stroke_width(3));
+            EmptyElement::at((0, 0)) + seg(0) + seg(2) + seg(4) + seg(7)
+        });
+    draw_series(&mut chart, std::slice::from_ref(&des))?;
     Ok(())
 }
 

@@ -300,13 +300,31 @@ impl Config {
     }
 }
 
+/// A serde message in the words of the file's author rather than Rust's: "expected
+/// f64" is "expected a number", "expected u32" "expected a whole number ≥ 0".
+fn plain_types(msg: &str) -> String {
+    let mut m = msg.to_string();
+    for (rust, plain) in [
+        ("expected f64", "expected a number"),
+        ("expected u32", "expected a whole number ≥ 0"),
+        ("expected u64", "expected a whole number ≥ 0"),
+        ("expected usize", "expected a whole number ≥ 0"),
+        ("expected i64", "expected a whole number"),
+        ("expected a sequence", "expected an array, such as [1.0, 2.0, 3.0]"),
+        ("expected a boolean", "expected true or false"),
+    ] {
+        m = m.replace(rust, plain);
+    }
+    m
+}
+
 /// A serde error, located: its span gives the line and the innermost field there;
 /// a key that the message names completes the path.
 fn deserialize_error(e: &toml::de::Error, src: &str, file: &Path, locator: &Locator) -> ConfigError {
     let span = e.span();
     let mut line = span.as_ref().map(|s| line_of(src, s.start));
     let mut field = span.as_ref().and_then(|s| locator.path_at(s.start));
-    let msg = e.message().trim().to_string();
+    let msg = plain_types(e.message().trim());
     if let Some(name) = backticked(&msg) {
         // "missing field" (serde) and "unexpected field" (`ReferenceConfig`'s shape
         // check) name a key of the table at the span; "unknown field" spans the key.

@@ -50,6 +50,8 @@ fn wrong_type_names_line_and_field() {
     let e = err(&src);
     assert_eq!(e.field.as_deref(), Some("run.duration_s"), "{e}");
     assert_eq!(e.line, Some(5));
+    // In the author's words, not Rust's.
+    assert!(e.message.contains("expected a number") && !e.message.contains("f64"), "{e}");
 }
 
 #[test]

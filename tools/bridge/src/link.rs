@@ -453,12 +453,38 @@ pub fn human(r: &BridgeReport) -> String {
         "kestrel bridge: {} client(s), {} subscription(s) over {:.1} s; read {read} samples, offered {offered} messages to subscribed clients",
         r.clients_connected, r.subscriptions, r.wall_s
     );
-    if r.slow_client_reports > 0 || r.clients_dropped > 0 {
+    // Two different things, each said only when it happened: a slow client (its
+    // queue dropped its oldest), and a connection the server dropped (a failed
+    // WebSocket handshake, such as a plain HTTP request, or a full control queue).
+    if r.slow_client_reports > 0 {
         s += &format!(
-            "\nkestrel bridge: a client fell behind ({} report(s)): its queue of {} messages dropped its oldest; {} client(s) dropped",
-            r.slow_client_reports, r.client_backlog, r.clients_dropped
+            "\nkestrel bridge: a client fell behind ({} report(s)): its queue of {} messages dropped its oldest",
+            r.slow_client_reports, r.client_backlog
+        );
+    }
+    if r.clients_dropped > 0 {
+        s += &format!(
+            "\nkestrel bridge: {} connection(s) dropped by the server (a failed WebSocket handshake, such as a plain HTTP request, or a full control queue)",
+            r.clients_dropped
         );
     }
     s += &format!("\nkestrel bridge: peak memory {:.1} MiB, on CPU(s) {:?}", r.max_rss_kib as f64 / 1024.0, r.cpus);
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_summary_says_a_dropped_connection_and_a_slow_client_apart() {
+        let probed = BridgeReport { clients_dropped: 1, ..Default::default() };
+        let s = human(&probed);
+        assert!(s.contains("1 connection(s) dropped by the server"), "{s}");
+        assert!(!s.contains("fell behind"), "a plain HTTP probe is no slow client: {s}");
+        let slow = BridgeReport { slow_client_reports: 2, client_backlog: 1024, ..Default::default() };
+        let s = human(&slow);
+        assert!(s.contains("a client fell behind (2 report(s)): its queue of 1024 messages"), "{s}");
+        assert!(!s.contains("dropped by the server"), "{s}");
+    }
 }

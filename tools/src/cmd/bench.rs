@@ -7,10 +7,10 @@ pub struct Args {
     #[arg(default_value = "config/case1.toml", help = CONFIG_HELP)]
     pub config: PathBuf,
     /// Simulated seconds of the lockstep comparison (> 0).
-    #[arg(long, default_value_t = 140.0)]
+    #[arg(long, default_value_t = kestrel_tools::bench::LOCKSTEP_S)]
     pub lockstep_s: f64,
     /// Seconds of the realtime run, and of the ping-pong after it (> 0).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = kestrel_tools::bench::REALTIME_S)]
     pub realtime_s: f64,
     /// Write the figures as JSON to this file.
     #[arg(long)]

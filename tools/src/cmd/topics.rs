@@ -16,42 +16,21 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<(), CliError> {
+    use kestrel_tools::introspect;
+    use std::io::Write;
     let Args { instance, window, watch } = a;
     if !(window >= 0.05) {
         return Err(CliError::Input(format!("argument `--window {window}`: must be ≥ 0.05 s")));
     }
+    let inst = introspect::pick_instance(instance)?;
+    let window = std::time::Duration::from_secs_f64(window);
     if watch {
-        match kestrel_tools::introspect::pick_instance(instance) {
-        Ok(i) => match kestrel_tools::introspect::watch_tables(&i, std::time::Duration::from_secs_f64(window.max(0.05))) {
-            Ok(()) => Ok(()),
-            Err(e) => {
-                Err(e)
-            }
-        },
-        Err(e) => {
-            Err(e)
-        }
+        return introspect::watch_tables(&inst, window);
     }
-    } else {
-        {
-        let r = kestrel_tools::introspect::pick_instance(instance).and_then(|i| {
-            kestrel_tools::introspect::topics(&i, std::time::Duration::from_secs_f64(window.max(0.05))).map(|t| (i, t))
-        });
-        match r {
-            Ok((inst, t)) => {
-                use std::io::Write;
-                // A closed pipe (`| head`) just ends the output.
-                let _ = write!(std::io::stdout(), "{}", kestrel_tools::introspect::human_topics(&t));
-                // The services' own account, live: state and the faults block.
-                if let Ok(st) = kestrel_tools::introspect::service_statuses(&inst, std::time::Duration::from_millis(1100)) {
-                    let _ = write!(std::io::stdout(), "\n{}", kestrel_tools::introspect::human_services(&st));
-                }
-                Ok(())
-            }
-            Err(e) => {
-                Err(e)
-            }
-        }
-    }
-    }
+    let (topics, statuses) = introspect::snapshot(&inst, window)?;
+    // A closed pipe (`| head`) just ends the output. Below the topics, the services'
+    // own account, live: state and the faults block.
+    let services = statuses.as_deref().map(|s| format!("\n{}", introspect::human_services(s))).unwrap_or_default();
+    let _ = write!(std::io::stdout(), "{}{services}", introspect::human_topics(&topics));
+    Ok(())
 }

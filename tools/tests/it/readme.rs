@@ -94,3 +94,40 @@ fn the_ideal_profile_instruction_works_as_written() {
     let c = kestrel_common::Config::parse(&edited, Path::new("case1.toml")).expect("the edited scenario parses");
     assert_eq!(c.plant.profile, kestrel_common::config::Profile::Ideal);
 }
+
+/// The README with its line breaks as spaces (a claim may wrap).
+fn readme_flat() -> String {
+    readme().split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+fn number_word(n: usize) -> &'static str {
+    ["zero", "one", "two", "three", "four", "five", "six"][n]
+}
+
+#[test]
+fn the_benchs_account_of_what_it_flies_is_what_it_flies() {
+    use kestrel_tools::bench::{LOCKSTEP_S, OBSERVED, REALTIME_S, WAIT_RUNS};
+    let claim = format!(
+        "per wake-up backend a {LOCKSTEP_S} s lockstep flight, a {REALTIME_S} s realtime flight and a {REALTIME_S} s ping-pong; \
+         then {} lockstep flights each of waits that yield and waits that sleep, one of each under `perf`, and {} {REALTIME_S} s \
+         realtime flights observed {} ways",
+        number_word(WAIT_RUNS as usize),
+        number_word(OBSERVED.len()),
+        number_word(OBSERVED.len()),
+    );
+    assert!(readme_flat().contains(&claim), "the README should say what `kestrel bench` runs:\n  {claim}");
+}
+
+#[test]
+fn echos_defaults_are_the_ones_the_readme_states() {
+    let help = Command::new(env!("CARGO_BIN_EXE_kestrel")).args(["echo", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&help.stdout).to_string();
+    let default_of = |flag: &str| -> String {
+        let line = help.lines().find(|l| l.trim_start().starts_with(flag)).unwrap_or_else(|| panic!("no {flag} in:\n{help}"));
+        let d = &line[line.find("[default: ").unwrap_or_else(|| panic!("{flag} has no default: {line}")) + 10..];
+        d[..d.find(']').unwrap()].to_string()
+    };
+    let (window, hz) = (default_of("--window"), default_of("--hz"));
+    let claim = format!("`echo` listens {window} s (`--window S`) and prints at most {hz} samples a second (`--rate HZ`");
+    assert!(readme_flat().contains(&claim), "the README should state echo's defaults:\n  {claim}");
+}

@@ -645,6 +645,9 @@ fn topics_and_echo_see_a_live_topology() {
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     println!("{text}{}(in {took:?})", String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success());
+    // The services' statuses are read beside the window, not after it: about the
+    // window (the README's claim), where reading them after took 2.2 s.
+    assert!(took < Duration::from_millis(1900), "`topics --window 1` took {took:?}");
     // Every topic in one window: the data topics' last ticks are from the same moment
     // (one stage of the chain apart at most, plus what one 2 ms drain round takes).
     let last_of = |t: &str| -> u64 {
