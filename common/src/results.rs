@@ -40,6 +40,43 @@ pub struct ServiceResult {
     /// The process's CPU time over its life, user + system (getrusage), s.
     #[serde(default)]
     pub cpu_time_s: f64,
+    /// Its memory as its loop ended, its ports still open (/proc/self/status).
+    #[serde(default)]
+    pub memory: MemoryFootprint,
+}
+
+/// A process's memory, from /proc/self/status: what a flight computer must hold.
+/// All of a real-time service's memory is locked (mlockall), so on a small board
+/// `locked_kib` is memory nothing else can use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MemoryFootprint {
+    /// Peak resident set (VmHWM), KiB.
+    pub peak_rss_kib: u64,
+    /// Locked (VmLck), KiB.
+    pub locked_kib: u64,
+    /// Of the resident set, shared memory (RssShmem: the iceoryx2 segments it maps), KiB.
+    pub shmem_kib: u64,
+    /// Its threads (each one's stack is locked in full).
+    pub threads: u64,
+}
+
+impl MemoryFootprint {
+    /// The figures of a /proc/PID/status text (fields it lacks are 0).
+    pub fn from_proc_status(text: &str) -> Self {
+        let field = |name: &str| -> u64 {
+            text.lines()
+                .find_map(|l| l.strip_prefix(name)?.strip_prefix(':'))
+                .and_then(|v| v.split_whitespace().next()?.parse().ok())
+                .unwrap_or(0)
+        };
+        Self { peak_rss_kib: field("VmHWM"), locked_kib: field("VmLck"), shmem_kib: field("RssShmem"), threads: field("Threads") }
+    }
+
+    /// This process's, now.
+    pub fn of_self() -> Self {
+        std::fs::read_to_string("/proc/self/status").map(|t| Self::from_proc_status(&t)).unwrap_or_default()
+    }
 }
 
 /// Voluntary (it waited) and involuntary (it was preempted) context switches.
@@ -206,6 +243,16 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_proc_status_reads_as_a_footprint() {
+        let text = "Name:\tkestrel-plant\nVmPeak:\t  200000 kB\nVmLck:\t   48700 kB\nVmHWM:\t   48712 kB\nVmRSS:\t   48000 kB\nRssShmem:\t   30000 kB\nThreads:\t2\n";
+        let f = MemoryFootprint::from_proc_status(text);
+        assert_eq!(f, MemoryFootprint { peak_rss_kib: 48712, locked_kib: 48700, shmem_kib: 30000, threads: 2 });
+        assert_eq!(MemoryFootprint::from_proc_status("Name:\tx\n"), MemoryFootprint::default());
+        let me = MemoryFootprint::of_self();
+        assert!(me.peak_rss_kib > 0 && me.threads >= 1, "{me:?}");
+    }
+
+    #[test]
     fn a_missing_field_is_an_error_not_a_zero() {
         let r = ServiceResult {
             service: "rig".into(),
@@ -220,6 +267,7 @@ mod tests {
             serial: None,
             context_switches: ContextSwitches { voluntary: 3, involuntary: 1 },
             cpu_time_s: 0.25,
+            memory: MemoryFootprint { peak_rss_kib: 4096, locked_kib: 4000, shmem_kib: 1200, threads: 2 },
         };
         let text = serde_json::to_string(&r).unwrap();
         assert_eq!(serde_json::from_str::<ServiceResult>(&text).unwrap(), r);

@@ -252,7 +252,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
             }
         }
     };
-    let outcome = supervise(opts, cfg, control, status_subs, &mut children, &mut respawn_logger, &mut watch_link);
+    let outcome = supervise(&instance, opts, cfg, control, status_subs, &mut children, &mut respawn_logger, &mut watch_link);
     // Whatever happened, every child is ended by its pid and reaped; the emulated
     // MTi last (its node must be gone before the instance's files are removed).
     stop_all(control, &mut children);
@@ -427,6 +427,7 @@ fn add_service_figures(ready_info: &mut ServicesReport, results: &[Result<Servic
             m.steady_state = Some(r.steady_state);
             m.deadline_misses = Some(r.deadline_misses);
             m.cpu_time_s = Some(r.cpu_time_s);
+            m.memory = Some(r.memory);
             m.context_switches_per_cycle =
                 Some(PerCycle { voluntary: per(r.context_switches.voluntary), involuntary: per(r.context_switches.involuntary) });
         }
@@ -588,6 +589,7 @@ pub const MAX_LOGGER_RESTARTS: u32 = 3;
 /// Wait for Ready, start, watch. Returns the run's wall time and, per service, its
 /// status and /proc view at start.
 fn supervise(
+    instance: &str,
     opts: &UpOptions,
     cfg: &Config,
     control: &kestrel_runtime::ipc::Pub<RunControl>,
@@ -597,8 +599,9 @@ fn supervise(
     watch_link: &mut dyn FnMut(),
 ) -> Result<(f64, ServicesReport, Vec<LoggerRestart>), LaunchError> {
     let sv = Supervisor { opts, cfg, control, subs };
-    // 1. Every service connected (ports open) before tick 0.
-    let ready_info = sv.wait_until_ready(children)?;
+    // 1. Every service connected (ports open) before tick 0: every segment made.
+    let mut ready_info = sv.wait_until_ready(children)?;
+    ready_info.shm_kib = Some(Bus::shm_kib(instance));
 
     // 2. Tick 0.
     let t0_mono_ns = send_control(control, RunCommand::Start);
@@ -799,6 +802,7 @@ fn sched_view(cfg: &Config, last: &[Option<ServiceStatus>], children: &[Running]
             steady_state: None,
             deadline_misses: None,
             cpu_time_s: None,
+            memory: None,
             context_switches_per_cycle: None,
         };
         r.by_service.insert(k.name().into(), view);

@@ -73,6 +73,9 @@ pub struct ServicesReport {
     pub logger_topics: Option<std::collections::BTreeMap<String, kestrel_common::results::TopicCounts>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub logger_ticks_matched: Option<u64>,
+    /// The instance's shared memory in /dev/shm once every service was ready, KiB.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shm_kib: Option<u64>,
 }
 
 /// One service of a run: its process, the scheduling it asked for, what it reported
@@ -94,6 +97,9 @@ pub struct ServiceView {
     pub cpu_time_s: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub context_switches_per_cycle: Option<PerCycle>,
+    /// From the service's result: its memory at the end of the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub memory: Option<kestrel_common::results::MemoryFootprint>,
 }
 
 /// The scenario's `[sched.<service>]`.
@@ -293,12 +299,35 @@ impl RunSummary {
             .collect()
     }
 
+    /// `kestrel up`: the memory the flight held, for sizing a board: each service's
+    /// locked memory (all of a real-time service's is locked) and the instance's
+    /// shared memory.
+    fn write_memory(&self, s: &mut String) {
+        let Some(v) = &self.services else { return };
+        let mb = |kib: u64| kib as f64 / 1024.0;
+        let per: Vec<(&str, u64)> = kestrel_common::samples::ServiceKind::ALL
+            .iter()
+            .filter_map(|k| Some((k.name(), v.by_service.get(k.name())?.memory?.locked_kib)))
+            .collect();
+        if per.is_empty() {
+            return;
+        }
+        let total: u64 = per.iter().map(|(_, l)| l).sum();
+        let each: Vec<String> = per.iter().map(|(n, l)| format!("{n} {:.1}", mb(*l))).collect();
+        let _ = write!(s, "memory: {:.1} MB locked ({} MB)", mb(total), each.join(", "));
+        if let Some(shm) = v.shm_kib {
+            let _ = write!(s, ", /dev/shm {:.1} MB", mb(shm));
+        }
+        s.push('\n');
+    }
+
     /// The summary a person reads, with the paper's figures beside ours.
     pub fn human(&self, cfg: &Config) -> String {
         let mut s = String::new();
         self.write_errors(&mut s, cfg);
         self.write_bounds(&mut s, cfg);
         self.write_ipc(&mut s);
+        self.write_memory(&mut s);
         self.write_faults(&mut s);
         self.write_imu_link(&mut s);
         self.write_log_faults(&mut s);

@@ -85,6 +85,12 @@ impl McapRecorder {
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(zstd_level)
+            // zstd in the logger's own thread. mcap's default, one worker per
+            // physical CPU, gives the logger two more threads, each stack locked in
+            // full under mlockall, with about 40 MB of job buffers: that cost
+            // 60 MB of a flight's locked memory to save a few ms of CPU a second,
+            // on a thread that is not in the control chain.
+            .compression_threads(0)
             .profile("ros2")
             .library(concat!("kestrel ", env!("CARGO_PKG_VERSION")))
             // Chunks are closed by `flush` every second and at 1 MiB, whichever first.

@@ -178,13 +178,21 @@ pub struct Qos {
     pub safe_overflow: bool,
 }
 
-pub fn qos(mode: Mode, class: TopicClass) -> Qos {
+/// A tool's observer's buffer (`kestrel echo`, `topics`): it drains every 2 ms.
+pub const OBSERVER_DEPTH: usize = 256;
+
+/// The QoS of a topic: of its class, and by whether it is recorded (`logged`). Every
+/// publisher's segment holds max_subscribers × the deepest buffer a subscriber may
+/// ask for, so only a recorded topic offers the recorder's depth; the others (the
+/// statuses, the launcher's control) no more than an observer's, a sixteenth of the
+/// shared memory.
+pub fn qos(mode: Mode, class: TopicClass, logged: bool) -> Qos {
     let lossless = mode == Mode::Lockstep && class == TopicClass::Data;
     Qos {
         max_publishers: 2,
         // consumer + logger + launcher + `kestrel echo`/`topics`, with room.
         max_subscribers: 8,
-        recorder_depth: 4096,
+        recorder_depth: if logged { 4096 } else { OBSERVER_DEPTH },
         consumer_depth: 4,
         history: 1,
         safe_overflow: !lossless,
@@ -271,9 +279,10 @@ impl Bus {
         &self,
         name: &'static str,
         class: TopicClass,
+        logged: bool,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
         let svc_name = ServiceName::new(name).map_err(open_err("topic name", name))?;
-        let q = qos(self.mode, class);
+        let q = qos(self.mode, class, logged);
         self.node
             .service_builder(&svc_name)
             .publish_subscribe::<T>()
@@ -300,8 +309,8 @@ impl Bus {
 
     /// A publisher on `topic` that wakes the services the table says it wakes.
     pub fn publisher<T: Sample>(&self, topic: Topic<T>) -> Result<Pub<T>, IpcError> {
-        let svc = self.pubsub::<T>(topic.name, topic.class)?;
-        let strategy = if qos(self.mode, topic.class).safe_overflow {
+        let svc = self.pubsub::<T>(topic.name, topic.class, topic.logged)?;
+        let strategy = if qos(self.mode, topic.class, topic.logged).safe_overflow {
             BackpressureStrategy::DiscardData
         } else {
             BackpressureStrategy::RetryUntilDelivered
@@ -335,8 +344,8 @@ impl Bus {
 
     /// A subscriber on `topic` with the buffer `depth` asks for.
     pub fn subscriber<T: Sample>(&self, topic: Topic<T>, depth: Depth) -> Result<Sub<T>, IpcError> {
-        let svc = self.pubsub::<T>(topic.name, topic.class)?;
-        let q = qos(self.mode, topic.class);
+        let svc = self.pubsub::<T>(topic.name, topic.class, topic.logged)?;
+        let q = qos(self.mode, topic.class, topic.logged);
         let n = match depth {
             Depth::Consumer => q.consumer_depth,
             Depth::Recorder => q.recorder_depth,
@@ -349,13 +358,13 @@ impl Bus {
     /// `kestrel topics`), with the number of publishers it has. On a lossless
     /// (lockstep) topic a slow observer slows the chain: drain it promptly.
     pub fn observer<T: Sample>(&self, topic: Topic<T>) -> Result<(Sub<T>, usize), IpcError> {
-        self.observer_buffered(topic, 256)
+        self.observer_buffered(topic, OBSERVER_DEPTH)
     }
 
     /// An observer (see [`Self::observer`]) with a consumer's or the recorder's
     /// buffer: the ground link's, which must absorb its own scheduling delays.
     pub fn observer_with_depth<T: Sample>(&self, topic: Topic<T>, depth: Depth) -> Result<(Sub<T>, usize), IpcError> {
-        let q = qos(self.mode, topic.class);
+        let q = qos(self.mode, topic.class, topic.logged);
         self.observer_buffered(topic, match depth {
             Depth::Consumer => q.consumer_depth,
             Depth::Recorder => q.recorder_depth,
@@ -371,6 +380,8 @@ impl Bus {
             .open()
             .map_err(open_err("topic", topic.name))?;
         let publishers = svc.dynamic_config().number_of_publishers();
+        // No deeper than the topic offers (an unrecorded topic: an observer's depth).
+        let buffer = buffer.min(svc.static_config().subscriber_max_buffer_size());
         let subscriber = svc.subscriber_builder().buffer_size(buffer).create().map_err(open_err("subscriber", topic.name))?;
         Ok((Sub { subscriber }, publishers))
     }
@@ -465,6 +476,13 @@ impl Bus {
             out.extend(files_in(&root, instance));
         }
         out
+    }
+
+    /// The shared memory an instance holds in /dev/shm now (pages in use, not the
+    /// files' nominal sizes), KiB.
+    pub fn shm_kib(instance: &str) -> u64 {
+        use std::os::unix::fs::MetadataExt;
+        files_in(std::path::Path::new(SHM_DIR), instance).iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.blocks() * 512 / 1024).sum()
     }
 
     /// Remove what a dead instance left behind: its dead nodes' resources (iceoryx2

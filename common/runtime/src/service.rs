@@ -131,6 +131,8 @@ pub struct ServiceRuntime {
     samples_lost: u64,
     /// Allocations of the steady-state loop (the binary installs the counter).
     steady_allocs: crate::alloc_count::SteadyStateAllocs,
+    /// The memory as the loop ended, its ports still open (what it flew with).
+    memory_in_flight: Option<kestrel_common::results::MemoryFootprint>,
     state: ServiceState,
     stop_seen: bool,
     last_status_ns: u64,
@@ -195,6 +197,7 @@ impl ServiceRuntime {
             last_output_seq: None,
             samples_lost: 0,
             steady_allocs: Default::default(),
+            memory_in_flight: None,
             state: ServiceState::Starting,
             stop_seen: false,
             last_status_ns: 0,
@@ -345,6 +348,7 @@ impl ServiceRuntime {
     /// The steady-state allocation count ends here.
     pub(crate) fn freeze_steady_state(&mut self) {
         self.steady_allocs.freeze(self.cycles);
+        self.memory_in_flight = Some(kestrel_common::results::MemoryFootprint::of_self());
     }
 
     /// The task's counts so far, for the status.
@@ -454,6 +458,7 @@ impl ServiceRuntime {
             serial: None,
             context_switches: context_switches(),
             cpu_time_s: cpu_time_s(),
+            memory: self.memory_in_flight.unwrap_or_else(kestrel_common::results::MemoryFootprint::of_self),
         };
         figures.fill(&mut r);
         r

@@ -429,6 +429,16 @@ fn lockstep_log_holds_every_tick_and_report_reproduces_the_run() {
     let cfg = root().join("config/case1.toml");
     let (out, v) = up(&cfg, &inst, &["--duration", "40", "--log", log.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0));
+    // What the flight held in memory, per service and in /dev/shm; the logger
+    // compresses in its own thread (no zstd workers, each a locked 8 MB stack).
+    let services: kestrel_tools::summary::ServicesReport = serde_json::from_value(v["services"].clone()).unwrap();
+    for k in kestrel_common::samples::ServiceKind::ALL {
+        let m = services.by_service[k.name()].memory.unwrap_or_else(|| panic!("{}: no memory figures", k.name()));
+        assert!(m.peak_rss_kib > 0 && m.locked_kib > 0 && m.shmem_kib > 0 && m.threads >= 1, "{}: {m:?}", k.name());
+    }
+    assert_eq!(services.by_service["logger"].memory.unwrap().threads, 1, "the logger writing a log runs one thread");
+    assert!(services.shm_kib.is_some_and(|k| k > 0), "{:?}", services.shm_kib);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("MB locked (plant "), "the summary says it");
     let c = kestrel_flightlog::LogContents::load(&log).unwrap();
     assert!(c.complete, "the logger finished the file");
     // No loop of a lockstep flight slept on a deadline: there is no budget to give.
