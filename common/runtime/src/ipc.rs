@@ -165,8 +165,14 @@ fn files_in(dir: &std::path::Path, instance: &str) -> Vec<std::path::PathBuf> {
 /// that subscriber for this sample (a SIGKILLed logger must not hang the chain).
 pub const BACKPRESSURE_TIMEOUT: Duration = Duration::from_secs(2);
 
-/// Topic QoS, one place. `recorder_depth` is the logger's buffer: deep enough that in
-/// realtime it rides out a slow disk for seconds (500 Hz × 8 s).
+/// Topic QoS, one place. `recorder_depth` is the logger's (and the ground link's)
+/// buffer on a recorded topic, sized from the drain period and the rates: the logger
+/// drains every 5 ms, in which a lockstep chain at ~45 000 ticks/s publishes about
+/// 225 samples a topic (so lockstep never waits on it), and 512 is 1 s at 500 Hz: the
+/// disk stall a realtime log rides out before it loses its oldest samples (counted,
+/// in the log's metadata and the summary). It was 4096 (8 s), but every publisher's
+/// segment holds max_subscribers × this depth, and every process that maps a segment
+/// locks it: /dev/shm 60 MB and 180 MB locked against 9.5 MB and 80 MB now.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Qos {
     pub max_publishers: usize,
@@ -180,6 +186,8 @@ pub struct Qos {
 
 /// A tool's observer's buffer (`kestrel echo`, `topics`): it drains every 2 ms.
 pub const OBSERVER_DEPTH: usize = 256;
+/// The recorder's buffer on a recorded topic (see [`Qos`]).
+pub const RECORDER_DEPTH: usize = 512;
 
 /// The QoS of a topic: of its class, and by whether it is recorded (`logged`). Every
 /// publisher's segment holds max_subscribers × the deepest buffer a subscriber may
@@ -192,7 +200,7 @@ pub fn qos(mode: Mode, class: TopicClass, logged: bool) -> Qos {
         max_publishers: 2,
         // consumer + logger + launcher + `kestrel echo`/`topics`, with room.
         max_subscribers: 8,
-        recorder_depth: if logged { 4096 } else { OBSERVER_DEPTH },
+        recorder_depth: if logged { RECORDER_DEPTH } else { OBSERVER_DEPTH },
         consumer_depth: 4,
         history: 1,
         safe_overflow: !lossless,
