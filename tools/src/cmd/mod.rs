@@ -154,6 +154,15 @@ pub(crate) fn verdict(cfg: &Config, summary: &RunSummary) -> Result<(), CliError
     }
 }
 
+/// A `--log` flight whose log is not whole fails (exit 1): the flight flew, but a job
+/// that records its flight must not pass without the record (a full disk, say).
+pub(crate) fn log_verdict(path: Option<&std::path::Path>, summary: &RunSummary) -> Result<(), CliError> {
+    match (path, summary.log.as_ref().and_then(|l| l.error.as_deref())) {
+        (Some(p), Some(e)) => Err(CliError::Failed(format!("--log {}: the log is incomplete ({e}); the flight itself completed", p.display()))),
+        _ => Ok(()),
+    }
+}
+
 /// Where `--log` wrote, how big it is, and whether it is whole.
 pub(crate) fn print_log_line(path: &std::path::Path, summary: &RunSummary) {
     // The file the last logger wrote (a segment, after a restart) and its figures.

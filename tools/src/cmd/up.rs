@@ -86,7 +86,7 @@ fn up(
             }
             write_json(json.as_deref(), &summary) ?;
             write_text("--junit", junit.as_deref(), &kestrel_tools::junit::junit_xml(&suite, &cfg, &summary)) ?;
-            verdict(&cfg, &summary)
+            verdict(&cfg, &summary).and(log_verdict(opts.log.as_deref(), &summary))
         }
         Err(UpError::Input(msg)) => {
             Err(CliError::Input(format!("{msg}")))

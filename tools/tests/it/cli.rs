@@ -140,3 +140,23 @@ fn a_file_that_is_no_log_is_named_not_an_mcap_file() {
         assert!(err.contains("README.md") && err.contains("not an MCAP file"), "{cmd}: {err}");
     }
 }
+
+/// A `--log` flight whose log cannot be written (a full disk: /dev/full answers every
+/// write with ENOSPC) flies to its end, says the log is incomplete and exits 1: a job
+/// that records its flight does not pass without the record.
+#[test]
+fn a_log_the_disk_cannot_take_fails_the_run_but_not_the_flight() {
+    let _flights = crate::support::shared();
+    let inst = format!("full{}", std::process::id());
+    let out = kestrel()
+        .current_dir(root())
+        .args(["up", "config/case1.toml", "--instance", &inst, "--duration", "31", "--log", "/dev/full"])
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
+    assert!(stdout.contains("state_hash"), "the flight flew to its end: {stdout}");
+    assert!(stdout.contains("log: incomplete"), "{stdout}");
+    assert!(stderr.contains("--log /dev/full: the log is incomplete"), "{stderr}");
+    assert!(kestrel_runtime::ipc::Bus::files_of(&inst).is_empty());
+}
