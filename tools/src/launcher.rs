@@ -453,9 +453,14 @@ impl Instance {
     fn claim(name: &str, cfg: &Config, config: &Path) -> Result<Self, UpError> {
         let failed = |m: String| UpError::Failed(m, None);
         // A second `up` of the same name fails at once and leaves the first untouched.
+        // Only a held lock means the name is taken; anything else is the runtime
+        // directory's fault, which no other instance name would mend.
         let mut lock = rt::lock_exclusive(&format!("instance-{name}")).map_err(|e| {
-            let why = if e.raw_os_error() == Some(libc::EWOULDBLOCK) { "another `kestrel up` holds it".to_string() } else { e.to_string() };
-            failed(format!("instance `{name}` is taken ({why}); pick another --instance"))
+            if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+                failed(format!("instance `{name}` is taken (another `kestrel up` holds it); pick another --instance"))
+            } else {
+                failed(format!("cannot lock instance `{name}`: {e}"))
+            }
         })?;
         // Whatever a SIGKILLed earlier run of this instance left behind goes first (a
         // squatted file of another user's is removed where we may, refused by

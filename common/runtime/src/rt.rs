@@ -98,10 +98,25 @@ pub fn private_subdir(dir: &std::path::Path) -> io::Result<std::path::PathBuf> {
         Err(e) => return Err(e),
     }
     let m = std::fs::symlink_metadata(dir)?;
-    if !m.is_dir() || m.uid() != uid || m.permissions().mode() & 0o077 != 0 {
+    // What is wrong with it, said plainly: nothing in it is used.
+    let wrong = if m.file_type().is_symlink() {
+        Some("it is a symbolic link".to_string())
+    } else if !m.is_dir() {
+        Some("it is not a directory".to_string())
+    } else if m.uid() != uid {
+        Some(format!("it belongs to uid {}, not to this user (uid {uid})", m.uid()))
+    } else if m.permissions().mode() & 0o077 != 0 {
+        Some(format!("its mode is {:04o}: other users may write or read it (it must be 0700)", m.permissions().mode() & 0o7777))
+    } else {
+        None
+    };
+    if let Some(w) = wrong {
         return Err(io::Error::new(
             io::ErrorKind::PermissionDenied,
-            format!("{} is not a private directory of this user (mode 0700, owner {uid})", dir.display()),
+            format!(
+                "{} is not this user's private directory: {w}. Remove it (if it is not yours, ask whoever made it), or set TMPDIR to a directory of your own",
+                dir.display()
+            ),
         ));
     }
     Ok(dir.to_path_buf())

@@ -220,7 +220,11 @@ fn names_squatted_in_advance_neither_stop_nor_capture_a_start() {
     let o = up(&cfg, &inst, &["--mode", "lockstep", "--duration", "2"]).env("TMPDIR", &base.0).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("is not a private directory"), "{err}");
+    // It says what is wrong with the directory and how to mend it, not that the
+    // instance name is taken (no other name would help).
+    assert!(err.contains("is not this user's private directory: it belongs to uid"), "{err}");
+    assert!(err.contains("set TMPDIR"), "{err}");
+    assert!(!err.contains("pick another --instance"), "{err}");
     assert!(t.elapsed() < Duration::from_secs(3), "refused at once");
     assert!(Bus::files_of(&inst).is_empty(), "nothing started");
 }
