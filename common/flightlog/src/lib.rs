@@ -212,10 +212,16 @@ pub struct LoggedMessage<'a> {
 /// Every message of a log, in file order; a file whose writer was killed (no
 /// summary, no footer, a torn last chunk) is read up to its last whole chunk.
 /// Returns the number of messages read and whether the file ended cleanly.
+///
+/// Every chunk's CRC is checked: a chunk damaged in the middle of a file (a flipped
+/// bit on the disk) is an error naming where it is, never read as if it were whole,
+/// nor taken for a torn tail.
 pub fn read_log(bytes: &[u8], mut f: impl FnMut(&LoggedMessage)) -> Result<(u64, bool), LogError> {
-    let opts = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
+    use mcap::read::Options;
+    let opts = Options::IgnoreEndMagic | Options::ValidateChunkCrcs;
     let stream = mcap::MessageStream::new_with_options(bytes, opts).map_err(|e| LogError(format!("not an MCAP file: {e}")))?;
     let mut n = 0;
+    let mut last_log_time: Option<u64> = None;
     for m in stream {
         match m {
             Ok(m) => {
@@ -229,6 +235,13 @@ pub fn read_log(bytes: &[u8], mut f: impl FnMut(&LoggedMessage)) -> Result<(u64,
                     data: &m.data,
                 });
                 n += 1;
+                last_log_time = Some(m.log_time);
+            }
+            Err(e @ (mcap::McapError::BadChunkCrc { .. } | mcap::McapError::DecompressionError(_))) => {
+                let after = last_log_time.map_or("at the start".to_string(), |t| format!("after message {n} (log time {:.3} s)", t as f64 * 1e-9));
+                return Err(LogError(format!(
+                    "damaged: the chunk {after} fails its check ({e}); `kestrel log recover` rewrites what comes before it"
+                )));
             }
             // A torn tail: everything before it was read.
             Err(_) => return Ok((n, false)),
@@ -501,6 +514,8 @@ pub struct Recovered {
     pub metadata: usize,
     /// Whether the input already ended cleanly (summary and footer).
     pub input_complete: bool,
+    /// Where the input was damaged (a chunk failing its CRC): what follows is lost.
+    pub damaged: Option<String>,
 }
 
 /// Rewrite a log, however it ended, into a complete, indexed one (chunk indexes,
@@ -527,12 +542,20 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
             .library(concat!("kestrel ", env!("CARGO_PKG_VERSION"), " (recovered)"))
             .create(BufWriter::new(file))
             .map_err(|e| out(&e))?;
-        let opts = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
+        let opts = mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs;
         let stream = mcap::MessageStream::new_with_options(&bytes, opts).map_err(|e| at(&e))?;
         let mut messages = 0;
+        let mut damaged = None;
         for m in stream {
-            // A torn tail ends the input; everything before it is kept.
-            let Ok(m) = m else { break };
+            // A torn tail, or a damaged chunk, ends the input; everything before it is kept.
+            let m = match m {
+                Ok(m) => m,
+                Err(e @ (mcap::McapError::BadChunkCrc { .. } | mcap::McapError::DecompressionError(_))) => {
+                    damaged = Some(format!("the chunk after message {messages} fails its check ({e})"));
+                    break;
+                }
+                Err(_) => break,
+            };
             w.write(&m).map_err(|e| out(&e))?;
             messages += 1;
         }
@@ -541,7 +564,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
         }
         w.finish().map_err(|e| out(&e))?;
         drop(w);
-        Ok(Recovered { messages, metadata: metadata.len(), input_complete: bytes.ends_with(mcap::MAGIC) })
+        Ok(Recovered { messages, metadata: metadata.len(), input_complete: bytes.ends_with(mcap::MAGIC) && damaged.is_none(), damaged })
     })();
     match result {
         Ok(r) => {

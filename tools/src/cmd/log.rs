@@ -17,7 +17,11 @@ pub fn run(a: Args) -> Result<(), CliError> {
     }
     match kestrel_flightlog::recover(&log, &out) {
         Ok(r) => {
-            let how = if r.input_complete { "ended cleanly" } else { "was cut short" };
+            let how = match (&r.damaged, r.input_complete) {
+                (Some(d), _) => format!("was damaged: {d}; what follows it is lost"),
+                (None, true) => "ended cleanly".to_string(),
+                (None, false) => "was cut short".to_string(),
+            };
             println!(
                 "recovered {} messages and {} metadata records into {} (the input {how})",
                 r.messages,

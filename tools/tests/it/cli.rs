@@ -160,3 +160,50 @@ fn a_log_the_disk_cannot_take_fails_the_run_but_not_the_flight() {
     assert!(stderr.contains("--log /dev/full: the log is incomplete"), "{stderr}");
     assert!(kestrel_runtime::ipc::Bus::files_of(&inst).is_empty());
 }
+
+/// A log with 21 bytes flipped inside one chunk (a bad disk) is not read as if it were
+/// whole: every reader names the damaged chunk and exits 2, and `log recover`
+/// rewrites what comes before it and says so.
+#[test]
+fn a_damaged_chunk_is_named_by_every_reader_and_recover_keeps_what_precedes_it() {
+    let _flights = crate::support::shared();
+    let dir = Scratch::new("damaged");
+    let log = dir.0.join("flight.mcap");
+    let inst = format!("dmg{}", std::process::id());
+    let out = kestrel()
+        .current_dir(root())
+        .args(["up", "config/case1.toml", "--instance", &inst, "--duration", "31", "--log", log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    // The chunk records: opcode 0x06, then length, start, end, uncompressed size and
+    // CRC (8+8+8+8+4 bytes) before the compression's name; flip bytes well inside
+    // the compressed data of the middle one.
+    let mut bytes = std::fs::read(&log).unwrap();
+    let name = b"\x04\x00\x00\x00zstd";
+    let chunks: Vec<usize> = (37..bytes.len() - name.len()).filter(|&i| bytes[i - 37] == 0x06 && &bytes[i..i + name.len()] == name).collect();
+    assert!(chunks.len() >= 3, "{} chunks", chunks.len());
+    let at = chunks[chunks.len() / 2] + name.len() + 8 + 200;
+    for b in &mut bytes[at..at + 21] {
+        *b ^= 0x5a;
+    }
+    let damaged = dir.0.join("damaged.mcap");
+    std::fs::write(&damaged, &bytes).unwrap();
+    for cmd in ["report", "jitter", "latency", "replay"] {
+        let o = kestrel().arg(cmd).arg(&damaged).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("damaged: the chunk after message") && err.contains("CRC"), "{cmd}: {err}");
+    }
+    let fixed = dir.0.join("recovered.mcap");
+    let o = kestrel().args(["log", "recover"]).arg(&damaged).arg("-o").arg(&fixed).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains("the input was damaged"), "{text}");
+    // It reads whole (the flight before the damage: too short for the metrics
+    // window, which `report` says with exit 1, but no longer damaged).
+    let o = kestrel().arg("report").arg(&fixed).output().unwrap();
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_ne!(o.status.code(), Some(2), "{err}");
+    assert!(!err.contains("damaged") && out.contains("state_hash"), "{out}{err}");
+}
