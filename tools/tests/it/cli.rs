@@ -193,7 +193,7 @@ fn a_damaged_chunk_is_named_by_every_reader_and_recover_keeps_what_precedes_it()
         let o = kestrel().arg(cmd).arg(&damaged).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
-        assert!(err.contains("damaged: the chunk after message") && err.contains("CRC"), "{cmd}: {err}");
+        assert!(err.contains("damaged: the chunk after message") && err.contains("fails its check"), "{cmd}: {err}");
     }
     let fixed = dir.0.join("recovered.mcap");
     let o = kestrel().args(["log", "recover"]).arg(&damaged).arg("-o").arg(&fixed).output().unwrap();
