@@ -443,13 +443,7 @@ pub struct LoadRun {
     pub footprint: Option<Footprint>,
 }
 
-/// What a flight held in memory: each service's footprint at its end, and the
-/// instance's shared memory once every service was ready.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Footprint {
-    pub services: std::collections::BTreeMap<String, kestrel_common::results::MemoryFootprint>,
-    pub shm_kib: u64,
-}
+pub use crate::summary::Footprint;
 
 /// What a small board can afford (issue targets): all five services' locked
 /// memory, the logger's, and the instance's /dev/shm, MB.
@@ -457,40 +451,28 @@ pub const LOCKED_TARGET_MB: f64 = 100.0;
 pub const LOGGER_TARGET_MB: f64 = 40.0;
 pub const SHM_TARGET_MB: f64 = 16.0;
 
-impl Footprint {
-    pub fn of(run: &crate::summary::RunSummary) -> Option<Self> {
-        let v = run.services.as_ref()?;
-        let services = v.by_service.iter().filter_map(|(k, s)| Some((k.clone(), s.memory?))).collect();
-        Some(Self { services, shm_kib: v.shm_kib? })
-    }
-
-    pub fn locked_mb(&self) -> f64 {
-        self.services.values().map(|m| m.locked_kib).sum::<u64>() as f64 / 1024.0
-    }
-
-    /// The table `kestrel bench` prints, with the targets.
-    pub fn human(&self, flight: &str) -> String {
-        let mb = |kib: u64| kib as f64 / 1024.0;
-        let mut s = format!("memory ({flight}): per service at its end, MB\n");
-        s += "  service      peak RSS    locked  shared (iceoryx2)  threads\n";
-        for k in ServiceKind::ALL {
-            if let Some(m) = self.services.get(k.name()) {
-                s += &format!("  {:<10}{:>11.1}{:>10.1}{:>19.1}{:>9}\n", k.name(), mb(m.peak_rss_kib), mb(m.locked_kib), mb(m.shmem_kib), m.threads);
-            }
+/// The table `kestrel bench` prints, with the targets.
+fn footprint_table(f: &Footprint, flight: &str) -> String {
+    let mb = |kib: u64| kib as f64 / 1024.0;
+    let mut s = format!("memory ({flight}): per service at its end, MB\n");
+    s += "  service      peak RSS    locked  shared (iceoryx2)  threads\n";
+    for k in ServiceKind::ALL {
+        if let Some(m) = f.services.get(k.name()) {
+            s += &format!("  {:<10}{:>11.1}{:>10.1}{:>19.1}{:>9}\n", k.name(), mb(m.peak_rss_kib), mb(m.locked_kib), mb(m.shmem_kib), m.threads);
         }
-        let logger = self.services.get(ServiceKind::Logger.name()).map_or(0.0, |m| mb(m.locked_kib));
-        let mark = |ok: bool| if ok { "✓" } else { "✗" };
-        s += &format!(
-            "  {} all five locked {:.1} MB (target ≤ {LOCKED_TARGET_MB}); {} the logger {:.1} MB (≤ {LOGGER_TARGET_MB}); {} the instance's /dev/shm {:.1} MB (≤ {SHM_TARGET_MB})\n",
-            mark(self.locked_mb() <= LOCKED_TARGET_MB),
-            self.locked_mb(),
-            mark(logger <= LOGGER_TARGET_MB),
-            logger,
-            mark(mb(self.shm_kib) <= SHM_TARGET_MB),
-            mb(self.shm_kib)
-        );
-        s
     }
+    let logger = f.services.get(ServiceKind::Logger.name()).map_or(0.0, |m| mb(m.locked_kib));
+    let mark = |ok: bool| if ok { "✓" } else { "✗" };
+    s += &format!(
+        "  {} all five locked {:.1} MB (target ≤ {LOCKED_TARGET_MB}); {} the logger {:.1} MB (≤ {LOGGER_TARGET_MB}); {} the instance's /dev/shm {:.1} MB (≤ {SHM_TARGET_MB})\n",
+        mark(f.locked_mb() <= LOCKED_TARGET_MB),
+        f.locked_mb(),
+        mark(logger <= LOGGER_TARGET_MB),
+        logger,
+        mark(mb(f.shm_kib) <= SHM_TARGET_MB),
+        mb(f.shm_kib)
+    );
+    s
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -753,7 +735,7 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, B
                     slow_client_reports: g.slow_client_reports,
                     bridge_max_rss_mib: g.max_rss_kib as f64 / 1024.0,
                 }),
-                footprint: Footprint::of(&run),
+                footprint: run.services.as_ref().and_then(crate::summary::ServicesReport::footprint),
             });
         }
         let mut runs = out.into_iter();
@@ -898,7 +880,7 @@ fn human_load(v: &BenchReport) -> String {
         None => format!("  the log grew {mb} MB/s; the ground link reported nothing\n"),
     };
     if let Some(f) = &l.log.footprint {
-        s += &f.human("the realtime flight with --log");
+        s += &footprint_table(f, "the realtime flight with --log");
     }
     s
 }

@@ -78,6 +78,36 @@ pub struct ServicesReport {
     pub shm_kib: Option<u64>,
 }
 
+impl ServicesReport {
+    /// What the flight held in memory, once every service reported its figures.
+    pub fn footprint(&self) -> Option<Footprint> {
+        let services = self.by_service.iter().filter_map(|(k, s)| Some((k.clone(), s.memory?))).collect();
+        Some(Footprint { services, shm_kib: self.shm_kib? })
+    }
+}
+
+/// What a flight held in memory: each service's footprint as its loop ended, and the
+/// instance's shared memory once every service was ready.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Footprint {
+    pub services: std::collections::BTreeMap<String, kestrel_common::results::MemoryFootprint>,
+    pub shm_kib: u64,
+}
+
+impl Footprint {
+    /// Each service's locked memory, MB, in the topology's order.
+    pub fn locked_mb_each(&self) -> impl Iterator<Item = (&'static str, f64)> + '_ {
+        kestrel_common::samples::ServiceKind::ALL
+            .iter()
+            .filter_map(|k| Some((k.name(), self.services.get(k.name())?.locked_kib as f64 / 1024.0)))
+    }
+
+    /// All five services' locked memory, MB.
+    pub fn locked_mb(&self) -> f64 {
+        self.locked_mb_each().map(|(_, l)| l).sum()
+    }
+}
+
 /// One service of a run: its process, the scheduling it asked for, what it reported
 /// and what /proc says; from its result, its cycles' costs.
 #[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
@@ -303,22 +333,9 @@ impl RunSummary {
     /// locked memory (all of a real-time service's is locked) and the instance's
     /// shared memory.
     fn write_memory(&self, s: &mut String) {
-        let Some(v) = &self.services else { return };
-        let mb = |kib: u64| kib as f64 / 1024.0;
-        let per: Vec<(&str, u64)> = kestrel_common::samples::ServiceKind::ALL
-            .iter()
-            .filter_map(|k| Some((k.name(), v.by_service.get(k.name())?.memory?.locked_kib)))
-            .collect();
-        if per.is_empty() {
-            return;
-        }
-        let total: u64 = per.iter().map(|(_, l)| l).sum();
-        let each: Vec<String> = per.iter().map(|(n, l)| format!("{n} {:.1}", mb(*l))).collect();
-        let _ = write!(s, "memory: {:.1} MB locked ({} MB)", mb(total), each.join(", "));
-        if let Some(shm) = v.shm_kib {
-            let _ = write!(s, ", /dev/shm {:.1} MB", mb(shm));
-        }
-        s.push('\n');
+        let Some(f) = self.services.as_ref().and_then(ServicesReport::footprint) else { return };
+        let each: Vec<String> = f.locked_mb_each().map(|(n, l)| format!("{n} {l:.1}")).collect();
+        let _ = writeln!(s, "memory: {:.1} MB locked ({} MB), /dev/shm {:.1} MB", f.locked_mb(), each.join(", "), f.shm_kib as f64 / 1024.0);
     }
 
     /// The summary a person reads, with the paper's figures beside ours.

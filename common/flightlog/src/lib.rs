@@ -237,10 +237,7 @@ pub fn read_log(bytes: &[u8], mut f: impl FnMut(&LoggedMessage)) -> Result<(u64,
                 n += 1;
                 last_log_time = Some(m.log_time);
             }
-            // A chunk failing its check is damage; so is any error in a file that
-            // was written whole (it ends with the magic): only a file cut short has a
-            // torn tail.
-            Err(e) if is_damage(&e) || bytes.ends_with(mcap::MAGIC) => {
+            Err(e) if is_damage(&e, bytes) => {
                 let after = last_log_time.map_or("at the start".to_string(), |t| format!("after message {n} (log time {:.3} s)", t as f64 * 1e-9));
                 return Err(LogError(format!(
                     "damaged: the chunk {after} fails its check ({e}); `kestrel log recover` rewrites what comes before it"
@@ -253,9 +250,11 @@ pub fn read_log(bytes: &[u8], mut f: impl FnMut(&LoggedMessage)) -> Result<(u64,
     Ok((n, bytes.ends_with(mcap::MAGIC)))
 }
 
-/// A record that fails its check, rather than one cut short.
-fn is_damage(e: &mcap::McapError) -> bool {
-    matches!(e, mcap::McapError::BadChunkCrc { .. } | mcap::McapError::DecompressionError(_))
+/// Whether a read error of `bytes` is damage rather than a torn tail: a chunk that
+/// fails its check, or any error in a file written whole (it ends with the magic;
+/// only a file cut short has a torn tail).
+fn is_damage(e: &mcap::McapError, bytes: &[u8]) -> bool {
+    matches!(e, mcap::McapError::BadChunkCrc { .. } | mcap::McapError::DecompressionError(_)) || bytes.ends_with(mcap::MAGIC)
 }
 
 /// Decode a logged message as `T`, checking its schema name.
@@ -558,7 +557,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
             // A torn tail, or a damaged chunk, ends the input; everything before it is kept.
             let m = match m {
                 Ok(m) => m,
-                Err(e) if is_damage(&e) || bytes.ends_with(mcap::MAGIC) => {
+                Err(e) if is_damage(&e, &bytes) => {
                     damaged = Some(format!("the chunk after message {messages} fails its check ({e})"));
                     break;
                 }

@@ -10,14 +10,30 @@ fn kestrel(args: &[&str]) -> (Option<i32>, String) {
     (o.status.code(), format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)))
 }
 
+/// config/case1.toml without its bounds, its metrics from 1 s: a short flight's.
+fn case1_short() -> String {
+    std::fs::read_to_string(root().join("config/case1.toml"))
+        .unwrap()
+        .replace("pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]", "")
+        .replace("window_start_s = 30.0", "window_start_s = 1.0")
+}
+
+/// `kestrel replay LOG --json` into `dir`, which must reproduce every output: the
+/// JSON's output comparisons.
+fn replays_bit_for_bit(dir: &Scratch, log: &std::path::Path) -> Vec<serde_json::Value> {
+    let json = dir.0.join("replay.json");
+    let (code, text) = kestrel(&["replay", log.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("every logged ctrl/* sample reproduced bit for bit"), "{text}");
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    r["outputs"].as_array().unwrap().clone()
+}
+
 #[test]
 fn a_logged_flight_with_faults_replays_bit_for_bit_and_a_gain_change_is_located() {
     let _flights = crate::support::shared();
     let dir = Scratch::new("replay");
-    let base = std::fs::read_to_string(root().join("config/case1.toml"))
-        .unwrap()
-        .replace("pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]", "")
-        .replace("window_start_s = 30.0", "window_start_s = 1.0");
+    let base = case1_short();
     // A setpoint the position task's own injector corrupts (replayed by the same
     // injector), and an IMU stream gone stale (in the log, rejected by the same gate).
     let faulted = base.clone()
@@ -31,19 +47,14 @@ fn a_logged_flight_with_faults_replays_bit_for_bit_and_a_gain_change_is_located(
     assert_eq!(code, Some(0), "{text}");
     assert!(text.contains("failsafe"), "the faults were flown: {text}");
 
-    let json = dir.0.join("replay.json");
-    let (code, text) = kestrel(&["replay", log.to_str().unwrap(), "--json", json.to_str().unwrap()]);
-    assert_eq!(code, Some(0), "{text}");
-    assert!(text.contains("every logged ctrl/* sample reproduced bit for bit"), "{text}");
-    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    for o in r["outputs"].as_array().unwrap() {
+    for o in replays_bit_for_bit(&dir, &log) {
         assert_eq!(o["compared"], 2500, "{o}");
         assert_eq!(o["identical"], 2500, "{o}");
     }
 
     // A stiffer roll gain from t = 0 on: the actuator differs from tick 0 or 1, the
     // setpoints (the outer loop) do not.
-    let stiffer = dir.0.join("stiffer.toml");
+    let (stiffer, json) = (dir.0.join("stiffer.toml"), dir.0.join("stiffer.json"));
     std::fs::write(&stiffer, faulted.replace("k_r = [6.0, 6.0, 4.0]", "k_r = [6.5, 6.0, 4.0]")).unwrap();
     let (code, text) = kestrel(&["replay", log.to_str().unwrap(), "--config", stiffer.to_str().unwrap(), "--json", json.to_str().unwrap()]);
     assert_eq!(code, Some(0), "a difference is the answer, not a failure: {text}");
@@ -77,10 +88,7 @@ fn a_realtime_flight_with_stalls_and_lost_samples_replays_bit_for_bit() {
         ("1.8", "0.01", "stale", "topic = \"nav/position\""),
         ("2.0", "0.01", "nan", "topic = \"imu/sample\""),
     ];
-    let mut cfg = std::fs::read_to_string(root().join("config/case1.toml"))
-        .unwrap()
-        .replace("pos_err_max_m = [0.1, 0.1, 0.1]\natt_err_max_deg = [0.5, 0.5, 0.5]", "")
-        .replace("window_start_s = 30.0", "window_start_s = 1.0");
+    let mut cfg = case1_short();
     for (at, d, kind, target) in faults {
         cfg += &format!("\n[[fault]]\nat_s = {at}\nduration_s = {d}\nkind = \"{kind}\"\n{target}\n");
     }
@@ -92,12 +100,7 @@ fn a_realtime_flight_with_stalls_and_lost_samples_replays_bit_for_bit() {
     assert_eq!(code, Some(0), "{text}");
     assert!(text.contains("attitude: ") && text.contains("ticks held"), "the loop decided ticks on the clock: {text}");
 
-    let json = dir.0.join("replay.json");
-    let (code, text) = kestrel(&["replay", log.to_str().unwrap(), "--json", json.to_str().unwrap()]);
-    assert_eq!(code, Some(0), "{text}");
-    assert!(text.contains("every logged ctrl/* sample reproduced bit for bit"), "{text}");
-    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    for o in r["outputs"].as_array().unwrap() {
+    for o in replays_bit_for_bit(&dir, &log) {
         assert!(o["compared"].as_u64().unwrap() > 1150, "nearly every tick has its output: {o}");
         assert_eq!(o["identical"], o["compared"], "{o}");
         assert_eq!(o["only_in_log"], 0, "{o}");
