@@ -34,8 +34,12 @@ pub struct ServiceResult {
     /// The serial IMU link (the rig with `rig.backend = "xsens"` only; absent otherwise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub serial: Option<SerialLinkResult>,
-    /// The process's context switches over its life (getrusage): what each cycle
-    /// costs the scheduler.
+    /// Timing samples its loop dropped because the ring to its diagnostics thread was
+    /// full (a diagnostic never waits).
+    #[serde(default)]
+    pub timing_dropped: u64,
+    /// The loop thread's context switches over its life (getrusage RUSAGE_THREAD):
+    /// what each cycle costs the scheduler.
     pub context_switches: ContextSwitches,
     /// The process's CPU time over its life, user + system (getrusage), s.
     #[serde(default)]
@@ -265,6 +269,7 @@ mod tests {
             plant: None,
             logger: None,
             serial: None,
+            timing_dropped: 0,
             context_switches: ContextSwitches { voluntary: 3, involuntary: 1 },
             cpu_time_s: 0.25,
             memory: MemoryFootprint { peak_rss_kib: 4096, locked_kib: 4000, shmem_kib: 1200, threads: 2 },

@@ -299,10 +299,11 @@ impl Quantiles {
     }
 }
 
-/// `kestrel bench`: both event backends side by side, the lockstep waits and the
-/// observers' cost.
+/// `kestrel bench`: the targets first, then both event backends side by side, the
+/// lockstep waits and the observers' cost.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BenchReport {
+    pub targets: Targets,
     pub lockstep_s: f64,
     pub realtime_s: f64,
     #[serde(with = "nan_f64")]
@@ -330,19 +331,30 @@ pub struct BackendRuns {
 /// None where the service reported none.
 pub type SwitchesPerCycle = std::collections::BTreeMap<String, Option<f64>>;
 
+/// The lockstep topology against the single-process sim: [`ROUNDS`] rounds of the
+/// sim then the topology; the figures are the median round's (by the ratio).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LockstepFlight {
     pub context_switches_per_cycle: SwitchesPerCycle,
     #[serde(with = "nan_f64")]
     pub topology_realtime_factor: f64,
     #[serde(with = "nan_f64")]
+    pub sim_realtime_factor: f64,
+    #[serde(with = "nan_f64")]
     pub topology_over_sim: f64,
+    /// Every round's topology / sim, in the order flown.
+    pub topology_over_sim_rounds: Vec<f64>,
+    /// In every round.
     pub same_state_hash: bool,
 }
 
+/// The realtime chain against the raw ping-pong: [`ROUNDS`] rounds of a flight then
+/// the ping-pong; the latencies are the median round's (by the p50 ratio), the p99
+/// ratio the median of the rounds'.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RealtimeFlight {
     pub context_switches_per_cycle: SwitchesPerCycle,
+    /// Over all rounds.
     pub deadline_misses: u64,
     pub samples_lost: u64,
     pub e2e_latency_us: Quantiles,
@@ -350,6 +362,71 @@ pub struct RealtimeFlight {
     pub raw_three_hops_us: Quantiles,
     #[serde(with = "nan_f64")]
     pub e2e_p50_over_three_raw_hops: f64,
+    #[serde(with = "nan_f64")]
+    pub e2e_p99_over_three_raw_hops_p99: f64,
+    /// Every round's (p50 ratio, p99 ratio), in the order flown.
+    pub rounds: Vec<(f64, f64)>,
+}
+
+/// One figure against its target.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Target {
+    #[serde(with = "nan_f64")]
+    pub value: f64,
+    /// The value must be at most this …
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_most: Option<f64>,
+    /// … or at least this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_least: Option<f64>,
+    pub met: bool,
+}
+
+impl Target {
+    fn at_most(value: f64, bound: f64) -> Self {
+        Self { value, at_most: Some(bound), at_least: None, met: value <= bound }
+    }
+    fn at_least(value: f64, bound: f64) -> Self {
+        Self { value, at_most: None, at_least: Some(bound), met: value >= bound }
+    }
+}
+
+impl std::fmt::Display for Target {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mark = if self.met { '✓' } else { '✗' };
+        match (self.at_most, self.at_least) {
+            (Some(b), _) => write!(f, "{:.2} (≤ {b}) {mark}", self.value),
+            (_, Some(b)) => write!(f, "{:.3} (≥ {b}) {mark}", self.value),
+            _ => write!(f, "{:.2}", self.value),
+        }
+    }
+}
+
+/// What the chain is held to, on the default wake-ups (futex), in this run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Targets {
+    /// Realtime state → actuator p50 against three raw hops' p50.
+    pub e2e_p50_over_three_raw_hops: Target,
+    /// Its p99 against three raw hops' p99.
+    pub e2e_p99_over_three_raw_hops_p99: Target,
+    /// The lockstep topology's speed against the single-process sim's.
+    pub lockstep_topology_over_sim: Target,
+}
+
+/// The targets (the chain's floor on one CPU is four process switches against the
+/// raw hops' three; see docs/design.md §3.4).
+pub const E2E_P50_TARGET: f64 = 1.3;
+pub const E2E_P99_TARGET: f64 = 1.5;
+pub const LOCKSTEP_TARGET: f64 = 0.2;
+
+impl Targets {
+    fn of(futex: &BackendRuns) -> Self {
+        Self {
+            e2e_p50_over_three_raw_hops: Target::at_most(futex.realtime.e2e_p50_over_three_raw_hops, E2E_P50_TARGET),
+            e2e_p99_over_three_raw_hops_p99: Target::at_most(futex.realtime.e2e_p99_over_three_raw_hops_p99, E2E_P99_TARGET),
+            lockstep_topology_over_sim: Target::at_least(futex.lockstep.topology_over_sim, LOCKSTEP_TARGET),
+        }
+    }
 }
 
 /// futex / unix_datagram.
@@ -530,7 +607,7 @@ fn switches(s: &crate::summary::RunSummary) -> SwitchesPerCycle {
 /// What `kestrel bench` flies, and how long (the CLI's defaults, and the README's
 /// account of the run: `tools/tests/it/readme.rs` checks it against these).
 pub const LOCKSTEP_S: f64 = 140.0;
-pub const REALTIME_S: f64 = 10.0;
+pub const REALTIME_S: f64 = 6.0;
 /// Lockstep flights of each kind of wait (yield first, sleep at once).
 pub const WAIT_RUNS: u32 = 3;
 /// The realtime flights of what observing costs: not observed, `--log`, and a
@@ -539,54 +616,8 @@ pub const OBSERVED: [&str; 3] = ["plain", "log", "stalled_client"];
 
 pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<BenchReport, BenchError> {
     use kestrel_common::config::EventsBackend;
-    let mut c = cfg.clone();
-    c.run.duration_s = lockstep_s;
-    c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
-    let sim = Simulation::run(&c, c.steps());
-    let opts = |mode, d| UpOptions {
-        config: config.to_path_buf(),
-        mode: Some(mode),
-        duration: Some(d),
-        instance: None,
-        log: None,
-        foxglove: None,
-        ready_timeout: Duration::from_secs(20),
-        max_logger_restarts: MAX_LOGGER_RESTARTS,
-        watch_resources: false,
-    };
-    let fly = |events: EventsBackend| -> Result<BackendRuns, BenchError> {
-        // The launcher's config decides the instance's wake-ups (it creates the futex
-        // inboxes, or not); the services follow what it made.
-        let mut cl = c.clone();
-        cl.run.mode = Mode::Lockstep;
-        cl.ipc.events = events;
-        let lock = up(&opts(Mode::Lockstep, lockstep_s), &cl).map_err(BenchError::Flight)?;
-        let mut cr = cfg.clone();
-        cr.run.mode = Mode::Realtime;
-        cr.run.duration_s = realtime_s;
-        cr.run.window_start_s = cr.run.window_start_s.min(realtime_s * 0.5);
-        cr.ipc.events = events;
-        let real = up(&opts(Mode::Realtime, realtime_s), &cr).map_err(BenchError::Flight)?;
-        let hop = pingpong(&cr, (realtime_s / cfg.run.dt_s) as u64)?;
-        let ipc = real.ipc.as_ref().ok_or(BenchError::NoIpcBlock)?;
-        let three_hops_p50 = hop.value_at_quantile(0.5) as f64 * 1e-3 * 3.0;
-        Ok(BackendRuns {
-            lockstep: LockstepFlight {
-                context_switches_per_cycle: switches(&lock),
-                topology_realtime_factor: lock.realtime_factor,
-                topology_over_sim: lock.realtime_factor / sim.realtime_factor,
-                same_state_hash: lock.state_hash == sim.state_hash,
-            },
-            realtime: RealtimeFlight {
-                context_switches_per_cycle: switches(&real),
-                deadline_misses: ipc.deadline_misses,
-                samples_lost: ipc.samples_lost,
-                e2e_latency_us: Quantiles::from_us(&ipc.e2e_latency_us),
-                raw_hop_latency_us: Quantiles::of(&hop, 1.0),
-                raw_three_hops_us: Quantiles::of(&hop, 3.0),
-                e2e_p50_over_three_raw_hops: ipc.e2e_latency_us.p50 / three_hops_p50,
-            },
-        })
+    let fly = |events| -> Result<BackendRuns, BenchError> {
+        Ok(BackendRuns { lockstep: lockstep_rounds(config, cfg, events, lockstep_s)?, realtime: realtime_rounds(config, cfg, events, realtime_s)? })
     };
     let backends = Backends { unix_datagram: fly(EventsBackend::UnixDatagram)?, futex: fly(EventsBackend::Futex)? };
     let (u, f) = (&backends.unix_datagram, &backends.futex);
@@ -600,13 +631,105 @@ pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> R
     let lockstep_waits = yield_against_sleep(cfg, lockstep_s, WAIT_RUNS)?;
     let load = load_runs(config, cfg, realtime_s)?;
     Ok(BenchReport {
+        targets: Targets::of(f),
         lockstep_s,
         realtime_s,
-        sim_realtime_factor: sim.realtime_factor,
+        sim_realtime_factor: f.lockstep.sim_realtime_factor,
         backends,
         futex_over_unix_datagram: ratios,
         lockstep_waits,
         load,
+    })
+}
+
+/// Rounds of each side-by-side comparison. A round measures its two figures one
+/// right after the other and the report takes the median round's ratio: on a shared
+/// machine the speed drifts by a third over minutes, and a ratio of figures taken
+/// minutes apart measures the drift.
+pub const ROUNDS: usize = 3;
+
+/// The bench's `kestrel up` of `config` in `mode` for `duration` s.
+fn bench_up(config: &Path, mode: Mode, duration: f64) -> UpOptions {
+    UpOptions {
+        config: config.to_path_buf(),
+        mode: Some(mode),
+        duration: Some(duration),
+        instance: None,
+        log: None,
+        foxglove: None,
+        ready_timeout: Duration::from_secs(20),
+        max_logger_restarts: MAX_LOGGER_RESTARTS,
+        watch_resources: false,
+    }
+}
+
+/// `cfg` for a bench flight in `mode` of `duration` s on the wake-ups `events` (the
+/// launcher's config decides the instance's: it creates the futex inboxes, or not).
+fn flight_config(cfg: &Config, mode: Mode, duration: f64, events: kestrel_common::config::EventsBackend) -> Config {
+    let mut c = cfg.clone();
+    c.run.mode = mode;
+    c.run.duration_s = duration;
+    c.run.window_start_s = c.run.window_start_s.min(duration * 0.5);
+    c.ipc.events = events;
+    c
+}
+
+/// The index of the median of `v` (the lower one of an even count).
+fn median_index(v: &[f64]) -> usize {
+    let mut order: Vec<usize> = (0..v.len()).collect();
+    order.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    order[(v.len().max(1) - 1) / 2]
+}
+
+/// [`ROUNDS`] rounds of the single-process sim then the lockstep topology.
+fn lockstep_rounds(config: &Path, cfg: &Config, events: kestrel_common::config::EventsBackend, lockstep_s: f64) -> Result<LockstepFlight, BenchError> {
+    let c = flight_config(cfg, Mode::Lockstep, lockstep_s, events);
+    let (mut sims, mut flights) = (Vec::new(), Vec::new());
+    for _ in 0..ROUNDS {
+        sims.push(Simulation::run(&c, c.steps()));
+        flights.push(up(&bench_up(config, Mode::Lockstep, lockstep_s), &c).map_err(BenchError::Flight)?);
+    }
+    let ratios: Vec<f64> = sims.iter().zip(&flights).map(|(s, f)| f.realtime_factor / s.realtime_factor).collect();
+    let i = median_index(&ratios);
+    Ok(LockstepFlight {
+        context_switches_per_cycle: switches(&flights[i]),
+        topology_realtime_factor: flights[i].realtime_factor,
+        sim_realtime_factor: sims[i].realtime_factor,
+        topology_over_sim: ratios[i],
+        same_state_hash: sims.iter().zip(&flights).all(|(s, f)| f.state_hash == s.state_hash),
+        topology_over_sim_rounds: ratios,
+    })
+}
+
+/// [`ROUNDS`] rounds of a realtime flight then the raw ping-pong (half as long).
+fn realtime_rounds(config: &Path, cfg: &Config, events: kestrel_common::config::EventsBackend, realtime_s: f64) -> Result<RealtimeFlight, BenchError> {
+    let c = flight_config(cfg, Mode::Realtime, realtime_s, events);
+    let (mut flights, mut hops, mut rounds) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut misses, mut lost) = (0, 0);
+    for _ in 0..ROUNDS {
+        let real = up(&bench_up(config, Mode::Realtime, realtime_s), &c).map_err(BenchError::Flight)?;
+        let hop = pingpong(&c, (realtime_s * 0.5 / cfg.run.dt_s) as u64)?;
+        let ipc = real.ipc.as_ref().ok_or(BenchError::NoIpcBlock)?;
+        let three = |q: f64| hop.value_at_quantile(q) as f64 * 1e-3 * 3.0;
+        rounds.push((ipc.e2e_latency_us.p50 / three(0.5), ipc.e2e_latency_us.p99 / three(0.99)));
+        misses += ipc.deadline_misses;
+        lost += ipc.samples_lost;
+        flights.push(Quantiles::from_us(&ipc.e2e_latency_us));
+        hops.push((hop, switches(&real)));
+    }
+    let i = median_index(&rounds.iter().map(|r| r.0).collect::<Vec<_>>());
+    let p99s: Vec<f64> = rounds.iter().map(|r| r.1).collect();
+    let (hop, sw) = &hops[i];
+    Ok(RealtimeFlight {
+        context_switches_per_cycle: sw.clone(),
+        deadline_misses: misses,
+        samples_lost: lost,
+        e2e_latency_us: flights[i],
+        raw_hop_latency_us: Quantiles::of(hop, 1.0),
+        raw_three_hops_us: Quantiles::of(hop, 3.0),
+        e2e_p50_over_three_raw_hops: rounds[i].0,
+        e2e_p99_over_three_raw_hops_p99: p99s[median_index(&p99s)],
+        rounds,
     })
 }
 
@@ -770,10 +893,19 @@ fn same_window_beside(instance: &str, cfg: &Config, listen_s: f64) -> Option<cra
 }
 
 pub fn human(v: &BenchReport) -> String {
-    let mut s = human_lockstep(v);
+    let mut s = human_targets(&v.targets);
+    s += &human_lockstep(v);
     s += &human_realtime(v);
     s += &human_load(v);
     s
+}
+
+/// The first line: the targets, each ✓ or ✗.
+pub fn human_targets(t: &Targets) -> String {
+    format!(
+        "targets (futex, median of {ROUNDS} rounds): state → actuator p50 / three raw hops {}; p99 / three raw hops' p99 {}; lockstep topology / sim {}\n",
+        t.e2e_p50_over_three_raw_hops, t.e2e_p99_over_three_raw_hops_p99, t.lockstep_topology_over_sim
+    )
 }
 
 /// Context switches per cycle of each real-time service, one backend a row.
@@ -793,7 +925,7 @@ fn human_lockstep(v: &BenchReport) -> String {
     let (u, x) = (&v.backends.unix_datagram, &v.backends.futex);
     let r = &v.futex_over_unix_datagram;
     let mut s = format!(
-        "lockstep, {} s simulated; single-process sim {:.0}× real time\n                                  unix_datagram      futex   futex / unix_datagram\n",
+        "lockstep, {} s simulated, {ROUNDS} rounds of the sim then the topology (the median round's); single-process sim {:.0}× real time\n                                  unix_datagram      futex   futex / unix_datagram\n",
         v.lockstep_s, v.sim_realtime_factor
     );
     s += &format!(
@@ -801,8 +933,13 @@ fn human_lockstep(v: &BenchReport) -> String {
         u.lockstep.topology_realtime_factor, x.lockstep.topology_realtime_factor, r.lockstep_speed
     );
     s += &format!(
-        "  topology / sim                  {:>11.3}  {:>9.3}\n  same state_hash as the sim      {:>11}  {:>9}\n",
-        u.lockstep.topology_over_sim, x.lockstep.topology_over_sim, u.lockstep.same_state_hash, x.lockstep.same_state_hash
+        "  topology / sim                  {:>11.3}  {:>9.3}   rounds: {} | {}\n  same state_hash as the sim      {:>11}  {:>9}\n",
+        u.lockstep.topology_over_sim,
+        x.lockstep.topology_over_sim,
+        list3(&u.lockstep.topology_over_sim_rounds),
+        list3(&x.lockstep.topology_over_sim_rounds),
+        u.lockstep.same_state_hash,
+        x.lockstep.same_state_hash
     );
     s += &switches_rows(&u.lockstep.context_switches_per_cycle, &x.lockstep.context_switches_per_cycle);
     let w = &v.lockstep_waits;
@@ -823,7 +960,7 @@ fn human_lockstep(v: &BenchReport) -> String {
 fn human_realtime(v: &BenchReport) -> String {
     let (u, x) = (&v.backends.unix_datagram, &v.backends.futex);
     let r = &v.futex_over_unix_datagram;
-    let mut s = format!("realtime, {} s at 500 Hz\n", v.realtime_s);
+    let mut s = format!("realtime, {ROUNDS} rounds of a {} s flight at 500 Hz then a {} s ping-pong (the median round's)\n", v.realtime_s, v.realtime_s * 0.5);
     s += &switches_rows(&u.realtime.context_switches_per_cycle, &x.realtime.context_switches_per_cycle);
     s += &format!(
         "  deadline misses / samples lost {:>7} / {:<5} {:>4} / {}\n",
@@ -842,9 +979,14 @@ fn human_realtime(v: &BenchReport) -> String {
     s += &row("raw hop (ping-pong / 2)", |r| &r.raw_hop_latency_us);
     s += &row("three raw hops", |r| &r.raw_three_hops_us);
     s += &format!(
-        "  topology p50 / three raw hops   {:>6.2}                           {:>6.2}\n",
-        u.realtime.e2e_p50_over_three_raw_hops, x.realtime.e2e_p50_over_three_raw_hops
+        "  topology p50 / three raw hops   {:>6.2}                           {:>6.2}\n  topology p99 / three raw hops'  {:>6.2}                           {:>6.2}\n",
+        u.realtime.e2e_p50_over_three_raw_hops,
+        x.realtime.e2e_p50_over_three_raw_hops,
+        u.realtime.e2e_p99_over_three_raw_hops_p99,
+        x.realtime.e2e_p99_over_three_raw_hops_p99
     );
+    let rounds = |r: &RealtimeFlight| r.rounds.iter().map(|(a, b)| format!("{a:.2}/{b:.2}")).collect::<Vec<_>>().join(" ");
+    s += &format!("  rounds (p50 / p99 ratios): unix_datagram {} | futex {}\n", rounds(&u.realtime), rounds(&x.realtime));
     s += &format!(
         "futex / unix_datagram: lockstep speed {:.2}×; state → actuator p50 {:.2}, p99 {:.2}; raw hop p50 {:.2}, p99 {:.2}\n",
         r.lockstep_speed, r.e2e_p50, r.e2e_p99, r.raw_hop_p50, r.raw_hop_p99
@@ -1062,9 +1204,13 @@ pub fn human_scale(v: &ScaleReport) -> String {
 /// `kestrel up CONFIG` in lockstep for `lockstep_s`, as `instance`, writing its run
 /// JSON to `json`.
 fn lockstep_up<'c>(cmd: &'c mut Command, config: &Path, lockstep_s: f64, instance: &str, json: &Path) -> &'c mut Command {
+    up_cmd(cmd, config, Mode::Lockstep, lockstep_s, instance, json)
+}
+
+fn up_cmd<'c>(cmd: &'c mut Command, config: &Path, mode: Mode, secs: f64, instance: &str, json: &Path) -> &'c mut Command {
     cmd.arg("up")
         .arg(config)
-        .args(["--mode", "lockstep", "--duration", &lockstep_s.to_string(), "--instance", instance, "--json"])
+        .args(["--mode", mode.as_str(), "--duration", &secs.to_string(), "--instance", instance, "--json"])
         .arg(json)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -1072,19 +1218,34 @@ fn lockstep_up<'c>(cmd: &'c mut Command, config: &Path, lockstep_s: f64, instanc
 
 /// One lockstep `kestrel up` of the binary `kestrel`: its realtime factor and state hash.
 fn lockstep_run(kestrel: &Path, config: &Path, lockstep_s: f64, tag: &str) -> Result<(f64, String), BenchError> {
+    let v: RunFigures = run_of(kestrel, config, Mode::Lockstep, lockstep_s, tag)?;
+    Ok((v.realtime_factor, v.state_hash))
+}
+
+/// What a realtime run object says of its latency.
+#[derive(Debug, Clone, Deserialize)]
+struct RealtimeFigures {
+    ipc: RealtimeIpc,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+struct RealtimeIpc {
+    e2e_latency_us: kestrel_common::results::LatencyUs,
+}
+
+/// One `kestrel up` of the binary `kestrel`, its run object read as `F`.
+fn run_of<F: serde::de::DeserializeOwned>(kestrel: &Path, config: &Path, mode: Mode, secs: f64, tag: &str) -> Result<F, BenchError> {
     let dir = rt::private_dir("kestrel-bench").map_err(BenchError::ScratchDir)?;
     let json = dir.join("run.json");
     let instance = format!("{tag}{}", std::process::id());
-    let out = lockstep_up(&mut Command::new(kestrel), config, lockstep_s, &instance, &json)
+    let out = up_cmd(&mut Command::new(kestrel), config, mode, secs, &instance, &json)
         .status()
         .map_err(|source| BenchError::File { path: kestrel.to_path_buf(), source });
     let text = std::fs::read_to_string(&json);
     let _ = std::fs::remove_dir_all(&dir);
     let status = out?;
     let text = text.map_err(|source| BenchError::NoRunJson { kestrel: kestrel.to_path_buf(), status, source })?;
-    let v: RunFigures =
-        serde_json::from_str(&text).map_err(|source| BenchError::BadRunJson { kestrel: kestrel.to_path_buf(), source })?;
-    Ok((v.realtime_factor, v.state_hash))
+    serde_json::from_str(&text).map_err(|source| BenchError::BadRunJson { kestrel: kestrel.to_path_buf(), source })
 }
 
 /// Syscalls a tick of a whole lockstep topology (every process of one `kestrel up`,
@@ -1112,6 +1273,11 @@ fn syscalls_per_tick(kestrel: &Path, config: &Path, lockstep_s: f64, dir: &Path,
     Ok(n / steps)
 }
 
+/// Ratios, three decimals, space-separated.
+fn list3(v: &[f64]) -> String {
+    v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(" ")
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -1120,7 +1286,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// This build's lockstep topology against another build's (`DIR/kestrel`), flown
 /// alternately `runs` times each on the same machine, so that both see the same load.
-pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64) -> Result<AgainstReport, BenchError> {
+pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64, realtime_s: f64) -> Result<AgainstReport, BenchError> {
     let me = std::env::current_exe().map_err(BenchError::Io)?;
     let other = dir.join("kestrel");
     if !other.is_file() {
@@ -1137,7 +1303,9 @@ pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64) -> Result<
         our_hash = h;
     }
     let (m_ours, m_theirs) = (median(ours.clone()), median(theirs.clone()));
+    let realtime = against_realtime(config, &me, &other, runs, realtime_s)?;
     Ok(AgainstReport {
+        realtime,
         sim_time_s: lockstep_s,
         runs,
         this_build: BuildRuns { path: me.display().to_string(), realtime_factor: ours, median: m_ours },
@@ -1145,6 +1313,57 @@ pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64) -> Result<
         this_over_other: m_ours / m_theirs,
         same_state_hash: our_hash == their_hash,
     })
+}
+
+/// Realtime flights of both builds, alternately, each round with the raw ping-pong
+/// (this build's) between them: each flight's state → actuator against the three raw
+/// hops of its own round.
+fn against_realtime(config: &Path, me: &Path, other: &Path, runs: u32, realtime_s: f64) -> Result<AgainstRealtime, BenchError> {
+    let cfg = Config::load(config).map_err(BenchError::Config)?;
+    let c = flight_config(&cfg, Mode::Realtime, realtime_s, cfg.ipc.events);
+    let (mut ours, mut theirs, mut three) = (LatencyRuns::default(), LatencyRuns::default(), Vec::new());
+    for i in 0..runs {
+        let t: RealtimeFigures = run_of(other, config, Mode::Realtime, realtime_s, &format!("ra{i}x"))?;
+        let hop = pingpong(&c, (realtime_s * 0.5 / cfg.run.dt_s) as u64)?;
+        let o: RealtimeFigures = run_of(me, config, Mode::Realtime, realtime_s, &format!("rb{i}x"))?;
+        let (h50, h99) = (hop.value_at_quantile(0.5) as f64 * 3e-3, hop.value_at_quantile(0.99) as f64 * 3e-3);
+        three.push((h50, h99));
+        theirs.push(&t.ipc.e2e_latency_us, h50, h99);
+        ours.push(&o.ipc.e2e_latency_us, h50, h99);
+    }
+    let (a, b) = (median(ours.p50_over_three_raw_hops.clone()), median(theirs.p50_over_three_raw_hops.clone()));
+    Ok(AgainstRealtime { realtime_s, raw_three_hops_p50_p99_us: three, this_build: ours, other_build: theirs, this_over_other_p50_ratio: a / b })
+}
+
+/// `--against`'s realtime flights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgainstRealtime {
+    pub realtime_s: f64,
+    /// Each round's three raw hops, (p50, p99) µs.
+    pub raw_three_hops_p50_p99_us: Vec<(f64, f64)>,
+    pub this_build: LatencyRuns,
+    pub other_build: LatencyRuns,
+    /// This build's median p50 ratio over the other's.
+    #[serde(with = "nan_f64")]
+    pub this_over_other_p50_ratio: f64,
+}
+
+/// One build's realtime flights: state → actuator, and against its round's three raw hops.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LatencyRuns {
+    pub e2e_p50_us: Vec<f64>,
+    pub e2e_p99_us: Vec<f64>,
+    pub p50_over_three_raw_hops: Vec<f64>,
+    pub p99_over_three_raw_hops_p99: Vec<f64>,
+}
+
+impl LatencyRuns {
+    fn push(&mut self, e2e: &kestrel_common::results::LatencyUs, three_p50: f64, three_p99: f64) {
+        self.e2e_p50_us.push(e2e.p50);
+        self.e2e_p99_us.push(e2e.p99);
+        self.p50_over_three_raw_hops.push(e2e.p50 / three_p50);
+        self.p99_over_three_raw_hops_p99.push(e2e.p99 / three_p99);
+    }
 }
 
 /// `kestrel bench --against DIR`.
@@ -1157,6 +1376,7 @@ pub struct AgainstReport {
     #[serde(with = "nan_f64")]
     pub this_over_other: f64,
     pub same_state_hash: bool,
+    pub realtime: AgainstRealtime,
 }
 
 /// One build's lockstep runs: their realtime factors and the median.
@@ -1170,7 +1390,28 @@ pub struct BuildRuns {
 
 pub fn human_against(v: &AgainstReport) -> String {
     let list = |x: &[f64]| x.iter().map(|v| format!("{v:.1}")).collect::<Vec<_>>().join(" ");
-    format!(
+    let r = &v.realtime;
+    let build = |name: &str, b: &LatencyRuns| {
+        format!(
+            "  {name}  state → actuator p50 median {:.1} µs ({}), p99 median {:.1} µs; p50 / three raw hops median {:.2} ({}); p99 / three raw hops' p99 median {:.2}\n",
+            median(b.e2e_p50_us.clone()),
+            list(&b.e2e_p50_us),
+            median(b.e2e_p99_us.clone()),
+            median(b.p50_over_three_raw_hops.clone()),
+            list3(&b.p50_over_three_raw_hops),
+            median(b.p99_over_three_raw_hops_p99.clone())
+        )
+    };
+    let hops = r.raw_three_hops_p50_p99_us.iter().map(|(a, b)| format!("{a:.1}/{b:.1}")).collect::<Vec<_>>().join(" ");
+    let realtime = format!(
+        "realtime, {} s flights, {} rounds of the other build, the raw ping-pong, this build:\n{}{}  three raw hops p50/p99 µs per round: {hops}\n  this / other, p50 ratio: {:.3}\n",
+        r.realtime_s,
+        v.runs,
+        build("this build ", &r.this_build),
+        build("other build", &r.other_build),
+        r.this_over_other_p50_ratio
+    );
+    realtime + &format!(
         "lockstep topology, {} s simulated, {} runs each, alternating (× real time):\n  this build   median {:.1}  ({})\n  other build  median {:.1}  ({})\n  this / other = {:.3} (same state_hash: {})\n",
         v.sim_time_s,
         v.runs,
@@ -1216,12 +1457,36 @@ mod tests {
             other_build: BuildRuns { path: "b".into(), realtime_factor: vec![], median: f64::NAN },
             this_over_other: f64::NAN,
             same_state_hash: true,
+            realtime: AgainstRealtime {
+                realtime_s: 6.0,
+                raw_three_hops_p50_p99_us: vec![(40.0, 70.0)],
+                this_build: LatencyRuns::default(),
+                other_build: LatencyRuns::default(),
+                this_over_other_p50_ratio: f64::NAN,
+            },
         });
         let text = serde_json::to_string(&v).unwrap();
         assert!(text.contains(r#""this_over_other":null"#), "{text}");
         let Measured::Against(back) = serde_json::from_str::<Measured>(&text).unwrap() else { panic!("read back as another report: {text}") };
         assert!(back.this_over_other.is_nan() && back.other_build.median.is_nan());
         assert_eq!(back.this_build.realtime_factor, [46.0]);
+        assert!(back.realtime.this_over_other_p50_ratio.is_nan());
+    }
+
+    #[test]
+    fn the_targets_lead_the_report_and_say_met_or_not() {
+        let t = Targets {
+            e2e_p50_over_three_raw_hops: Target::at_most(1.21, E2E_P50_TARGET),
+            e2e_p99_over_three_raw_hops_p99: Target::at_most(1.62, E2E_P99_TARGET),
+            lockstep_topology_over_sim: Target::at_least(0.2134, LOCKSTEP_TARGET),
+        };
+        let line = human_targets(&t);
+        assert!(line.contains("1.21 (≤ 1.3) ✓") && line.contains("1.62 (≤ 1.5) ✗") && line.contains("0.213 (≥ 0.2) ✓"), "{line}");
+        let json = serde_json::to_value(&t).unwrap();
+        assert_eq!(json["e2e_p99_over_three_raw_hops_p99"]["met"], false);
+        assert_eq!(json["lockstep_topology_over_sim"]["at_least"], 0.2);
+        assert_eq!(median_index(&[3.0, 1.0, 2.0]), 2, "the median of three");
+        assert_eq!(median_index(&[5.0]), 0);
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! A counting global allocator for the service binaries: counts the heap allocations
 //! a process makes, so a service can report how many its steady-state loop made
-//! (docs/design.md §3: none). One relaxed atomic increment per allocation.
+//! (docs/design.md §3: none). One relaxed atomic increment per allocation, on the
+//! threads that count (the loop's; not the diagnostics thread's).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -11,6 +12,29 @@ static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 static TRACE_LEFT: AtomicU64 = AtomicU64::new(0);
 thread_local! {
     static IN_TRACE: core::cell::Cell<bool> = const { core::cell::Cell::new(false) };
+    /// This thread's allocations are not the loop's (the diagnostics thread's, see
+    /// [`exclude_this_thread`]).
+    static EXCLUDED: core::cell::Cell<bool> = const { core::cell::Cell::new(false) };
+}
+
+/// Leave this thread's allocations (and its iceoryx2 loans) out of the counts: a
+/// helper thread beside the loop (`crate::diag`), whose work is not the loop's.
+pub fn exclude_this_thread() {
+    EXCLUDED.with(|e| e.set(true));
+}
+
+/// Whether this thread's allocations count (false on an excluded thread, and while
+/// a thread's locals are being torn down).
+#[inline]
+pub fn counted_thread() -> bool {
+    EXCLUDED.try_with(|e| !e.get()).unwrap_or(false)
+}
+
+#[inline]
+fn count() {
+    if counted_thread() {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
 }
 
 fn trace(size: usize) {
@@ -35,13 +59,13 @@ pub struct CountingAllocator;
 // handed out.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         trace(l.size());
         // SAFETY: the caller's GlobalAlloc contract, passed on unchanged.
         unsafe { System.alloc(l) }
     }
     unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: the caller's GlobalAlloc contract, passed on unchanged.
         unsafe { System.alloc_zeroed(l) }
     }
@@ -50,7 +74,7 @@ unsafe impl GlobalAlloc for CountingAllocator {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: the caller's GlobalAlloc contract, passed on unchanged.
         unsafe { System.realloc(p, l, n) }
     }

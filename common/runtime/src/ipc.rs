@@ -615,7 +615,9 @@ impl<T: Sample> Pub<T> {
     pub fn send(&self, mut v: T) -> Result<u64, IpcError> {
         let now = crate::rt::mono_now_ns();
         v.header_mut().pub_mono_ns = now;
-        LOANS.fetch_add(1, core::sync::atomic::Ordering::Relaxed);
+        if crate::alloc_count::counted_thread() {
+            LOANS.fetch_add(1, core::sync::atomic::Ordering::Relaxed);
+        }
         let sample = self.publisher.loan_uninit().map_err(io_err("loan"))?;
         sample.write_payload(v).send().map_err(io_err("send"))?;
         for n in self.notifiers.borrow_mut().iter_mut() {

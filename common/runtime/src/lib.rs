@@ -8,6 +8,7 @@
 //! * [`alloc_count`]: the counting allocator behind the zero-allocation checks.
 
 pub mod alloc_count;
+pub mod diag;
 pub mod futex;
 pub mod ipc;
 pub mod local;

@@ -387,6 +387,21 @@ pub fn auto_cpu(index: usize, n_services: usize) -> usize {
     allowed.get(auto_cpu_for(index, n_services, allowed.len())).copied().unwrap_or(0)
 }
 
+/// Let the calling thread run on `cpus` only (`sched_setaffinity`); the OS's
+/// refusal, as text.
+pub fn set_cpus(cpus: &[usize]) -> Result<(), String> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes within its bits.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    for &c in cpus.iter().filter(|&&c| c < libc::CPU_SETSIZE as usize) {
+        unsafe { libc::CPU_SET(c, &mut set) };
+    }
+    // SAFETY: pid 0 is this thread; the size is that of the set we pass.
+    if unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) } != 0 {
+        return Err(format!("CPUs {cpus:?}: {}", std::io::Error::last_os_error()));
+    }
+    Ok(())
+}
+
 /// The CPUs this thread may run on (`sched_getaffinity`), ascending.
 pub fn allowed_cpus() -> Vec<usize> {
     // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity fills it.

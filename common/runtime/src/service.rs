@@ -2,6 +2,7 @@
 //! scheduling, the status and timing topics, the launcher's start/stop, the waiting
 //! and the typed end-of-run result. The binaries only hand their task to it.
 
+use crate::diag::TimingOutbox;
 use crate::ipc::{Bus, Depth, Inbox, IpcError, Pub, Sub};
 use crate::task::{run_task, Task};
 use crate::rt::{self, mono_now_ns, SchedReport, SchedRequest};
@@ -65,6 +66,10 @@ pub fn parse_mode(s: &str) -> Result<Mode, ModeError> {
 /// let a watchdog fire.
 pub const WAIT_SLICE: Duration = Duration::from_millis(100);
 
+/// While inputs keep waking a loop, it reads the launcher's word this often at most
+/// ([`ServiceRuntime::poll_stop`]).
+pub const CONTROL_LOOK_NS: u64 = 10_000_000;
+
 /// Tick 0 is this far after the launcher's start command, so that every service is
 /// back asleep in its wait when the first state goes out.
 pub const START_LEAD_NS: u64 = 20_000_000;
@@ -110,6 +115,14 @@ impl From<IpcError> for Interrupt {
     }
 }
 
+/// Where the loop's timing samples go.
+enum TimingPort {
+    /// To the diagnostics thread ([`crate::diag`]), which publishes them.
+    Ring(TimingOutbox),
+    /// The logger's, which publishes none: the topic is only held open.
+    Unused(#[allow(dead_code)] Pub<TimingSample>),
+}
+
 /// One service process: what the executor ([`crate::task::run_task`]) needs around
 /// a task. It knows no service by name.
 pub struct ServiceRuntime {
@@ -120,8 +133,10 @@ pub struct ServiceRuntime {
     inbox: Inbox,
     sched: SchedReport,
     status: Pub<ServiceStatus>,
-    timing: Pub<TimingSample>,
+    timing: TimingPort,
     control: Sub<RunControl>,
+    /// When the launcher's word was last read (see [`Self::poll_stop`]).
+    last_control_ns: u64,
     cycles: u64,
     deadline_misses: u64,
     /// Ticks this service's output skipped (a late cycle publishes for the tick due
@@ -172,7 +187,13 @@ impl ServiceRuntime {
         };
         let bus = Bus::open(&args.instance, name, cfg.run.mode).map_err(fail)?;
         let status = bus.publisher(topology::status(kind)).map_err(fail)?;
-        let timing = bus.publisher(topology::timing(kind)).map_err(fail)?;
+        // Before the scheduling is applied: the diagnostics thread must not inherit
+        // the loop's CPU and priority.
+        let timing = match kind {
+            // The logger publishes no timing samples (its cycle is a recorded sample).
+            ServiceKind::Logger => TimingPort::Unused(bus.publisher(topology::timing(kind)).map_err(fail)?),
+            _ => TimingPort::Ring(TimingOutbox::open(&args.instance, kind, cfg.run.mode, off_the_chain(&cfg)).map_err(fail)?),
+        };
         let control = bus.subscriber(topology::LAUNCHER_CONTROL, Depth::Consumer).map_err(fail)?;
         let mut inbox = bus.inbox_listener(kind).map_err(fail)?;
 
@@ -191,6 +212,7 @@ impl ServiceRuntime {
             status,
             timing,
             control,
+            last_control_ns: 0,
             cycles: 0,
             deadline_misses: 0,
             skipped_ticks: 0,
@@ -300,11 +322,13 @@ impl ServiceRuntime {
         }
     }
 
-    pub fn publish_timing(&self, t: TimingSample) {
+    pub fn publish_timing(&mut self, t: TimingSample) {
         let mut t = t;
         t.service_id = self.kind as u32;
-        // Diagnostics must never stop a loop: a failed send is dropped.
-        let _ = self.timing.send(t);
+        // Diagnostics must never stop a loop: a full ring drops the sample, counted.
+        if let TimingPort::Ring(r) = &mut self.timing {
+            r.push(t);
+        }
     }
 
     /// One cycle output went out at `t_pub` (header `h`): counted, and its timing
@@ -389,6 +413,24 @@ impl ServiceRuntime {
         Ok(self.inbox.wait_for(n, slice)?)
     }
 
+    /// The loop's look for a stop after a wake: a termination signal every time; the
+    /// launcher's word when the wake brought no work (no input, not the task's
+    /// moment: the launcher's publish wakes every service), and otherwise at most
+    /// every [`CONTROL_LOOK_NS`]. A look is a
+    /// read of a topic the loop does not otherwise touch, cold in every cache after
+    /// the chain's other services ran: at 500 Hz, on the critical path of every tick.
+    pub fn poll_stop(&mut self, now_ns: u64, woke_for_work: bool) -> Result<(), Interrupt> {
+        if rt::termination_requested() || self.stop_seen {
+            self.steady_allocs.freeze(self.cycles);
+            return Err(Interrupt::Stop);
+        }
+        if woke_for_work && now_ns.saturating_sub(self.last_control_ns) < CONTROL_LOOK_NS {
+            return Ok(());
+        }
+        self.last_control_ns = now_ns;
+        self.check_stop().map(drop)
+    }
+
     /// Non-blocking look at the launcher's word; Err(Stop) once stop was said or a
     /// termination signal arrived.
     pub fn check_stop(&mut self) -> Result<Option<RunControl>, Interrupt> {
@@ -456,6 +498,10 @@ impl ServiceRuntime {
             plant: None,
             logger: None,
             serial: None,
+            timing_dropped: match &self.timing {
+                TimingPort::Ring(r) => r.dropped(),
+                TimingPort::Unused(_) => 0,
+            },
             context_switches: context_switches(),
             cpu_time_s: cpu_time_s(),
             memory: self.memory_in_flight.unwrap_or_else(kestrel_common::results::MemoryFootprint::of_self),
@@ -478,8 +524,12 @@ impl ServiceRuntime {
         }
     }
 
-    /// End the run: the result, the final status, the exit code.
+    /// End the run: the last timing samples out, the result, the final status, the
+    /// exit code.
     fn finish(mut self, outcome: Result<(), Interrupt>, figures: impl TaskResult) -> ExitCode {
+        if let TimingPort::Ring(r) = &mut self.timing {
+            r.close();
+        }
         self.write_result(figures);
         match outcome {
             Ok(()) | Err(Interrupt::Stop) | Err(Interrupt::Done) => {
@@ -493,6 +543,14 @@ impl ServiceRuntime {
             }
         }
     }
+}
+
+/// The CPUs no chain service is pinned to (the OS's, on "auto"), where a helper
+/// thread beside a loop wakes without evicting the chain's caches; empty when the
+/// chain takes them all (the kernel then chooses).
+pub fn off_the_chain(cfg: &Config) -> Vec<usize> {
+    let chain: Vec<usize> = ServiceKind::REALTIME.iter().filter_map(|k| cpu_of(*k, cfg)).collect();
+    rt::allowed_cpus().into_iter().filter(|c| !chain.contains(c)).collect()
 }
 
 /// The CPU "auto" gives a real-time service: the real-time services share the CPUs
@@ -650,11 +708,13 @@ fn cpu_time_s() -> f64 {
     s(u.ru_utime) + s(u.ru_stime)
 }
 
-/// This process's context switches so far (getrusage RUSAGE_SELF).
+/// The loop thread's context switches so far (getrusage RUSAGE_THREAD; this is
+/// called on it): what each cycle costs the scheduler, without the diagnostics
+/// thread's own wake-ups.
 fn context_switches() -> kestrel_common::results::ContextSwitches {
     // SAFETY: getrusage fills the struct we pass; zeroed is a valid rusage.
     let mut u: libc::rusage = unsafe { core::mem::zeroed() };
-    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+    if unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut u) } != 0 {
         return Default::default();
     }
     kestrel_common::results::ContextSwitches { voluntary: u.ru_nvcsw as u64, involuntary: u.ru_nivcsw as u64 }

@@ -618,6 +618,11 @@ impl<A: Accounting> Sink for PortSink<'_, A> {
 // ---------------------------------------------------------------------------------
 // The executor
 
+/// A task that drains on stop ([`Task::DRAIN_ON_STOP`]) goes on until nothing has
+/// come for this long: three periods of the diagnostics threads
+/// ([`crate::diag::DIAG_PERIOD`]).
+const STOP_QUIET_NS: u64 = 3 * crate::diag::DIAG_PERIOD.as_nanos() as u64;
+
 /// Drain rounds per wake-up at most (see `Executor::drain`).
 const MAX_ROUNDS: usize = 64;
 
@@ -663,8 +668,18 @@ pub fn run_task<T: Task>(rt: &mut ServiceRuntime, task: &mut T) -> Result<(), In
     // or two each) is not steady state.
     rt.freeze_steady_state();
     if T::DRAIN_ON_STOP {
-        // Stopped: take what is still buffered (its sends may fail now; the run is over).
-        while matches!(ex.drain(rt, mono_now_ns()), Ok(n) if n > 0) {}
+        // Stopped: take what is still buffered (its sends may fail now; the run is
+        // over), and what comes until the bus has been quiet for a while: each
+        // service's diagnostics thread publishes its last timing samples as that
+        // service stops, at the same moment as this one.
+        let mut quiet_since = mono_now_ns();
+        while mono_now_ns().saturating_sub(quiet_since) < STOP_QUIET_NS {
+            match ex.drain(rt, mono_now_ns()) {
+                Ok(n) if n > 0 => quiet_since = mono_now_ns(),
+                Ok(_) => std::thread::sleep(std::time::Duration::from_millis(1)),
+                Err(_) => break,
+            }
+        }
     }
     for p in ports.ins.iter() {
         rt.note_rejected(p.topic(), p.rejected());
@@ -765,11 +780,12 @@ impl<T: Task> Executor<'_, T> {
     }
 
     /// The task's moment, if it has come: the sampled inputs first, then `on_timeout`.
-    fn fire_timeout(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<(), Interrupt> {
-        let Some(t) = self.task.poll_timeout() else { return Ok(()) };
+    /// Whether it had come.
+    fn fire_timeout(&mut self, rt: &mut ServiceRuntime, wake: u64) -> Result<bool, Interrupt> {
+        let Some(t) = self.task.poll_timeout() else { return Ok(false) };
         let now = mono_now_ns();
         if now < t {
-            return Ok(());
+            return Ok(false);
         }
         self.drain_sampled(rt, wake)?;
         // An output of the timeout was meant for its moment, t; the inputs' publish
@@ -777,7 +793,7 @@ impl<T: Task> Executor<'_, T> {
         let gathered = self.p.intended;
         let r = self.call(rt, (t, wake, now), |task, out| task.on_timeout(now, out));
         self.p.intended = gathered;
-        r
+        r.map(|()| true)
     }
 
     fn serve(&mut self, rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
@@ -800,6 +816,7 @@ impl<T: Task> Executor<'_, T> {
     /// One wait and everything it brought.
     fn cycle(&mut self, rt: &mut ServiceRuntime) -> Result<(), Interrupt> {
         let timeout = self.task.poll_timeout();
+        let mut fired = false;
         match (self.task.inputs_awaited(), timeout) {
             // Input still buffered from a drain that hit its bound: no wait.
             _ if self.p.pending => {}
@@ -808,15 +825,15 @@ impl<T: Task> Executor<'_, T> {
             // plant's tick: its state goes out before anything is read).
             (0, Some(t)) => {
                 sleep_until_ns(t.min(mono_now_ns() + crate::service::WAIT_SLICE.as_nanos() as u64));
-                self.fire_timeout(rt, mono_now_ns())?;
+                fired = self.fire_timeout(rt, mono_now_ns())?;
             }
             (n, t) => {
                 rt.wait_until_for(t, n.max(1))?;
             }
         }
         let wake = mono_now_ns();
-        self.drain(rt, wake)?;
-        self.fire_timeout(rt, wake)?;
+        let drained = self.drain(rt, wake)?;
+        fired |= self.fire_timeout(rt, wake)?;
         // The watchdogs' counts so far, for the status `kestrel topics` shows: gathered
         // only when a status goes out, not every tick.
         if rt.status_due(wake) {
@@ -829,7 +846,9 @@ impl<T: Task> Executor<'_, T> {
             rt.set_live(self.task.faults(), rejected);
         }
         rt.tick_status(wake);
-        rt.check_stop()?;
+        // A wake that brought work (an input, the task's moment) reads the launcher's
+        // word only now and then; one that brought nothing, at once.
+        rt.poll_stop(wake, drained > 0 || fired)?;
         Ok(())
     }
 }

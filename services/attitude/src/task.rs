@@ -286,13 +286,12 @@ impl AttitudeTask {
         self.motors.take_state().map(|s| ArmState { header, ..s })
     }
 
-    /// Lockstep: tick next_k's IMU sample and setpoint, less those already here (the
-    /// chain sends both, always). Realtime: 1, so the watchdog's deadline logic sees
-    /// every arrival as it comes.
+    /// Tick next_k's IMU sample and setpoint, less those already here (the chain
+    /// sends both, always), in both modes: the loop then sleeps through the first
+    /// of the two, and the rig's publish costs no wake-up (in realtime the wait still
+    /// ends at the watchdog's moment, [`Self::poll_timeout`], with one or none; an
+    /// arrival's time decides nothing, so handing it over then decides the same).
     pub fn inputs_awaited(&self) -> u32 {
-        if self.clock != TickClock::Lockstep {
-            return 1;
-        }
         let (imu, sp) = self.pair.latest();
         let here = |seq: Option<u64>| u32::from(seq == Some(self.next_k));
         (2 - here(imu.map(|s| s.header.seq)) - here(sp.map(|s| s.header.seq))).max(1)
@@ -518,18 +517,20 @@ mod tests {
     }
 
     #[test]
-    fn lockstep_awaits_the_inputs_of_the_tick_it_lacks_and_realtime_every_arrival() {
+    fn it_awaits_the_inputs_of_the_tick_it_lacks_in_both_modes() {
         let c = cfg();
-        let mut t = AttitudeTask::from_config(&c, MotorStage::emulated(&c).unwrap());
-        t.start(TickClock::Lockstep);
-        assert_eq!(t.inputs_awaited(), 2, "tick 0: neither is here");
-        t.step_input(AttitudeInput::Imu(imu(0)), 0);
-        assert_eq!(t.inputs_awaited(), 1, "the setpoint of tick 0");
-        t.step_input(AttitudeInput::Setpoint(sp(0)), 0).expect("pair of tick 0");
-        assert_eq!(t.inputs_awaited(), 2, "tick 1: neither");
-        t.step_input(AttitudeInput::Setpoint(sp(1)), 0);
-        assert_eq!(t.inputs_awaited(), 1, "the IMU sample of tick 1");
-        assert_eq!(realtime(&c).inputs_awaited(), 1, "realtime: every arrival, for the watchdog");
+        for (mode, mut t) in [("lockstep", AttitudeTask::from_config(&c, MotorStage::emulated(&c).unwrap())), ("realtime", realtime(&c))] {
+            if mode == "lockstep" {
+                t.start(TickClock::Lockstep);
+            }
+            assert_eq!(t.inputs_awaited(), 2, "{mode}, tick 0: neither is here");
+            t.step_input(AttitudeInput::Imu(imu(0)), 0);
+            assert_eq!(t.inputs_awaited(), 1, "{mode}: the setpoint of tick 0");
+            t.step_input(AttitudeInput::Setpoint(sp(0)), 0).expect("pair of tick 0");
+            assert_eq!(t.inputs_awaited(), 2, "{mode}, tick 1: neither");
+            t.step_input(AttitudeInput::Setpoint(sp(1)), 0);
+            assert_eq!(t.inputs_awaited(), 1, "{mode}: the IMU sample of tick 1");
+        }
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! The plant as a runtime task: the time master, driven by its own clock. Per tick k
-//! it publishes rig/state[k], nav/position[k] and plant/truth[k], waits for
-//! ctrl/actuator[k] (until the deadline, in realtime) and integrates [t_k, t_k+1]
+//! it publishes rig/state[k] and nav/position[k], waits for ctrl/actuator[k] (until
+//! the deadline, in realtime), publishes plant/truth[k] and integrates [t_k, t_k+1]
 //! with the command [`CommandHold`] gives: held through a few missed ticks, then idle
 //! (the signal-loss cut, flagged FAILSAFE on plant/truth). In HILS
 //! (`plant.mode = "hils"`) the attitude it integrates with is the newest measured one
@@ -11,7 +11,7 @@ use crate::tick::{CommandHold, TickClock};
 use crate::PlantEmulator;
 use kestrel_common::config::Config;
 use kestrel_common::results::{FaultCounts, PlantResult};
-use kestrel_common::samples::{status, timing, ActuatorCommand, Header, ImuSample, TimingSample};
+use kestrel_common::samples::{status, timing, ActuatorCommand, Header, ImuSample, PlantTruth, TimingSample};
 use kestrel_common::topology;
 use kestrel_runtime::ipc::IpcError;
 use kestrel_runtime::service::Interrupt;
@@ -68,6 +68,10 @@ pub struct PlantTask {
     /// sample published after the decision): HELD for a held command, REJECTED_INPUT
     /// for an unusable one.
     last_command_flags: u32,
+    /// State[k]'s truth, published once actuator[k] is decided: no input of the
+    /// chain, so it is kept out of the chain's time (on a CPU the chain shares, a
+    /// publish before the plant's wait is one more the rig waits for).
+    truth: Option<PlantTruth>,
     end: Option<Result<(), Interrupt>>,
 }
 
@@ -90,13 +94,15 @@ impl PlantTask {
             held_ticks: 0,
             first_fault_tick: None,
             last_command_flags: 0,
+            truth: None,
             end: None,
         }
     }
 
-    /// Publish state[k]: rig/state, nav/position, plant/truth. A `drop` fault sends
-    /// nothing on its topic; the truth (not an input of the chain) always goes out,
-    /// and its publish time stands for the tick's.
+    /// Publish state[k]'s inputs of the chain: rig/state, nav/position (the truth
+    /// follows with the decision on actuator[k], [`Self::complete`]). A `drop` fault
+    /// sends nothing on its topic; then the other's publish time, or now, stands for
+    /// the tick's.
     fn publish(&mut self, intended_ns: u64, out: &mut Outbox<'_>) {
         let wake_ns = out.now_ns();
         let mut s = self.plant.publish();
@@ -105,16 +111,20 @@ impl PlantTask {
         }
         s.truth.status |= std::mem::take(&mut self.last_command_flags);
         let t_rig = out.emit(topology::RIG_STATE, s.rig);
-        out.emit(topology::NAV_POSITION, s.nav);
-        let t_truth = out.emit(topology::PLANT_TRUTH, s.truth).unwrap_or(wake_ns);
+        let t_nav = out.emit(topology::NAV_POSITION, s.nav);
+        self.truth = Some(s.truth);
         self.hold.begin(self.k);
-        self.phase = Phase::Await { intended_ns, wake_ns, t_pub_ns: t_rig.unwrap_or(t_truth) };
+        let t_pub_ns = t_rig.or(t_nav).unwrap_or_else(|| out.now_ns());
+        self.phase = Phase::Await { intended_ns, wake_ns, t_pub_ns };
     }
 
     /// Actuator[k] came in time, came unusable, or did not come by the deadline:
     /// integrate [t_k, t_k+1] with what the hold gives, time the tick, go on to k+1.
     fn complete(&mut self, command: Command, out: &mut Outbox<'_>) {
         let Phase::Await { intended_ns, wake_ns, t_pub_ns } = self.phase else { return };
+        if let Some(truth) = self.truth.take() {
+            out.emit(topology::PLANT_TRUTH, truth);
+        }
         let k = self.k;
         let (mut st, mut e2e_ns) = (0, 0);
         match command {
@@ -312,10 +322,11 @@ mod tests {
         let mut t = PlantTask::from_config(&c);
         let mut out = Collected::default();
         out.with(|o| t.on_start(TickClock::Lockstep, o));
-        // State[0] on all three topics at the start, nothing integrated yet.
+        // State[0]'s inputs of the chain at the start, nothing integrated yet; its
+        // truth waits for the decision on actuator[0].
         assert_eq!(out.one(topology::RIG_STATE).map(|s| s.header.seq), Some(0));
-        assert_eq!(out.one(topology::PLANT_TRUTH).map(|s| s.header.seq), Some(0));
         assert_eq!(out.one(topology::NAV_POSITION).map(|s| s.header.seq), Some(0));
+        assert!(out.take(topology::PLANT_TRUTH).is_empty(), "the truth is not in the chain's time");
         assert!(out.cycles.is_empty());
         assert_eq!(t.inputs_awaited(), 1, "actuator[0] awaited");
         // A stale actuator (no tick) is not applied.
@@ -325,6 +336,7 @@ mod tests {
             out.with(|o| t.on_input(PlantInput::Actuator(actuator(k, &c)), 0, o));
             let timing = out.cycles.pop().flatten().expect("a timed tick");
             assert_eq!((timing.header.seq, timing.status), (k, 0), "tick {k} in time");
+            assert_eq!(out.one(topology::PLANT_TRUTH).map(|s| s.header.seq), Some(k), "truth[{k}] with its decision");
             // The next state goes out at once, until the last tick.
             let next = out.one(topology::RIG_STATE).map(|s| s.header.seq);
             assert_eq!(next, (k < 2).then_some(k + 1));

@@ -15,8 +15,9 @@ pub struct Args {
     /// Write the figures as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Instead: fly the lockstep topology with this build and with the `kestrel` in
-    /// DIR (another build, e.g. before a change), alternately, and compare speeds.
+    /// Instead: fly this build and the `kestrel` in DIR (another build, e.g. before a
+    /// change) alternately, and compare: the lockstep topology's speed, and the
+    /// realtime state → actuator latency against a raw ping-pong in each round.
     #[arg(long, value_name = "DIR")]
     pub against: Option<PathBuf>,
     /// With --against: runs of each build (≥ 1).
@@ -40,7 +41,7 @@ pub fn run(a: Args) -> Result<(), CliError> {
     }
     use kestrel_tools::bench::{self, Measured};
     let result = match &against {
-        Some(dir) => bench::against(&config, dir, runs, lockstep_s).map(Measured::Against),
+        Some(dir) => bench::against(&config, dir, runs, lockstep_s, realtime_s).map(Measured::Against),
         None if scale => bench::scale(&config, lockstep_s).map(Measured::Scale),
         None => bench::bench(&config, &cfg, lockstep_s, realtime_s).map(|b| Measured::Bench(Box::new(b))),
     };

@@ -106,11 +106,14 @@ fn number_word(n: usize) -> &'static str {
 
 #[test]
 fn the_benchs_account_of_what_it_flies_is_what_it_flies() {
-    use kestrel_tools::bench::{LOCKSTEP_S, OBSERVED, REALTIME_S, WAIT_RUNS};
+    use kestrel_tools::bench::{LOCKSTEP_S, OBSERVED, REALTIME_S, ROUNDS, WAIT_RUNS};
     let claim = format!(
-        "per wake-up backend a {LOCKSTEP_S} s lockstep flight, a {REALTIME_S} s realtime flight and a {REALTIME_S} s ping-pong; \
-         then {} lockstep flights each of waits that yield and waits that sleep, one of each under `perf`, and {} {REALTIME_S} s \
-         realtime flights observed {} ways",
+        "per wake-up backend {} rounds of the single-process sim and a {LOCKSTEP_S} s lockstep flight, and {} rounds of a \
+         {REALTIME_S} s realtime flight and a {} s ping-pong; then {} lockstep flights each of waits that yield and waits that \
+         sleep, one of each under `perf`, and {} {REALTIME_S} s realtime flights observed {} ways",
+        number_word(ROUNDS),
+        number_word(ROUNDS),
+        REALTIME_S * 0.5,
         number_word(WAIT_RUNS as usize),
         number_word(OBSERVED.len()),
         number_word(OBSERVED.len()),
