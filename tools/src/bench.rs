@@ -1321,11 +1321,21 @@ pub fn against(config: &Path, dir: &Path, runs: u32, lockstep_s: f64, realtime_s
 fn against_realtime(config: &Path, me: &Path, other: &Path, runs: u32, realtime_s: f64) -> Result<AgainstRealtime, BenchError> {
     let cfg = Config::load(config).map_err(BenchError::Config)?;
     let c = flight_config(&cfg, Mode::Realtime, realtime_s, cfg.ipc.events);
+    // The scenario as both builds fly it (its error window inside the short flight).
+    let dir = rt::private_dir("kestrel-bench-against").map_err(BenchError::ScratchDir)?;
+    let scenario = dir.join("realtime.toml");
+    let written = toml::to_string(&c).map_err(BenchError::Toml).and_then(|t| std::fs::write(&scenario, t).map_err(BenchError::Io));
+    let r = written.and_then(|()| against_rounds(&scenario, &c, me, other, runs, realtime_s));
+    let _ = std::fs::remove_dir_all(&dir);
+    r
+}
+
+fn against_rounds(scenario: &Path, c: &Config, me: &Path, other: &Path, runs: u32, realtime_s: f64) -> Result<AgainstRealtime, BenchError> {
     let (mut ours, mut theirs, mut three) = (LatencyRuns::default(), LatencyRuns::default(), Vec::new());
     for i in 0..runs {
-        let t: RealtimeFigures = run_of(other, config, Mode::Realtime, realtime_s, &format!("ra{i}x"))?;
-        let hop = pingpong(&c, (realtime_s * 0.5 / cfg.run.dt_s) as u64)?;
-        let o: RealtimeFigures = run_of(me, config, Mode::Realtime, realtime_s, &format!("rb{i}x"))?;
+        let t: RealtimeFigures = run_of(other, scenario, Mode::Realtime, realtime_s, &format!("ra{i}x"))?;
+        let hop = pingpong(c, (realtime_s * 0.5 / c.run.dt_s) as u64)?;
+        let o: RealtimeFigures = run_of(me, scenario, Mode::Realtime, realtime_s, &format!("rb{i}x"))?;
         let (h50, h99) = (hop.value_at_quantile(0.5) as f64 * 3e-3, hop.value_at_quantile(0.99) as f64 * 3e-3);
         three.push((h50, h99));
         theirs.push(&t.ipc.e2e_latency_us, h50, h99);

@@ -272,7 +272,13 @@ pub struct LatencyReport {
 ///   (the attitude loop wakes for the pair, so the earlier input also waits for the later);
 /// - attitude→plant: actuator received by the plant (`publish_ns + e2e_ns`) − attitude's
 ///   `publish_ns`;
-/// - end-to-end: the plant's `e2e_ns`, state published → actuator received.
+/// - end-to-end: the plant's `e2e_ns`, state published → actuator received;
+/// - within rig, position, attitude: each one's own part, woken → its output
+///   published (`publish_ns − wake_ns`: the input's receipt, the step, the publish).
+///
+/// On a CPU the chain's services share they run one after another, so the chain's
+/// time is plant → rig, within the rig, rig → attitude, within the attitude,
+/// attitude → plant (docs/design.md §3.6).
 ///
 /// Deadline misses (e2e 0) have no end and are left out; a wake that precedes its input
 /// (the input arrived while the consumer was already draining) counts as 0.
@@ -312,6 +318,9 @@ pub fn analyze_latency(timing: &HashMap<String, Vec<TimingSample>>) -> LatencyRe
             .filter_map(|p| attitude.get(&p.header.seq).map(|a| (p.publish_ns + p.e2e_ns).saturating_sub(a.publish_ns))),
     );
     hop("end-to-end", &mut plant.iter().filter(|p| p.e2e_ns > 0).map(|p| p.e2e_ns));
+    for service in ["rig", "position", "attitude"] {
+        hop(&format!("within {service}"), &mut get(service).iter().map(|s| s.publish_ns.saturating_sub(s.wake_ns)));
+    }
     LatencyReport { hops }
 }
 
@@ -904,6 +913,9 @@ mod tests {
             ("position->attitude", 5.0, 500),
             ("attitude->plant", 10.0, 499),
             ("end-to-end", 70.0, 499),
+            ("within rig", 10.0, 500),
+            ("within position", 15.0, 500),
+            ("within attitude", 15.0, 500),
         ];
         assert_eq!(r.hops.len(), want.len());
         for (h, (name, v, n)) in r.hops.iter().zip(want) {

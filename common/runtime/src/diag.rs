@@ -2,15 +2,17 @@
 //! critical path.
 //!
 //! On a CPU the chain's services share, everything one of them does between its
-//! output and its next wait delays the next one: the trace of issue 22 (docs/design.md
-//! §3.4) found the timing publish, with its loan and its cold cache lines, a fifth of
-//! a hop. So the loop only copies each [`TimingSample`] into a wait-free
-//! single-producer ring ([`rtrb`]: a push is two atomic stores on memory the loop
-//! owns, no syscall, no allocation), and a thread of the service's own, at normal
-//! priority and kept off the chain's CPUs (it is started before the loop thread is
-//! pinned and raised, so it inherits neither, and it wakes where its wake-ups evict
-//! nothing of the chain's), publishes what the ring holds every [`DIAG_PERIOD`]: the pattern of ROS 2's `realtime_tools::RealtimePublisher` and
-//! of PX4's logger, the real-time side never waiting on the non-real-time one.
+//! output and its next wait delays the next one. The trace of docs/design.md §3.6
+//! found the timing publish (a loan and a send on memory the other services had just
+//! evicted), with the look at the launcher's topic, a third of the time from one
+//! service's output to the next one's wake. So the loop only copies each
+//! [`TimingSample`] into a wait-free single-producer ring ([`rtrb`]: a push is two
+//! atomic stores on memory the loop owns, no syscall, no allocation), and a thread of
+//! the service's own, at normal priority and kept off the chain's CPUs (it is started
+//! before the loop thread is pinned and raised, so it inherits neither, and it wakes
+//! where its wake-ups evict nothing of the chain's), publishes what the ring holds
+//! every [`DIAG_PERIOD`]: the pattern of ROS 2's `realtime_tools::RealtimePublisher`
+//! and of PX4's logger, the real-time side never waiting on the non-real-time one.
 //!
 //! The samples are the same, in the same order, on the same topic; they reach a
 //! reader up to a period later. A full ring drops the newest and counts it (a
@@ -50,6 +52,7 @@ impl TimingOutbox {
     /// `<service>-diag`), once its publisher is open, on the CPUs `cpus` (none: the
     /// kernel's choice). Call it before the loop thread's scheduling is applied.
     pub fn open(instance: &str, kind: ServiceKind, mode: Mode, cpus: Vec<usize>) -> Result<Self, IpcError> {
+        one_malloc_arena();
         let (tx, rx) = rtrb::RingBuffer::new(TIMING_RING);
         let stop = Arc::new(AtomicBool::new(false));
         let (opened_tx, opened) = std::sync::mpsc::sync_channel(1);
@@ -128,6 +131,21 @@ fn publish_until_stopped(publisher: &Pub<TimingSample>, mut rx: rtrb::Consumer<T
         }
         // std's sleep resumes after a signal; this thread blocks them all anyway.
         std::thread::sleep(DIAG_PERIOD);
+    }
+}
+
+/// Keep every thread of the process on glibc's main malloc arena. A second thread
+/// would get an arena of its own, a 64 MiB reservation that `mlockall` counts as
+/// locked (VmLck) though it is never resident: 64 MiB "locked" per service. Sharing
+/// the arena costs the loop no lock in steady state: an allocation freed and made
+/// again (iceoryx2's one per loan, on each thread) stays in the thread's own cache
+/// (glibc's tcache), which takes no lock.
+fn one_malloc_arena() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets an allocator parameter; called before the second
+    // thread exists.
+    unsafe {
+        libc::mallopt(libc::M_ARENA_MAX, 1);
     }
 }
 

@@ -275,7 +275,10 @@ fn jitter_and_latency_from_the_log(log: &Path, run: &Value) {
     assert!(out.status.success());
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&l).unwrap()).unwrap();
     let hops: Vec<&str> = v["hops"].as_array().unwrap().iter().map(|h| h["hop"].as_str().unwrap()).collect();
-    assert_eq!(hops, ["plant->rig", "plant->position", "rig->attitude", "position->attitude", "attitude->plant", "end-to-end"]);
+    assert_eq!(
+        hops,
+        ["plant->rig", "plant->position", "rig->attitude", "position->attitude", "attitude->plant", "end-to-end", "within rig", "within position", "within attitude"]
+    );
     // From the log's timing samples, the plant's own end-to-end figure.
     let e2e = v["hops"][5]["latency_us"]["p50"].as_f64().unwrap();
     let want = run["ipc"]["e2e_latency_us"]["p50"].as_f64().unwrap();
