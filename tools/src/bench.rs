@@ -601,9 +601,9 @@ fn switches(s: &crate::summary::RunSummary) -> SwitchesPerCycle {
         .collect()
 }
 
-/// Both event backends side by side in one run: per backend a lockstep flight
-/// (against the single-process sim), a realtime flight and the raw ping-pong; then
-/// the ratios futex / unix datagram.
+/// Both event backends side by side in one run: per backend [`ROUNDS`] rounds of the
+/// single-process sim and a lockstep flight, and as many of a realtime flight and the
+/// raw ping-pong; then the ratios futex / unix datagram (of the median rounds).
 /// What `kestrel bench` flies, and how long (the CLI's defaults, and the README's
 /// account of the run: `tools/tests/it/readme.rs` checks it against these).
 pub const LOCKSTEP_S: f64 = 140.0;
@@ -1333,16 +1333,20 @@ fn against_realtime(config: &Path, me: &Path, other: &Path, runs: u32, realtime_
 fn against_rounds(scenario: &Path, c: &Config, me: &Path, other: &Path, runs: u32, realtime_s: f64) -> Result<AgainstRealtime, BenchError> {
     let (mut ours, mut theirs, mut three) = (LatencyRuns::default(), LatencyRuns::default(), Vec::new());
     for i in 0..runs {
-        let t: RealtimeFigures = run_of(other, scenario, Mode::Realtime, realtime_s, &format!("ra{i}x"))?;
+        // Each build goes first every other round, the ping-pong between them.
+        let (first, second) = if i % 2 == 0 { (other, me) } else { (me, other) };
+        let a: RealtimeFigures = run_of(first, scenario, Mode::Realtime, realtime_s, &format!("ra{i}x"))?;
         let hop = pingpong(c, (realtime_s * 0.5 / c.run.dt_s) as u64)?;
-        let o: RealtimeFigures = run_of(me, scenario, Mode::Realtime, realtime_s, &format!("rb{i}x"))?;
+        let b: RealtimeFigures = run_of(second, scenario, Mode::Realtime, realtime_s, &format!("rb{i}x"))?;
+        let (t, o) = if i % 2 == 0 { (a, b) } else { (b, a) };
         let (h50, h99) = (hop.value_at_quantile(0.5) as f64 * 3e-3, hop.value_at_quantile(0.99) as f64 * 3e-3);
         three.push((h50, h99));
         theirs.push(&t.ipc.e2e_latency_us, h50, h99);
         ours.push(&o.ipc.e2e_latency_us, h50, h99);
     }
-    let (a, b) = (median(ours.p50_over_three_raw_hops.clone()), median(theirs.p50_over_three_raw_hops.clone()));
-    Ok(AgainstRealtime { realtime_s, raw_three_hops_p50_p99_us: three, this_build: ours, other_build: theirs, this_over_other_p50_ratio: a / b })
+    // Paired by round: the same ping-pong and the same minutes on both sides.
+    let paired: Vec<f64> = ours.e2e_p50_us.iter().zip(&theirs.e2e_p50_us).map(|(a, b)| a / b).collect();
+    Ok(AgainstRealtime { realtime_s, raw_three_hops_p50_p99_us: three, this_build: ours, other_build: theirs, this_over_other_p50_ratio: median(paired) })
 }
 
 /// `--against`'s realtime flights.
@@ -1353,7 +1357,7 @@ pub struct AgainstRealtime {
     pub raw_three_hops_p50_p99_us: Vec<(f64, f64)>,
     pub this_build: LatencyRuns,
     pub other_build: LatencyRuns,
-    /// This build's median p50 ratio over the other's.
+    /// The median over rounds of this build's p50 over the other's, in the same round.
     #[serde(with = "nan_f64")]
     pub this_over_other_p50_ratio: f64,
 }
@@ -1414,7 +1418,7 @@ pub fn human_against(v: &AgainstReport) -> String {
     };
     let hops = r.raw_three_hops_p50_p99_us.iter().map(|(a, b)| format!("{a:.1}/{b:.1}")).collect::<Vec<_>>().join(" ");
     let realtime = format!(
-        "realtime, {} s flights, {} rounds of the other build, the raw ping-pong, this build:\n{}{}  three raw hops p50/p99 µs per round: {hops}\n  this / other, p50 ratio: {:.3}\n",
+        "realtime, {} s flights, {} rounds of both builds (each first every other round) with the raw ping-pong between them:\n{}{}  three raw hops p50/p99 µs per round: {hops}\n  this / other, state → actuator p50, median of the rounds: {:.3}\n",
         r.realtime_s,
         v.runs,
         build("this build ", &r.this_build),

@@ -437,6 +437,7 @@ fn add_service_figures(ready_info: &mut ServicesReport, results: &[Result<Servic
             m.steady_state = Some(r.steady_state);
             m.deadline_misses = Some(r.deadline_misses);
             m.cpu_time_s = Some(r.cpu_time_s);
+            m.timing_dropped = Some(r.timing_dropped);
             m.memory = Some(r.memory);
             m.context_switches_per_cycle =
                 Some(PerCycle { voluntary: per(r.context_switches.voluntary), involuntary: per(r.context_switches.involuntary) });
@@ -916,6 +917,7 @@ fn sched_view(cfg: &Config, last: &[Option<ServiceStatus>], children: &[Running]
             steady_state: None,
             deadline_misses: None,
             cpu_time_s: None,
+            timing_dropped: None,
             memory: None,
             context_switches_per_cycle: None,
         };

@@ -118,9 +118,11 @@ impl Simulation {
     /// One tick and what it published; allocation-free.
     pub fn tick(&mut self) -> TickSamples {
         let t = self.taps.as_ref().expect("Simulation::new taps the bus");
-        let plant = PlantOutputs { rig: t.rig.latest().unwrap_or_default(), nav: t.nav.latest().unwrap_or_default(), truth: t.truth.latest().unwrap_or_default() };
+        let (rig, nav) = (t.rig.latest().unwrap_or_default(), t.nav.latest().unwrap_or_default());
         self.step();
         let t = self.taps.as_ref().expect("Simulation::new taps the bus");
+        // The tick's truth goes out with the decision on its actuator, in the step.
+        let plant = PlantOutputs { rig, nav, truth: t.truth.latest().unwrap_or_default() };
         TickSamples { plant, imu: t.imu.latest().unwrap_or_default(), setpoint: t.setpoint.latest().unwrap_or_default(), actuator: t.actuator.latest().unwrap_or_default() }
     }
 

@@ -133,6 +133,9 @@ pub struct ServiceView {
     pub deadline_misses: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cpu_time_s: Option<f64>,
+    /// Timing samples its loop dropped at a full ring to its diagnostics thread.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timing_dropped: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub context_switches_per_cycle: Option<PerCycle>,
     /// From the service's result: its memory at the end of the run.

@@ -38,13 +38,13 @@ fn count() {
 }
 
 fn trace(size: usize) {
-    if TRACE_LEFT.load(Ordering::Relaxed) == 0 {
+    if TRACE_LEFT.load(Ordering::Relaxed) == 0 || !counted_thread() {
         return;
     }
     let _ = IN_TRACE.try_with(|t| {
-        if !t.get() {
+        // Taken only while some are left (two threads may both look at the last one).
+        if !t.get() && TRACE_LEFT.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| n.checked_sub(1)).is_ok() {
             t.set(true);
-            TRACE_LEFT.fetch_sub(1, Ordering::Relaxed);
             eprintln!("allocation of {size} B in steady state:\n{}", std::backtrace::Backtrace::force_capture());
             t.set(false);
         }

@@ -6,8 +6,8 @@
 //! found the timing publish (a loan and a send on memory the other services had just
 //! evicted), with the look at the launcher's topic, a third of the time from one
 //! service's output to the next one's wake. So the loop only copies each
-//! [`TimingSample`] into a wait-free single-producer ring ([`rtrb`]: a push is two
-//! atomic stores on memory the loop owns, no syscall, no allocation), and a thread of
+//! [`TimingSample`] into a wait-free single-producer ring ([`rtrb`]: a push is an
+//! atomic load and store on memory the loop owns, no syscall, no allocation), and a thread of
 //! the service's own, at normal priority and kept off the chain's CPUs (it is started
 //! before the loop thread is pinned and raised, so it inherits neither, and it wakes
 //! where its wake-ups evict nothing of the chain's), publishes what the ring holds
@@ -28,8 +28,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-/// How often the diagnostics thread publishes what the ring holds.
+/// How often the diagnostics thread publishes what the ring holds, in realtime.
 pub const DIAG_PERIOD: Duration = Duration::from_millis(10);
+
+/// In lockstep, where a chain at about 45 000 cycles a second fills a period of 10 ms
+/// with 450 samples, near the logger's buffer of 512 on the topic: 2 ms, so a burst
+/// is a fifth of it.
+pub const LOCKSTEP_DIAG_PERIOD: Duration = Duration::from_millis(2);
 
 /// Timing samples the ring holds: 4 s of a 500 Hz loop, and more than a lockstep
 /// chain (about 45 000 cycles a second) fills in four periods.
@@ -71,7 +76,8 @@ impl TimingOutbox {
                 match port {
                     Ok((_bus, publisher)) => {
                         let _ = opened_tx.send(Ok(()));
-                        publish_until_stopped(&publisher, rx, &flag);
+                        let period = if mode == Mode::Lockstep { LOCKSTEP_DIAG_PERIOD } else { DIAG_PERIOD };
+                        publish_until_stopped(&publisher, rx, &flag, period);
                     }
                     Err(e) => {
                         let _ = opened_tx.send(Err(e));
@@ -118,7 +124,7 @@ impl Drop for TimingOutbox {
 
 /// Every period, everything in the ring to the topic; at stop (or once the loop's
 /// end is gone), what is left, then return.
-fn publish_until_stopped(publisher: &Pub<TimingSample>, mut rx: rtrb::Consumer<TimingSample>, stop: &AtomicBool) {
+fn publish_until_stopped(publisher: &Pub<TimingSample>, mut rx: rtrb::Consumer<TimingSample>, stop: &AtomicBool, period: Duration) {
     loop {
         // Looked at before the drain, so what was pushed before the stop goes out.
         let last = stop.load(Ordering::Acquire) || rx.is_abandoned();
@@ -130,16 +136,18 @@ fn publish_until_stopped(publisher: &Pub<TimingSample>, mut rx: rtrb::Consumer<T
             return;
         }
         // std's sleep resumes after a signal; this thread blocks them all anyway.
-        std::thread::sleep(DIAG_PERIOD);
+        std::thread::sleep(period);
     }
 }
 
 /// Keep every thread of the process on glibc's main malloc arena. A second thread
 /// would get an arena of its own, a 64 MiB reservation that `mlockall` counts as
 /// locked (VmLck) though it is never resident: 64 MiB "locked" per service. Sharing
-/// the arena costs the loop no lock in steady state: an allocation freed and made
-/// again (iceoryx2's one per loan, on each thread) stays in the thread's own cache
-/// (glibc's tcache), which takes no lock.
+/// the arena costs the loop no lock in steady state: its one allocation per loan
+/// (iceoryx2's 48 bytes), freed at the send and made again at the next, stays in
+/// the thread's own cache (glibc's tcache, per size up to 1 KiB), which takes no
+/// lock. Only a loop that held more than tcache's seven blocks of one size at once
+/// would take the arena's lock, which the diagnostics thread may hold (unboosted).
 fn one_malloc_arena() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only sets an allocator parameter; called before the second

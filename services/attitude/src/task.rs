@@ -288,10 +288,16 @@ impl AttitudeTask {
 
     /// Tick next_k's IMU sample and setpoint, less those already here (the chain
     /// sends both, always), in both modes: the loop then sleeps through the first
-    /// of the two, and the rig's publish costs no wake-up (in realtime the wait still
-    /// ends at the watchdog's moment, [`Self::poll_timeout`], with one or none; an
-    /// arrival's time decides nothing, so handing it over then decides the same).
+    /// of the two, and the rig's publish costs no wake-up. In realtime the wait still
+    /// ends at the watchdog's moment, [`Self::poll_timeout`], with one or none, and a
+    /// data sample's arrival time decides nothing, so handing it over then decides
+    /// the same; an arming request waits for the tick's next input (at most a tick).
+    /// Past the run's last tick: 1, so the launcher's stop, a single notify, wakes
+    /// the loop at once.
     pub fn inputs_awaited(&self) -> u32 {
+        if self.next_k >= self.dogs.steps {
+            return 1;
+        }
         let (imu, sp) = self.pair.latest();
         let here = |seq: Option<u64>| u32::from(seq == Some(self.next_k));
         (2 - here(imu.map(|s| s.header.seq)) - here(sp.map(|s| s.header.seq))).max(1)

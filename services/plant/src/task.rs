@@ -64,9 +64,9 @@ pub struct PlantTask {
     ticks_cut: u64,
     held_ticks: u64,
     first_fault_tick: Option<u64>,
-    /// What was done with actuator[k], for plant/truth[k+1] (state[k+1] is the first
-    /// sample published after the decision): HELD for a held command, REJECTED_INPUT
-    /// for an unusable one.
+    /// What was done with actuator[k], for plant/truth[k+1] (the first state taken
+    /// after the decision; truth[k] was taken before it): HELD for a held command,
+    /// REJECTED_INPUT for an unusable one.
     last_command_flags: u32,
     /// State[k]'s truth, published once actuator[k] is decided: no input of the
     /// chain, so it is kept out of the chain's time (on a CPU the chain shares, a
@@ -122,9 +122,8 @@ impl PlantTask {
     /// integrate [t_k, t_k+1] with what the hold gives, time the tick, go on to k+1.
     fn complete(&mut self, command: Command, out: &mut Outbox<'_>) {
         let Phase::Await { intended_ns, wake_ns, t_pub_ns } = self.phase else { return };
-        if let Some(truth) = self.truth.take() {
-            out.emit(topology::PLANT_TRUTH, truth);
-        }
+        // Sent last, after the next state (lockstep): no sample of the chain waits for it.
+        let truth = self.truth.take();
         let k = self.k;
         let (mut st, mut e2e_ns) = (0, 0);
         match command {
@@ -175,6 +174,9 @@ impl PlantTask {
             // Lockstep: the next state goes out at once.
             let now = out.now_ns();
             self.publish(now, out);
+        }
+        if let Some(truth) = truth {
+            out.emit(topology::PLANT_TRUTH, truth);
         }
     }
 }
@@ -249,6 +251,10 @@ impl Task for PlantTask {
                 self.publish(intended, out);
             }
             Phase::Await { .. } if self.clock == TickClock::Lockstep => {
+                // The state the chain never answered still belongs in the log.
+                if let Some(truth) = self.truth.take() {
+                    out.emit(topology::PLANT_TRUTH, truth);
+                }
                 self.phase = Phase::Done;
                 self.end = Some(Err(Interrupt::ChainSilent { tick: self.k, silent_s: LOCKSTEP_SILENCE_NS / 1_000_000_000 }));
             }

@@ -47,8 +47,14 @@ fn ten_thousand_ticks_allocate_nothing() {
         assert!(before_build > 0);
         let start = allocs();
         let mut z = 0.0;
-        for _ in 0..ticks {
-            z += sim.tick().plant.truth.pos_m[2];
+        for k in 0..ticks {
+            let t = sim.tick();
+            // Every sample of one tick belongs to it, the truth (sent with the
+            // decision on the tick's actuator) too.
+            if t.plant.truth.header.seq != k || t.actuator.header.seq != k {
+                panic!("{name}: tick {k} returned truth {} and actuator {}", t.plant.truth.header.seq, t.actuator.header.seq);
+            }
+            z += t.plant.truth.pos_m[2];
         }
         let n = allocs() - start;
         assert!(z > 0.0, "the vehicle never lifted off");

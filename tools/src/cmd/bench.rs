@@ -9,7 +9,8 @@ pub struct Args {
     /// Simulated seconds of the lockstep comparison (> 0).
     #[arg(long, default_value_t = kestrel_tools::bench::LOCKSTEP_S)]
     pub lockstep_s: f64,
-    /// Seconds of the realtime run, and of the ping-pong after it (> 0).
+    /// Seconds of each round's realtime flight (the ping-pong after it flies half as
+    /// long) (> 0).
     #[arg(long, default_value_t = kestrel_tools::bench::REALTIME_S)]
     pub realtime_s: f64,
     /// Write the figures as JSON to this file.
@@ -20,7 +21,7 @@ pub struct Args {
     /// realtime state → actuator latency against a raw ping-pong in each round.
     #[arg(long, value_name = "DIR")]
     pub against: Option<PathBuf>,
-    /// With --against: runs of each build (≥ 1).
+    /// With --against: runs of each build, lockstep and realtime (≥ 1).
     #[arg(long, default_value_t = 5)]
     pub runs: u32,
     /// Instead: cost as the work grows: lockstep ticks/s of 1, 2 and 4 instances
