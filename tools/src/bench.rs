@@ -741,11 +741,7 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<Locks
     let dir = rt::private_dir("kestrel-bench-waits").map_err(BenchError::ScratchDir)?;
     let result = (|| {
         let write = |name: &str, yield_first: bool| -> Result<std::path::PathBuf, BenchError> {
-            let mut c = cfg.clone();
-            c.run.mode = Mode::Lockstep;
-            c.run.duration_s = lockstep_s;
-            c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
-            c.ipc.events = kestrel_common::config::EventsBackend::Futex;
+            let mut c = flight_config(cfg, Mode::Lockstep, lockstep_s, kestrel_common::config::EventsBackend::Futex);
             c.ipc.lockstep_yield = yield_first;
             // At SCHED_FIFO nothing yields: both would fly alike.
             c.sched.fifo_in_lockstep = false;
@@ -800,10 +796,7 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<Locks
 fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, BenchError> {
     let dir = rt::private_dir("kestrel-bench-load").map_err(BenchError::ScratchDir)?;
     let result = (|| {
-        let mut c = cfg.clone();
-        c.run.mode = Mode::Realtime;
-        c.run.duration_s = realtime_s;
-        c.run.window_start_s = c.run.window_start_s.min(realtime_s * 0.5);
+        let c = flight_config(cfg, Mode::Realtime, realtime_s, cfg.ipc.events);
         let mut out = Vec::new();
         for variant in OBSERVED {
             let log = (variant == "log").then(|| dir.join("bench.mcap"));
@@ -1042,9 +1035,8 @@ pub fn scale(config: &Path, lockstep_s: f64) -> Result<ScaleReport, BenchError> 
     let result = (|| {
         // The scenario with its error window inside the flight, as the other benches
         // fly it, written out for the `kestrel up`s.
-        let mut c = Config::load(config).map_err(BenchError::Config)?;
-        c.run.duration_s = lockstep_s;
-        c.run.window_start_s = c.run.window_start_s.min(lockstep_s * 0.5);
+        let loaded = Config::load(config).map_err(BenchError::Config)?;
+        let c = flight_config(&loaded, loaded.run.mode, lockstep_s, loaded.ipc.events);
         let config = dir.join("scenario.toml");
         std::fs::write(&config, toml::to_string(&c).map_err(BenchError::Toml)?).map_err(BenchError::Io)?;
         let flights = ScaleFlights { exe: &exe, dir: &dir, config: &config, lockstep_s };

@@ -420,11 +420,8 @@ impl ServiceRuntime {
     /// read of a topic the loop does not otherwise touch, cold in every cache after
     /// the chain's other services ran: at 500 Hz, on the critical path of every tick.
     pub fn poll_stop(&mut self, now_ns: u64, woke_for_work: bool) -> Result<(), Interrupt> {
-        if rt::termination_requested() || self.stop_seen {
-            self.steady_allocs.freeze(self.cycles);
-            return Err(Interrupt::Stop);
-        }
-        if woke_for_work && now_ns.saturating_sub(self.last_control_ns) < CONTROL_LOOK_NS {
+        let looked_lately = now_ns.saturating_sub(self.last_control_ns) < CONTROL_LOOK_NS;
+        if woke_for_work && looked_lately && !rt::termination_requested() && !self.stop_seen {
             return Ok(());
         }
         self.last_control_ns = now_ns;
