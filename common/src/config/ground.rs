@@ -1,7 +1,8 @@
-//! `[ground]`: the ground link (`kestrel bridge`, `kestrel up --foxglove`), which
-//! serves the flight live over the Foxglove WebSocket protocol. It runs outside the
-//! real-time set and never slows the flight; these settings only shape what a
-//! client receives.
+//! `[ground]`: the ground links (`kestrel bridge`, `kestrel up --foxglove`,
+//! `--flightgear`, `--kml`): the flight served live over the Foxglove WebSocket
+//! protocol, streamed to FlightGear, kept in a KML file for Google Earth. They run
+//! outside the real-time set and never slow the flight; these settings only shape
+//! what a client receives.
 
 use super::validate::Validator;
 use serde::{Deserialize, Serialize};
@@ -25,6 +26,47 @@ pub struct GroundConfig {
     /// is decimated, never waited for).
     #[serde(default = "d_backlog")]
     pub client_backlog: usize,
+    /// Where the local frame's origin (ξ = 0, the ground under the start) lies on
+    /// the WGS-84 ellipsoid: the geodetic positions FlightGear and KML are given.
+    #[serde(default)]
+    pub origin: GeoOrigin,
+    /// Stream FlightGear's native FDM packet to this HOST:PORT from `kestrel up`
+    /// (as `--flightgear` does); a non-loopback address needs `--allow-remote`.
+    #[serde(default)]
+    pub flightgear: Option<String>,
+    /// FDM packets a second, of flight time.
+    #[serde(default = "d_flightgear_rate")]
+    pub flightgear_rate_hz: f64,
+    /// Points a second of flight time on the KML's flown track.
+    #[serde(default = "d_kml_rate")]
+    pub kml_rate_hz: f64,
+}
+
+/// A point on the WGS-84 ellipsoid: latitude and longitude in degrees, the height
+/// above the ellipsoid in metres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GeoOrigin {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+}
+
+/// FlightGear's default airport, San Francisco International (KSFO), at its field
+/// elevation: every FlightGear install ships its scenery, so `fgfs --fdm=null` shows
+/// the flight over land with no download.
+impl Default for GeoOrigin {
+    fn default() -> Self {
+        Self { lat_deg: 37.6189, lon_deg: -122.3750, alt_m: 4.0 }
+    }
+}
+
+fn d_flightgear_rate() -> f64 {
+    60.0
+}
+
+fn d_kml_rate() -> f64 {
+    10.0
 }
 
 fn d_backlog() -> usize {
@@ -33,7 +75,15 @@ fn d_backlog() -> usize {
 
 impl Default for GroundConfig {
     fn default() -> Self {
-        Self { rate_hz: BTreeMap::new(), default_rate_hz: 0.0, client_backlog: d_backlog() }
+        Self {
+            rate_hz: BTreeMap::new(),
+            default_rate_hz: 0.0,
+            client_backlog: d_backlog(),
+            origin: GeoOrigin::default(),
+            flightgear: None,
+            flightgear_rate_hz: d_flightgear_rate(),
+            kml_rate_hz: d_kml_rate(),
+        }
     }
 }
 
@@ -56,5 +106,15 @@ impl GroundConfig {
         }
         v.nonneg("ground.default_rate_hz", self.default_rate_hz);
         v.check("ground.client_backlog", (16..=1 << 20).contains(&self.client_backlog), "must be 16..=1048576 messages");
+        let o = &self.origin;
+        v.check("ground.origin.lat_deg", (-90.0..=90.0).contains(&o.lat_deg), &format!("must be -90..=90 degrees (got {})", o.lat_deg));
+        v.check("ground.origin.lon_deg", (-180.0..=180.0).contains(&o.lon_deg), &format!("must be -180..=180 degrees (got {})", o.lon_deg));
+        v.check("ground.origin.alt_m", (-500.0..=10_000.0).contains(&o.alt_m), &format!("must be -500..=10000 m (got {})", o.alt_m));
+        if let Some(to) = &self.flightgear {
+            v.check("ground.flightgear", to.parse::<std::net::SocketAddr>().is_ok(), &format!("`{to}` is no IP:PORT, e.g. 127.0.0.1:5500"));
+        }
+        for (field, hz) in [("ground.flightgear_rate_hz", self.flightgear_rate_hz), ("ground.kml_rate_hz", self.kml_rate_hz)] {
+            v.check(field, hz > 0.0 && hz <= 500.0, &format!("must be > 0 and ≤ 500 Hz, the tick rate (got {hz})"));
+        }
     }
 }

@@ -32,7 +32,7 @@ pub use failsafe::FailsafeConfig;
 pub use fault::{FaultConfig, FaultKind};
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
 pub use imu::ImuConfig;
-pub use ground::GroundConfig;
+pub use ground::{GeoOrigin, GroundConfig};
 pub use ipc::{EventsBackend, IpcConfig};
 pub use log::LogConfig;
 pub use motors::{ArmingMode, MotorOutput, MotorsConfig};

@@ -260,6 +260,25 @@ fn ground_rates_default_to_every_sample_and_name_a_bad_topic_or_rate() {
 }
 
 #[test]
+fn the_geodetic_origin_defaults_to_ksfo_and_a_bad_origin_or_flightgear_address_is_named() {
+    let c = Config::parse(MIN, Path::new("t.toml")).unwrap();
+    assert_eq!((c.ground.origin.lat_deg, c.ground.origin.lon_deg, c.ground.flightgear.as_deref()), (37.6189, -122.375, None));
+    assert_eq!((c.ground.flightgear_rate_hz, c.ground.kml_rate_hz), (60.0, 10.0));
+    let src = format!("{MIN}[ground]\norigin = {{ lat_deg = 48.1, lon_deg = 11.5, alt_m = 520.0 }}\nflightgear = \"127.0.0.1:5500\"\n");
+    let c = Config::parse(&src, Path::new("t.toml")).unwrap();
+    assert_eq!((c.ground.origin.alt_m, c.ground.flightgear.as_deref()), (520.0, Some("127.0.0.1:5500")));
+    let src = format!("{MIN}[ground]\norigin = {{ lat_deg = 91.0, lon_deg = 11.5, alt_m = 520.0 }}\n");
+    let e = err(&src);
+    assert_eq!((e.field.as_deref(), e.line), (Some("ground.origin.lat_deg"), Some(line_of(&src, "origin"))), "{e}");
+    let e = err(&format!("{MIN}[ground]\norigin = {{ lat_deg = 1.0, lon_deg = 2.0 }}\n"));
+    assert!(e.to_string().contains("alt_m"), "{e}");
+    let e = err(&format!("{MIN}[ground]\nflightgear = \"localhost\"\n"));
+    assert_eq!(e.field.as_deref(), Some("ground.flightgear"), "{e}");
+    let e = err(&format!("{MIN}[ground]\nkml_rate_hz = 0.0\n"));
+    assert_eq!(e.field.as_deref(), Some("ground.kml_rate_hz"), "{e}");
+}
+
+#[test]
 fn log_decimation_names_a_topic_that_is_not_logged_and_the_level_is_bounded() {
     let c = Config::parse(MIN, Path::new("t.toml")).unwrap();
     assert_eq!((c.log.zstd_level, c.log.keep_one_in("plant/truth")), (0, 1));

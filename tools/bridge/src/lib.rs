@@ -9,6 +9,8 @@
 //! slow the flight.
 
 pub mod addr;
+pub mod fgfdm;
+pub mod geodetic;
 pub mod link;
 
 pub use addr::{parse_addr, AddrError, DEFAULT_ADDR};
