@@ -9,9 +9,12 @@
 //! slow the flight.
 
 pub mod addr;
+pub mod clients;
 pub mod fgfdm;
 pub mod geodetic;
+pub mod kml;
 pub mod link;
 
 pub use addr::{parse_addr, AddrError, DEFAULT_ADDR};
+pub use clients::GroundLinks;
 pub use link::{run, BridgeOptions, BridgeReport};

@@ -1,0 +1,251 @@
+//! The paper's virtual clients as live ground links: FlightGear's native FDM over UDP
+//! and a Google Earth KML file kept up to date. Each takes the plant's truth as the
+//! bridge reads it, and neither can hold the flight back: a UDP send that fails (no
+//! listener, a full buffer) is counted and the next frame goes on; a KML write that
+//! fails is counted and the next second tries again.
+
+use crate::fgfdm::{self, FdmFrame, FG_NET_FDM_SIZE};
+use crate::geodetic::{ned_state, Geodetic};
+use crate::kml::{self, FlightTrack, KmlHeader};
+use kestrel_common::config::{Config, GeoOrigin};
+use kestrel_common::samples::{status, ActuatorCommand, PlantTruth};
+use kestrel_scene::RateGate;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant, SystemTime};
+
+/// Which ground links a bridge serves.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GroundLinks {
+    /// The Foxglove WebSocket server's address.
+    pub foxglove: Option<SocketAddr>,
+    /// Where FlightGear listens for native FDM packets.
+    pub flightgear: Option<SocketAddr>,
+    /// The live KML file.
+    pub kml: Option<PathBuf>,
+}
+
+impl GroundLinks {
+    pub fn any(&self) -> bool {
+        self.foxglove.is_some() || self.flightgear.is_some() || self.kml.is_some()
+    }
+}
+
+/// A rotor's lift f = k_f ω² as its speed, rev/min.
+pub fn rotor_rpm(lift_n: f64, k_f: f64) -> f64 {
+    (lift_n.max(0.0) / k_f).sqrt() * 60.0 / std::f64::consts::TAU
+}
+
+/// The FDM frame of one truth sample: placed at `origin`, the rotors turning at the
+/// speed of their lift unless the motors are disarmed.
+pub fn fdm_frame(origin: &GeoOrigin, k_f: f64, truth: &PlantTruth, unix_time_s: u32) -> FdmFrame {
+    let running = truth.status & status::DISARMED == 0;
+    FdmFrame {
+        state: ned_state(origin, truth),
+        rotor_rpm: truth.motor_force_n.map(|f| if running { rotor_rpm(f, k_f) } else { 0.0 }),
+        running,
+        unix_time_s,
+    }
+}
+
+fn unix_now_s() -> u32 {
+    SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_secs() as u32)
+}
+
+/// What the FlightGear link did.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FlightGearReport {
+    /// udp://HOST:PORT it sent to.
+    pub to: String,
+    pub rate_hz: f64,
+    /// Packets sent.
+    pub sent: u64,
+    /// Sends that failed (no listener: ECONNREFUSED; a full socket buffer).
+    pub send_errors: u64,
+}
+
+/// FGNetFDM v24 packets to one peer, at a rate.
+pub struct FlightGearLink {
+    sock: UdpSocket,
+    origin: GeoOrigin,
+    k_f: f64,
+    gate: RateGate,
+    buf: [u8; FG_NET_FDM_SIZE],
+    report: FlightGearReport,
+}
+
+impl FlightGearLink {
+    /// A non-blocking UDP socket on an ephemeral port of `to`'s family, connected to
+    /// `to` (the peer's ICMP "port unreachable" then comes back as a send error).
+    pub fn open(to: SocketAddr, cfg: &Config) -> std::io::Result<Self> {
+        let any: SocketAddr = if to.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }.parse().expect("a literal address");
+        let sock = UdpSocket::bind(any)?;
+        sock.connect(to)?;
+        sock.set_nonblocking(true)?;
+        let rate_hz = cfg.ground.flightgear_rate_hz;
+        Ok(Self {
+            sock,
+            origin: cfg.ground.origin,
+            k_f: cfg.plant.k_f,
+            gate: RateGate::new(rate_hz),
+            buf: [0; FG_NET_FDM_SIZE],
+            report: FlightGearReport { to: format!("udp://{to}"), rate_hz, ..Default::default() },
+        })
+    }
+
+    /// One truth sample: a packet when the rate gate passes it.
+    pub fn offer(&mut self, truth: &PlantTruth) {
+        if !self.gate.pass(truth.header.stamp_ns) {
+            return;
+        }
+        self.send(truth);
+    }
+
+    /// One truth sample as a packet, now.
+    pub fn send(&mut self, truth: &PlantTruth) {
+        fgfdm::encode(&fdm_frame(&self.origin, self.k_f, truth, unix_now_s()), &mut self.buf);
+        loop {
+            match self.sock.send(&self.buf) {
+                Ok(_) => self.report.sent += 1,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(_) => self.report.send_errors += 1,
+            }
+            return;
+        }
+    }
+
+    pub fn report(&self) -> &FlightGearReport {
+        &self.report
+    }
+}
+
+/// Writes `bytes` to `path` atomically: a new file beside it (created exclusively, so
+/// no file or link already there is followed), then a rename over `path`.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.partial", std::process::id()));
+    let written = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).and_then(|mut f| f.write_all(bytes));
+    let renamed = written.and_then(|()| std::fs::rename(&tmp, path));
+    if renamed.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    renamed
+}
+
+/// What the live KML link did.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct KmlReport {
+    pub path: String,
+    pub rate_hz: f64,
+    /// Track points in the last document written.
+    pub points: u64,
+    pub writes: u64,
+    pub write_errors: u64,
+    /// The last write error, if any.
+    pub last_error: Option<String>,
+}
+
+/// How often the live KML file is rewritten (a Google Earth NetworkLink's refresh).
+pub const KML_REFRESH: Duration = Duration::from_secs(1);
+
+/// A KML file of the flight so far, rewritten every [`KML_REFRESH`].
+pub struct LiveKml {
+    path: PathBuf,
+    name: String,
+    epoch: SystemTime,
+    track: FlightTrack,
+    reference: Vec<Geodetic>,
+    last_write: Option<Instant>,
+    report: KmlReport,
+}
+
+impl LiveKml {
+    /// The file is written at once (the reference path, no track yet), so a bad path
+    /// is known before the flight starts.
+    pub fn open(path: PathBuf, cfg: &Config) -> std::io::Result<Self> {
+        let rate_hz = cfg.ground.kml_rate_hz;
+        let k = Self {
+            name: format!("kestrel {} (live)", cfg.scenario),
+            epoch: SystemTime::now(),
+            track: FlightTrack::new(cfg.ground.origin, rate_hz),
+            reference: kml::reference_path(cfg, rate_hz.min(10.0)),
+            last_write: None,
+            report: KmlReport { path: path.display().to_string(), rate_hz, ..Default::default() },
+            path,
+        };
+        write_atomically(&k.path, k.render().as_bytes())?;
+        Ok(k)
+    }
+
+    fn render(&self) -> String {
+        kml::render(&KmlHeader { name: &self.name, epoch: self.epoch }, &self.track, &self.reference)
+    }
+
+    pub fn offer_truth(&mut self, truth: &PlantTruth) {
+        if truth.header.seq == 0 {
+            // Flight time 0 is now: each point's <when> is the wall clock it flew at.
+            self.epoch = SystemTime::now();
+        }
+        self.track.push_truth(truth);
+    }
+
+    pub fn offer_actuator(&mut self, cmd: &ActuatorCommand) {
+        self.track.push_actuator(cmd);
+    }
+
+    /// Rewrites the file when a refresh period has passed (or `now_anyway`).
+    pub fn refresh(&mut self, now_anyway: bool) {
+        if !now_anyway && self.last_write.is_some_and(|t| t.elapsed() < KML_REFRESH) {
+            return;
+        }
+        self.last_write = Some(Instant::now());
+        match write_atomically(&self.path, self.render().as_bytes()) {
+            Ok(()) => {
+                self.report.writes += 1;
+                self.report.points = self.track.points().len() as u64;
+            }
+            Err(e) => {
+                self.report.write_errors += 1;
+                self.report.last_error = Some(e.to_string());
+            }
+        }
+    }
+
+    pub fn report(&self) -> &KmlReport {
+        &self.report
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_hovering_rotor_turns_at_the_speed_of_its_lift() {
+        // f = k_f ω²: 2.4525 N at k_f = 9e-6 is ω = 522.0 rad/s, 4985 rev/min.
+        let rpm = rotor_rpm(2.4525, 9.0e-6);
+        assert!((rpm - 522.02 * 60.0 / std::f64::consts::TAU).abs() < 0.5, "{rpm}");
+        assert_eq!(rotor_rpm(-0.1, 9.0e-6), 0.0, "no lift, no turn");
+        let mut t = PlantTruth { motor_force_n: [2.4525; 4], ..Default::default() };
+        let origin = GeoOrigin { lat_deg: 0.0, lon_deg: 0.0, alt_m: 0.0 };
+        assert!(fdm_frame(&origin, 9.0e-6, &t, 0).running);
+        t.status = status::DISARMED;
+        let f = fdm_frame(&origin, 9.0e-6, &t, 0);
+        assert!(!f.running && f.rotor_rpm == [0.0; 4], "disarmed rotors stand still");
+    }
+
+    #[test]
+    fn an_atomic_write_leaves_the_whole_file_and_no_partial() {
+        let dir = kestrel_runtime::rt::private_dir("kestrel-kml-test").unwrap();
+        let p = dir.join("f.kml");
+        write_atomically(&p, b"one").unwrap();
+        write_atomically(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, ["f.kml"], "no temporary file left");
+        assert!(write_atomically(&dir.join("missing/f.kml"), b"x").is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
