@@ -24,8 +24,8 @@ pub struct UpOptions {
     pub instance: Option<String>,
     /// Record every topic to this MCAP file (the logger service writes it).
     pub log: Option<PathBuf>,
-    /// Serve the flight live on this address (`kestrel bridge` beside the topology).
-    pub foxglove: Option<std::net::SocketAddr>,
+    /// The ground links to serve beside the topology (`kestrel bridge`), if any.
+    pub ground: kestrel_bridge::GroundLinks,
     /// How long the services may take to connect.
     pub ready_timeout: Duration,
     /// How many times a dead logger is started again before the run fails
@@ -311,8 +311,10 @@ fn start_ground_link(
     control: &kestrel_runtime::ipc::Pub<RunControl>,
     children: &mut [Running],
 ) -> Result<Option<GroundLink>, UpError> {
-    let Some(addr) = opts.foxglove else { return Ok(None) };
-    match GroundLink::start(opts, instance, addr, results_dir) {
+    if !opts.ground.any() {
+        return Ok(None);
+    }
+    match GroundLink::start(opts, instance, results_dir) {
         Ok(l) => Ok(Some(l)),
         Err(e) => {
             stop_all(control, children);
@@ -977,22 +979,30 @@ struct GroundLink {
 
 impl GroundLink {
     /// Started, and listening: its `ws://` line seen (forwarded to our stderr).
-    fn start(opts: &UpOptions, instance: &str, addr: std::net::SocketAddr, dir: &Path) -> Result<Self, UpError> {
+    fn start(opts: &UpOptions, instance: &str, dir: &Path) -> Result<Self, UpError> {
         use std::io::BufRead;
         let exe = std::env::current_exe().map_err(|e| UpError::Failed(format!("the ground link: {e}"), None))?;
         let report = dir.join("bridge.json");
         let mut cmd = Command::new(exe);
-        kestrel_runtime::rt::spawned_by_us(&mut cmd)
-            .arg("bridge")
-            .arg(addr.to_string())
-            .args(["--instance", instance, "--with-parent", "--config"])
+        let links = &opts.ground;
+        kestrel_runtime::rt::spawned_by_us(&mut cmd).arg("bridge");
+        if let Some(addr) = links.foxglove {
+            cmd.arg(addr.to_string());
+        }
+        if let Some(to) = links.flightgear {
+            cmd.arg("--flightgear").arg(to.to_string());
+        }
+        if let Some(p) = &links.kml {
+            cmd.arg("--kml").arg(p);
+        }
+        cmd.args(["--instance", instance, "--with-parent", "--config"])
             .arg(&opts.config)
             .arg("--json")
             .arg(&report)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit());
-        if !addr.ip().is_loopback() {
+        if links.foxglove.iter().chain(&links.flightgear).any(|a| !a.ip().is_loopback()) {
             cmd.arg("--allow-remote");
         }
         let mut child = cmd.spawn().map_err(|e| UpError::Failed(format!("cannot start the ground link: {e}"), None))?;
@@ -1001,7 +1011,7 @@ impl GroundLink {
         std::thread::spawn(move || {
             for line in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
                 eprintln!("{line}");
-                if line.contains("ws://") {
+                if line.contains(kestrel_bridge::link::READY_LINE) {
                     let _ = tx.send(());
                 }
             }
@@ -1013,11 +1023,11 @@ impl GroundLink {
                 return Ok(Self { child, report });
             }
             if let Ok(Some(s)) = child.0.try_wait() {
-                let msg = format!("the ground link (`--foxglove {addr}`) {} before it listened", describe(&s));
+                let msg = format!("the ground links {} before they were ready", describe(&s));
                 return Err(if s.code() == Some(2) { UpError::Input(msg) } else { UpError::Failed(msg, None) });
             }
             if t.elapsed() > Duration::from_secs(15) {
-                return Err(UpError::Failed("the ground link did not listen within 15 s".into(), None));
+                return Err(UpError::Failed("the ground links were not ready within 15 s".into(), None));
             }
         }
     }

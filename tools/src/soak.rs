@@ -871,7 +871,7 @@ fn fly_and_check(opts: &SoakOptions, cfg: &Config, plan: &[FaultConfig], kills: 
         duration: None,
         instance: Some(instance.clone()),
         log: Some(log.clone()),
-        foxglove: None,
+        ground: Default::default(),
         ready_timeout: std::time::Duration::from_secs(20),
         max_logger_restarts: launcher::MAX_LOGGER_RESTARTS + kills,
         watch_resources: true,

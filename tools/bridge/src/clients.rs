@@ -9,7 +9,6 @@ use crate::geodetic::{ned_state, Geodetic};
 use crate::kml::{self, FlightTrack, KmlHeader};
 use kestrel_common::config::{Config, GeoOrigin};
 use kestrel_common::samples::{status, ActuatorCommand, PlantTruth};
-use kestrel_scene::RateGate;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};
@@ -28,6 +27,38 @@ pub struct GroundLinks {
 impl GroundLinks {
     pub fn any(&self) -> bool {
         self.foxglove.is_some() || self.flightgear.is_some() || self.kml.is_some()
+    }
+}
+
+/// Passes samples at `hz` on average: a sample is due once its stamp reaches the
+/// previous due time plus the period, so a 60 Hz stream of 500 Hz ticks alternates 8
+/// and 9 ticks (16 and 18 ms) rather than falling to every 9th (55.6 Hz).
+#[derive(Debug, Clone, Copy)]
+pub struct Pacer {
+    period_ns: u64,
+    next_ns: Option<u64>,
+}
+
+impl Pacer {
+    pub fn new(hz: f64) -> Self {
+        Self { period_ns: (1e9 / hz).round() as u64, next_ns: None }
+    }
+
+    pub fn pass(&mut self, stamp_ns: u64) -> bool {
+        match self.next_ns {
+            // Not yet due.
+            Some(next) if stamp_ns < next && next - stamp_ns <= self.period_ns => false,
+            // Due: the next is a period after this one's due time, not its stamp.
+            Some(next) if stamp_ns >= next && stamp_ns - next < self.period_ns => {
+                self.next_ns = Some(next + self.period_ns);
+                true
+            }
+            // The first sample, a stamp that went back (a new run) or far ahead (a gap).
+            _ => {
+                self.next_ns = Some(stamp_ns + self.period_ns);
+                true
+            }
+        }
     }
 }
 
@@ -69,7 +100,7 @@ pub struct FlightGearLink {
     sock: UdpSocket,
     origin: GeoOrigin,
     k_f: f64,
-    gate: RateGate,
+    gate: Pacer,
     buf: [u8; FG_NET_FDM_SIZE],
     report: FlightGearReport,
 }
@@ -87,7 +118,7 @@ impl FlightGearLink {
             sock,
             origin: cfg.ground.origin,
             k_f: cfg.plant.k_f,
-            gate: RateGate::new(rate_hz),
+            gate: Pacer::new(rate_hz),
             buf: [0; FG_NET_FDM_SIZE],
             report: FlightGearReport { to: format!("udp://{to}"), rate_hz, ..Default::default() },
         })
@@ -221,6 +252,17 @@ impl LiveKml {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_pacer_keeps_the_average_rate_between_ticks() {
+        let mut p = Pacer::new(60.0);
+        let passed = (0..5000u64).filter(|k| p.pass(k * 2_000_000)).count();
+        assert_eq!(passed, 600, "10 s of 500 Hz ticks at 60 Hz");
+        let mut p = Pacer::new(60.0);
+        assert!(p.pass(10_000_000_000) && !p.pass(10_002_000_000));
+        assert!(p.pass(0), "a stamp that went back starts again");
+        assert!(p.pass(60_000_000_000), "and one far ahead");
+    }
 
     #[test]
     fn a_hovering_rotor_turns_at_the_speed_of_its_lift() {

@@ -1,7 +1,8 @@
-//! The ground link: a running topology's topics served live over the Foxglove
+//! The ground links: a running topology's topics served live over the Foxglove
 //! WebSocket protocol (`foxglove.websocket.v1`, the Foxglove SDK's server), with the
 //! log's channels, schemas and CDR bytes, so the layout that opens a log opens a
-//! live flight; and the 3D view of [`kestrel_scene`].
+//! live flight; the 3D view of [`kestrel_scene`]; and the paper's two virtual
+//! clients, FlightGear (its native FDM packet over UDP) and Google Earth (KML).
 //!
 //! Outside the real-time set: normal priority, off the real-time CPUs. It reads the
 //! topics on its own thread, whatever its clients do; a client's queue is bounded
@@ -15,6 +16,6 @@ pub mod geodetic;
 pub mod kml;
 pub mod link;
 
-pub use addr::{parse_addr, AddrError, DEFAULT_ADDR};
+pub use addr::{parse_addr, parse_peer, AddrError, Peer, DEFAULT_ADDR, DEFAULT_FLIGHTGEAR_ADDR};
 pub use clients::GroundLinks;
 pub use link::{run, BridgeOptions, BridgeReport};

@@ -1,11 +1,13 @@
 //! The ground-link process: observers on the bus, one Foxglove channel per logged
 //! topic (the log's `ros2msg` schema and CDR bytes), `/tf` and `/scene` from the
-//! plant's truth, the SDK's WebSocket server, and an account of what it did.
+//! plant's truth, the SDK's WebSocket server; FlightGear's native FDM and the live
+//! KML file from the same truth; and an account of what it did.
 
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{ChannelBuilder, Context, FoxgloveError, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use kestrel_common::config::Config;
-use kestrel_common::samples::{to_cdr, PlantTruth, RunCommand};
+use crate::clients::{FlightGearLink, FlightGearReport, GroundLinks, KmlReport, LiveKml};
+use kestrel_common::samples::{to_cdr, ActuatorCommand, PlantTruth, RunCommand};
 use kestrel_common::topology::{self, Sample, Topic, TopicVisitor};
 use kestrel_runtime::ipc::{Bus, Depth, IpcError, Sub};
 use kestrel_runtime::rt;
@@ -21,7 +23,8 @@ pub struct BridgeOptions {
     pub instance: String,
     /// The scenario the instance flies (the reference path and the airframe).
     pub cfg: Config,
-    pub addr: SocketAddr,
+    /// The links to serve (at least one).
+    pub links: GroundLinks,
     /// Where to write the [`BridgeReport`] as JSON at the end.
     pub json: Option<PathBuf>,
 }
@@ -30,7 +33,7 @@ pub struct BridgeOptions {
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BridgeReport {
     pub instance: String,
-    /// ws://ADDR:PORT it served.
+    /// ws://ADDR:PORT it served ("" without the Foxglove link).
     pub url: String,
     pub clients_connected: u64,
     pub subscriptions: u64,
@@ -52,6 +55,12 @@ pub struct BridgeReport {
     /// The CPUs it ran on (the real-time services' CPUs excluded where possible).
     pub cpus: Vec<usize>,
     pub wall_s: f64,
+    /// The FlightGear link, when served.
+    #[serde(default)]
+    pub flightgear: Option<FlightGearReport>,
+    /// The live KML file, when kept.
+    #[serde(default)]
+    pub kml: Option<KmlReport>,
 }
 
 /// What went wrong, for the exit code.
@@ -146,8 +155,11 @@ impl<T: Sample> Pump for Forward<T> {
             n += 1;
             self.read += 1;
             let stamp_ns = s.header().stamp_ns;
-            if let Some(truth) = (&s as &dyn std::any::Any).downcast_ref::<PlantTruth>() {
+            let any = &s as &dyn std::any::Any;
+            if let Some(truth) = any.downcast_ref::<PlantTruth>() {
                 view.offer(truth);
+            } else if let Some(cmd) = any.downcast_ref::<ActuatorCommand>() {
+                view.offer_actuator(cmd);
             }
             // The gate runs whether or not anyone listens, so a client that joins
             // sees the same decimation as one that was there from the start.
@@ -166,16 +178,31 @@ impl<T: Sample> Pump for Forward<T> {
     }
 }
 
-/// The 3D view and its two channels.
+/// Everything made of the plant's truth: the 3D view and its two channels, and the
+/// FlightGear and KML links.
 struct ViewChannels {
     view: SceneView,
     tf: Arc<RawChannel>,
     scene: Arc<RawChannel>,
     offered: [u64; 2],
+    flightgear: Option<FlightGearLink>,
+    kml: Option<LiveKml>,
 }
 
 impl ViewChannels {
+    fn offer_actuator(&mut self, cmd: &ActuatorCommand) {
+        if let Some(k) = &mut self.kml {
+            k.offer_actuator(cmd);
+        }
+    }
+
     fn offer(&mut self, truth: &PlantTruth) {
+        if let Some(fg) = &mut self.flightgear {
+            fg.offer(truth);
+        }
+        if let Some(k) = &mut self.kml {
+            k.offer_truth(truth);
+        }
         let (tf, scene, offered) = (&self.tf, &self.scene, &mut self.offered);
         self.view.offer(truth, |m, stamp_ns| {
             let (ch, i, bytes) = match m {
@@ -291,7 +318,8 @@ const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 const DRAIN_PERIOD: Duration = Duration::from_millis(2);
 
 /// Serve `opts.instance` until it stops (or we are told to). Prints
-/// `kestrel bridge: … ws://ADDR:PORT` on stdout once clients can connect.
+/// `kestrel bridge: instance `…` ground links ready: …` ([`READY_LINE`]) on stdout
+/// once every link is open.
 pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
     let _ = log::set_logger(&SdkLog).map(|()| log::set_max_level(log::LevelFilter::Info));
     let cpus = place_off_realtime(&opts.cfg);
@@ -299,15 +327,11 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
     let bus = Bus::open(&opts.instance, &format!("bridge-{}", std::process::id()), opts.cfg.run.mode)?;
     let (control, _) = bus.observer(topology::LAUNCHER_CONTROL)?;
     let (ctx, mut forwards) = open_forwards(&bus, &opts.cfg)?;
-    let mut view = open_view(&ctx, &opts.cfg)?;
+    let mut view = open_view(&ctx, opts)?;
     let counts = Arc::new(Counts::default());
-    let (server, url) = start_server(opts, &ctx, &counts)?;
-    {
-        use std::io::Write;
-        let mut out = std::io::stdout();
-        let _ = writeln!(out, "kestrel bridge: instance `{}` live on {url} (Foxglove: Open connection → Foxglove WebSocket)", opts.instance);
-        let _ = out.flush();
-    }
+    let server = opts.links.foxglove.map(|addr| start_server(opts, addr, &ctx, &counts)).transpose()?;
+    let url = server.as_ref().map(|(_, url)| url.clone()).unwrap_or_default();
+    say_ready(opts, &url);
 
     let t0 = Instant::now();
     let outcome = forward_until_stop(&opts.instance, &control, &mut forwards, &mut view);
@@ -324,6 +348,11 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
         wall_s: t0.elapsed().as_secs_f64(),
         ..Default::default()
     };
+    if let Some(k) = &mut view.kml {
+        k.refresh(true);
+    }
+    report.flightgear = view.flightgear.as_ref().map(|f| f.report().clone());
+    report.kml = view.kml.as_ref().map(|k| k.report().clone());
     for f in &forwards {
         let (t, read, offered) = f.counts();
         report.read.insert(t.to_string(), read);
@@ -337,12 +366,14 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
     });
     // A client that stopped reading holds its connection's task in a socket write:
     // the server gets a second to close, and the process ends either way.
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        server.stop().wait_blocking();
-        let _ = tx.send(());
-    });
-    let _ = rx.recv_timeout(Duration::from_secs(1));
+    if let Some((server, _)) = server {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            server.stop().wait_blocking();
+            let _ = tx.send(());
+        });
+        let _ = rx.recv_timeout(Duration::from_secs(1));
+    }
     // Attached to an instance that has ended: what our own node kept of it goes
     // (`remove_stale` touches nothing while any node of it lives).
     drop(forwards);
@@ -373,8 +404,38 @@ fn open_forwards(bus: &Bus, cfg: &Config) -> Result<(Arc<Context>, Vec<Box<dyn P
     }
 }
 
-/// The 3D view's `/tf` and `/scene` channels, at the rates `[ground]` asks for.
-fn open_view(ctx: &Arc<Context>, cfg: &Config) -> Result<ViewChannels, BridgeError> {
+/// The line `kestrel up` waits for (on stdout): every link this bridge serves is open.
+pub const READY_LINE: &str = "ground links ready";
+
+fn say_ready(opts: &BridgeOptions, url: &str) {
+    use std::io::Write;
+    let mut links = Vec::new();
+    if !url.is_empty() {
+        links.push(format!("{url} (Foxglove: Open connection → Foxglove WebSocket)"));
+    }
+    if let Some(to) = opts.links.flightgear {
+        links.push(format!("FlightGear native FDM to udp://{to} at {} Hz", opts.cfg.ground.flightgear_rate_hz));
+    }
+    if let Some(p) = &opts.links.kml {
+        links.push(format!("KML {} (rewritten every second)", p.display()));
+    }
+    let mut out = std::io::stdout();
+    let _ = writeln!(out, "kestrel bridge: instance `{}` {READY_LINE}: {}", opts.instance, links.join("; "));
+    let _ = out.flush();
+}
+
+/// The 3D view's `/tf` and `/scene` channels, at the rates `[ground]` asks for, and
+/// the FlightGear and KML links asked for.
+fn open_view(ctx: &Arc<Context>, opts: &BridgeOptions) -> Result<ViewChannels, BridgeError> {
+    let cfg = &opts.cfg;
+    let flightgear = match opts.links.flightgear {
+        Some(to) => Some(FlightGearLink::open(to, cfg).map_err(|e| BridgeError::Input(format!("cannot send to FlightGear at {to}: {e}")))?),
+        None => None,
+    };
+    let kml = match &opts.links.kml {
+        Some(p) => Some(LiveKml::open(p.clone(), cfg).map_err(|e| BridgeError::Input(format!("cannot write the KML file {}: {e}", p.display())))?),
+        None => None,
+    };
     let g = &cfg.ground;
     let view_rate = |topic: &str, default: f64| g.rate_hz.get(topic).copied().unwrap_or(default);
     let d = ViewRates::default();
@@ -388,23 +449,25 @@ fn open_view(ctx: &Arc<Context>, cfg: &Config) -> Result<ViewChannels, BridgeErr
         tf: view_channel(ctx, kestrel_scene::TF_TOPIC, kestrel_scene::tf_schema())?,
         scene: view_channel(ctx, kestrel_scene::SCENE_TOPIC, kestrel_scene::scene_schema())?,
         offered: [0; 2],
+        flightgear,
+        kml,
     })
 }
 
-/// The SDK's WebSocket server on `opts.addr`, and the `ws://` URL it serves.
-fn start_server(opts: &BridgeOptions, ctx: &Arc<Context>, counts: &Arc<Counts>) -> Result<(foxglove::WebSocketServerHandle, String), BridgeError> {
+/// The SDK's WebSocket server on `addr`, and the `ws://` URL it serves.
+fn start_server(opts: &BridgeOptions, addr: SocketAddr, ctx: &Arc<Context>, counts: &Arc<Counts>) -> Result<(foxglove::WebSocketServerHandle, String), BridgeError> {
     let server = WebSocketServer::new()
         .context(ctx)
         .name(format!("kestrel {}", opts.instance))
-        .bind(opts.addr.ip().to_string(), opts.addr.port())
+        .bind(addr.ip().to_string(), addr.port())
         .message_backlog_size(opts.cfg.ground.client_backlog)
         .listener(counts.clone())
         .start_blocking()
         .map_err(|e| match e {
-            FoxgloveError::Bind(io) => BridgeError::Input(format!("cannot listen on {}: {io}", opts.addr)),
+            FoxgloveError::Bind(io) => BridgeError::Input(format!("cannot listen on {addr}: {io}")),
             other => BridgeError::Failed(format!("the WebSocket server: {other}")),
         })?;
-    let host = match opts.addr {
+    let host = match addr {
         SocketAddr::V6(a) => format!("[{}]", a.ip()),
         SocketAddr::V4(a) => a.ip().to_string(),
     };
@@ -429,6 +492,9 @@ fn forward_until_stop(
             Err(e) => return Err(e.into()),
         }
         forwards.iter_mut().try_for_each(|f| f.pump(view).map(drop))?;
+        if let Some(k) = &mut view.kml {
+            k.refresh(false);
+        }
         if stop || rt::termination_requested() {
             return Ok(());
         }
@@ -449,10 +515,14 @@ fn forward_until_stop(
 pub fn human(r: &BridgeReport) -> String {
     let offered: u64 = r.offered.values().sum();
     let read: u64 = r.read.values().sum();
-    let mut s = format!(
-        "kestrel bridge: {} client(s), {} subscription(s) over {:.1} s; read {read} samples, offered {offered} messages to subscribed clients",
-        r.clients_connected, r.subscriptions, r.wall_s
-    );
+    let mut s = if r.url.is_empty() {
+        format!("kestrel bridge: read {read} samples over {:.1} s", r.wall_s)
+    } else {
+        format!(
+            "kestrel bridge: {} client(s), {} subscription(s) over {:.1} s; read {read} samples, offered {offered} messages to subscribed clients",
+            r.clients_connected, r.subscriptions, r.wall_s
+        )
+    };
     // Two different things, each said only when it happened: a slow client (its
     // queue dropped its oldest), and a connection the server dropped (a failed
     // WebSocket handshake, such as a plain HTTP request, or a full control queue).
@@ -467,6 +537,15 @@ pub fn human(r: &BridgeReport) -> String {
             "\nkestrel bridge: {} connection(s) dropped by the server (a failed WebSocket handshake, such as a plain HTTP request, or a full control queue)",
             r.clients_dropped
         );
+    }
+    if let Some(f) = &r.flightgear {
+        s += &format!("\nkestrel bridge: FlightGear: {} packet(s) sent to {} at {} Hz, {} send error(s)", f.sent, f.to, f.rate_hz, f.send_errors);
+    }
+    if let Some(k) = &r.kml {
+        s += &format!("\nkestrel bridge: KML: {} written {} time(s), {} track point(s) at {} Hz", k.path, k.writes, k.points, k.rate_hz);
+        if let Some(e) = &k.last_error {
+            s += &format!(", {} failed write(s) (last: {e})", k.write_errors);
+        }
     }
     s += &format!("\nkestrel bridge: peak memory {:.1} MiB, on CPU(s) {:?}", r.max_rss_kib as f64 / 1024.0, r.cpus);
     s

@@ -4,19 +4,29 @@ use super::*;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Where to listen (loopback only, unless --allow-remote).
-    #[arg(value_name = "ADDR:PORT", default_value = kestrel_bridge::DEFAULT_ADDR)]
-    pub addr: String,
+    /// Serve Foxglove on this address (loopback only, unless --allow-remote)
+    /// [default: 127.0.0.1:8765; with --flightgear or --kml alone, no Foxglove].
+    #[arg(value_name = "ADDR:PORT")]
+    pub addr: Option<String>,
+    /// Stream FlightGear's native FDM packet (FGNetFDM v24, UDP) to HOST:PORT at
+    /// [ground] flightgear_rate_hz [default when given alone: 127.0.0.1:5500].
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_FLIGHTGEAR_ADDR)]
+    pub flightgear: Option<String>,
+    /// Keep a KML file of the flight so far for Google Earth, rewritten atomically
+    /// every second (open it through a NetworkLink).
+    #[arg(long, value_name = "FILE")]
+    pub kml: Option<PathBuf>,
     #[arg(long, help = INSTANCE_HELP)]
     pub instance: Option<String>,
     /// The scenario the instance flies [default: the one its `kestrel up` was given].
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Bind a non-loopback address (the protocol has no authentication).
+    /// Bind or send to a non-loopback address (none of the links' protocols has
+    /// authentication or encryption).
     #[arg(long)]
     pub allow_remote: bool,
-    /// Write what the link did (clients, messages offered per topic, slow-client
-    /// reports, peak memory) as JSON to this file at the end.
+    /// Write what the links did (clients, messages offered per topic, slow-client
+    /// reports, packets sent, KML writes, peak memory) as JSON to this file at the end.
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// End with the parent process (how `kestrel up --foxglove` starts it).
@@ -24,49 +34,52 @@ pub struct Args {
     pub with_parent: bool,
 }
 
-pub fn run(a: Args) -> Result<(), CliError> {
-    let Args { addr, instance, config, allow_remote, json, with_parent } = a;
-    bridge(&addr, instance, config, allow_remote, json, with_parent)
+/// The links a command line asks for: Foxglove on its address, or on its default
+/// when nothing else is asked for.
+pub(crate) fn ground_links(
+    foxglove: Option<&str>,
+    foxglove_by_default: bool,
+    flightgear: Option<&str>,
+    kml: Option<PathBuf>,
+    allow_remote: bool,
+) -> Result<kestrel_bridge::GroundLinks, CliError> {
+    use kestrel_bridge::{parse_peer, Peer};
+    let foxglove = foxglove.or((foxglove_by_default && flightgear.is_none() && kml.is_none()).then_some(kestrel_bridge::DEFAULT_ADDR));
+    let foxglove = foxglove
+        .map(|a| parse_peer(a, allow_remote, Peer::Foxglove))
+        .transpose()
+        .map_err(|e| CliError::Input(format!("argument `ADDR:PORT`: {e}")))?;
+    let flightgear = flightgear
+        .map(|a| parse_peer(a, allow_remote, Peer::FlightGear))
+        .transpose()
+        .map_err(|e| CliError::Input(format!("argument `--flightgear`: {e}")))?;
+    check_writable("--kml", kml.as_deref())?;
+    Ok(kestrel_bridge::GroundLinks { foxglove, flightgear, kml })
 }
 
-/// `kestrel bridge`: attach the ground link to a running instance.
-fn bridge(addr: &str, instance: Option<String>, config: Option<PathBuf>, allow_remote: bool, json: Option<PathBuf>, with_parent: bool) -> Result<(), CliError> {
+pub fn run(a: Args) -> Result<(), CliError> {
+    let Args { addr, flightgear, kml, instance, config, allow_remote, json, with_parent } = a;
     if with_parent {
         kestrel_runtime::rt::die_with_parent();
     }
-    let addr = match kestrel_bridge::parse_addr(addr, allow_remote) {
-        Ok(a) => a,
-        Err(e) => {
-            return Err(CliError::Input(format!("argument `ADDR:PORT`: {e}")));
-        }
-    };
+    let links = ground_links(addr.as_deref(), true, flightgear.as_deref(), kml, allow_remote)?;
     check_writable("--json", json.as_deref())?;
-    let instance = match kestrel_tools::introspect::pick_instance(instance) {
-        Ok(i) => i,
-        Err(e) => {
-            return Err(e);
-        }
-    };
-    let config = match config.map_or_else(|| launcher::instance_scenario(&instance), Ok) {
-        Ok(c) => c,
-        Err(e) => {
-            return Err(CliError::Input(format!("{e}; name it with --config")));
-        }
-    };
-    let cfg = match load(&config, None) {
-        Ok(c) => c,
-        Err(e) => return Err(e),
-    };
-    match kestrel_bridge::run(&kestrel_bridge::BridgeOptions { instance, cfg, addr, json }) {
+    bridge(links, instance, config, json)
+}
+
+/// `kestrel bridge`: attach the ground links to a running instance.
+fn bridge(links: kestrel_bridge::GroundLinks, instance: Option<String>, config: Option<PathBuf>, json: Option<PathBuf>) -> Result<(), CliError> {
+    let instance = kestrel_tools::introspect::pick_instance(instance)?;
+    let config = config
+        .map_or_else(|| launcher::instance_scenario(&instance), Ok)
+        .map_err(|e| CliError::Input(format!("{e}; name it with --config")))?;
+    let cfg = load(&config, None)?;
+    match kestrel_bridge::run(&kestrel_bridge::BridgeOptions { instance, cfg, links, json }) {
         Ok(r) => {
             eprintln!("{}", kestrel_bridge::link::human(&r));
             Ok(())
         }
-        Err(kestrel_bridge::link::BridgeError::Input(e)) => {
-            Err(CliError::Input(format!("{e}")))
-        }
-        Err(kestrel_bridge::link::BridgeError::Failed(e)) => {
-            Err(CliError::Failed(format!("kestrel bridge failed: {e}")))
-        }
+        Err(kestrel_bridge::link::BridgeError::Input(e)) => Err(CliError::Input(e)),
+        Err(kestrel_bridge::link::BridgeError::Failed(e)) => Err(CliError::Failed(format!("kestrel bridge failed: {e}"))),
     }
 }

@@ -28,21 +28,34 @@ pub struct Args {
     /// on ADDR:PORT [default when given alone: 127.0.0.1:8765].
     #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_ADDR)]
     pub foxglove: Option<String>,
-    /// Let --foxglove bind a non-loopback address (the protocol has no
-    /// authentication: anyone who reaches it sees the flight).
+    /// Stream the flight to FlightGear as its native FDM packet (UDP) at
+    /// [ground] flightgear_rate_hz [default when given alone: 127.0.0.1:5500, or
+    /// the config's [ground] flightgear, which streams without the flag].
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_FLIGHTGEAR_ADDR)]
+    pub flightgear: Option<String>,
+    /// Keep a KML file of the flight so far for Google Earth, rewritten atomically
+    /// every second (open it through a NetworkLink).
+    #[arg(long, value_name = "FILE")]
+    pub kml: Option<PathBuf>,
+    /// Let --foxglove bind, or --flightgear send to, a non-loopback address (neither
+    /// protocol has authentication or encryption: anyone who reaches it sees the
+    /// flight).
     #[arg(long)]
     pub allow_remote: bool,
 }
 
+/// The ground links as given on the command line, resolved once the scenario is
+/// loaded (its `[ground] flightgear` streams without the flag).
+struct GroundArgs {
+    foxglove: Option<String>,
+    flightgear: Option<String>,
+    kml: Option<PathBuf>,
+    allow_remote: bool,
+}
+
 pub fn run(a: Args) -> Result<(), CliError> {
-    let Args { config, mode, duration, json, log, instance, junit, foxglove, allow_remote } = a;
-    let foxglove = match foxglove.map(|a| kestrel_bridge::parse_addr(&a, allow_remote)).transpose() {
-        Ok(a) => a,
-        Err(e) => {
-            return Err(CliError::Input(format!("argument `--foxglove`: {e}")));
-        }
-    };
-    up(config, mode, duration, json, log, instance, junit, foxglove)
+    let Args { config, mode, duration, json, log, instance, junit, foxglove, flightgear, kml, allow_remote } = a;
+    up(config, mode, duration, json, log, instance, junit, GroundArgs { foxglove, flightgear, kml, allow_remote })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -54,11 +67,17 @@ fn up(
     log: Option<PathBuf>,
     instance: Option<String>,
     junit: Option<PathBuf>,
-    foxglove: Option<std::net::SocketAddr>,
+    ground: GroundArgs,
 ) -> Result<(), CliError> {
     // The mode `--mode` gives is the one validated; the preflight below checks what
     // it rules out, naming the flag.
     let cfg = load_in_mode(&config, duration, mode)?;
+    let flightgear = ground.flightgear.or_else(|| cfg.ground.flightgear.clone());
+    let ground = super::bridge::ground_links(ground.foxglove.as_deref(), false, flightgear.as_deref(), ground.kml, ground.allow_remote)
+        .map_err(|e| match e {
+            CliError::Input(m) => CliError::Input(m.replace("argument `ADDR:PORT`", "argument `--foxglove`")),
+            other => other,
+        })?;
     check_writable("--json", json.as_deref())
         .and_then(|_| check_writable("--log", log.as_deref()))
         .and_then(|_| check_writable("--junit", junit.as_deref()))
@@ -83,7 +102,7 @@ fn up(
         duration,
         instance,
         log,
-        foxglove,
+        ground,
         ready_timeout: std::time::Duration::from_secs(20),
         max_logger_restarts: launcher::MAX_LOGGER_RESTARTS,
         watch_resources: false,
