@@ -13,6 +13,7 @@ pub mod report;
 pub mod plot;
 pub mod replay;
 pub mod junit;
+pub mod ground;
 pub mod hils;
 pub mod mti_emulator;
 pub mod sweep;

@@ -28,8 +28,17 @@ enum Cmd {
     Up(cmd::up::Args),
     /// Serve a running topology live over the Foxglove WebSocket protocol: every
     /// logged topic (the log's schemas), /tf and /scene (the 3D view). Connect
-    /// Foxglove to ws://ADDR:PORT and import config/foxglove-layout.json.
+    /// Foxglove to ws://ADDR:PORT and import config/foxglove-layout.json. With
+    /// --flightgear and --kml, FlightGear's native FDM and a live KML file too.
     Bridge(cmd::bridge::Args),
+    /// Replay a log to FlightGear as its native FDM packet (UDP), at the flight's
+    /// own pace or --speed times it: `fgfs --fdm=null
+    /// --native-fdm=socket,in,60,,5500,udp` shows the quadrotor fly.
+    Flightgear(cmd::flightgear::Args),
+    /// A log as a Google Earth KML 2.2 document: the flown path as a gx:Track (time,
+    /// absolute position, heading/tilt/roll), the reference path, placemarks at the
+    /// start, the end and every failsafe entry.
+    Kml(cmd::kml::Args),
     /// Measure side by side: the lockstep topology against `kestrel sim`, and the
     /// realtime state→actuator latency against a raw iceoryx2 ping-pong.
     Bench(cmd::bench::Args),
@@ -105,6 +114,8 @@ fn main() -> ExitCode {
         Cmd::Sim(a) => cmd::sim::run(a),
         Cmd::Up(a) => cmd::up::run(a),
         Cmd::Bridge(a) => cmd::bridge::run(a),
+        Cmd::Flightgear(a) => cmd::flightgear::run(a),
+        Cmd::Kml(a) => cmd::kml::run(a),
         Cmd::Bench(a) => cmd::bench::run(a),
         Cmd::Report(a) => cmd::report::run(a),
         Cmd::Replay(a) => cmd::replay::run(a),

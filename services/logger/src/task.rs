@@ -220,6 +220,10 @@ impl Task for LoggerTask {
     }
 }
 
+fn started_unix_ns() -> u128 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos())
+}
+
 /// The `kestrel.run` metadata: enough for `kestrel report` to recompute the run from
 /// the log alone (it embeds the scenario itself).
 fn run_metadata(c: &Config, args: &ServiceArgs) -> BTreeMap<String, String> {
@@ -232,6 +236,9 @@ fn run_metadata(c: &Config, args: &ServiceArgs) -> BTreeMap<String, String> {
         ("config", args.config.display().to_string()),
         ("config_toml", std::fs::read_to_string(&args.config).unwrap_or_default()),
         ("log_time", crate::recorder::log_time_basis(c.run.mode).to_string()),
+        // The wall clock as the log opened, just before tick 0: what a KML track's
+        // time stamps count from.
+        ("started_unix_ns", started_unix_ns().to_string()),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))

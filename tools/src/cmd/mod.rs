@@ -5,6 +5,8 @@
 pub mod sim;
 pub mod up;
 pub mod bridge;
+pub mod flightgear;
+pub mod kml;
 pub mod bench;
 pub mod report;
 pub mod replay;
