@@ -56,4 +56,10 @@ fi
 if ! command -v kubernetes-validate >/dev/null 2>&1; then
   python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "kubernetes-validate==1.37.0"
 fi
+# The virtual clients' independent checkers: fastkml parses the KML (and ships the
+# OGC KML 2.2 and Google gx schemas, which lxml validates against), pymap3d converts
+# the log's local positions to WGS-84 (a second implementation beside map_3d).
+if ! python3 -c "import fastkml, lxml, pymap3d" >/dev/null 2>&1; then
+  python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "fastkml==1.1.0" "lxml>=5" "pymap3d==3.1.0"
+fi
 echo "install-deps: ok"

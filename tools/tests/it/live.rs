@@ -301,7 +301,7 @@ fn kestrel_bridge_attaches_to_a_running_instance_finds_its_scenario_and_ends_wit
     assert_eq!(code, Some(0), "{err}");
     let out = String::from_utf8_lossy(&attached.stdout);
     assert_eq!(attached.status.code(), Some(0), "{}", String::from_utf8_lossy(&attached.stderr));
-    assert!(out.contains(&format!("instance `{inst}` live on ws://127.0.0.1:")), "{out}");
+    assert!(out.contains(&format!("instance `{inst}` ground links ready: ws://127.0.0.1:")), "{out}");
     let r = run_json(&json);
     assert!(r["read"]["plant/truth"].as_u64().unwrap() > 100, "{r}");
     assert_clean(&inst);

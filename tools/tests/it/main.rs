@@ -10,6 +10,7 @@ mod bad_input;
 mod cli;
 mod engines;
 mod faults;
+mod ground;
 mod hils;
 mod junit;
 mod live;

@@ -1,0 +1,222 @@
+#!/usr/bin/env python3
+"""Independent checks of Kestrel's virtual clients, FlightGear and Google Earth.
+
+None of Kestrel's code: the FlightGear packet is decoded with `struct` from the
+published layout of FGNetFDM version 24 (FlightGear's src/Network/net_fdm.hxx); the
+KML is validated by lxml against the OGC KML 2.2 and Google gx schemas that fastkml
+ships, and parsed by fastkml; the log is read by the mcap reader with
+mcap-ros2-support's CDR decoder; local positions become WGS-84 with pymap3d.
+
+  ground_check.py fg-recv PACKETS     bind UDP on 127.0.0.1:0, print the port, keep
+                                      every datagram until none came for 1 s (or
+                                      60 s passed), write them to PACKETS
+  ground_check.py fg PACKETS LOG LAT LON ALT K_F
+                                      decode each packet, find its tick in LOG by
+                                      position, check every field we fill
+  ground_check.py kml KML LOG LAT LON ALT RATE
+                                      validate, parse, check the track point per
+                                      sample at RATE, coordinates and angles against
+                                      LOG, and the placemarks
+
+Prints one JSON object on stdout.
+"""
+import json
+import math
+import pathlib
+import socket
+import struct
+import sys
+import time
+
+# FGNetFDM v24: version, padding; longitude, latitude, altitude (f64); agl, phi,
+# theta, psi, alpha, beta, phidot, thetadot, psidot, vcas, climb_rate, v_north,
+# v_east, v_down, v_body_u/v/w, A_X/Y/Z_pilot, stall_warning, slip_deg (22 f32);
+# num_engines, eng_state[4], rpm/fuel_flow/fuel_px/egt/cht/mp_osi/tit/oil_temp/oil_px
+# [4] each; num_tanks, fuel_quantity[4]; num_wheels, wow[3], gear_pos/steer/compression
+# [3] each; cur_time, warp, visibility; 10 control surfaces.
+FG_FORMAT = ">II3d22fI4I36fI4fI3I9fIif10f"
+FG_SIZE = 408
+FT = 0.3048
+KT = 1852.0 / 3600.0
+
+
+def truth_and_actuator(log):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    truth, actuator = {}, {}
+    with open(log, "rb") as f:
+        for _s, channel, _m, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=["plant/truth", "ctrl/actuator"]
+        ):
+            (truth if channel.topic == "plant/truth" else actuator)[d.header.seq] = d
+    return truth, actuator
+
+
+def geodetic(t, lat0, lon0, h0):
+    import pymap3d
+
+    x, y, z = t.pos_m
+    return pymap3d.ned2geodetic(x, -y, -z, lat0, lon0, h0)  # degrees, degrees, m
+
+
+def fg_recv(out):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    print(s.getsockname()[1], flush=True)
+    s.settimeout(0.2)
+    packets, start, last = [], time.monotonic(), None
+    while time.monotonic() - start < 60 and (last is None or time.monotonic() - last < 1.0):
+        try:
+            packets.append(s.recv(4096))
+            last = time.monotonic()
+        except socket.timeout:
+            pass
+    pathlib.Path(out).write_text(json.dumps([p.hex() for p in packets]))
+
+
+def close(a, b, rel=2e-6, abs_=2e-5):
+    return math.isclose(a, b, rel_tol=rel, abs_tol=abs_)
+
+
+def fg_fields_match(f, t, k_f):
+    """Every field Kestrel fills, against the truth sample, in FlightGear's units."""
+    phi, theta, psi = t.eta_rad
+    dphi, dtheta, dpsi = t.eta_rate_rad_s
+    vx, vy, vz = t.vel_m_s
+    running = (t.status & (1 << 7)) == 0
+    rpm = [math.sqrt(max(x, 0.0) / k_f) * 60 / (2 * math.pi) if running else 0.0 for x in t.motor_force_n]
+    # f: the unpacked packet, fields in FG_FORMAT's order.
+    want = {
+        "agl": (f[5], t.pos_m[2]),
+        "phi": (f[6], phi),
+        "theta": (f[7], -theta),
+        "psi": (f[8], (-psi) % (2 * math.pi)),
+        "phidot": (f[11], dphi),
+        "thetadot": (f[12], -dtheta),
+        "psidot": (f[13], -dpsi),
+        "vcas": (f[14], math.sqrt(vx * vx + vy * vy + vz * vz) / KT),
+        "climb_rate": (f[15], vz / FT),
+        "v_north": (f[16], vx / FT),
+        "v_east": (f[17], -vy / FT),
+        "v_down": (f[18], -vz / FT),
+    }
+    bad = [k for k, (got, exp) in want.items() if not close(got, exp)]
+    if f[0] != 24:
+        bad.append("version")
+    if f[27] != 4 or list(f[28:32]) != [2 if running else 0] * 4:
+        bad.append("engines")
+    if not all(close(a, b, abs_=0.05) for a, b in zip(f[32:36], rpm)):
+        bad.append("rpm")
+    return bad
+
+
+def fg_check(packets_file, log, lat0, lon0, h0, k_f):
+    import pymap3d
+
+    truth, _ = truth_and_actuator(log)
+    ticks = sorted(truth)
+    local = {k: (truth[k].pos_m[0], -truth[k].pos_m[1], -truth[k].pos_m[2]) for k in ticks}
+    packets = [bytes.fromhex(h) for h in json.loads(pathlib.Path(packets_file).read_text())]
+    sizes = sorted({len(p) for p in packets})
+    matched, mismatched, seqs, times = 0, [], [], []
+    for i, p in enumerate(packets):
+        if len(p) != FG_SIZE:
+            continue
+        f = struct.unpack(FG_FORMAT, p)
+        lon, lat, alt = math.degrees(f[2]), math.degrees(f[3]), f[4]
+        # The packet's position back to the local frame, by pymap3d.
+        n, e, d = pymap3d.geodetic2ned(lat, lon, alt, lat0, lon0, h0)
+        near = [k for k in ticks if abs(local[k][0] - n) < 1e-5 and abs(local[k][1] - e) < 1e-5 and abs(local[k][2] - d) < 1e-5]
+        fits = [k for k in near if not fg_fields_match(f, truth[k], k_f)]
+        if fits:
+            matched += 1
+            seqs.append(fits[0])
+            times.append(f[86])  # cur_time
+        elif len(mismatched) < 5:
+            why = fg_fields_match(f, truth[near[0]], k_f) if near else ["position"]
+            mismatched.append({"packet": i, "ned": [n, e, d], "near_ticks": near[:5], "fields": why})
+    steps = [b - a for a, b in zip(seqs, seqs[1:])]
+    print(json.dumps({
+        "packets": len(packets), "sizes": sizes, "matched": matched, "mismatched": mismatched,
+        "first_seq": seqs[0] if seqs else None, "last_seq": seqs[-1] if seqs else None,
+        "seq_steps": sorted(set(steps)), "cur_time": [min(times), max(times)] if times else None,
+        "log_ticks": len(ticks),
+    }))
+
+
+def kml_check(kml_file, log, lat0, lon0, h0, rate):
+    import fastkml
+    import lxml.etree as et
+
+    schema_dir = pathlib.Path(fastkml.__file__).parent / "schema"
+    schema = et.XMLSchema(et.parse(str(schema_dir / "kml22gx.xsd")))
+    valid = schema.validate(et.parse(kml_file))
+    errors = [str(e) for e in list(schema.error_log)[:3]]
+    k = fastkml.KML.parse(kml_file)
+    doc = k.features[0]
+    marks = {}
+    track, reference = None, None
+    for pm in doc.features:
+        g = pm.kml_geometry
+        if isinstance(g, fastkml.gx.Track):
+            track = g
+        elif type(g).__name__ == "LineString":
+            reference = g
+        else:
+            marks.setdefault(pm.name, []).append(pm)
+    truth, actuator = truth_and_actuator(log)
+    dt = 0.002
+    every = round(1.0 / rate / dt)
+    expected = [s for s in sorted(truth) if s % every == 0]
+    items = track.track_items
+    epoch = items[0].when.dt
+    bad = []
+    for it in items:
+        seq = round((it.when.dt - epoch).total_seconds() / dt) + expected[0]
+        t = truth.get(seq)
+        if t is None:
+            bad.append({"seq": seq, "why": "no such tick"})
+            continue
+        lat, lon, alt = geodetic(t, lat0, lon0, h0)
+        phi, theta, psi = (math.degrees(a) for a in t.eta_rad)
+        c, a = it.coord, it.angle
+        dh = (a.heading - (-psi) % 360.0 + 180.0) % 360.0 - 180.0
+        ok = (abs(c.x - lon) < 2e-8 and abs(c.y - lat) < 2e-8 and abs(c.z - alt) < 2e-3
+              and abs(dh) < 2e-3 and abs(a.tilt - -theta) < 2e-3 and abs(a.roll - phi) < 2e-3)
+        if not ok and len(bad) < 5:
+            bad.append({"seq": seq, "kml": [c.x, c.y, c.z, a.heading, a.tilt, a.roll], "log": [lon, lat, alt, -psi, -theta, phi]})
+    seqs = [round((it.when.dt - epoch).total_seconds() / dt) + expected[0] for it in items]
+    # Failsafe entries: the actuator's FAILSAFE bit (1 << 3) rising.
+    rising, was = 0, False
+    for s in sorted(actuator):
+        now = bool(actuator[s].status & (1 << 3))
+        rising += now and not was
+        was = now
+    first = geodetic(truth[expected[0]], lat0, lon0, h0)
+    last = geodetic(truth[max(truth)], lat0, lon0, h0)
+    def at(pm, g):
+        p = pm.geometry
+        return abs(p.x - g[1]) < 2e-8 and abs(p.y - g[0]) < 2e-8 and abs(p.z - g[2]) < 2e-3
+    print(json.dumps({
+        "valid": valid, "schema_errors": errors,
+        "altitude_mode": str(track.altitude_mode), "points": len(items), "expected_points": len(expected),
+        "seqs_as_expected": seqs == expected, "mismatched": bad,
+        "reference_points": len(reference.geometry.coords) if reference is not None else 0,
+        "marks": {n: len(v) for n, v in marks.items()},
+        "start_at_first_point": at(marks["start"][0], first) if "start" in marks else False,
+        "end_at_last_sample": at(marks["end"][0], last) if "end" in marks else False,
+        "failsafe_entries_in_log": rising,
+    }))
+
+
+if __name__ == "__main__":
+    cmd, args = sys.argv[1], sys.argv[2:]
+    if cmd == "fg-recv":
+        fg_recv(args[0])
+    elif cmd == "fg":
+        fg_check(args[0], args[1], float(args[2]), float(args[3]), float(args[4]), float(args[5]))
+    elif cmd == "kml":
+        kml_check(args[0], args[1], float(args[2]), float(args[3]), float(args[4]), float(args[5]))
+    else:
+        sys.exit(f"unknown command {cmd}")
