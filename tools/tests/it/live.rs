@@ -264,7 +264,7 @@ fn a_bad_address_a_remote_one_not_asked_for_and_a_port_in_use_exit_2_before_anyt
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("cannot listen on 127.0.0.1:") && err.contains("before it listened"), "{err}");
+    assert!(err.contains("cannot listen on 127.0.0.1:") && err.contains("before they were ready"), "{err}");
     assert!(!String::from_utf8_lossy(&out.stdout).contains("state_hash"), "nothing flew");
     assert_clean(&inst);
 }
