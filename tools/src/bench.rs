@@ -498,6 +498,9 @@ pub struct LoadRuns {
     pub plain: LoadRun,
     pub log: LoadRun,
     pub stalled_client: LoadRun,
+    /// `--flightgear` to a peer that never reads and `--kml`: the paper's virtual
+    /// clients.
+    pub virtual_clients: LoadRun,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -515,6 +518,9 @@ pub struct LoadRun {
     /// The stalled client: what the link offered it.
     #[serde(flatten)]
     pub client: Option<ClientLoad>,
+    /// The virtual clients: what they sent and wrote.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub virtual_clients: Option<VirtualClientsLoad>,
     /// What the flight held in memory.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub footprint: Option<Footprint>,
@@ -570,6 +576,15 @@ pub struct ClientLoad {
     pub bridge_max_rss_mib: f64,
 }
 
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VirtualClientsLoad {
+    pub flightgear_sent: u64,
+    pub flightgear_send_errors: u64,
+    pub kml_writes: u64,
+    pub kml_points: u64,
+    pub bridge_max_rss_mib: f64,
+}
+
 /// What a run object is read back for here.
 #[derive(Debug, Clone, Deserialize)]
 struct RunFigures {
@@ -612,7 +627,7 @@ pub const REALTIME_S: f64 = 6.0;
 pub const WAIT_RUNS: u32 = 3;
 /// The realtime flights of what observing costs: not observed, `--log`, and a
 /// Foxglove client that reads nothing.
-pub const OBSERVED: [&str; 3] = ["plain", "log", "stalled_client"];
+pub const OBSERVED: [&str; 4] = ["plain", "log", "stalled_client", "virtual_clients"];
 
 pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<BenchReport, BenchError> {
     use kestrel_common::config::EventsBackend;
@@ -807,6 +822,11 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, B
             } else {
                 None
             };
+            // FlightGear's peer: a socket that is never read (its buffer fills, the
+            // kernel drops the rest), held for the flight.
+            let fg_peer = if variant == "virtual_clients" { Some(std::net::UdpSocket::bind("127.0.0.1:0").map_err(BenchError::FreePort)?) } else { None };
+            let flightgear = fg_peer.as_ref().map(|p| p.local_addr()).transpose().map_err(BenchError::Io)?;
+            let kml = (variant == "virtual_clients").then(|| dir.join("bench.kml"));
             let instance = format!("bl{}{}", std::process::id(), &variant[..1]);
             let opts = UpOptions {
                 config: config.to_path_buf(),
@@ -814,7 +834,7 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, B
                 duration: Some(realtime_s),
                 instance: Some(instance.clone()),
                 log: log.clone(),
-                ground: kestrel_bridge::GroundLinks { foxglove: link, ..Default::default() },
+                ground: kestrel_bridge::GroundLinks { foxglove: link, flightgear, kml },
                 ready_timeout: Duration::from_secs(20),
         max_logger_restarts: MAX_LOGGER_RESTARTS,
         watch_resources: false,
@@ -855,12 +875,20 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, B
                     slow_client_reports: g.slow_client_reports,
                     bridge_max_rss_mib: g.max_rss_kib as f64 / 1024.0,
                 }),
+                virtual_clients: run.ground_link.as_ref().filter(|_| variant == "virtual_clients").map(|g| VirtualClientsLoad {
+                    flightgear_sent: g.flightgear.as_ref().map_or(0, |f| f.sent),
+                    flightgear_send_errors: g.flightgear.as_ref().map_or(0, |f| f.send_errors),
+                    kml_writes: g.kml.as_ref().map_or(0, |k| k.writes),
+                    kml_points: g.kml.as_ref().map_or(0, |k| k.points),
+                    bridge_max_rss_mib: g.max_rss_kib as f64 / 1024.0,
+                }),
                 footprint: run.services.as_ref().and_then(crate::summary::ServicesReport::footprint),
             });
+            drop(fg_peer);
         }
         let mut runs = out.into_iter();
         let mut next = || runs.next().ok_or(BenchError::LoadRunMissing);
-        Ok(LoadRuns { plain: next()?, log: next()?, stalled_client: next()? })
+        Ok(LoadRuns { plain: next()?, log: next()?, stalled_client: next()?, virtual_clients: next()? })
     })();
     let _ = std::fs::remove_dir_all(&dir);
     result
@@ -992,7 +1020,12 @@ fn human_load(v: &BenchReport) -> String {
     let l = &v.load;
     let mut s = format!("what observing costs the loops: realtime, {} s each, futex, one after another\n", v.realtime_s);
     s += "                                         misses  skipped  dropped   state → actuator p50 / p99 / p99.9 / max [µs]\n";
-    for (x, name) in [(&l.plain, "no logger, no link"), (&l.log, "--log"), (&l.stalled_client, "--foxglove, a client reading nothing")] {
+    for (x, name) in [
+        (&l.plain, "no logger, no link"),
+        (&l.log, "--log"),
+        (&l.stalled_client, "--foxglove, a client reading nothing"),
+        (&l.virtual_clients, "--flightgear (peer not reading), --kml"),
+    ] {
         let e = &x.e2e_latency_us;
         s += &format!(
             "  {name:<38}{:>7}  {:>7}  {:>7}   {:>6.1} / {:>6.1} / {:>6.1} / {:>7.1}\n",
@@ -1007,9 +1040,20 @@ fn human_load(v: &BenchReport) -> String {
     }
     let p = |x: &LoadRun, q: fn(&Quantiles) -> f64| q(&x.e2e_latency_us) / q(&l.plain.e2e_latency_us);
     s += &format!(
-        "  against none: --log p50 {:.2}, p99 {:.2}; stalled client p50 {:.2}, p99 {:.2}\n",
-        p(&l.log, |q| q.p50), p(&l.log, |q| q.p99), p(&l.stalled_client, |q| q.p50), p(&l.stalled_client, |q| q.p99)
+        "  against none: --log p50 {:.2}, p99 {:.2}; stalled client p50 {:.2}, p99 {:.2}; virtual clients p50 {:.2}, p99 {:.2}\n",
+        p(&l.log, |q| q.p50),
+        p(&l.log, |q| q.p99),
+        p(&l.stalled_client, |q| q.p50),
+        p(&l.stalled_client, |q| q.p99),
+        p(&l.virtual_clients, |q| q.p50),
+        p(&l.virtual_clients, |q| q.p99)
     );
+    if let Some(c) = &l.virtual_clients.virtual_clients {
+        s += &format!(
+            "  FlightGear: {} packets sent, {} send errors; KML: {} writes, {} track points; the link peaked at {:.1} MiB\n",
+            c.flightgear_sent, c.flightgear_send_errors, c.kml_writes, c.kml_points, c.bridge_max_rss_mib
+        );
+    }
     let mb = l.log.log_mb_per_s.map_or("-".to_string(), |m| format!("{m:.2}"));
     s += &match &l.stalled_client.client {
         Some(c) => format!(

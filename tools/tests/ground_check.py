@@ -13,6 +13,13 @@ mcap-ros2-support's CDR decoder; local positions become WGS-84 with pymap3d.
   ground_check.py fg PACKETS LOG LAT LON ALT K_F
                                       decode each packet, find its tick in LOG by
                                       position, check every field we fill
+  ground_check.py fg-wait HOST PORT   wait (up to 5 min) for FlightGear's property
+                                      server to answer
+  ground_check.py fg-props LOG HOST PORT LAT LON ALT SHOTDIR [SHOT]
+                                      read real FlightGear's position back through its
+                                      property server while a replay of LOG flies: each
+                                      reading within 0.5 m of the flown path; with SHOT,
+                                      a screenshot of it (FlightGear writes to SHOTDIR)
   ground_check.py kml KML LOG LAT LON ALT RATE
                                       validate, parse, check the track point per
                                       sample at RATE, coordinates and angles against
@@ -145,6 +152,64 @@ def fg_check(packets_file, log, lat0, lon0, h0, k_f):
     }))
 
 
+def props_get(host, port, paths):
+    """FlightGear's property server (its `--props` telnet protocol): `get PATH`."""
+    # Software rendering under Xvfb runs at a few frames a second, and the server
+    # answers once a frame: patience.
+    with socket.create_connection((host, port), timeout=90) as s:
+        s.sendall("".join(f"get {p}\r\n" for p in paths).encode())
+        data, deadline = b"", time.monotonic() + 90
+        while data.count(b"/> ") < len(paths) and time.monotonic() < deadline:
+            data += s.recv(4096)
+    values = {}
+    for line in data.decode().replace("/> ", "\n").splitlines():
+        if " = '" in line:
+            k, v = line.split(" = '", 1)
+            values[k.strip()] = v.split("'", 1)[0]
+    return values
+
+
+def fg_wait(host, port):
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline:
+        try:
+            if "/sim/time/elapsed-sec" in props_get(host, port, ["/sim/time/elapsed-sec"]):
+                return
+        except OSError:
+            pass
+        time.sleep(2)
+    sys.exit("FlightGear's property server never answered")
+
+
+def fg_props(log, host, port, lat0, lon0, h0, shot_dir, shot):
+    import pymap3d
+
+    truth, _ = truth_and_actuator(log)
+    path = [(t.pos_m[0], -t.pos_m[1], -t.pos_m[2]) for t in truth.values()]
+    readings = []
+    for _ in range(5):
+        time.sleep(3)
+        v = props_get(host, port, ["/position/latitude-deg", "/position/longitude-deg", "/position/altitude-ft"])
+        lat, lon, alt = float(v["/position/latitude-deg"]), float(v["/position/longitude-deg"]), float(v["/position/altitude-ft"]) * FT
+        n, e, d = pymap3d.geodetic2ned(lat, lon, alt, lat0, lon0, h0)
+        nearest = min(math.dist((n, e, d), p) for p in path)
+        readings.append({"lat": lat, "lon": lon, "alt_m": alt, "ned": [n, e, d], "off_path_m": nearest})
+    if shot:
+        before = set(pathlib.Path(shot_dir).glob("*.png"))
+        with socket.create_connection((host, port), timeout=30) as s:
+            s.sendall(b"set /sim/current-view/view-number 1\r\n")
+            time.sleep(3)
+            s.sendall(b"run screen-capture\r\n")
+            time.sleep(10)
+        new = sorted(set(pathlib.Path(shot_dir).glob("*.png")) - before)
+        if new:
+            pathlib.Path(shot).write_bytes(new[-1].read_bytes())
+    moved = max(r["ned"][2] for r in readings) < -0.5  # above the ground: the flight reached it
+    ok = moved and all(r["off_path_m"] < 0.5 for r in readings)
+    print(json.dumps({"ok": ok, "readings": readings}))
+    sys.exit(0 if ok else 1)
+
+
 def kml_check(kml_file, log, lat0, lon0, h0, rate):
     import fastkml
     import lxml.etree as et
@@ -216,6 +281,10 @@ if __name__ == "__main__":
         fg_recv(args[0])
     elif cmd == "fg":
         fg_check(args[0], args[1], float(args[2]), float(args[3]), float(args[4]), float(args[5]))
+    elif cmd == "fg-wait":
+        fg_wait(args[0], int(args[1]))
+    elif cmd == "fg-props":
+        fg_props(args[0], args[1], int(args[2]), float(args[3]), float(args[4]), float(args[5]), args[6], args[7] if len(args) > 7 else "")
     elif cmd == "kml":
         kml_check(args[0], args[1], float(args[2]), float(args[3]), float(args[4]), float(args[5]))
     else:
