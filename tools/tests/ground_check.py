@@ -18,7 +18,9 @@ mcap-ros2-support's CDR decoder; local positions become WGS-84 with pymap3d.
   ground_check.py fg-props LOG HOST PORT LAT LON ALT SHOTDIR [SHOT]
                                       read real FlightGear's position back through its
                                       property server while a replay of LOG flies: each
-                                      reading within 0.5 m of the flown path; with SHOT,
+                                      reading on the flown path (within 1 m; FlightGear
+                                      reports its aircraft's reference point), the
+                                      aircraft seen to fly and move; with SHOT,
                                       a screenshot of it (FlightGear writes to SHOTDIR)
   ground_check.py kml KML LOG LAT LON ALT RATE
                                       validate, parse, check the track point per
@@ -204,8 +206,16 @@ def fg_props(log, host, port, lat0, lon0, h0, shot_dir, shot):
         new = sorted(set(pathlib.Path(shot_dir).glob("*.png")) - before)
         if new:
             pathlib.Path(shot).write_bytes(new[-1].read_bytes())
-    moved = max(r["ned"][2] for r in readings) < -0.5  # above the ground: the flight reached it
-    ok = moved and all(r["off_path_m"] < 0.5 for r in readings)
+    # FlightGear's /position is its aircraft's reference point, which for the UFO lies
+    # 0.63 m from the FDM's (measured: a packet held at a point reads back 0.23 m south
+    # and 0.59 m east of it, the altitude exact), so a reading is on the path within 1 m
+    # horizontally and 5 cm vertically.
+    def on_path(r):
+        n, e, d = r["ned"]
+        return any(math.hypot(n - p[0], e - p[1]) < 1.0 and abs(d - p[2]) < 0.05 for p in path)
+    flying = [r for r in readings if r["ned"][2] < -0.5]  # above the ground: the flight reached it
+    spread = max((math.dist(a["ned"], b["ned"]) for a in readings for b in readings), default=0.0)
+    ok = len(flying) >= 2 and spread > 1.0 and all(on_path(r) for r in readings)
     print(json.dumps({"ok": ok, "readings": readings}))
     sys.exit(0 if ok else 1)
 

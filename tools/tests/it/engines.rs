@@ -159,7 +159,7 @@ fn the_readmes_slurm_array_and_sweep_slurm_merge_to_the_single_sweep_byte_for_by
 
     // The README's array, as written but for its size: 4 shards of 8 runs, 1 CPU each.
     let script = readme_block("#!/bin/bash\n#SBATCH --job-name=kestrel-sweep");
-    for (from, to) in [("--array=0-9", "--array=0-3"), ("--cpus-per-task=8", "--cpus-per-task=1"), ("--runs 10000", "--runs 8")] {
+    for from in ["--array=0-9", "--cpus-per-task=8", "--runs 10000"] {
         assert!(script.contains(from), "the README's script has {from}: {script}");
     }
     let script = script.replace("--array=0-9", "--array=0-3").replace("--cpus-per-task=8", "--cpus-per-task=1").replace("--runs 10000", &format!("--runs {RUNS}"));
