@@ -805,9 +805,41 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<Locks
     result
 }
 
+/// The ground links of one observed flight: for the stalled client a free loopback
+/// port for the Foxglove link (bound, read, released); for the virtual clients
+/// FlightGear's peer, a socket that is never read (its buffer fills, the kernel drops
+/// the rest), returned to be held for the flight, and a KML file in `dir`.
+fn observed_links(variant: &str, dir: &Path) -> Result<(kestrel_bridge::GroundLinks, Option<std::net::UdpSocket>), BenchError> {
+    let mut links = kestrel_bridge::GroundLinks::default();
+    let mut peer = None;
+    if variant == "stalled_client" {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(BenchError::FreePort)?;
+        links.foxglove = Some(l.local_addr().map_err(BenchError::Io)?);
+    } else if variant == "virtual_clients" {
+        let p = std::net::UdpSocket::bind("127.0.0.1:0").map_err(BenchError::FreePort)?;
+        links.flightgear = Some(p.local_addr().map_err(BenchError::Io)?);
+        links.kml = Some(dir.join("bench.kml"));
+        peer = Some(p);
+    }
+    Ok((links, peer))
+}
+
+impl VirtualClientsLoad {
+    fn of(g: &kestrel_bridge::BridgeReport) -> Self {
+        VirtualClientsLoad {
+            flightgear_sent: g.flightgear.as_ref().map_or(0, |f| f.sent),
+            flightgear_send_errors: g.flightgear.as_ref().map_or(0, |f| f.send_errors),
+            kml_writes: g.kml.as_ref().map_or(0, |k| k.writes),
+            kml_points: g.kml.as_ref().map_or(0, |k| k.points),
+            bridge_max_rss_mib: g.max_rss_kib as f64 / 1024.0,
+        }
+    }
+}
+
 /// What the flight's observers cost the real-time loops: realtime case 1 on the
-/// default wake-ups, one after another in one run, plain, with `--log`, and with the
-/// ground link and a client that subscribes to every channel and reads nothing.
+/// default wake-ups, one after another in one run, plain, with `--log`, with the
+/// ground link and a client that subscribes to every channel and reads nothing, and
+/// with the virtual clients (FlightGear to a peer that never reads, and KML).
 fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, BenchError> {
     let dir = rt::private_dir("kestrel-bench-load").map_err(BenchError::ScratchDir)?;
     let result = (|| {
@@ -815,18 +847,8 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, B
         let mut out = Vec::new();
         for variant in OBSERVED {
             let log = (variant == "log").then(|| dir.join("bench.mcap"));
-            // A free loopback port for the link (bound, read, released).
-            let link = if variant == "stalled_client" {
-                let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(BenchError::FreePort)?;
-                Some(l.local_addr().map_err(BenchError::Io)?)
-            } else {
-                None
-            };
-            // FlightGear's peer: a socket that is never read (its buffer fills, the
-            // kernel drops the rest), held for the flight.
-            let fg_peer = if variant == "virtual_clients" { Some(std::net::UdpSocket::bind("127.0.0.1:0").map_err(BenchError::FreePort)?) } else { None };
-            let flightgear = fg_peer.as_ref().map(|p| p.local_addr()).transpose().map_err(BenchError::Io)?;
-            let kml = (variant == "virtual_clients").then(|| dir.join("bench.kml"));
+            let (ground, fg_peer) = observed_links(variant, &dir)?;
+            let link = ground.foxglove;
             let instance = format!("bl{}{}", std::process::id(), &variant[..1]);
             let opts = UpOptions {
                 config: config.to_path_buf(),
@@ -834,7 +856,7 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, B
                 duration: Some(realtime_s),
                 instance: Some(instance.clone()),
                 log: log.clone(),
-                ground: kestrel_bridge::GroundLinks { foxglove: link, flightgear, kml },
+                ground,
                 ready_timeout: Duration::from_secs(20),
         max_logger_restarts: MAX_LOGGER_RESTARTS,
         watch_resources: false,
@@ -875,13 +897,7 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, B
                     slow_client_reports: g.slow_client_reports,
                     bridge_max_rss_mib: g.max_rss_kib as f64 / 1024.0,
                 }),
-                virtual_clients: run.ground_link.as_ref().filter(|_| variant == "virtual_clients").map(|g| VirtualClientsLoad {
-                    flightgear_sent: g.flightgear.as_ref().map_or(0, |f| f.sent),
-                    flightgear_send_errors: g.flightgear.as_ref().map_or(0, |f| f.send_errors),
-                    kml_writes: g.kml.as_ref().map_or(0, |k| k.writes),
-                    kml_points: g.kml.as_ref().map_or(0, |k| k.points),
-                    bridge_max_rss_mib: g.max_rss_kib as f64 / 1024.0,
-                }),
+                virtual_clients: run.ground_link.as_ref().filter(|_| fg_peer.is_some()).map(VirtualClientsLoad::of),
                 footprint: run.services.as_ref().and_then(crate::summary::ServicesReport::footprint),
             });
             drop(fg_peer);

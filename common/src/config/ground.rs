@@ -42,8 +42,10 @@ pub struct GroundConfig {
     pub kml_rate_hz: f64,
 }
 
-/// A point on the WGS-84 ellipsoid: latitude and longitude in degrees, the height
-/// above the ellipsoid in metres.
+/// A point on the Earth: latitude and longitude (WGS-84) in degrees, and the height
+/// in metres that FlightGear and KML are given as their altitude (both take it as
+/// above sea level; the geodetic conversion treats it as above the ellipsoid, which
+/// shifts latitude and longitude by far less than a millimetre).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GeoOrigin {
@@ -53,8 +55,7 @@ pub struct GeoOrigin {
 }
 
 /// FlightGear's default airport, San Francisco International (KSFO), at its field
-/// elevation: every FlightGear install ships its scenery, so `fgfs --fdm=null` shows
-/// the flight over land with no download.
+/// elevation.
 impl Default for GeoOrigin {
     fn default() -> Self {
         Self { lat_deg: 37.6189, lon_deg: -122.3750, alt_m: 4.0 }
