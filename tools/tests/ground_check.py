@@ -62,6 +62,36 @@ def truth_and_actuator(log):
     return truth, actuator
 
 
+def rot_nwu(eta):
+    """The body's attitude in the world frame, both as Kestrel states them: world
+    north-west-up, body forward-left-up, R = Rz(psi) Ry(theta) Rx(phi)."""
+    phi, theta, psi = eta
+    cr, sr, cp, sp, cy, sy = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+    return [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+
+
+def ned_euler(eta):
+    """Roll, pitch, heading of the forward-right-down body in north-east-down, derived
+    from the rotation matrix (T R T with T = diag(1, -1, -1) on both sides), not from
+    angle identities."""
+    r = rot_nwu(eta)
+    t = [1, -1, -1]
+    m = [[t[i] * r[i][j] * t[j] for j in range(3)] for i in range(3)]
+    return math.atan2(m[2][1], m[2][2]), -math.asin(max(-1.0, min(1.0, m[2][0]))), math.atan2(m[1][0], m[0][0]) % (2 * math.pi)
+
+
+def body_frd_velocity(t):
+    """The world velocity in the body's axes, forward-right-down."""
+    r = rot_nwu(t.eta_rad)
+    v = t.vel_m_s
+    flu = [sum(r[i][j] * v[i] for i in range(3)) for j in range(3)]  # R^T v
+    return flu[0], -flu[1], -flu[2]
+
+
 def geodetic(t, lat0, lon0, h0):
     import pymap3d
 
@@ -71,6 +101,8 @@ def geodetic(t, lat0, lon0, h0):
 
 def fg_recv(out):
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    # A lockstep flight sends its packets within a fraction of a second: room for all.
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     s.bind(("127.0.0.1", 0))
     print(s.getsockname()[1], flush=True)
     s.settimeout(0.2)
@@ -90,17 +122,17 @@ def close(a, b, rel=2e-6, abs_=2e-5):
 
 def fg_fields_match(f, t, k_f):
     """Every field Kestrel fills, against the truth sample, in FlightGear's units."""
-    phi, theta, psi = t.eta_rad
+    roll, pitch, heading = ned_euler(t.eta_rad)
     dphi, dtheta, dpsi = t.eta_rate_rad_s
+    u, v, w = body_frd_velocity(t)
     vx, vy, vz = t.vel_m_s
     running = (t.status & (1 << 7)) == 0
     rpm = [math.sqrt(max(x, 0.0) / k_f) * 60 / (2 * math.pi) if running else 0.0 for x in t.motor_force_n]
     # f: the unpacked packet, fields in FG_FORMAT's order.
     want = {
         "agl": (f[5], t.pos_m[2]),
-        "phi": (f[6], phi),
-        "theta": (f[7], -theta),
-        "psi": (f[8], (-psi) % (2 * math.pi)),
+        "phi": (f[6], roll),
+        "theta": (f[7], pitch),
         "phidot": (f[11], dphi),
         "thetadot": (f[12], -dtheta),
         "psidot": (f[13], -dpsi),
@@ -109,8 +141,14 @@ def fg_fields_match(f, t, k_f):
         "v_north": (f[16], vx / FT),
         "v_east": (f[17], -vy / FT),
         "v_down": (f[18], -vz / FT),
+        "v_body_u": (f[19], u / FT),
+        "v_body_v": (f[20], v / FT),
+        "v_body_w": (f[21], w / FT),
     }
     bad = [k for k, (got, exp) in want.items() if not close(got, exp)]
+    # The heading, modulo a turn.
+    if abs((f[8] - heading + math.pi) % (2 * math.pi) - math.pi) > 2e-5:
+        bad.append("psi")
     if f[0] != 24:
         bad.append("version")
     if f[27] != 4 or list(f[28:32]) != [2 if running else 0] * 4:
@@ -254,25 +292,37 @@ def kml_check(kml_file, log, lat0, lon0, h0, rate):
             bad.append({"seq": seq, "why": "no such tick"})
             continue
         lat, lon, alt = geodetic(t, lat0, lon0, h0)
-        phi, theta, psi = (math.degrees(a) for a in t.eta_rad)
+        roll, pitch, heading = (math.degrees(a) for a in ned_euler(t.eta_rad))
         c, a = it.coord, it.angle
-        dh = (a.heading - (-psi) % 360.0 + 180.0) % 360.0 - 180.0
+        dh = (a.heading - heading + 180.0) % 360.0 - 180.0
         ok = (abs(c.x - lon) < 2e-8 and abs(c.y - lat) < 2e-8 and abs(c.z - alt) < 2e-3
-              and abs(dh) < 2e-3 and abs(a.tilt - -theta) < 2e-3 and abs(a.roll - phi) < 2e-3)
+              and abs(dh) < 2e-3 and abs(a.tilt - pitch) < 2e-3 and abs(a.roll - roll) < 2e-3)
         if not ok and len(bad) < 5:
-            bad.append({"seq": seq, "kml": [c.x, c.y, c.z, a.heading, a.tilt, a.roll], "log": [lon, lat, alt, -psi, -theta, phi]})
+            bad.append({"seq": seq, "kml": [c.x, c.y, c.z, a.heading, a.tilt, a.roll], "log": [lon, lat, alt, heading, pitch, roll]})
     seqs = [round((it.when.dt - epoch).total_seconds() / dt) + expected[0] for it in items]
-    # Failsafe entries: the actuator's FAILSAFE bit (1 << 3) rising.
-    rising, was = 0, False
+    # Failsafe entries: the actuator's FAILSAFE bit (1 << 3) rising, at those ticks.
+    rising, was = [], False
     for s in sorted(actuator):
         now = bool(actuator[s].status & (1 << 3))
-        rising += now and not was
+        if now and not was:
+            rising.append(s)
         was = now
     first = geodetic(truth[expected[0]], lat0, lon0, h0)
     last = geodetic(truth[max(truth)], lat0, lon0, h0)
     def at(pm, g):
         p = pm.geometry
         return abs(p.x - g[1]) < 2e-8 and abs(p.y - g[0]) < 2e-8 and abs(p.z - g[2]) < 2e-3
+    # Each failsafe placemark where the vehicle was at its entry's tick.
+    failsafe_at_entry = [
+        at(marks[f"failsafe {i + 1}"][0], geodetic(truth[seq], lat0, lon0, h0)) if f"failsafe {i + 1}" in marks else False
+        for i, seq in enumerate(rising)
+    ]
+    # The log's start on the wall clock, which dates the track of a log's document.
+    from mcap.reader import make_reader
+    with open(log, "rb") as f:
+        run = {m.name: m.metadata for m in make_reader(f).iter_metadata()}.get("kestrel.run", {})
+    started = run.get("started_unix_ns")
+    first_when_ns = round(epoch.timestamp() * 1000) * 1_000_000
     print(json.dumps({
         "valid": valid, "schema_errors": errors,
         "altitude_mode": str(track.altitude_mode), "points": len(items), "expected_points": len(expected),
@@ -281,7 +331,9 @@ def kml_check(kml_file, log, lat0, lon0, h0, rate):
         "marks": {n: len(v) for n, v in marks.items()},
         "start_at_first_point": at(marks["start"][0], first) if "start" in marks else False,
         "end_at_last_sample": at(marks["end"][0], last) if "end" in marks else False,
-        "failsafe_entries_in_log": rising,
+        "failsafe_entries_in_log": len(rising),
+        "failsafe_at_entry": failsafe_at_entry,
+        "first_when_is_log_start": started is not None and abs(first_when_ns - int(started)) <= 1_000_000,
     }))
 
 

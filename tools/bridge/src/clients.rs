@@ -150,19 +150,31 @@ impl FlightGearLink {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a new file beside it (created exclusively, so
-/// no file or link already there is followed), then a rename over `path`.
+/// Writes `bytes` to `path` atomically: a new file beside it under a name no one can
+/// guess (created exclusively, so no file or link already there is followed or
+/// removed), then a rename over `path`.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::hash::{BuildHasher, Hasher};
     use std::io::Write;
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.{}.partial", std::process::id()));
-    let written = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).and_then(|mut f| f.write_all(bytes));
-    let renamed = written.and_then(|()| std::fs::rename(&tmp, path));
-    if renamed.is_err() {
+    let mut attempt = 0;
+    let (tmp, mut file) = loop {
+        // std's RandomState is seeded from the OS's random source.
+        let salt = std::collections::hash_map::RandomState::new().build_hasher().finish();
+        let tmp = dir.join(format!(".{name}.{salt:016x}.partial"));
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp) {
+            Ok(f) => break (tmp, f),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && attempt < 8 => attempt += 1,
+            Err(e) => return Err(e),
+        }
+    };
+    let written = file.write_all(bytes).and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        // Ours: created above.
         let _ = std::fs::remove_file(&tmp);
     }
-    renamed
+    written
 }
 
 /// What the live KML link did.
@@ -176,63 +188,46 @@ pub struct KmlReport {
     pub write_errors: u64,
     /// The last write error, if any.
     pub last_error: Option<String>,
+    /// Samples the writer thread was too far behind to take (its queue full).
+    #[serde(default)]
+    pub samples_dropped: u64,
 }
 
 /// How often the live KML file is rewritten (a Google Earth NetworkLink's refresh).
 pub const KML_REFRESH: Duration = Duration::from_secs(1);
 
-/// A KML file of the flight so far, rewritten every [`KML_REFRESH`].
+/// Samples queued for the KML writer: seconds of both topics at 500 Hz.
+const KML_QUEUE: usize = 16_384;
+
+enum KmlInput {
+    Truth(PlantTruth),
+    Actuator(ActuatorCommand),
+}
+
+/// A KML file of the flight so far, rewritten every [`KML_REFRESH`] by a thread of
+/// its own: the reader only queues samples (never waiting: a full queue drops and
+/// counts), so rendering and writing a long flight's document never holds the bus
+/// back.
 pub struct LiveKml {
+    tx: Option<std::sync::mpsc::SyncSender<KmlInput>>,
+    writer: Option<std::thread::JoinHandle<KmlReport>>,
+    dropped: u64,
+}
+
+/// The writer thread's side.
+struct KmlWriter {
     path: PathBuf,
     name: String,
     epoch: SystemTime,
     track: FlightTrack,
     reference: Vec<Geodetic>,
-    last_write: Option<Instant>,
     report: KmlReport,
 }
 
-impl LiveKml {
-    /// The file is written at once (the reference path, no track yet), so a bad path
-    /// is known before the flight starts.
-    pub fn open(path: PathBuf, cfg: &Config) -> std::io::Result<Self> {
-        let rate_hz = cfg.ground.kml_rate_hz;
-        let k = Self {
-            name: format!("kestrel {} (live)", cfg.scenario),
-            epoch: SystemTime::now(),
-            track: FlightTrack::new(cfg.ground.origin, rate_hz),
-            reference: kml::reference_path(cfg, rate_hz.min(10.0)),
-            last_write: None,
-            report: KmlReport { path: path.display().to_string(), rate_hz, ..Default::default() },
-            path,
-        };
-        write_atomically(&k.path, k.render().as_bytes())?;
-        Ok(k)
-    }
-
-    fn render(&self) -> String {
-        kml::render(&KmlHeader { name: &self.name, epoch: self.epoch }, &self.track, &self.reference)
-    }
-
-    pub fn offer_truth(&mut self, truth: &PlantTruth) {
-        if truth.header.seq == 0 {
-            // Flight time 0 is now: each point's <when> is the wall clock it flew at.
-            self.epoch = SystemTime::now();
-        }
-        self.track.push_truth(truth);
-    }
-
-    pub fn offer_actuator(&mut self, cmd: &ActuatorCommand) {
-        self.track.push_actuator(cmd);
-    }
-
-    /// Rewrites the file when a refresh period has passed (or `now_anyway`).
-    pub fn refresh(&mut self, now_anyway: bool) {
-        if !now_anyway && self.last_write.is_some_and(|t| t.elapsed() < KML_REFRESH) {
-            return;
-        }
-        self.last_write = Some(Instant::now());
-        match write_atomically(&self.path, self.render().as_bytes()) {
+impl KmlWriter {
+    fn write(&mut self) {
+        let doc = kml::render(&KmlHeader { name: &self.name, epoch: self.epoch }, &self.track, &self.reference);
+        match write_atomically(&self.path, doc.as_bytes()) {
             Ok(()) => {
                 self.report.writes += 1;
                 self.report.points = self.track.points().len() as u64;
@@ -244,8 +239,80 @@ impl LiveKml {
         }
     }
 
-    pub fn report(&self) -> &KmlReport {
-        &self.report
+    fn run(mut self, rx: std::sync::mpsc::Receiver<KmlInput>) -> KmlReport {
+        use std::sync::mpsc::RecvTimeoutError;
+        let mut next = Instant::now() + KML_REFRESH;
+        loop {
+            match rx.recv_timeout(next.saturating_duration_since(Instant::now())) {
+                Ok(KmlInput::Truth(t)) => {
+                    if t.header.seq == 0 {
+                        // Flight time 0 is now: the track is dated from the wall
+                        // clock at tick 0 (plus flight time, which in lockstep runs
+                        // faster than the wall's).
+                        self.epoch = SystemTime::now();
+                    }
+                    self.track.push_truth(&t);
+                }
+                Ok(KmlInput::Actuator(c)) => self.track.push_actuator(&c),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => {
+                    self.write();
+                    return self.report;
+                }
+            }
+            if Instant::now() >= next {
+                self.write();
+                next = Instant::now() + KML_REFRESH;
+            }
+        }
+    }
+}
+
+impl LiveKml {
+    /// The file is written at once (the reference path, no track yet), so a bad path
+    /// is known before the flight starts; then the writer thread starts. Attached to
+    /// a flight under way, the track is dated from when the link attached.
+    pub fn open(path: PathBuf, cfg: &Config) -> std::io::Result<Self> {
+        let rate_hz = cfg.ground.kml_rate_hz;
+        let mut w = KmlWriter {
+            name: format!("kestrel {} (live)", cfg.scenario),
+            epoch: SystemTime::now(),
+            track: FlightTrack::new(cfg.ground.origin, rate_hz),
+            reference: kml::reference_path(cfg, rate_hz.min(10.0)),
+            report: KmlReport { path: path.display().to_string(), rate_hz, ..Default::default() },
+            path,
+        };
+        w.write();
+        if let Some(e) = w.report.last_error.take() {
+            return Err(std::io::Error::other(e));
+        }
+        let (tx, rx) = std::sync::mpsc::sync_channel(KML_QUEUE);
+        let writer = std::thread::Builder::new().name("kml-writer".into()).spawn(move || w.run(rx))?;
+        Ok(Self { tx: Some(tx), writer: Some(writer), dropped: 0 })
+    }
+
+    fn queue(&mut self, input: KmlInput) {
+        if let Some(tx) = &self.tx {
+            if tx.try_send(input).is_err() {
+                self.dropped += 1;
+            }
+        }
+    }
+
+    pub fn offer_truth(&mut self, truth: &PlantTruth) {
+        self.queue(KmlInput::Truth(*truth));
+    }
+
+    pub fn offer_actuator(&mut self, cmd: &ActuatorCommand) {
+        self.queue(KmlInput::Actuator(*cmd));
+    }
+
+    /// The last document written (what was queued, rendered), and the account.
+    pub fn finish(&mut self) -> KmlReport {
+        drop(self.tx.take());
+        let mut r = self.writer.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        r.samples_dropped = self.dropped;
+        r
     }
 }
 

@@ -53,6 +53,21 @@ impl Be<'_> {
     }
 }
 
+/// The NED velocity in the FRD body axes: v_body = Rᵀ v_ned, R = Rz(ψ) Ry(θ) Rx(φ)
+/// the body's attitude in NED.
+pub fn body_velocity(s: &NedState) -> [f64; 3] {
+    let (sr, cr) = s.roll_rad.sin_cos();
+    let (sp, cp) = s.pitch_rad.sin_cos();
+    let (sy, cy) = s.heading_rad.sin_cos();
+    let [vn, ve, vd] = s.vel_ned_m_s;
+    // The rows of Rᵀ are R's columns: body x, y, z in NED.
+    let x = [cp * cy, cp * sy, -sp];
+    let y = [sr * sp * cy - cr * sy, sr * sp * sy + cr * cy, sr * cp];
+    let z = [cr * sp * cy + sr * sy, cr * sp * sy - sr * cy, cr * cp];
+    let dot = |a: [f64; 3]| a[0] * vn + a[1] * ve + a[2] * vd;
+    [dot(x), dot(y), dot(z)]
+}
+
 /// `frame` as FGNetFDM v24 into `out` (every byte written).
 pub fn encode(frame: &FdmFrame, out: &mut [u8; FG_NET_FDM_SIZE]) {
     let s = &frame.state;
@@ -80,8 +95,10 @@ pub fn encode(frame: &FdmFrame, out: &mut [u8; FG_NET_FDM_SIZE]) {
     for v in [vn, ve, vd] {
         w.f32(v * M_TO_FT);
     }
-    for v in [vn, ve, vd] {
-        w.f32(v * M_TO_FT); // v_wind_body_*: relative to still air, the same
+    // v_body_u/v/w: the velocity in the body's forward-right-down axes (no wind:
+    // relative to the air as to the ground).
+    for v in body_velocity(s) {
+        w.f32(v * M_TO_FT);
     }
     w.zeros(3 * 4); // A_{X,Y,Z}_pilot
     w.zeros(2 * 4); // stall_warning, slip_deg
@@ -127,6 +144,20 @@ mod tests {
 
     fn f32_at(b: &[u8], at: usize) -> f32 {
         f32::from_be_bytes(b[at..at + 4].try_into().unwrap())
+    }
+
+    #[test]
+    fn a_vehicle_heading_east_sees_the_north_wind_of_its_motion_on_its_left() {
+        let mut s = frame().state;
+        (s.roll_rad, s.pitch_rad, s.heading_rad) = (0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        s.vel_ned_m_s = [1.0, 0.0, 0.0];
+        let [u, v, w] = body_velocity(&s);
+        assert!(u.abs() < 1e-12 && (v + 1.0).abs() < 1e-12 && w.abs() < 1e-12, "north is the body's left: {u} {v} {w}");
+        // Nose up 90°: climbing is forward.
+        (s.pitch_rad, s.heading_rad) = (std::f64::consts::FRAC_PI_2, 0.0);
+        s.vel_ned_m_s = [0.0, 0.0, -2.0];
+        let [u, _, w] = body_velocity(&s);
+        assert!((u - 2.0).abs() < 1e-12 && w.abs() < 1e-12, "{u} {w}");
     }
 
     #[test]

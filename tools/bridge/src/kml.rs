@@ -28,43 +28,82 @@ pub struct Mark {
     pub position: Geodetic,
 }
 
+/// How many recent truth positions a track keeps, by tick, to place a failsafe
+/// entry where the vehicle was at its tick: live, the topics arrive in batches, one
+/// topic's after another's.
+const RECENT: usize = 256;
+
 /// The flown path at a chosen rate, and the failsafe entries, as the samples come.
 pub struct FlightTrack {
     origin: GeoOrigin,
     gate: RateGate,
     points: Vec<TrackPoint>,
-    /// The latest truth seen (every sample, not only the gated ones): the end, and
-    /// where a failsafe entry happened.
+    /// The latest truth seen (every sample, not only the gated ones): the end.
     latest: Option<TrackPoint>,
+    /// The last [`RECENT`] truth positions, at `seq % RECENT`.
+    recent: [Option<(u64, Geodetic)>; RECENT],
+    /// Failsafe entries whose tick's truth has not come yet: (tick, time).
+    pending: Vec<(u64, f64)>,
     failsafe_entries: Vec<Mark>,
     in_failsafe: bool,
 }
 
 impl FlightTrack {
     pub fn new(origin: GeoOrigin, rate_hz: f64) -> Self {
-        Self { origin, gate: RateGate::new(rate_hz), points: Vec::new(), latest: None, failsafe_entries: Vec::new(), in_failsafe: false }
+        Self {
+            origin,
+            gate: RateGate::new(rate_hz),
+            points: Vec::new(),
+            latest: None,
+            recent: [None; RECENT],
+            pending: Vec::new(),
+            failsafe_entries: Vec::new(),
+            in_failsafe: false,
+        }
     }
 
-    /// A plant truth sample: a track point when the rate gate passes it.
+    /// A plant truth sample: a track point when the rate gate passes it. A sample
+    /// with a non-finite position (a diverged plant) is left out: KML has no NaN.
     pub fn push_truth(&mut self, truth: &PlantTruth) {
+        if !truth.pos_m.iter().all(|x| x.is_finite()) {
+            return;
+        }
         let p = TrackPoint { t_s: truth.header.t_s(), state: ned_state(&self.origin, truth) };
+        let seq = truth.header.seq;
         self.latest = Some(p);
+        self.recent[seq as usize % RECENT] = Some((seq, p.state.position));
+        // An entry whose tick this is (or one passed over, its truth never logged).
+        let mut i = 0;
+        while i < self.pending.len() {
+            if self.pending[i].0 <= seq {
+                let (_, t_s) = self.pending.swap_remove(i);
+                self.mark_failsafe(t_s, p.state.position);
+            } else {
+                i += 1;
+            }
+        }
         if self.gate.pass(truth.header.stamp_ns) {
             self.points.push(p);
         }
     }
 
     /// An actuator command: its FAILSAFE bit rising is a failsafe entry, marked where
-    /// the vehicle was last seen.
+    /// the vehicle was at the command's tick.
     pub fn push_actuator(&mut self, cmd: &ActuatorCommand) {
         let failsafe = cmd.status & status::FAILSAFE != 0;
         if failsafe && !self.in_failsafe {
-            if let Some(p) = self.latest {
-                let n = self.failsafe_entries.len() + 1;
-                self.failsafe_entries.push(Mark { name: format!("failsafe {n}"), t_s: cmd.header.t_s(), position: p.state.position });
+            let seq = cmd.header.seq;
+            match self.recent[seq as usize % RECENT] {
+                Some((s, at)) if s == seq => self.mark_failsafe(cmd.header.t_s(), at),
+                _ => self.pending.push((seq, cmd.header.t_s())),
             }
         }
         self.in_failsafe = failsafe;
+    }
+
+    fn mark_failsafe(&mut self, t_s: f64, position: Geodetic) {
+        let n = self.failsafe_entries.len() + 1;
+        self.failsafe_entries.push(Mark { name: format!("failsafe {n}"), t_s, position });
     }
 
     pub fn points(&self) -> &[TrackPoint] {
@@ -73,11 +112,13 @@ impl FlightTrack {
 
     /// Start, end and every failsafe entry, in time order.
     pub fn marks(&self) -> Vec<Mark> {
+        let mut entries = self.failsafe_entries.clone();
+        entries.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
         let mut marks = Vec::with_capacity(self.failsafe_entries.len() + 2);
         if let Some(first) = self.points.first() {
             marks.push(Mark { name: "start".into(), t_s: first.t_s, position: first.state.position });
         }
-        marks.extend(self.failsafe_entries.iter().cloned());
+        marks.extend(entries);
         if let Some(last) = self.latest {
             marks.push(Mark { name: "end".into(), t_s: last.t_s, position: last.state.position });
         }
@@ -85,10 +126,15 @@ impl FlightTrack {
     }
 }
 
-/// The reference path ξ_d(t) of `cfg` over its run, sampled at `rate_hz`, placed at
-/// `[ground] origin`.
+/// The most points a reference path is drawn with (a week-long run at 10 Hz would be
+/// six million).
+const MAX_REFERENCE_POINTS: f64 = 20_000.0;
+
+/// The reference path ξ_d(t) of `cfg` over its run, sampled at `rate_hz` (less for a
+/// long run: at most [`MAX_REFERENCE_POINTS`]), placed at `[ground] origin`.
 pub fn reference_path(cfg: &Config, rate_hz: f64) -> Vec<Geodetic> {
     let r = ReferenceGenerator::from_config(&cfg.reference);
+    let rate_hz = rate_hz.min(MAX_REFERENCE_POINTS / cfg.run.duration_s);
     let n = (cfg.run.duration_s * rate_hz).floor() as usize;
     (0..=n)
         .map(|i| {
@@ -191,6 +237,28 @@ mod tests {
         let marks = t.marks();
         assert!((marks[1].t_s - 0.2).abs() < 1e-12 && (marks[2].t_s - 0.6).abs() < 1e-12);
         assert!((marks[3].t_s - 0.998).abs() < 1e-12, "the end is the last sample, not the last point");
+        // Each entry where the vehicle was at its tick (x = k · 1 cm).
+        let x_at = |m: &Mark| crate::geodetic::geodetic_of(&ORIGIN, &[m.t_s / 0.002 * 0.01, 0.0, 1.0]);
+        assert_eq!(marks[1].position, x_at(&marks[1]));
+        assert_eq!(marks[2].position, x_at(&marks[2]));
+    }
+
+    #[test]
+    fn a_failsafe_entry_seen_before_its_ticks_truth_is_placed_when_the_truth_comes() {
+        let mut t = FlightTrack::new(ORIGIN, 10.0);
+        // Live, a batch of actuator commands can come before the same ticks' truth.
+        for k in 0..50 {
+            t.push_actuator(&actuator(k, k >= 20));
+        }
+        for k in 0..50 {
+            t.push_truth(&truth(k, k as f64 * 0.01));
+        }
+        let marks = t.marks();
+        assert_eq!(marks[1].name, "failsafe 1");
+        assert_eq!(marks[1].position, crate::geodetic::geodetic_of(&ORIGIN, &[0.2, 0.0, 1.0]), "tick 20's position");
+        // A diverged sample is no point.
+        t.push_truth(&truth(50, f64::NAN));
+        assert_eq!(t.marks().last().unwrap().t_s, 49.0 * 0.002);
     }
 
     #[test]

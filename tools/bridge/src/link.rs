@@ -348,11 +348,8 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
         wall_s: t0.elapsed().as_secs_f64(),
         ..Default::default()
     };
-    if let Some(k) = &mut view.kml {
-        k.refresh(true);
-    }
     report.flightgear = view.flightgear.as_ref().map(|f| f.report().clone());
-    report.kml = view.kml.as_ref().map(|k| k.report().clone());
+    report.kml = view.kml.as_mut().map(LiveKml::finish);
     for f in &forwards {
         let (t, read, offered) = f.counts();
         report.read.insert(t.to_string(), read);
@@ -492,9 +489,6 @@ fn forward_until_stop(
             Err(e) => return Err(e.into()),
         }
         forwards.iter_mut().try_for_each(|f| f.pump(view).map(drop))?;
-        if let Some(k) = &mut view.kml {
-            k.refresh(false);
-        }
         if stop || rt::termination_requested() {
             return Ok(());
         }
@@ -545,6 +539,9 @@ pub fn human(r: &BridgeReport) -> String {
         s += &format!("\nkestrel bridge: KML: {} written {} time(s), {} track point(s) at {} Hz", k.path, k.writes, k.points, k.rate_hz);
         if let Some(e) = &k.last_error {
             s += &format!(", {} failed write(s) (last: {e})", k.write_errors);
+        }
+        if k.samples_dropped > 0 {
+            s += &format!(", {} sample(s) dropped (its writer fell behind)", k.samples_dropped);
         }
     }
     s += &format!("\nkestrel bridge: peak memory {:.1} MiB, on CPU(s) {:?}", r.max_rss_kib as f64 / 1024.0, r.cpus);

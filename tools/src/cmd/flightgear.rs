@@ -11,7 +11,7 @@ pub struct Args {
     /// Where FlightGear listens (`fgfs --fdm=null --native-fdm=socket,in,60,,PORT,udp`).
     #[arg(long, value_name = "HOST:PORT", default_value = kestrel_bridge::DEFAULT_FLIGHTGEAR_ADDR)]
     pub to: String,
-    /// Replay this many times as fast as the flight flew.
+    /// Replay this many times as fast as the flight flew (0.001 to 10000).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
     /// Send to a non-loopback address (the packets are plain UDP).
@@ -25,8 +25,8 @@ pub fn run(a: Args) -> Result<(), CliError> {
     let Args { log, to, speed, allow_remote, allow_damaged } = a;
     let to = kestrel_bridge::parse_peer(&to, allow_remote, kestrel_bridge::Peer::FlightGear)
         .map_err(|e| CliError::Input(format!("argument `--to`: {e}")))?;
-    if !(speed.is_finite() && speed > 0.0) {
-        return Err(CliError::Input(format!("argument `--speed {speed}`: must be a positive number")));
+    if !(0.001..=10_000.0).contains(&speed) {
+        return Err(CliError::Input(format!("argument `--speed {speed}`: must lie in [0.001, 10000]")));
     }
     let c = load_log(&log, allow_damaged)?;
     kestrel_runtime::rt::install_termination_handler();

@@ -72,10 +72,14 @@ fn up(
     // The mode `--mode` gives is the one validated; the preflight below checks what
     // it rules out, naming the flag.
     let cfg = load_in_mode(&config, duration, mode)?;
+    let from_config = ground.flightgear.is_none() && cfg.ground.flightgear.is_some();
     let flightgear = ground.flightgear.or_else(|| cfg.ground.flightgear.clone());
     let ground = super::bridge::ground_links(ground.foxglove.as_deref(), false, flightgear.as_deref(), ground.kml, ground.allow_remote)
         .map_err(|e| match e {
-            CliError::Input(m) => CliError::Input(m.replace("argument `ADDR:PORT`", "argument `--foxglove`")),
+            CliError::Input(m) => {
+                let m = m.replace("argument `ADDR:PORT`", "argument `--foxglove`");
+                CliError::Input(if from_config { m.replace("argument `--flightgear`", &format!("{}: [ground] flightgear", config.display())) } else { m })
+            }
             other => other,
         })?;
     check_writable("--json", json.as_deref())

@@ -118,8 +118,10 @@ fn assert_packets_match(v: &Value, what: &str) {
 }
 
 /// The KML: schema-valid, a point per sample at 10 Hz whose time, coordinates and
-/// angles are the log's, and a placemark at the start, the end and the failsafe entry.
-fn assert_kml_matches(v: &Value, what: &str) {
+/// angles are the log's, and a placemark at the start, the end and the failsafe entry
+/// (where the vehicle was at its tick); `dated_from_log`, the first point's time is the
+/// log's recorded start.
+fn assert_kml_matches(v: &Value, what: &str, dated_from_log: bool) {
     assert_eq!(v["valid"], true, "{what}: {v}");
     assert_eq!(v["altitude_mode"], "AltitudeMode.absolute", "{what}");
     assert_eq!(v["points"], 40, "{what}: 4 s at 10 Hz: {v}");
@@ -128,6 +130,10 @@ fn assert_kml_matches(v: &Value, what: &str) {
     assert_eq!(v["mismatched"], serde_json::json!([]), "{what}: {v}");
     assert_eq!(v["failsafe_entries_in_log"], 1, "{what}: the NaN burst is one failsafe entry: {v}");
     assert_eq!(v["marks"], serde_json::json!({"start": 1, "failsafe 1": 1, "end": 1}), "{what}: {v}");
+    assert_eq!(v["failsafe_at_entry"], serde_json::json!([true]), "{what}: {v}");
+    if dated_from_log {
+        assert_eq!(v["first_when_is_log_start"], true, "{what}: {v}");
+    }
     assert_eq!(v["start_at_first_point"], true, "{what}: {v}");
     assert_eq!(v["end_at_last_sample"], true, "{what}: {v}");
     assert!(v["reference_points"].as_u64().unwrap() > 2, "{what}: {v}");
@@ -157,7 +163,7 @@ fn flightgear_and_kml_carry_the_flight_live_and_from_its_log_as_independent_deco
     assert_eq!(up.status.code(), Some(0), "{}", String::from_utf8_lossy(&up.stderr));
     assert_clean(&inst);
     assert_packets_match(&check_fg(python().unwrap(), &packets, &log), "live");
-    assert_kml_matches(&check_kml(py, &live_kml, &log), "live KML");
+    assert_kml_matches(&check_kml(py, &live_kml, &log), "live KML", false);
     let run = run_json(&json);
     let link = &run["ground_link"];
     assert_eq!(link["flightgear"]["send_errors"], 0, "{link}");
@@ -168,7 +174,7 @@ fn flightgear_and_kml_carry_the_flight_live_and_from_its_log_as_independent_deco
     let out = kestrel().arg("kml").arg(&log).arg("-o").arg(&kml).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("40 track points at 10 Hz"));
-    assert_kml_matches(&check_kml(python().unwrap(), &kml, &log), "kestrel kml");
+    assert_kml_matches(&check_kml(python().unwrap(), &kml, &log), "kestrel kml", true);
     let rx = Receiver::start(python().unwrap(), dir.0.join("replay.json"));
     let replay = kestrel().arg("flightgear").arg(&log).args(["--speed", "20", "--to", &format!("127.0.0.1:{}", rx.port)]).output().unwrap();
     let packets = rx.finish();
