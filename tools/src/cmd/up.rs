@@ -53,6 +53,22 @@ struct GroundArgs {
     allow_remote: bool,
 }
 
+impl GroundArgs {
+    /// The links to serve: the flags, and the scenario's `[ground] flightgear` when
+    /// `--flightgear` is not given (a refused address named as the scenario's).
+    fn resolve(self, cfg: &Config, config: &std::path::Path) -> Result<kestrel_bridge::GroundLinks, CliError> {
+        let from_config = self.flightgear.is_none() && cfg.ground.flightgear.is_some();
+        let flightgear = self.flightgear.or_else(|| cfg.ground.flightgear.clone());
+        super::bridge::ground_links(self.foxglove.as_deref(), false, flightgear.as_deref(), self.kml, self.allow_remote).map_err(|e| match e {
+            CliError::Input(m) => {
+                let m = m.replace("argument `ADDR:PORT`", "argument `--foxglove`");
+                CliError::Input(if from_config { m.replace("argument `--flightgear`", &format!("{}: [ground] flightgear", config.display())) } else { m })
+            }
+            other => other,
+        })
+    }
+}
+
 pub fn run(a: Args) -> Result<(), CliError> {
     let Args { config, mode, duration, json, log, instance, junit, foxglove, flightgear, kml, allow_remote } = a;
     up(config, mode, duration, json, log, instance, junit, GroundArgs { foxglove, flightgear, kml, allow_remote })
@@ -72,16 +88,7 @@ fn up(
     // The mode `--mode` gives is the one validated; the preflight below checks what
     // it rules out, naming the flag.
     let cfg = load_in_mode(&config, duration, mode)?;
-    let from_config = ground.flightgear.is_none() && cfg.ground.flightgear.is_some();
-    let flightgear = ground.flightgear.or_else(|| cfg.ground.flightgear.clone());
-    let ground = super::bridge::ground_links(ground.foxglove.as_deref(), false, flightgear.as_deref(), ground.kml, ground.allow_remote)
-        .map_err(|e| match e {
-            CliError::Input(m) => {
-                let m = m.replace("argument `ADDR:PORT`", "argument `--foxglove`");
-                CliError::Input(if from_config { m.replace("argument `--flightgear`", &format!("{}: [ground] flightgear", config.display())) } else { m })
-            }
-            other => other,
-        })?;
+    let ground = ground.resolve(&cfg, &config)?;
     check_writable("--json", json.as_deref())
         .and_then(|_| check_writable("--log", log.as_deref()))
         .and_then(|_| check_writable("--junit", junit.as_deref()))
