@@ -420,7 +420,9 @@ pub fn watch_tables(instance: &str, window: Duration) -> Result<(), CliError> {
         let (topics, st) = match snapshot(instance, window) {
             Ok(both) => both,
             Err(e) => {
-                if Bus::instance_alive(instance) {
+                // A topic gone while the instance lives: its services are stopping one
+                // after another (or something is wrong, if it lives on).
+                if !ended_within(instance, Duration::from_secs(2)) {
                     return Err(e);
                 }
                 Bus::remove_stale(instance);
@@ -452,6 +454,18 @@ pub fn watch_tables(instance: &str, window: Duration) -> Result<(), CliError> {
             return Ok(());
         }
     }
+}
+
+/// Whether `instance` has ended, or ends within `limit`.
+fn ended_within(instance: &str, limit: Duration) -> bool {
+    let t0 = Instant::now();
+    while Bus::instance_alive(instance) {
+        if t0.elapsed() > limit {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    true
 }
 
 /// The services table `kestrel topics` prints under the topics: state, deadline
