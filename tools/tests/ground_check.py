@@ -19,7 +19,8 @@ mcap-ros2-support's CDR decoder; local positions become WGS-84 with pymap3d.
                                       read real FlightGear's position back through its
                                       property server while a replay of LOG flies: each
                                       reading on the flown path (within 1 m; FlightGear
-                                      reports its aircraft's reference point), the
+                                      reports its aircraft's reference point) with the
+                                      nearest tick's attitude (within 1 deg), the
                                       aircraft seen to fly and move; with SHOT,
                                       a screenshot of it (FlightGear writes to SHOTDIR)
   ground_check.py kml KML LOG LAT LON ALT RATE
@@ -225,15 +226,21 @@ def fg_props(log, host, port, lat0, lon0, h0, shot_dir, shot):
     import pymap3d
 
     truth, _ = truth_and_actuator(log)
-    path = [(t.pos_m[0], -t.pos_m[1], -t.pos_m[2]) for t in truth.values()]
+    samples = list(truth.values())
+    path = [(t.pos_m[0], -t.pos_m[1], -t.pos_m[2]) for t in samples]
     readings = []
+    props = ["/position/latitude-deg", "/position/longitude-deg", "/position/altitude-ft",
+             "/orientation/roll-deg", "/orientation/pitch-deg", "/orientation/heading-deg"]
     for _ in range(5):
         time.sleep(3)
-        v = props_get(host, port, ["/position/latitude-deg", "/position/longitude-deg", "/position/altitude-ft"])
-        lat, lon, alt = float(v["/position/latitude-deg"]), float(v["/position/longitude-deg"]), float(v["/position/altitude-ft"]) * FT
+        v = {k: float(x) for k, x in props_get(host, port, props).items()}
+        lat, lon, alt = v[props[0]], v[props[1]], v[props[2]] * FT
         n, e, d = pymap3d.geodetic2ned(lat, lon, alt, lat0, lon0, h0)
-        nearest = min(math.dist((n, e, d), p) for p in path)
-        readings.append({"lat": lat, "lon": lon, "alt_m": alt, "ned": [n, e, d], "off_path_m": nearest})
+        i = min(range(len(path)), key=lambda j: math.dist((n, e, d), path[j]))
+        # The attitude of the nearest tick, in FlightGear's degrees.
+        roll, pitch, heading = (math.degrees(a) for a in ned_euler(samples[i].eta_rad))
+        readings.append({"lat": lat, "lon": lon, "alt_m": alt, "ned": [n, e, d], "off_path_m": math.dist((n, e, d), path[i]),
+                         "attitude_deg": [v[props[3]], v[props[4]], v[props[5]]], "nearest_tick_attitude_deg": [roll, pitch, heading]})
     if shot:
         before = set(pathlib.Path(shot_dir).glob("*.png"))
         with socket.create_connection((host, port), timeout=30) as s:
@@ -253,7 +260,12 @@ def fg_props(log, host, port, lat0, lon0, h0, shot_dir, shot):
         return any(math.hypot(n - p[0], e - p[1]) < 1.0 and abs(d - p[2]) < 0.05 for p in path)
     flying = [r for r in readings if r["ned"][2] < -0.5]  # above the ground: the flight reached it
     spread = max((math.dist(a["ned"], b["ned"]) for a in readings for b in readings), default=0.0)
-    ok = len(flying) >= 2 and spread > 1.0 and all(on_path(r) for r in readings)
+    # The attitude FlightGear shows is the nearest tick's (within 1°: the nearest tick
+    # by position is a few ticks off, for the reference point's offset).
+    def attitude_ok(r):
+        (a, b, c), (x, y, z) = r["attitude_deg"], r["nearest_tick_attitude_deg"]
+        return abs(a - x) < 1.0 and abs(b - y) < 1.0 and abs((c - z + 180.0) % 360.0 - 180.0) < 1.0
+    ok = len(flying) >= 2 and spread > 1.0 and all(on_path(r) and attitude_ok(r) for r in readings)
     print(json.dumps({"ok": ok, "readings": readings}))
     sys.exit(0 if ok else 1)
 
