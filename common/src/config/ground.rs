@@ -40,6 +40,18 @@ pub struct GroundConfig {
     /// Points a second of flight time on the KML's flown track.
     #[serde(default = "d_kml_rate")]
     pub kml_rate_hz: f64,
+    /// Send MAVLink 2 to this `udpout:HOST:PORT` from `kestrel up` (as `--mavlink`
+    /// does); a non-loopback address needs `--allow-remote`.
+    #[serde(default)]
+    pub mavlink: Option<String>,
+    /// Each MAVLink telemetry stream's messages a second of flight time (HEARTBEAT
+    /// and SYS_STATUS: once a second of wall time).
+    #[serde(default = "d_mavlink_rate")]
+    pub mavlink_rate_hz: f64,
+}
+
+fn d_mavlink_rate() -> f64 {
+    10.0
 }
 
 /// A point on the Earth: latitude and longitude (WGS-84) in degrees, and the height
@@ -84,6 +96,8 @@ impl Default for GroundConfig {
             flightgear: None,
             flightgear_rate_hz: d_flightgear_rate(),
             kml_rate_hz: d_kml_rate(),
+            mavlink: None,
+            mavlink_rate_hz: d_mavlink_rate(),
         }
     }
 }
@@ -114,7 +128,15 @@ impl GroundConfig {
         if let Some(to) = &self.flightgear {
             v.check("ground.flightgear", to.parse::<std::net::SocketAddr>().is_ok(), &format!("`{to}` is no IP:PORT, e.g. 127.0.0.1:5500"));
         }
-        for (field, hz) in [("ground.flightgear_rate_hz", self.flightgear_rate_hz), ("ground.kml_rate_hz", self.kml_rate_hz)] {
+        if let Some(to) = &self.mavlink {
+            let addr = to.strip_prefix("udpout:").map(str::parse::<std::net::SocketAddr>);
+            v.check("ground.mavlink", matches!(addr, Some(Ok(_))), &format!("`{to}` is no udpout:IP:PORT, e.g. udpout:127.0.0.1:14550"));
+        }
+        for (field, hz) in [
+            ("ground.flightgear_rate_hz", self.flightgear_rate_hz),
+            ("ground.kml_rate_hz", self.kml_rate_hz),
+            ("ground.mavlink_rate_hz", self.mavlink_rate_hz),
+        ] {
             v.check(field, hz > 0.0 && hz <= 500.0, &format!("must be > 0 and ≤ 500 Hz, the tick rate (got {hz})"));
         }
     }

@@ -15,6 +15,7 @@ pub mod fgfdm;
 pub mod geodetic;
 pub mod kml;
 pub mod link;
+pub mod mavlink;
 
 pub use addr::{parse_addr, parse_peer, AddrError, Peer, DEFAULT_ADDR, DEFAULT_FLIGHTGEAR_ADDR};
 pub use clients::GroundLinks;
