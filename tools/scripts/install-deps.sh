@@ -62,4 +62,9 @@ fi
 if ! python3 -c "import fastkml, lxml, pymap3d" >/dev/null 2>&1; then
   python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "fastkml==1.1.0" "lxml>=5" "pymap3d==3.1.0"
 fi
+# pymavlink, the ground station the MAVLink link is checked with (MAVProxy's and
+# QGroundControl's message definitions, not ours).
+if ! python3 -c "import pymavlink.mavutil" >/dev/null 2>&1; then
+  python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "pymavlink==2.4.49"
+fi
 echo "install-deps: ok"

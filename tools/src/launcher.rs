@@ -995,6 +995,9 @@ impl GroundLink {
         if let Some(p) = &links.kml {
             cmd.arg("--kml").arg(p);
         }
+        if let Some(to) = links.mavlink {
+            cmd.arg("--mavlink").arg(format!("udpout:{to}"));
+        }
         cmd.args(["--instance", instance, "--with-parent", "--config"])
             .arg(&opts.config)
             .arg("--json")
@@ -1002,7 +1005,7 @@ impl GroundLink {
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit());
-        if links.foxglove.iter().chain(&links.flightgear).any(|a| !a.ip().is_loopback()) {
+        if links.foxglove.iter().chain(&links.flightgear).chain(&links.mavlink).any(|a| !a.ip().is_loopback()) {
             cmd.arg("--allow-remote");
         }
         let mut child = cmd.spawn().map_err(|e| UpError::Failed(format!("cannot start the ground link: {e}"), None))?;

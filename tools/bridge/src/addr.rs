@@ -7,6 +7,8 @@ use std::net::{SocketAddr, ToSocketAddrs};
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 /// Where `fgfs --native-fdm=socket,in,60,,5500,udp` listens.
 pub const DEFAULT_FLIGHTGEAR_ADDR: &str = "127.0.0.1:5500";
+/// Where QGroundControl listens for a vehicle.
+pub const DEFAULT_MAVLINK_ADDR: &str = "udpout:127.0.0.1:14550";
 
 /// Which link an address is for (what its consent message says).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -15,6 +17,9 @@ pub enum Peer {
     Foxglove,
     /// FlightGear's native FDM: the address the packets go to.
     FlightGear,
+    /// A MAVLink ground station (`udpout:HOST:PORT`): where the telemetry goes and
+    /// the only address whose commands are read.
+    Mavlink,
 }
 
 /// Why an address to listen on was refused.
@@ -35,6 +40,10 @@ impl core::fmt::Display for AddrError {
                 f,
                 "`{given}` is not a loopback address: the Foxglove WebSocket protocol has no authentication, so anyone who can reach {addr} could watch the flight. Add --allow-remote to bind it anyway"
             ),
+            AddrError::Remote { given, addr, peer: Peer::Mavlink } => write!(
+                f,
+                "`{given}` is not a loopback address: MAVLink over UDP has no authentication and no encryption, so the flight's state would cross the network to {addr} and whoever sends from there could arm the motors. Add --allow-remote to use it anyway"
+            ),
             AddrError::Remote { given, addr, peer: Peer::FlightGear } => write!(
                 f,
                 "`{given}` is not a loopback address: FlightGear's native FDM is plain UDP, so the flight's state would cross the network to {addr} unencrypted. Add --allow-remote to send it there anyway"
@@ -53,6 +62,8 @@ pub fn parse_addr(s: &str, allow_remote: bool) -> Result<SocketAddr, AddrError> 
 
 /// [`parse_addr`] for a given link.
 pub fn parse_peer(s: &str, allow_remote: bool, peer: Peer) -> Result<SocketAddr, AddrError> {
+    // MAVLink's connection-string form, as MAVProxy and pymavlink write it.
+    let s = if peer == Peer::Mavlink { s.strip_prefix("udpout:").unwrap_or(s) } else { s };
     let mut addrs = s.to_socket_addrs().map_err(|e| AddrError::Malformed { given: s.to_string(), why: e.to_string() })?;
     let a = addrs.next().ok_or_else(|| AddrError::Unresolved { given: s.to_string() })?;
     if !a.ip().is_loopback() && !allow_remote {
@@ -75,6 +86,9 @@ mod tests {
         let e = parse_peer("192.0.2.7:5500", false, Peer::FlightGear).unwrap_err().to_string();
         assert!(e.contains("--allow-remote") && e.contains("plain UDP"), "{e}");
         assert!(parse_peer(DEFAULT_FLIGHTGEAR_ADDR, false, Peer::FlightGear).is_ok());
+        assert_eq!(parse_peer(DEFAULT_MAVLINK_ADDR, false, Peer::Mavlink).unwrap().port(), 14550);
+        let e = parse_peer("udpout:192.0.2.7:14550", false, Peer::Mavlink).unwrap_err().to_string();
+        assert!(e.contains("--allow-remote") && e.contains("arm the motors"), "{e}");
     }
 
     #[test]

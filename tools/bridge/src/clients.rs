@@ -8,7 +8,7 @@ use crate::fgfdm::{self, FdmFrame, FG_NET_FDM_SIZE};
 use crate::geodetic::{ned_state, Geodetic};
 use crate::kml::{self, FlightTrack, KmlHeader};
 use kestrel_common::config::{Config, GeoOrigin};
-use kestrel_common::samples::{status, ActuatorCommand, PlantTruth};
+use kestrel_common::samples::{status, ActuatorCommand, ArmCommand, PlantTruth};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};
@@ -22,11 +22,13 @@ pub struct GroundLinks {
     pub flightgear: Option<SocketAddr>,
     /// The live KML file.
     pub kml: Option<PathBuf>,
+    /// Where the MAVLink ground station listens (`udpout:`).
+    pub mavlink: Option<SocketAddr>,
 }
 
 impl GroundLinks {
     pub fn any(&self) -> bool {
-        self.foxglove.is_some() || self.flightgear.is_some() || self.kml.is_some()
+        self.foxglove.is_some() || self.flightgear.is_some() || self.kml.is_some() || self.mavlink.is_some()
     }
 }
 
@@ -313,6 +315,179 @@ impl LiveKml {
         let mut r = self.writer.take().and_then(|h| h.join().ok()).unwrap_or_default();
         r.samples_dropped = self.dropped;
         r
+    }
+}
+
+/// What the arming path answered a ground station's arm or disarm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmReply {
+    pub granted: bool,
+    /// What `kestrel arm` would print: the state, or every failed check.
+    pub text: String,
+}
+
+/// The arming path `kestrel arm` and `kestrel disarm` take (the tools give it: it asks
+/// every service's status and the attitude loop's preflight checks, and waits up to
+/// about two seconds).
+pub type ArmRequester = std::sync::Arc<dyn Fn(ArmCommand) -> ArmReply + Send + Sync>;
+
+/// What the MAVLink link did.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MavlinkReport {
+    /// udp://HOST:PORT it sent to.
+    pub to: String,
+    pub rate_hz: f64,
+    pub sent: u64,
+    pub send_errors: u64,
+    /// Datagrams from the ground station.
+    pub received: u64,
+    /// Datagrams that held no MAVLink message (dropped).
+    pub malformed: u64,
+    /// Datagrams from any other address (dropped unread).
+    pub foreign: u64,
+    /// Messages that ask nothing of us.
+    pub ignored: u64,
+    /// Commands answered UNSUPPORTED.
+    pub unsupported: u64,
+    pub arm_accepted: u64,
+    pub arm_denied: u64,
+}
+
+/// MAVLink 2 to one ground station over UDP, and its arm and disarm commands through
+/// the arming path. Only the ground station's own address is read; every other
+/// command is answered UNSUPPORTED and changes nothing.
+pub struct MavlinkLink {
+    sock: UdpSocket,
+    peer: SocketAddr,
+    telemetry: crate::mavlink::Telemetry,
+    sequence: u8,
+    out: Vec<mavlink::dialects::common::MavMessage>,
+    frame: Vec<u8>,
+    last_heartbeat: Option<Instant>,
+    arm: Option<ArmRequester>,
+    /// An arm or disarm being answered on its own thread.
+    pending: Option<std::sync::mpsc::Receiver<ArmReply>>,
+    report: MavlinkReport,
+}
+
+impl MavlinkLink {
+    /// A non-blocking UDP socket on an ephemeral port of `to`'s family.
+    pub fn open(to: SocketAddr, cfg: &Config, arm: Option<ArmRequester>) -> std::io::Result<Self> {
+        let any: SocketAddr = if to.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }.parse().expect("a literal address");
+        let sock = UdpSocket::bind(any)?;
+        sock.set_nonblocking(true)?;
+        Ok(Self {
+            sock,
+            peer: to,
+            telemetry: crate::mavlink::Telemetry::new(cfg),
+            sequence: 0,
+            out: Vec::with_capacity(8),
+            frame: Vec::with_capacity(300),
+            last_heartbeat: None,
+            arm,
+            pending: None,
+            report: MavlinkReport { to: format!("udp://{to}"), rate_hz: cfg.ground.mavlink_rate_hz, ..Default::default() },
+        })
+    }
+
+    fn flush(&mut self) {
+        for m in self.out.drain(..) {
+            crate::mavlink::frame(&m, self.sequence, &mut self.frame);
+            self.sequence = self.sequence.wrapping_add(1);
+            loop {
+                match self.sock.send_to(&self.frame, self.peer) {
+                    Ok(_) => self.report.sent += 1,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                    Err(_) => self.report.send_errors += 1,
+                }
+                break;
+            }
+        }
+    }
+
+    pub fn offer_truth(&mut self, t: &PlantTruth) {
+        self.telemetry.on_truth(t, &mut self.out);
+        self.flush();
+    }
+
+    pub fn offer_imu(&mut self, s: &kestrel_common::samples::ImuSample) {
+        self.telemetry.on_imu(s, &mut self.out);
+        self.flush();
+    }
+
+    pub fn offer_actuator(&mut self, c: &ActuatorCommand) {
+        self.telemetry.on_actuator(c, &mut self.out);
+        self.flush();
+    }
+
+    pub fn offer_arm_state(&mut self, a: &kestrel_common::samples::ArmState) {
+        self.telemetry.on_arm_state(a, &mut self.out);
+        self.flush();
+    }
+
+    /// The heartbeat when due, the ground station's datagrams, and an arming answer
+    /// that has come.
+    pub fn poll(&mut self) {
+        use crate::mavlink::{arm_ack, inbound, statustext, unsupported_ack, Inbound};
+        use mavlink::dialects::common::{MavMessage, MavResult, MavSeverity, COMMAND_ACK_DATA};
+        if self.last_heartbeat.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
+            self.last_heartbeat = Some(Instant::now());
+            self.telemetry.heartbeat(&mut self.out);
+        }
+        let mut buf = [0u8; 512];
+        loop {
+            let (n, from) = match self.sock.recv_from(&mut buf) {
+                Ok(r) => r,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                // WouldBlock: nothing more; ECONNREFUSED from an earlier send: the
+                // station is not there yet.
+                Err(_) => break,
+            };
+            if from != self.peer {
+                self.report.foreign += 1;
+                continue;
+            }
+            self.report.received += 1;
+            match inbound(&buf[..n]) {
+                Inbound::Malformed => self.report.malformed += 1,
+                Inbound::Ignored => self.report.ignored += 1,
+                Inbound::Unsupported(cmd) => {
+                    self.report.unsupported += 1;
+                    self.out.push(unsupported_ack(cmd));
+                }
+                Inbound::Arm { command, .. } => match (&self.arm, &self.pending) {
+                    (Some(arm), None) => {
+                        let (tx, rx) = std::sync::mpsc::channel();
+                        let arm = arm.clone();
+                        std::thread::spawn(move || {
+                            let _ = tx.send(arm(command));
+                        });
+                        self.pending = Some(rx);
+                    }
+                    // One at a time; without an arming path (none given), nothing to ask.
+                    _ => self.out.push(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                        command: mavlink::dialects::common::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                        result: if self.arm.is_some() { MavResult::MAV_RESULT_TEMPORARILY_REJECTED } else { MavResult::MAV_RESULT_UNSUPPORTED },
+                    })),
+                },
+            }
+        }
+        if let Some(reply) = self.pending.as_ref().and_then(|rx| rx.try_recv().ok()) {
+            self.pending = None;
+            if reply.granted {
+                self.report.arm_accepted += 1;
+            } else {
+                self.report.arm_denied += 1;
+            }
+            self.out.push(arm_ack(reply.granted));
+            let severity = if reply.granted { MavSeverity::MAV_SEVERITY_INFO } else { MavSeverity::MAV_SEVERITY_WARNING };
+            self.out.push(statustext(severity, reply.text.trim()));
+        }
+        self.flush();
+    }
+
+    pub fn report(&self) -> &MavlinkReport {
+        &self.report
     }
 }
 

@@ -17,6 +17,6 @@ pub mod kml;
 pub mod link;
 pub mod mavlink;
 
-pub use addr::{parse_addr, parse_peer, AddrError, Peer, DEFAULT_ADDR, DEFAULT_FLIGHTGEAR_ADDR};
+pub use addr::{parse_addr, parse_peer, AddrError, Peer, DEFAULT_ADDR, DEFAULT_FLIGHTGEAR_ADDR, DEFAULT_MAVLINK_ADDR};
 pub use clients::GroundLinks;
 pub use link::{run, BridgeOptions, BridgeReport};

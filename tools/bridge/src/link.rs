@@ -6,8 +6,8 @@
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{ChannelBuilder, Context, FoxgloveError, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use kestrel_common::config::Config;
-use crate::clients::{FlightGearLink, FlightGearReport, GroundLinks, KmlReport, LiveKml};
-use kestrel_common::samples::{to_cdr, ActuatorCommand, PlantTruth, RunCommand};
+use crate::clients::{ArmRequester, FlightGearLink, FlightGearReport, GroundLinks, KmlReport, LiveKml, MavlinkLink, MavlinkReport};
+use kestrel_common::samples::{to_cdr, ActuatorCommand, ArmState, ImuSample, PlantTruth, RunCommand};
 use kestrel_common::topology::{self, Sample, Topic, TopicVisitor};
 use kestrel_runtime::ipc::{Bus, Depth, IpcError, Sub};
 use kestrel_runtime::rt;
@@ -25,6 +25,8 @@ pub struct BridgeOptions {
     pub cfg: Config,
     /// The links to serve (at least one).
     pub links: GroundLinks,
+    /// The arming path a MAVLink ground station's arm and disarm take.
+    pub arm: Option<ArmRequester>,
     /// Where to write the [`BridgeReport`] as JSON at the end.
     pub json: Option<PathBuf>,
 }
@@ -61,6 +63,9 @@ pub struct BridgeReport {
     /// The live KML file, when kept.
     #[serde(default)]
     pub kml: Option<KmlReport>,
+    /// The MAVLink link, when served.
+    #[serde(default)]
+    pub mavlink: Option<MavlinkReport>,
 }
 
 /// What went wrong, for the exit code.
@@ -160,6 +165,14 @@ impl<T: Sample> Pump for Forward<T> {
                 view.offer(truth);
             } else if let Some(cmd) = any.downcast_ref::<ActuatorCommand>() {
                 view.offer_actuator(cmd);
+            } else if let Some(imu) = any.downcast_ref::<ImuSample>() {
+                if let Some(m) = &mut view.mavlink {
+                    m.offer_imu(imu);
+                }
+            } else if let Some(a) = any.downcast_ref::<ArmState>() {
+                if let Some(m) = &mut view.mavlink {
+                    m.offer_arm_state(a);
+                }
             }
             // The gate runs whether or not anyone listens, so a client that joins
             // sees the same decimation as one that was there from the start.
@@ -187,12 +200,16 @@ struct ViewChannels {
     offered: [u64; 2],
     flightgear: Option<FlightGearLink>,
     kml: Option<LiveKml>,
+    mavlink: Option<MavlinkLink>,
 }
 
 impl ViewChannels {
     fn offer_actuator(&mut self, cmd: &ActuatorCommand) {
         if let Some(k) = &mut self.kml {
             k.offer_actuator(cmd);
+        }
+        if let Some(m) = &mut self.mavlink {
+            m.offer_actuator(cmd);
         }
     }
 
@@ -202,6 +219,9 @@ impl ViewChannels {
         }
         if let Some(k) = &mut self.kml {
             k.offer_truth(truth);
+        }
+        if let Some(m) = &mut self.mavlink {
+            m.offer_truth(truth);
         }
         let (tf, scene, offered) = (&self.tf, &self.scene, &mut self.offered);
         self.view.offer(truth, |m, stamp_ns| {
@@ -350,6 +370,7 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeReport, BridgeError> {
     };
     report.flightgear = view.flightgear.as_ref().map(|f| f.report().clone());
     report.kml = view.kml.as_mut().map(LiveKml::finish);
+    report.mavlink = view.mavlink.as_ref().map(|m| m.report().clone());
     for f in &forwards {
         let (t, read, offered) = f.counts();
         report.read.insert(t.to_string(), read);
@@ -416,6 +437,9 @@ fn say_ready(opts: &BridgeOptions, url: &str) {
     if let Some(p) = &opts.links.kml {
         links.push(format!("KML {} (rewritten every second)", p.display()));
     }
+    if let Some(to) = opts.links.mavlink {
+        links.push(format!("MAVLink 2 to udp://{to}"));
+    }
     let mut out = std::io::stdout();
     let _ = writeln!(out, "kestrel bridge: instance `{}` {READY_LINE}: {}", opts.instance, links.join("; "));
     let _ = out.flush();
@@ -427,6 +451,10 @@ fn open_view(ctx: &Arc<Context>, opts: &BridgeOptions) -> Result<ViewChannels, B
     let cfg = &opts.cfg;
     let flightgear = match opts.links.flightgear {
         Some(to) => Some(FlightGearLink::open(to, cfg).map_err(|e| BridgeError::Input(format!("cannot send to FlightGear at {to}: {e}")))?),
+        None => None,
+    };
+    let mavlink = match opts.links.mavlink {
+        Some(to) => Some(MavlinkLink::open(to, cfg, opts.arm.clone()).map_err(|e| BridgeError::Input(format!("cannot send MAVLink to {to}: {e}")))?),
         None => None,
     };
     let kml = match &opts.links.kml {
@@ -448,6 +476,7 @@ fn open_view(ctx: &Arc<Context>, opts: &BridgeOptions) -> Result<ViewChannels, B
         offered: [0; 2],
         flightgear,
         kml,
+        mavlink,
     })
 }
 
@@ -489,6 +518,9 @@ fn forward_until_stop(
             Err(e) => return Err(e.into()),
         }
         forwards.iter_mut().try_for_each(|f| f.pump(view).map(drop))?;
+        if let Some(m) = &mut view.mavlink {
+            m.poll();
+        }
         if stop || rt::termination_requested() {
             return Ok(());
         }
@@ -534,6 +566,12 @@ pub fn human(r: &BridgeReport) -> String {
     }
     if let Some(f) = &r.flightgear {
         s += &format!("\nkestrel bridge: FlightGear: {} packet(s) sent to {} at {} Hz, {} send error(s)", f.sent, f.to, f.rate_hz, f.send_errors);
+    }
+    if let Some(m) = &r.mavlink {
+        s += &format!(
+            "\nkestrel bridge: MAVLink: {} message(s) sent to {}, {} send error(s); {} datagram(s) received ({} malformed, {} from elsewhere, dropped); arming {} accepted, {} denied; {} command(s) unsupported",
+            m.sent, m.to, m.send_errors, m.received, m.malformed, m.foreign, m.arm_accepted, m.arm_denied, m.unsupported
+        );
     }
     if let Some(k) = &r.kml {
         s += &format!("\nkestrel bridge: KML: {} written {} time(s), {} track point(s) at {} Hz", k.path, k.writes, k.points, k.rate_hz);

@@ -16,6 +16,11 @@ pub struct Args {
     /// every second (open it through a NetworkLink).
     #[arg(long, value_name = "FILE")]
     pub kml: Option<PathBuf>,
+    /// Send MAVLink 2 to a ground station (QGroundControl, MAVProxy), and take its
+    /// arm and disarm through the arming path [default when given alone:
+    /// udpout:127.0.0.1:14550].
+    #[arg(long, value_name = "udpout:HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_MAVLINK_ADDR)]
+    pub mavlink: Option<String>,
     #[arg(long, help = INSTANCE_HELP)]
     pub instance: Option<String>,
     /// The scenario the instance flies [default: the one its `kestrel up` was given].
@@ -41,10 +46,12 @@ pub(crate) fn ground_links(
     foxglove_by_default: bool,
     flightgear: Option<&str>,
     kml: Option<PathBuf>,
+    mavlink: Option<&str>,
     allow_remote: bool,
 ) -> Result<kestrel_bridge::GroundLinks, CliError> {
     use kestrel_bridge::{parse_peer, Peer};
-    let foxglove = foxglove.or((foxglove_by_default && flightgear.is_none() && kml.is_none()).then_some(kestrel_bridge::DEFAULT_ADDR));
+    let alone = flightgear.is_none() && kml.is_none() && mavlink.is_none();
+    let foxglove = foxglove.or((foxglove_by_default && alone).then_some(kestrel_bridge::DEFAULT_ADDR));
     let foxglove = foxglove
         .map(|a| parse_peer(a, allow_remote, Peer::Foxglove))
         .transpose()
@@ -53,18 +60,32 @@ pub(crate) fn ground_links(
         .map(|a| parse_peer(a, allow_remote, Peer::FlightGear))
         .transpose()
         .map_err(|e| CliError::Input(format!("argument `--flightgear`: {e}")))?;
+    let mavlink = mavlink
+        .map(|a| parse_peer(a, allow_remote, Peer::Mavlink))
+        .transpose()
+        .map_err(|e| CliError::Input(format!("argument `--mavlink`: {e}")))?;
     check_writable("--kml", kml.as_deref())?;
-    Ok(kestrel_bridge::GroundLinks { foxglove, flightgear, kml })
+    Ok(kestrel_bridge::GroundLinks { foxglove, flightgear, kml, mavlink })
 }
 
 pub fn run(a: Args) -> Result<(), CliError> {
-    let Args { addr, flightgear, kml, instance, config, allow_remote, json, with_parent } = a;
+    let Args { addr, flightgear, kml, mavlink, instance, config, allow_remote, json, with_parent } = a;
     if with_parent {
         kestrel_runtime::rt::die_with_parent();
     }
-    let links = ground_links(addr.as_deref(), true, flightgear.as_deref(), kml, allow_remote)?;
+    let links = ground_links(addr.as_deref(), true, flightgear.as_deref(), kml, mavlink.as_deref(), allow_remote)?;
     check_writable("--json", json.as_deref())?;
     bridge(links, instance, config, json)
+}
+
+/// A ground station's arm and disarm, through `kestrel arm`'s path: the same
+/// preflight checks, the same answer.
+fn arm_requester(instance: &str) -> kestrel_bridge::clients::ArmRequester {
+    let instance = instance.to_string();
+    std::sync::Arc::new(move |command| match kestrel_tools::arm::request(&instance, command, std::time::Duration::from_millis(1000)) {
+        Ok(a) => kestrel_bridge::clients::ArmReply { granted: a.granted(), text: a.human(command) },
+        Err(e) => kestrel_bridge::clients::ArmReply { granted: false, text: format!("{e:?}") },
+    })
 }
 
 /// `kestrel bridge`: attach the ground links to a running instance.
@@ -74,7 +95,8 @@ fn bridge(links: kestrel_bridge::GroundLinks, instance: Option<String>, config: 
         .map_or_else(|| launcher::instance_scenario(&instance), Ok)
         .map_err(|e| CliError::Input(format!("{e}; name it with --config")))?;
     let cfg = load(&config, None)?;
-    match kestrel_bridge::run(&kestrel_bridge::BridgeOptions { instance, cfg, links, json }) {
+    let arm = arm_requester(&instance);
+    match kestrel_bridge::run(&kestrel_bridge::BridgeOptions { instance, cfg, links, arm: Some(arm), json }) {
         Ok(r) => {
             eprintln!("{}", kestrel_bridge::link::human(&r));
             Ok(())

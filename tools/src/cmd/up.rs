@@ -37,9 +37,14 @@ pub struct Args {
     /// every second (open it through a NetworkLink).
     #[arg(long, value_name = "FILE")]
     pub kml: Option<PathBuf>,
-    /// Let --foxglove bind, or --flightgear send to, a non-loopback address (neither
-    /// protocol has authentication or encryption: anyone who reaches it sees the
-    /// flight).
+    /// Send MAVLink 2 to a ground station (QGroundControl, MAVProxy) and take its
+    /// arm and disarm through the arming path [default when given alone:
+    /// udpout:127.0.0.1:14550, or the config's [ground] mavlink].
+    #[arg(long, value_name = "udpout:HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_MAVLINK_ADDR)]
+    pub mavlink: Option<String>,
+    /// Let --foxglove bind, or --flightgear or --mavlink send to, a non-loopback
+    /// address (none of the protocols has authentication or encryption: anyone who
+    /// reaches it sees the flight).
     #[arg(long)]
     pub allow_remote: bool,
 }
@@ -50,6 +55,7 @@ struct GroundArgs {
     foxglove: Option<String>,
     flightgear: Option<String>,
     kml: Option<PathBuf>,
+    mavlink: Option<String>,
     allow_remote: bool,
 }
 
@@ -57,12 +63,20 @@ impl GroundArgs {
     /// The links to serve: the flags, and the scenario's `[ground] flightgear` when
     /// `--flightgear` is not given (a refused address named as the scenario's).
     fn resolve(self, cfg: &Config, config: &std::path::Path) -> Result<kestrel_bridge::GroundLinks, CliError> {
-        let from_config = self.flightgear.is_none() && cfg.ground.flightgear.is_some();
+        let fg_from_config = self.flightgear.is_none() && cfg.ground.flightgear.is_some();
+        let mav_from_config = self.mavlink.is_none() && cfg.ground.mavlink.is_some();
         let flightgear = self.flightgear.or_else(|| cfg.ground.flightgear.clone());
-        super::bridge::ground_links(self.foxglove.as_deref(), false, flightgear.as_deref(), self.kml, self.allow_remote).map_err(|e| match e {
+        let mavlink = self.mavlink.or_else(|| cfg.ground.mavlink.clone());
+        super::bridge::ground_links(self.foxglove.as_deref(), false, flightgear.as_deref(), self.kml, mavlink.as_deref(), self.allow_remote).map_err(|e| match e {
             CliError::Input(m) => {
-                let m = m.replace("argument `ADDR:PORT`", "argument `--foxglove`");
-                CliError::Input(if from_config { m.replace("argument `--flightgear`", &format!("{}: [ground] flightgear", config.display())) } else { m })
+                let mut m = m.replace("argument `ADDR:PORT`", "argument `--foxglove`");
+                if fg_from_config {
+                    m = m.replace("argument `--flightgear`", &format!("{}: [ground] flightgear", config.display()));
+                }
+                if mav_from_config {
+                    m = m.replace("argument `--mavlink`", &format!("{}: [ground] mavlink", config.display()));
+                }
+                CliError::Input(m)
             }
             other => other,
         })
@@ -70,8 +84,8 @@ impl GroundArgs {
 }
 
 pub fn run(a: Args) -> Result<(), CliError> {
-    let Args { config, mode, duration, json, log, instance, junit, foxglove, flightgear, kml, allow_remote } = a;
-    up(config, mode, duration, json, log, instance, junit, GroundArgs { foxglove, flightgear, kml, allow_remote })
+    let Args { config, mode, duration, json, log, instance, junit, foxglove, flightgear, kml, mavlink, allow_remote } = a;
+    up(config, mode, duration, json, log, instance, junit, GroundArgs { foxglove, flightgear, kml, mavlink, allow_remote })
 }
 
 #[allow(clippy::too_many_arguments)]
