@@ -23,6 +23,15 @@ mcap-ros2-support's CDR decoder; local positions become WGS-84 with pymap3d.
                                       nearest tick's attitude (within 1 deg), the
                                       aircraft seen to fly and move; with SHOT,
                                       a screenshot of it (FlightGear writes to SHOTDIR)
+  ground_check.py mav-gcs OUT [--arm]
+                                      pymavlink as the ground station: listen on
+                                      127.0.0.1:0 (the port printed), keep every
+                                      message until none came for 1.5 s; with --arm,
+                                      once the vehicle has been heard for 1.5 s, send a
+                                      malformed datagram and then COMMAND_LONG
+                                      ARM_DISARM(1); write what came to OUT
+  ground_check.py mav-check OUT LOG LAT LON ALT
+                                      every telemetry message in OUT against LOG
   ground_check.py kml KML LOG LAT LON ALT RATE
                                       validate, parse, check the track point per
                                       sample at RATE, coordinates and angles against
@@ -270,6 +279,118 @@ def fg_props(log, host, port, lat0, lon0, h0, shot_dir, shot):
     sys.exit(0 if ok else 1)
 
 
+def mav_gcs(out, arm):
+    import os
+    os.environ["MAVLINK20"] = "1"
+    from pymavlink import mavutil
+
+    m = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="common")
+    print(m.port.getsockname()[1], flush=True)
+    got, acks, texts = {}, [], []
+    first = last = None
+    sent_arm = False
+    start = time.monotonic()
+    while time.monotonic() - start < 60:
+        msg = m.recv_match(blocking=True, timeout=0.2)
+        now = time.monotonic()
+        if msg is None:
+            if last is not None and now - last > 1.5:
+                break
+            continue
+        first = first or now
+        last = now
+        d = msg.to_dict()
+        got.setdefault(d["mavpackettype"], []).append(d)
+        if d["mavpackettype"] == "COMMAND_ACK":
+            acks.append(d)
+        if d["mavpackettype"] == "STATUSTEXT":
+            texts.append(d["text"])
+        if arm and not sent_arm and now - first > 1.5:
+            vehicle = m.last_address or next(iter(m.clients))
+            m.port.sendto(b"\xfd\x09not a mavlink frame at all", vehicle)
+            m.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+            sent_arm = True
+    pathlib.Path(out).write_text(json.dumps({"messages": got, "acks": acks, "statustexts": texts}))
+
+
+def mav_check(out, log, lat0, lon0, h0):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    truth, actuator = truth_and_actuator(log)
+    imu = {}
+    with open(log, "rb") as f:
+        for _s, _c, _m, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["imu/sample"]):
+            imu[d.header.seq] = d
+    got = json.loads(pathlib.Path(out).read_text())["messages"]
+    bad, checked = [], {}
+
+    def body_rates(eta, rate):
+        # omega = W(eta) eta_dot in forward-left-up, then forward-right-down.
+        phi, theta, _ = eta
+        dphi, dtheta, dpsi = rate
+        p = dphi - dpsi * math.sin(theta)
+        q = dtheta * math.cos(phi) + dpsi * math.sin(phi) * math.cos(theta)
+        r = -dtheta * math.sin(phi) + dpsi * math.cos(phi) * math.cos(theta)
+        return p, -q, -r
+
+    def quat_of_matrix(m):
+        w = math.sqrt(max(0.0, 1 + m[0][0] + m[1][1] + m[2][2])) / 2
+        return w, (m[2][1] - m[1][2]) / (4 * w), (m[0][2] - m[2][0]) / (4 * w), (m[1][0] - m[0][1]) / (4 * w)
+
+    def check(kind, seq, pairs, tol):
+        checked[kind] = checked.get(kind, 0) + 1
+        wrong = [(k, a, b) for k, a, b in pairs if not math.isclose(a, b, rel_tol=1e-5, abs_tol=tol)]
+        if wrong and len(bad) < 8:
+            bad.append({"kind": kind, "seq": seq, "wrong": wrong})
+
+    for d in got.get("LOCAL_POSITION_NED", []):
+        t = truth[d["time_boot_ms"] // 2]
+        x, y, z = t.pos_m
+        vx, vy, vz = t.vel_m_s
+        check("LOCAL_POSITION_NED", t.header.seq, [("x", d["x"], x), ("y", d["y"], -y), ("z", d["z"], -z),
+              ("vx", d["vx"], vx), ("vy", d["vy"], -vy), ("vz", d["vz"], -vz)], 1e-5)
+    for d in got.get("GLOBAL_POSITION_INT", []):
+        t = truth[d["time_boot_ms"] // 2]
+        lat, lon, alt = geodetic(t, lat0, lon0, h0)
+        _, _, heading = ned_euler(t.eta_rad)
+        check("GLOBAL_POSITION_INT", t.header.seq, [("lat", d["lat"] / 1e7, lat), ("lon", d["lon"] / 1e7, lon),
+              ("alt", d["alt"] / 1000, alt), ("relative_alt", d["relative_alt"] / 1000, t.pos_m[2]),
+              ("vx", d["vx"] / 100, t.vel_m_s[0]), ("vy", d["vy"] / 100, -t.vel_m_s[1]), ("vz", d["vz"] / 100, -t.vel_m_s[2])], 1.5e-2)
+        hd = (d["hdg"] / 100 - math.degrees(heading) + 180) % 360 - 180
+        check("GLOBAL_POSITION_INT.hdg", t.header.seq, [("hdg", hd, 0.0)], 0.02)
+    for d in got.get("ATTITUDE", []):
+        t = truth[d["time_boot_ms"] // 2]
+        roll, pitch, heading = ned_euler(t.eta_rad)
+        p, q, r = body_rates(t.eta_rad, t.eta_rate_rad_s)
+        dy = (d["yaw"] - heading + math.pi) % (2 * math.pi) - math.pi
+        check("ATTITUDE", t.header.seq, [("roll", d["roll"], roll), ("pitch", d["pitch"], pitch), ("yaw", dy, 0.0),
+              ("rollspeed", d["rollspeed"], p), ("pitchspeed", d["pitchspeed"], q), ("yawspeed", d["yawspeed"], r)], 1e-5)
+    for d in got.get("ATTITUDE_QUATERNION", []):
+        t = truth[d["time_boot_ms"] // 2]
+        r_nwu = rot_nwu(t.eta_rad)
+        tt = [1, -1, -1]
+        q = quat_of_matrix([[tt[i] * r_nwu[i][j] * tt[j] for j in range(3)] for i in range(3)])
+        sign = 1 if q[0] * d["q1"] >= 0 else -1
+        check("ATTITUDE_QUATERNION", t.header.seq, [(k, d[k], sign * v) for k, v in zip(["q1", "q2", "q3", "q4"], q)], 1e-5)
+    for d in got.get("HIGHRES_IMU", []):
+        s = imu[d["time_usec"] // 2000]
+        p, q, r = body_rates(s.eta_rad, s.eta_rate_rad_s)
+        check("HIGHRES_IMU", s.header.seq, [("xgyro", d["xgyro"], p), ("ygyro", d["ygyro"], q), ("zgyro", d["zgyro"], r)], 1e-5)
+    for d in got.get("SERVO_OUTPUT_RAW", []):
+        c = actuator[d["time_usec"] // 2000]
+        armed = not (c.status & (1 << 7))
+        # The motor curve: pulse linear in rotor speed from 1000 us (stopped) to 2000 us
+        # (the speed of f_max = 8 N), speed from f = k_f w^2.
+        want = [round(1000 + 1000 * math.sqrt(min(max(f, 0.0), 8.0) / 8.0)) if armed else 1000 for f in c.motor_force_n]
+        check("SERVO_OUTPUT_RAW", c.header.seq, [(f"servo{i + 1}_raw", d[f"servo{i + 1}_raw"], w) for i, w in enumerate(want)], 1.0)
+    hb = got.get("HEARTBEAT", [])
+    print(json.dumps({
+        "counts": {k: len(v) for k, v in got.items()}, "checked": checked, "mismatched": bad,
+        "heartbeat_types": sorted({h["type"] for h in hb}), "sys_status": len(got.get("SYS_STATUS", [])),
+    }))
+
+
 def kml_check(kml_file, log, lat0, lon0, h0, rate):
     import fastkml
     import lxml.etree as et
@@ -359,6 +480,10 @@ if __name__ == "__main__":
         fg_wait(args[0], int(args[1]))
     elif cmd == "fg-props":
         fg_props(args[0], args[1], int(args[2]), float(args[3]), float(args[4]), float(args[5]), args[6], args[7] if len(args) > 7 else "")
+    elif cmd == "mav-gcs":
+        mav_gcs(args[0], "--arm" in args[1:])
+    elif cmd == "mav-check":
+        mav_check(args[0], args[1], float(args[2]), float(args[3]), float(args[4]))
     elif cmd == "kml":
         kml_check(args[0], args[1], float(args[2]), float(args[3]), float(args[4]), float(args[5]))
     else:

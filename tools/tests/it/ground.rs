@@ -234,3 +234,124 @@ fn a_bad_ground_link_argument_exits_2_naming_it_before_anything_flies() {
     }
     assert!(!dir.0.join("x.kml").exists(), "nothing written");
 }
+
+/// ground_check.py's pymavlink ground station: started, its port read.
+struct GroundStation {
+    rx: Receiver,
+}
+
+impl GroundStation {
+    fn start(out: PathBuf, arm: bool) -> GroundStation {
+        let mut py = python().unwrap();
+        py.arg("mav-gcs").arg(&out);
+        if arm {
+            py.arg("--arm");
+        }
+        let mut child = py.stdout(Stdio::piped()).spawn().unwrap();
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+        GroundStation { rx: Receiver { port: line.trim().parse().unwrap(), child, packets: out } }
+    }
+
+    fn finish(self) -> Value {
+        serde_json::from_str(&std::fs::read_to_string(self.rx.finish()).unwrap()).unwrap()
+    }
+}
+
+#[test]
+fn a_pymavlink_ground_station_reads_every_telemetry_message_as_the_log_holds_it_and_the_flight_keeps_its_hash() {
+    let _flights = crate::support::shared();
+    let Some(py) = python() else { return };
+    if !Command::new("python3").args(["-c", "import pymavlink"]).status().is_ok_and(|s| s.success()) {
+        println!("skipped: pymavlink is not installed (tools/scripts/install-deps.sh installs it)");
+        return;
+    }
+    let dir = Scratch::new("mavlink");
+    let cfg = scenario(&dir.0, false);
+    let (log, json) = (dir.0.join("f.mcap"), dir.0.join("run.json"));
+    let inst = format!("gm{}", std::process::id());
+    let gcs = GroundStation::start(dir.0.join("gcs.json"), false);
+    let up = kestrel()
+        .arg("up")
+        .arg(&cfg)
+        .args(["--duration", "4", "--instance", &inst, "--mavlink", &format!("udpout:127.0.0.1:{}", gcs.rx.port), "--log"])
+        .arg(&log)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    let got = gcs.rx.finish();
+    assert_eq!(up.status.code(), Some(0), "{}", String::from_utf8_lossy(&up.stderr));
+    assert_clean(&inst);
+    let mut py = py;
+    let v = json_of(&py.arg("mav-check").arg(&got).arg(&log).args(ORIGIN).output().unwrap());
+    for kind in ["ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HIGHRES_IMU", "SERVO_OUTPUT_RAW"] {
+        // 4 s of flight at [ground] mavlink_rate_hz = 10, each checked against the log.
+        assert_eq!(v["counts"][kind], 40, "{kind}: {v}");
+        assert_eq!(v["checked"][kind], 40, "{kind}: {v}");
+    }
+    assert_eq!(v["mismatched"], serde_json::json!([]), "{v}");
+    assert_eq!(v["heartbeat_types"], serde_json::json!([2]), "MAV_TYPE_QUADROTOR: {v}");
+    assert!(v["sys_status"].as_u64().unwrap() >= 1, "{v}");
+    let run = run_json(&json);
+    assert_eq!(run["ground_link"]["mavlink"]["send_errors"], 0, "{}", run["ground_link"]);
+    assert_eq!(run["state_hash"], sim_hash(&cfg, &dir.0), "the link changed the flight");
+}
+
+/// A realtime flight of `scenario` armed by command (`extra` in its [motors]), with the
+/// ground station arming it: what it received, and the run.
+fn arm_over_mavlink(dir: &Scratch, tag: &str, extra: &str) -> (Value, Value) {
+    let s = std::fs::read_to_string(scenario(&dir.0, false)).unwrap().replacen("mode = \"lockstep\"", "mode = \"realtime\"", 1);
+    let cfg = dir.0.join(format!("{tag}.toml"));
+    std::fs::write(&cfg, format!("{s}\n[motors]\narming = \"command\"\n{extra}")).unwrap();
+    let json = dir.0.join(format!("{tag}.json"));
+    let inst = format!("g{tag}{}", std::process::id());
+    let gcs = GroundStation::start(dir.0.join(format!("{tag}-gcs.json")), true);
+    let up = kestrel()
+        .arg("up")
+        .arg(&cfg)
+        .args(["--duration", "6", "--instance", &inst, "--mavlink", &format!("udpout:127.0.0.1:{}", gcs.rx.port), "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let got = gcs.finish();
+    assert_eq!(up.status.code(), Some(0), "{}", String::from_utf8_lossy(&up.stderr));
+    assert_clean(&inst);
+    (got, run_json(&json))
+}
+
+const MAV_RESULT_ACCEPTED: u64 = 0;
+const MAV_RESULT_DENIED: u64 = 2;
+const MAV_MODE_FLAG_SAFETY_ARMED: u64 = 128;
+
+#[test]
+fn a_ground_stations_arm_goes_through_the_arming_path_accepted_or_denied_with_its_reason_and_garbage_is_dropped() {
+    let _one = crate::support::exclusive();
+    if python().is_none() || !Command::new("python3").args(["-c", "import pymavlink"]).status().is_ok_and(|s| s.success()) {
+        println!("skipped: pymavlink is not installed (tools/scripts/install-deps.sh installs it)");
+        return;
+    }
+    let dir = Scratch::new("mav-arm");
+    let armed = |hb: &Value| hb["base_mode"].as_u64().unwrap() & MAV_MODE_FLAG_SAFETY_ARMED != 0;
+
+    let (got, run) = arm_over_mavlink(&dir, "ok", "");
+    let acks = got["acks"].as_array().unwrap();
+    assert_eq!(acks.len(), 1, "{got}");
+    assert_eq!((acks[0]["command"].as_u64(), acks[0]["result"].as_u64()), (Some(400), Some(MAV_RESULT_ACCEPTED)), "{acks:?}");
+    assert!(got["statustexts"].as_array().unwrap().iter().any(|t| t.as_str().unwrap().contains("motors armed")), "{}", got["statustexts"]);
+    let hb = got["messages"]["HEARTBEAT"].as_array().unwrap();
+    assert!(!armed(&hb[0]) && armed(hb.last().unwrap()), "disarmed, then armed: {hb:?}");
+    let m = &run["ground_link"]["mavlink"];
+    assert_eq!((m["malformed"].as_u64(), m["arm_accepted"].as_u64()), (Some(1), Some(1)), "the garbage counted, the flight went on: {m}");
+
+    // Tilted past the arming limit (0°: the IMU's noise is tilt enough).
+    let (got, run) = arm_over_mavlink(&dir, "tilt", "arm_max_tilt_deg = 0.0\n");
+    let acks = got["acks"].as_array().unwrap();
+    assert_eq!(acks.len(), 1, "{got}");
+    assert_eq!(acks[0]["result"].as_u64(), Some(MAV_RESULT_DENIED), "{acks:?}");
+    let texts = got["statustexts"].as_array().unwrap();
+    assert!(texts.iter().any(|t| t.as_str().unwrap().contains("attitude outside the arming limits")), "the reason: {texts:?}");
+    assert!(got["messages"]["HEARTBEAT"].as_array().unwrap().iter().all(|h| !armed(h)), "never armed");
+    assert!(got["messages"]["SERVO_OUTPUT_RAW"].as_array().unwrap().iter().all(|s| s["servo1_raw"] == 1000), "the motors at their minimum");
+    assert_eq!(run["ground_link"]["mavlink"]["arm_denied"], 1, "{}", run["ground_link"]);
+}
