@@ -582,6 +582,8 @@ pub struct VirtualClientsLoad {
     pub flightgear_send_errors: u64,
     pub kml_writes: u64,
     pub kml_points: u64,
+    #[serde(default)]
+    pub mavlink_sent: u64,
     pub bridge_max_rss_mib: f64,
 }
 
@@ -818,6 +820,8 @@ fn observed_links(variant: &str, dir: &Path) -> Result<(kestrel_bridge::GroundLi
     } else if variant == "virtual_clients" {
         let p = std::net::UdpSocket::bind("127.0.0.1:0").map_err(BenchError::FreePort)?;
         links.flightgear = Some(p.local_addr().map_err(BenchError::Io)?);
+        // The ground station on the same socket, never reading either.
+        links.mavlink = links.flightgear;
         links.kml = Some(dir.join("bench.kml"));
         peer = Some(p);
     }
@@ -831,6 +835,7 @@ impl VirtualClientsLoad {
             flightgear_send_errors: g.flightgear.as_ref().map_or(0, |f| f.send_errors),
             kml_writes: g.kml.as_ref().map_or(0, |k| k.writes),
             kml_points: g.kml.as_ref().map_or(0, |k| k.points),
+            mavlink_sent: g.mavlink.as_ref().map_or(0, |m| m.sent),
             bridge_max_rss_mib: g.max_rss_kib as f64 / 1024.0,
         }
     }
@@ -1040,7 +1045,7 @@ fn human_load(v: &BenchReport) -> String {
         (&l.plain, "no logger, no link"),
         (&l.log, "--log"),
         (&l.stalled_client, "--foxglove, a client reading nothing"),
-        (&l.virtual_clients, "--flightgear (peer not reading), --kml"),
+        (&l.virtual_clients, "--flightgear, --mavlink (not read), --kml"),
     ] {
         let e = &x.e2e_latency_us;
         s += &format!(
@@ -1066,8 +1071,8 @@ fn human_load(v: &BenchReport) -> String {
     );
     if let Some(c) = &l.virtual_clients.virtual_clients {
         s += &format!(
-            "  FlightGear: {} packets sent, {} send errors; KML: {} writes, {} track points; the link peaked at {:.1} MiB\n",
-            c.flightgear_sent, c.flightgear_send_errors, c.kml_writes, c.kml_points, c.bridge_max_rss_mib
+            "  FlightGear: {} packets sent, {} send errors; KML: {} writes, {} track points; MAVLink: {} messages sent; the link peaked at {:.1} MiB\n",
+            c.flightgear_sent, c.flightgear_send_errors, c.kml_writes, c.kml_points, c.mavlink_sent, c.bridge_max_rss_mib
         );
     }
     let mb = l.log.log_mb_per_s.map_or("-".to_string(), |m| format!("{m:.2}"));
