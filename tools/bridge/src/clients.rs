@@ -428,7 +428,7 @@ impl MavlinkLink {
     /// The heartbeat when due, the ground station's datagrams, and an arming answer
     /// that has come.
     pub fn poll(&mut self) {
-        use crate::mavlink::{arm_ack, inbound, statustext, unsupported_ack, Inbound};
+        use crate::mavlink::{arm_ack, inbound, statustexts, unsupported_ack, Inbound};
         use mavlink::dialects::common::{MavMessage, MavResult, MavSeverity, COMMAND_ACK_DATA};
         if self.last_heartbeat.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
             self.last_heartbeat = Some(Instant::now());
@@ -481,7 +481,7 @@ impl MavlinkLink {
             }
             self.out.push(arm_ack(reply.granted));
             let severity = if reply.granted { MavSeverity::MAV_SEVERITY_INFO } else { MavSeverity::MAV_SEVERITY_WARNING };
-            self.out.push(statustext(severity, reply.text.trim()));
+            self.out.extend(statustexts(severity, reply.text.trim()));
         }
         self.flush();
     }

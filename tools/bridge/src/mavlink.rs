@@ -41,13 +41,36 @@ fn ms(stamp_ns: u64) -> u32 {
     (stamp_ns / 1_000_000) as u32
 }
 
-/// A STATUSTEXT of at most 50 bytes.
+/// A STATUSTEXT of at most 50 bytes (the rest cut at a character boundary).
 pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
-    let mut bytes = [0u8; 50];
-    let t = text.as_bytes();
-    let n = t.len().min(50);
-    bytes[..n].copy_from_slice(&t[..n]);
-    MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity, text: bytes.into() })
+    statustexts(severity, text).swap_remove(0)
+}
+
+/// `text` as STATUSTEXTs of at most 50 bytes each, split between words (or at a
+/// character boundary in a word longer than that; the field is UTF-8, sent here
+/// without its chunk extension).
+pub fn statustexts(severity: MavSeverity, text: &str) -> Vec<MavMessage> {
+    let mut out = Vec::new();
+    let mut rest = text;
+    loop {
+        let mut n = rest.len().min(50);
+        while !rest.is_char_boundary(n) {
+            n -= 1;
+        }
+        // Between words where one fits.
+        if n < rest.len() {
+            if let Some(space) = rest[..n].rfind(' ').filter(|&i| i > 0) {
+                n = space;
+            }
+        }
+        let mut bytes = [0u8; 50];
+        bytes[..n].copy_from_slice(&rest.as_bytes()[..n]);
+        out.push(MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity, text: bytes.into() }));
+        rest = rest[n..].trim_start();
+        if rest.is_empty() {
+            return out;
+        }
+    }
 }
 
 /// What the link sends, as the samples come: the streams at one rate of flight time,
@@ -312,6 +335,23 @@ mod tests {
         let other = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_NAV_TAKEOFF, target_system: 1, target_component: 1, ..Default::default() });
         frame(&other, 8, &mut buf);
         assert_eq!(inbound(&buf), Inbound::Unsupported(MavCmd::MAV_CMD_NAV_TAKEOFF));
+    }
+
+    #[test]
+    fn a_long_text_is_split_at_character_boundaries() {
+        let t = "arming refused: attitude outside the arming limits (roll 0.1°, pitch 0.0°); the motors stay disarmed";
+        let parts = statustexts(MavSeverity::MAV_SEVERITY_WARNING, t);
+        let mut joined = String::new();
+        for p in &parts {
+            let MavMessage::STATUSTEXT(s) = p else { panic!() };
+            let bytes: &[u8] = &s.text[..];
+            let end = bytes.iter().position(|&b| b == 0).unwrap_or(50);
+            let piece = std::str::from_utf8(&bytes[..end]).expect("whole characters");
+            joined += piece;
+            joined.push(' ');
+        }
+        assert_eq!(parts.len(), 3);
+        assert_eq!(joined.split_whitespace().collect::<Vec<_>>(), t.split_whitespace().collect::<Vec<_>>());
     }
 
     #[test]

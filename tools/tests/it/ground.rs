@@ -222,6 +222,8 @@ fn a_bad_ground_link_argument_exits_2_naming_it_before_anything_flies() {
         (vec!["up".into(), cfg.display().to_string(), "--kml".into(), missing.display().to_string()], "argument `--kml"),
         (vec!["up".into(), cfg.display().to_string(), "--flightgear".into(), "192.0.2.7:5500".into()], "--allow-remote"),
         (vec!["up".into(), cfg.display().to_string(), "--flightgear".into(), "nowhere".into()], "argument `--flightgear`"),
+        (vec!["up".into(), cfg.display().to_string(), "--mavlink".into(), "udpout:192.0.2.7:14550".into()], "arm the motors"),
+        (vec!["up".into(), cfg.display().to_string(), "--mavlink".into(), "udpout:nowhere".into()], "argument `--mavlink`"),
         (vec!["kml".into(), dir.0.join("none.mcap").display().to_string(), "-o".into(), dir.0.join("x.kml").display().to_string()], "none.mcap"),
         (vec!["kml".into(), cfg.display().to_string(), "-o".into(), dir.0.join("x.kml").display().to_string(), "--rate".into(), "0".into()], "--rate 0"),
         (vec!["flightgear".into(), cfg.display().to_string(), "--speed".into(), "0".into()], "--speed 0"),
@@ -349,8 +351,9 @@ fn a_ground_stations_arm_goes_through_the_arming_path_accepted_or_denied_with_it
     let acks = got["acks"].as_array().unwrap();
     assert_eq!(acks.len(), 1, "{got}");
     assert_eq!(acks[0]["result"].as_u64(), Some(MAV_RESULT_DENIED), "{acks:?}");
-    let texts = got["statustexts"].as_array().unwrap();
-    assert!(texts.iter().any(|t| t.as_str().unwrap().contains("attitude outside the arming limits")), "the reason: {texts:?}");
+    // A long answer comes in several STATUSTEXTs, split between words.
+    let texts: Vec<&str> = got["statustexts"].as_array().unwrap().iter().map(|t| t.as_str().unwrap()).collect();
+    assert!(texts.join(" ").contains("arming refused: attitude outside the arming limits (roll"), "the reason: {texts:?}");
     assert!(got["messages"]["HEARTBEAT"].as_array().unwrap().iter().all(|h| !armed(h)), "never armed");
     assert!(got["messages"]["SERVO_OUTPUT_RAW"].as_array().unwrap().iter().all(|s| s["servo1_raw"] == 1000), "the motors at their minimum");
     assert_eq!(run["ground_link"]["mavlink"]["arm_denied"], 1, "{}", run["ground_link"]);
