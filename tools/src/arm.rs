@@ -51,8 +51,12 @@ impl ArmAnswer {
 
 /// Sends `command` to `instance` and waits up to `timeout` for the answer.
 pub fn request(instance: &str, command: ArmCommand, timeout: Duration) -> Result<ArmAnswer, CliError> {
-    // Every service's last status (each sends one about once a second).
-    let statuses = service_statuses(instance, crate::introspect::STATUS_WINDOW)?;
+    // Every service's last status (each sends one about once a second), for arming
+    // only: a disarm goes at once, whatever runs.
+    let statuses = match command {
+        ArmCommand::Arm => service_statuses(instance, crate::introspect::STATUS_WINDOW)?,
+        ArmCommand::Disarm => Vec::new(),
+    };
     let not_running: Vec<String> = statuses
         .iter()
         .filter(|(_, s)| !s.is_some_and(|s| s.state == ServiceState::Running as u32))

@@ -285,6 +285,8 @@ def mav_gcs(out, arm):
     from pymavlink import mavutil
 
     m = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="common")
+    # A lockstep flight sends its telemetry within a fraction of a second.
+    m.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     print(m.port.getsockname()[1], flush=True)
     got, acks, texts = {}, [], []
     first = last = None
@@ -326,13 +328,16 @@ def mav_check(out, log, lat0, lon0, h0):
     bad, checked = [], {}
 
     def body_rates(eta, rate):
-        # omega = W(eta) eta_dot in forward-left-up, then forward-right-down.
-        phi, theta, _ = eta
-        dphi, dtheta, dpsi = rate
-        p = dphi - dpsi * math.sin(theta)
-        q = dtheta * math.cos(phi) + dpsi * math.sin(phi) * math.cos(theta)
-        r = -dtheta * math.sin(phi) + dpsi * math.cos(phi) * math.cos(theta)
-        return p, -q, -r
+        # The body's angular velocity from the rotation itself: skew(w) = R^T dR/dt,
+        # dR/dt by a central difference along eta_dot; forward-left-up, then
+        # forward-right-down.
+        h = 1e-6
+        a = rot_nwu([e + h * r for e, r in zip(eta, rate)])
+        b = rot_nwu([e - h * r for e, r in zip(eta, rate)])
+        r0 = rot_nwu(eta)
+        dr = [[(a[i][j] - b[i][j]) / (2 * h) for j in range(3)] for i in range(3)]
+        w = [[sum(r0[k][i] * dr[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+        return w[2][1], -w[0][2], -w[1][0]
 
     def quat_of_matrix(m):
         w = math.sqrt(max(0.0, 1 + m[0][0] + m[1][1] + m[2][2])) / 2
@@ -340,7 +345,7 @@ def mav_check(out, log, lat0, lon0, h0):
 
     def check(kind, seq, pairs, tol):
         checked[kind] = checked.get(kind, 0) + 1
-        wrong = [(k, a, b) for k, a, b in pairs if not math.isclose(a, b, rel_tol=1e-5, abs_tol=tol)]
+        wrong = [(k, a, b) for k, a, b in pairs if not math.isclose(a, b, rel_tol=0 if kind.endswith("latlon") else 1e-5, abs_tol=tol)]
         if wrong and len(bad) < 8:
             bad.append({"kind": kind, "seq": seq, "wrong": wrong})
 
@@ -354,7 +359,9 @@ def mav_check(out, log, lat0, lon0, h0):
         t = truth[d["time_boot_ms"] // 2]
         lat, lon, alt = geodetic(t, lat0, lon0, h0)
         _, _, heading = ned_euler(t.eta_rad)
-        check("GLOBAL_POSITION_INT", t.header.seq, [("lat", d["lat"] / 1e7, lat), ("lon", d["lon"] / 1e7, lon),
+        # degE7: within two of the last digit.
+        check("GLOBAL_POSITION_INT.latlon", t.header.seq, [("lat", d["lat"], lat * 1e7), ("lon", d["lon"], lon * 1e7)], 2.0)
+        check("GLOBAL_POSITION_INT", t.header.seq, [
               ("alt", d["alt"] / 1000, alt), ("relative_alt", d["relative_alt"] / 1000, t.pos_m[2]),
               ("vx", d["vx"] / 100, t.vel_m_s[0]), ("vy", d["vy"] / 100, -t.vel_m_s[1]), ("vz", d["vz"] / 100, -t.vel_m_s[2])], 1.5e-2)
         hd = (d["hdg"] / 100 - math.degrees(heading) + 180) % 360 - 180

@@ -322,6 +322,8 @@ impl LiveKml {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmReply {
     pub granted: bool,
+    /// The attitude loop answered (false: no answer in time; it may have acted).
+    pub answered: bool,
     /// What `kestrel arm` would print: the state, or every failed check.
     pub text: String,
 }
@@ -330,6 +332,9 @@ pub struct ArmReply {
 /// every service's status and the attitude loop's preflight checks, and waits up to
 /// about two seconds).
 pub type ArmRequester = std::sync::Arc<dyn Fn(ArmCommand) -> ArmReply + Send + Sync>;
+
+/// How many datagrams one poll reads, at most (every 2 ms: 16 000 a second).
+pub const MAX_DATAGRAMS_PER_POLL: usize = 32;
 
 /// What the MAVLink link did.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -345,6 +350,9 @@ pub struct MavlinkReport {
     pub malformed: u64,
     /// Datagrams from any other address (dropped unread).
     pub foreign: u64,
+    /// Receive errors other than "nothing there".
+    #[serde(default)]
+    pub recv_errors: u64,
     /// Messages that ask nothing of us.
     pub ignored: u64,
     /// Commands answered UNSUPPORTED.
@@ -365,8 +373,8 @@ pub struct MavlinkLink {
     frame: Vec<u8>,
     last_heartbeat: Option<Instant>,
     arm: Option<ArmRequester>,
-    /// An arm or disarm being answered on its own thread.
-    pending: Option<std::sync::mpsc::Receiver<ArmReply>>,
+    /// Arms or disarms being answered, each on a thread of its own.
+    pending: Vec<(ArmCommand, std::sync::mpsc::Receiver<ArmReply>)>,
     report: MavlinkReport,
 }
 
@@ -385,7 +393,7 @@ impl MavlinkLink {
             frame: Vec::with_capacity(300),
             last_heartbeat: None,
             arm,
-            pending: None,
+            pending: Vec::new(),
             report: MavlinkReport { to: format!("udp://{to}"), rate_hz: cfg.ground.mavlink_rate_hz, ..Default::default() },
         })
     }
@@ -425,23 +433,26 @@ impl MavlinkLink {
         self.flush();
     }
 
-    /// The heartbeat when due, the ground station's datagrams, and an arming answer
-    /// that has come.
+    /// The heartbeat when due, the ground station's datagrams (at most
+    /// [`MAX_DATAGRAMS_PER_POLL`]: a flood cannot keep the bus reader away), and the
+    /// arming answers that have come.
     pub fn poll(&mut self) {
-        use crate::mavlink::{arm_ack, inbound, statustexts, unsupported_ack, Inbound};
-        use mavlink::dialects::common::{MavMessage, MavResult, MavSeverity, COMMAND_ACK_DATA};
+        use crate::mavlink::{inbound, Inbound};
+        use mavlink::dialects::common::MavResult;
         if self.last_heartbeat.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
             self.last_heartbeat = Some(Instant::now());
             self.telemetry.heartbeat(&mut self.out);
         }
         let mut buf = [0u8; 512];
-        loop {
+        for _ in 0..MAX_DATAGRAMS_PER_POLL {
             let (n, from) = match self.sock.recv_from(&mut buf) {
                 Ok(r) => r,
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                // WouldBlock: nothing more; ECONNREFUSED from an earlier send: the
-                // station is not there yet.
-                Err(_) => break,
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+                Err(_) => {
+                    self.report.recv_errors += 1;
+                    break;
+                }
             };
             if from != self.peer {
                 self.report.foreign += 1;
@@ -453,37 +464,66 @@ impl MavlinkLink {
                 Inbound::Ignored => self.report.ignored += 1,
                 Inbound::Unsupported(cmd) => {
                     self.report.unsupported += 1;
-                    self.out.push(unsupported_ack(cmd));
+                    self.out.push(crate::mavlink::unsupported_ack(cmd));
                 }
-                Inbound::Arm { command, .. } => match (&self.arm, &self.pending) {
-                    (Some(arm), None) => {
-                        let (tx, rx) = std::sync::mpsc::channel();
-                        let arm = arm.clone();
-                        std::thread::spawn(move || {
-                            let _ = tx.send(arm(command));
-                        });
-                        self.pending = Some(rx);
-                    }
-                    // One at a time; without an arming path (none given), nothing to ask.
-                    _ => self.out.push(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-                        command: mavlink::dialects::common::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                        result: if self.arm.is_some() { MavResult::MAV_RESULT_TEMPORARILY_REJECTED } else { MavResult::MAV_RESULT_UNSUPPORTED },
-                    })),
-                },
+                Inbound::BadArmParam => {
+                    self.report.arm_denied += 1;
+                    self.out.push(crate::mavlink::arm_ack(MavResult::MAV_RESULT_DENIED));
+                }
+                Inbound::Arm { command, .. } => self.ask_arming(command),
             }
         }
-        if let Some(reply) = self.pending.as_ref().and_then(|rx| rx.try_recv().ok()) {
-            self.pending = None;
+        self.answer_arming();
+        self.flush();
+    }
+
+    /// Asks the arming path on a thread of its own (it waits for the services'
+    /// statuses). A request like one being asked (a ground station's retry) is told it
+    /// is IN_PROGRESS; a disarm never waits for an arm.
+    fn ask_arming(&mut self, command: ArmCommand) {
+        use mavlink::dialects::common::MavResult;
+        let Some(arm) = self.arm.clone() else {
+            self.out.push(crate::mavlink::arm_ack(MavResult::MAV_RESULT_UNSUPPORTED));
+            return;
+        };
+        self.out.push(crate::mavlink::arm_ack(MavResult::MAV_RESULT_IN_PROGRESS));
+        if self.pending.iter().any(|(c, _)| *c == command) {
+            return;
+        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        let spawned = std::thread::Builder::new().name("mavlink-arm".into()).spawn(move || {
+            let _ = tx.send(arm(command));
+        });
+        match spawned {
+            Ok(_) => self.pending.push((command, rx)),
+            Err(_) => self.out.push(crate::mavlink::arm_ack(MavResult::MAV_RESULT_FAILED)),
+        }
+    }
+
+    /// COMMAND_ACK and the answer's text for each arming request answered.
+    fn answer_arming(&mut self) {
+        use crate::mavlink::{arm_ack, statustexts};
+        use mavlink::dialects::common::{MavResult, MavSeverity};
+        let mut i = 0;
+        while i < self.pending.len() {
+            let Ok(reply) = self.pending[i].1.try_recv() else {
+                i += 1;
+                continue;
+            };
+            self.pending.swap_remove(i);
+            let (result, severity) = match (reply.answered, reply.granted) {
+                (true, true) => (MavResult::MAV_RESULT_ACCEPTED, MavSeverity::MAV_SEVERITY_INFO),
+                (true, false) => (MavResult::MAV_RESULT_DENIED, MavSeverity::MAV_SEVERITY_WARNING),
+                (false, _) => (MavResult::MAV_RESULT_FAILED, MavSeverity::MAV_SEVERITY_ERROR),
+            };
             if reply.granted {
                 self.report.arm_accepted += 1;
             } else {
                 self.report.arm_denied += 1;
             }
-            self.out.push(arm_ack(reply.granted));
-            let severity = if reply.granted { MavSeverity::MAV_SEVERITY_INFO } else { MavSeverity::MAV_SEVERITY_WARNING };
+            self.out.push(arm_ack(result));
             self.out.extend(statustexts(severity, reply.text.trim()));
         }
-        self.flush();
     }
 
     pub fn report(&self) -> &MavlinkReport {

@@ -78,13 +78,16 @@ pub fn statustexts(severity: MavSeverity, text: &str) -> Vec<MavMessage> {
 pub struct Telemetry {
     origin: GeoOrigin,
     mass_kg: f64,
+    gravity: f64,
     curve: Option<MotorCurve>,
     period_ns: u64,
     next_truth_ns: u64,
     next_imu_ns: u64,
     next_servo_ns: u64,
-    /// The last truth's total lift, N (the IMU's specific force).
+    /// The last truth's total lift, N (the IMU's specific force), and whether the
+    /// vehicle rested on the ground.
     lift_n: f64,
+    on_ground: bool,
     armed: bool,
     in_failsafe: bool,
     last_status: u32,
@@ -98,12 +101,14 @@ impl Telemetry {
         Self {
             origin: cfg.ground.origin,
             mass_kg: cfg.plant.mass_kg,
+            gravity: cfg.plant.gravity_m_s2,
             curve: MotorCurve::new(v.k_f, v.f_min_n, v.f_max_n, m.pulse_min_us, m.pulse_max_us).ok(),
             period_ns: (1e9 / cfg.ground.mavlink_rate_hz).round() as u64,
             next_truth_ns: 0,
             next_imu_ns: 0,
             next_servo_ns: 0,
             lift_n: 0.0,
+            on_ground: true,
             armed: false,
             in_failsafe: false,
             last_status: 0,
@@ -122,6 +127,7 @@ impl Telemetry {
     /// ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED and GLOBAL_POSITION_INT.
     pub fn on_truth(&mut self, t: &PlantTruth, out: &mut Vec<MavMessage>) {
         self.lift_n = t.motor_force_n.iter().sum();
+        self.on_ground = t.status & status::ON_GROUND != 0;
         if !Self::due(&mut self.next_truth_ns, self.period_ns, t.header.stamp_ns) || !t.pos_m.iter().all(|x| x.is_finite()) {
             return;
         }
@@ -151,8 +157,9 @@ impl Telemetry {
     }
 
     /// HIGHRES_IMU: the gyro from the IMU's sample; the accelerometer is the specific
-    /// force of the rotors' lift along the body's down axis (drag aside: the plant's
-    /// IMU measures attitude, not acceleration).
+    /// force of the rotors' lift along the body's down axis, or of the ground holding
+    /// the vehicle up where that is more (drag aside: the plant's IMU measures
+    /// attitude, not acceleration).
     pub fn on_imu(&mut self, s: &ImuSample, out: &mut Vec<MavMessage>) {
         if !Self::due(&mut self.next_imu_ns, self.period_ns, s.header.stamp_ns) {
             return;
@@ -160,7 +167,7 @@ impl Telemetry {
         let [xgyro, ygyro, zgyro] = body_rates_frd(&s.eta_rad, &s.eta_rate_rad_s).map(|x| x as f32);
         out.push(MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
             time_usec: s.header.stamp_ns / 1000,
-            zacc: (-self.lift_n / self.mass_kg) as f32,
+            zacc: (-(self.lift_n / self.mass_kg).max(if self.on_ground { self.gravity } else { 0.0 })) as f32,
             xgyro,
             ygyro,
             zgyro,
@@ -208,7 +215,7 @@ impl Telemetry {
     pub fn on_arm_state(&mut self, a: &ArmState, out: &mut Vec<MavMessage>) {
         if self.arm_state.is_some_and(|s| s != a.state) {
             let name = ArmStateKind::from_u32(a.state).map_or("unknown", |k| k.name());
-            out.push(statustext(MavSeverity::MAV_SEVERITY_NOTICE, &format!("motors {name}")));
+            out.push(statustext(MavSeverity::MAV_SEVERITY_NOTICE, &format!("arming state: {name}")));
         }
         self.arm_state = Some(a.state);
     }
@@ -216,12 +223,14 @@ impl Telemetry {
     /// HEARTBEAT and SYS_STATUS, once a second of wall time (a ground station's link
     /// timeout is on its own clock).
     pub fn heartbeat(&self, out: &mut Vec<MavMessage>) {
-        let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+        // Stabilized, and flying its reference path on its own.
+        let mut base_mode = MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED | MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED;
         if self.armed {
             base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
         }
+        // The failsafe cuts the motors: an emergency, not a degraded flight.
         let system_status = if self.in_failsafe {
-            MavState::MAV_STATE_CRITICAL
+            MavState::MAV_STATE_EMERGENCY
         } else if self.armed {
             MavState::MAV_STATE_ACTIVE
         } else {
@@ -260,8 +269,11 @@ impl Telemetry {
 pub enum Inbound {
     /// COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM for us: through the arming path.
     Arm { command: ArmCommand, confirmation: u8 },
-    /// Another COMMAND_LONG for us: answered UNSUPPORTED, nothing changes.
+    /// Another COMMAND_LONG, or any COMMAND_INT, for us: answered UNSUPPORTED,
+    /// nothing changes.
     Unsupported(MavCmd),
+    /// ARM_DISARM whose param1 is neither 1 (arm) nor 0 (disarm): answered DENIED.
+    BadArmParam,
     /// A well-formed message that asks nothing of us (its HEARTBEAT, a command for
     /// another system): nothing changes.
     Ignored,
@@ -278,12 +290,16 @@ pub fn inbound(datagram: &[u8]) -> Inbound {
             if !for_us {
                 Inbound::Ignored
             } else if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM {
-                let command = if c.param1 >= 0.5 { ArmCommand::Arm } else { ArmCommand::Disarm };
-                Inbound::Arm { command, confirmation: c.confirmation }
+                match c.param1 {
+                    1.0 => Inbound::Arm { command: ArmCommand::Arm, confirmation: c.confirmation },
+                    0.0 => Inbound::Arm { command: ArmCommand::Disarm, confirmation: c.confirmation },
+                    _ => Inbound::BadArmParam,
+                }
             } else {
                 Inbound::Unsupported(c.command)
             }
         }
+        Ok((_, MavMessage::COMMAND_INT(c))) if (c.target_system == SYSTEM_ID || c.target_system == 0) => Inbound::Unsupported(c.command),
         Ok(_) => Inbound::Ignored,
         Err(_) => Inbound::Malformed,
     }
@@ -297,12 +313,12 @@ pub fn frame(msg: &MavMessage, sequence: u8, out: &mut Vec<u8>) {
     let _ = mavlink::write_v2_msg(out, header, msg);
 }
 
-/// COMMAND_ACK for the arm command.
-pub fn arm_ack(accepted: bool) -> MavMessage {
-    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-        command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        result: if accepted { MavResult::MAV_RESULT_ACCEPTED } else { MavResult::MAV_RESULT_DENIED },
-    })
+/// COMMAND_ACK for the arm command: ACCEPTED; DENIED (a preflight check failed, or a
+/// bad param1: the contract, with the reason in a STATUSTEXT); IN_PROGRESS
+/// while the arming path is asked; FAILED when it did not answer (the vehicle may
+/// have armed all the same).
+pub fn arm_ack(result: MavResult) -> MavMessage {
+    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA { command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, result })
 }
 
 /// COMMAND_ACK UNSUPPORTED for `command`.
@@ -326,6 +342,16 @@ mod tests {
         let mut buf = Vec::new();
         frame(&cmd, 7, &mut buf);
         assert_eq!(inbound(&buf), Inbound::Arm { command: ArmCommand::Arm, confirmation: 0 });
+        let half = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            target_system: 1,
+            target_component: 1,
+            param1: 0.3,
+            ..Default::default()
+        });
+        let mut b = Vec::new();
+        frame(&half, 9, &mut b);
+        assert_eq!(inbound(&b), Inbound::BadArmParam, "neither arm nor disarm");
         let mut bad = buf.clone();
         let n = bad.len();
         bad[n - 1] ^= 0xFF;

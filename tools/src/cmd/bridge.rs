@@ -83,8 +83,8 @@ pub fn run(a: Args) -> Result<(), CliError> {
 fn arm_requester(instance: &str) -> kestrel_bridge::clients::ArmRequester {
     let instance = instance.to_string();
     std::sync::Arc::new(move |command| match kestrel_tools::arm::request(&instance, command, std::time::Duration::from_millis(1000)) {
-        Ok(a) => kestrel_bridge::clients::ArmReply { granted: a.granted(), text: a.human(command) },
-        Err(e) => kestrel_bridge::clients::ArmReply { granted: false, text: format!("{e:?}") },
+        Ok(a) => kestrel_bridge::clients::ArmReply { granted: a.granted(), answered: true, text: a.human(command) },
+        Err(e) => kestrel_bridge::clients::ArmReply { granted: false, answered: false, text: e.to_string() },
     })
 }
 

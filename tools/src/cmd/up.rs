@@ -39,7 +39,7 @@ pub struct Args {
     pub kml: Option<PathBuf>,
     /// Send MAVLink 2 to a ground station (QGroundControl, MAVProxy) and take its
     /// arm and disarm through the arming path [default when given alone:
-    /// udpout:127.0.0.1:14550, or the config's [ground] mavlink].
+    /// udpout:127.0.0.1:14550; without the flag, the config's [ground] mavlink].
     #[arg(long, value_name = "udpout:HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_MAVLINK_ADDR)]
     pub mavlink: Option<String>,
     /// Let --foxglove bind, or --flightgear or --mavlink send to, a non-loopback

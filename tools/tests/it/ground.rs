@@ -324,6 +324,7 @@ fn arm_over_mavlink(dir: &Scratch, tag: &str, extra: &str) -> (Value, Value) {
 
 const MAV_RESULT_ACCEPTED: u64 = 0;
 const MAV_RESULT_DENIED: u64 = 2;
+const MAV_RESULT_IN_PROGRESS: u64 = 5;
 const MAV_MODE_FLAG_SAFETY_ARMED: u64 = 128;
 
 #[test]
@@ -337,10 +338,11 @@ fn a_ground_stations_arm_goes_through_the_arming_path_accepted_or_denied_with_it
     let armed = |hb: &Value| hb["base_mode"].as_u64().unwrap() & MAV_MODE_FLAG_SAFETY_ARMED != 0;
 
     let (got, run) = arm_over_mavlink(&dir, "ok", "");
-    let acks = got["acks"].as_array().unwrap();
-    assert_eq!(acks.len(), 1, "{got}");
-    assert_eq!((acks[0]["command"].as_u64(), acks[0]["result"].as_u64()), (Some(400), Some(MAV_RESULT_ACCEPTED)), "{acks:?}");
-    assert!(got["statustexts"].as_array().unwrap().iter().any(|t| t.as_str().unwrap().contains("motors armed")), "{}", got["statustexts"]);
+    // IN_PROGRESS at once, then the answer.
+    let acks: Vec<(u64, u64)> = got["acks"].as_array().unwrap().iter().map(|a| (a["command"].as_u64().unwrap(), a["result"].as_u64().unwrap())).collect();
+    assert_eq!(acks, [(400, MAV_RESULT_IN_PROGRESS), (400, MAV_RESULT_ACCEPTED)], "{got}");
+    // The attitude loop's own change of state, not only the answer.
+    assert!(got["statustexts"].as_array().unwrap().iter().any(|t| t.as_str().unwrap() == "arming state: armed"), "{}", got["statustexts"]);
     let hb = got["messages"]["HEARTBEAT"].as_array().unwrap();
     assert!(!armed(&hb[0]) && armed(hb.last().unwrap()), "disarmed, then armed: {hb:?}");
     let m = &run["ground_link"]["mavlink"];
@@ -348,13 +350,13 @@ fn a_ground_stations_arm_goes_through_the_arming_path_accepted_or_denied_with_it
 
     // Tilted past the arming limit (0°: the IMU's noise is tilt enough).
     let (got, run) = arm_over_mavlink(&dir, "tilt", "arm_max_tilt_deg = 0.0\n");
-    let acks = got["acks"].as_array().unwrap();
-    assert_eq!(acks.len(), 1, "{got}");
-    assert_eq!(acks[0]["result"].as_u64(), Some(MAV_RESULT_DENIED), "{acks:?}");
+    let acks: Vec<u64> = got["acks"].as_array().unwrap().iter().map(|a| a["result"].as_u64().unwrap()).collect();
+    assert_eq!(acks, [MAV_RESULT_IN_PROGRESS, MAV_RESULT_DENIED], "{got}");
     // A long answer comes in several STATUSTEXTs, split between words.
     let texts: Vec<&str> = got["statustexts"].as_array().unwrap().iter().map(|t| t.as_str().unwrap()).collect();
     assert!(texts.join(" ").contains("arming refused: attitude outside the arming limits (roll"), "the reason: {texts:?}");
     assert!(got["messages"]["HEARTBEAT"].as_array().unwrap().iter().all(|h| !armed(h)), "never armed");
-    assert!(got["messages"]["SERVO_OUTPUT_RAW"].as_array().unwrap().iter().all(|s| s["servo1_raw"] == 1000), "the motors at their minimum");
+    let servos = got["messages"]["SERVO_OUTPUT_RAW"].as_array().unwrap();
+    assert!(servos.iter().all(|s| (1..=4).all(|i| s[format!("servo{i}_raw")] == 1000)), "every motor at its minimum");
     assert_eq!(run["ground_link"]["mavlink"]["arm_denied"], 1, "{}", run["ground_link"]);
 }
