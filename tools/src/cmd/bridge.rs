@@ -8,19 +8,8 @@ pub struct Args {
     /// [default: 127.0.0.1:8765; with --flightgear or --kml alone, no Foxglove].
     #[arg(value_name = "ADDR:PORT")]
     pub addr: Option<String>,
-    /// Stream FlightGear's native FDM packet (FGNetFDM v24, UDP) to HOST:PORT at
-    /// [ground] flightgear_rate_hz [default when given alone: 127.0.0.1:5500].
-    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_FLIGHTGEAR_ADDR)]
-    pub flightgear: Option<String>,
-    /// Keep a KML file of the flight so far for Google Earth, rewritten atomically
-    /// every second (open it through a NetworkLink).
-    #[arg(long, value_name = "FILE")]
-    pub kml: Option<PathBuf>,
-    /// Send MAVLink 2 to a ground station (QGroundControl, MAVProxy), and take its
-    /// arm and disarm through the arming path [default when given alone:
-    /// udpout:127.0.0.1:14550].
-    #[arg(long, value_name = "udpout:HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_MAVLINK_ADDR)]
-    pub mavlink: Option<String>,
+    #[command(flatten)]
+    pub links: ClientArgs,
     #[arg(long, help = INSTANCE_HELP)]
     pub instance: Option<String>,
     /// The scenario the instance flies [default: the one its `kestrel up` was given].
@@ -37,6 +26,27 @@ pub struct Args {
     /// End with the parent process (how `kestrel up --foxglove` starts it).
     #[arg(long, hide = true)]
     pub with_parent: bool,
+}
+
+/// The virtual clients and the ground station, as `kestrel up` and `kestrel bridge`
+/// both take them.
+#[derive(clap::Args)]
+pub struct ClientArgs {
+    /// Stream FlightGear's native FDM packet (FGNetFDM v24, UDP) to HOST:PORT at
+    /// [ground] flightgear_rate_hz [default when given alone: 127.0.0.1:5500;
+    /// `kestrel up` without the flag: the config's [ground] flightgear].
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_FLIGHTGEAR_ADDR)]
+    pub flightgear: Option<String>,
+    /// Keep a KML file of the flight so far for Google Earth, rewritten atomically
+    /// every second (open it through a NetworkLink).
+    #[arg(long, value_name = "FILE")]
+    pub kml: Option<PathBuf>,
+    /// Send MAVLink 2 to a ground station (QGroundControl, MAVProxy) and take its
+    /// arm and disarm through the arming path [default when given alone:
+    /// udpout:127.0.0.1:14550; `kestrel up` without the flag: the config's
+    /// [ground] mavlink].
+    #[arg(long, value_name = "udpout:HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_MAVLINK_ADDR)]
+    pub mavlink: Option<String>,
 }
 
 /// The links a command line asks for: Foxglove on its address, or on its default
@@ -69,7 +79,7 @@ pub(crate) fn ground_links(
 }
 
 pub fn run(a: Args) -> Result<(), CliError> {
-    let Args { addr, flightgear, kml, mavlink, instance, config, allow_remote, json, with_parent } = a;
+    let Args { addr, links: ClientArgs { flightgear, kml, mavlink }, instance, config, allow_remote, json, with_parent } = a;
     if with_parent {
         kestrel_runtime::rt::die_with_parent();
     }

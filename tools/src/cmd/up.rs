@@ -28,20 +28,8 @@ pub struct Args {
     /// on ADDR:PORT [default when given alone: 127.0.0.1:8765].
     #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_ADDR)]
     pub foxglove: Option<String>,
-    /// Stream the flight to FlightGear as its native FDM packet (UDP) at
-    /// [ground] flightgear_rate_hz [default when given alone: 127.0.0.1:5500, or
-    /// the config's [ground] flightgear, which streams without the flag].
-    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_FLIGHTGEAR_ADDR)]
-    pub flightgear: Option<String>,
-    /// Keep a KML file of the flight so far for Google Earth, rewritten atomically
-    /// every second (open it through a NetworkLink).
-    #[arg(long, value_name = "FILE")]
-    pub kml: Option<PathBuf>,
-    /// Send MAVLink 2 to a ground station (QGroundControl, MAVProxy) and take its
-    /// arm and disarm through the arming path [default when given alone:
-    /// udpout:127.0.0.1:14550; without the flag, the config's [ground] mavlink].
-    #[arg(long, value_name = "udpout:HOST:PORT", num_args = 0..=1, default_missing_value = kestrel_bridge::DEFAULT_MAVLINK_ADDR)]
-    pub mavlink: Option<String>,
+    #[command(flatten)]
+    pub links: super::bridge::ClientArgs,
     /// Let --foxglove bind, or --flightgear or --mavlink send to, a non-loopback
     /// address (none of the protocols has authentication or encryption: anyone who
     /// reaches it sees the flight).
@@ -84,7 +72,7 @@ impl GroundArgs {
 }
 
 pub fn run(a: Args) -> Result<(), CliError> {
-    let Args { config, mode, duration, json, log, instance, junit, foxglove, flightgear, kml, mavlink, allow_remote } = a;
+    let Args { config, mode, duration, json, log, instance, junit, foxglove, links: super::bridge::ClientArgs { flightgear, kml, mavlink }, allow_remote } = a;
     up(config, mode, duration, json, log, instance, junit, GroundArgs { foxglove, flightgear, kml, mavlink, allow_remote })
 }
 
