@@ -1045,7 +1045,7 @@ fn human_load(v: &BenchReport) -> String {
         (&l.plain, "no logger, no link"),
         (&l.log, "--log"),
         (&l.stalled_client, "--foxglove, a client reading nothing"),
-        (&l.virtual_clients, "--flightgear, --mavlink (not read), --kml"),
+        (&l.virtual_clients, "--flightgear, --mavlink, --kml"),
     ] {
         let e = &x.e2e_latency_us;
         s += &format!(
