@@ -492,15 +492,19 @@ pub struct Factors {
     pub median: f64,
 }
 
-/// Realtime case 1 plain, with `--log`, and with a stalled ground-link client.
+/// Realtime case 1 plain, with `--log`, with a stalled ground-link client, and with
+/// each of the virtual clients and the ground station alone.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LoadRuns {
     pub plain: LoadRun,
     pub log: LoadRun,
     pub stalled_client: LoadRun,
-    /// `--flightgear` to a peer that never reads and `--kml`: the paper's virtual
-    /// clients.
-    pub virtual_clients: LoadRun,
+    /// `--flightgear` to a peer that never reads.
+    pub flightgear: LoadRun,
+    /// `--mavlink` to a ground station that never reads.
+    pub mavlink: LoadRun,
+    /// `--kml`.
+    pub kml: LoadRun,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -629,7 +633,7 @@ pub const REALTIME_S: f64 = 6.0;
 pub const WAIT_RUNS: u32 = 3;
 /// The realtime flights of what observing costs: not observed, `--log`, and a
 /// Foxglove client that reads nothing.
-pub const OBSERVED: [&str; 4] = ["plain", "log", "stalled_client", "virtual_clients"];
+pub const OBSERVED: [&str; 6] = ["plain", "log", "stalled_client", "flightgear", "mavlink", "kml"];
 
 pub fn bench(config: &Path, cfg: &Config, lockstep_s: f64, realtime_s: f64) -> Result<BenchReport, BenchError> {
     use kestrel_common::config::EventsBackend;
@@ -808,27 +812,35 @@ fn yield_against_sleep(cfg: &Config, lockstep_s: f64, runs: u32) -> Result<Locks
 }
 
 /// The ground links of one observed flight: for the stalled client a free loopback
-/// port for the Foxglove link (bound, read, released); for the virtual clients
-/// FlightGear's peer, a socket that is never read (its buffer fills, the kernel drops
-/// the rest), returned to be held for the flight, and a KML file in `dir`.
+/// port for the Foxglove link (bound, read, released); for FlightGear and MAVLink
+/// their peer, a socket that is never read (its buffer fills, the kernel drops the
+/// rest), returned to be held for the flight; for KML a file in `dir`.
 fn observed_links(variant: &str, dir: &Path) -> Result<(kestrel_bridge::GroundLinks, Option<std::net::UdpSocket>), BenchError> {
     let mut links = kestrel_bridge::GroundLinks::default();
     let mut peer = None;
     if variant == "stalled_client" {
         let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(BenchError::FreePort)?;
         links.foxglove = Some(l.local_addr().map_err(BenchError::Io)?);
-    } else if variant == "virtual_clients" {
+    } else if variant == "flightgear" || variant == "mavlink" {
         let p = std::net::UdpSocket::bind("127.0.0.1:0").map_err(BenchError::FreePort)?;
-        links.flightgear = Some(p.local_addr().map_err(BenchError::Io)?);
-        // The ground station on the same socket, never reading either.
-        links.mavlink = links.flightgear;
-        links.kml = Some(dir.join("bench.kml"));
+        let at = Some(p.local_addr().map_err(BenchError::Io)?);
+        if variant == "flightgear" {
+            links.flightgear = at;
+        } else {
+            links.mavlink = at;
+        }
         peer = Some(p);
+    } else if variant == "kml" {
+        links.kml = Some(dir.join("bench.kml"));
     }
     Ok((links, peer))
 }
 
 impl VirtualClientsLoad {
+    fn none() -> Self {
+        VirtualClientsLoad { flightgear_sent: 0, flightgear_send_errors: 0, kml_writes: 0, kml_points: 0, mavlink_sent: 0, bridge_max_rss_mib: 0.0 }
+    }
+
     fn of(g: &kestrel_bridge::BridgeReport) -> Self {
         VirtualClientsLoad {
             flightgear_sent: g.flightgear.as_ref().map_or(0, |f| f.sent),
@@ -902,14 +914,14 @@ fn load_runs(config: &Path, cfg: &Config, realtime_s: f64) -> Result<LoadRuns, B
                     slow_client_reports: g.slow_client_reports,
                     bridge_max_rss_mib: g.max_rss_kib as f64 / 1024.0,
                 }),
-                virtual_clients: run.ground_link.as_ref().filter(|_| fg_peer.is_some()).map(VirtualClientsLoad::of),
+                virtual_clients: run.ground_link.as_ref().filter(|_| matches!(variant, "flightgear" | "mavlink" | "kml")).map(VirtualClientsLoad::of),
                 footprint: run.services.as_ref().and_then(crate::summary::ServicesReport::footprint),
             });
             drop(fg_peer);
         }
         let mut runs = out.into_iter();
         let mut next = || runs.next().ok_or(BenchError::LoadRunMissing);
-        Ok(LoadRuns { plain: next()?, log: next()?, stalled_client: next()?, virtual_clients: next()? })
+        Ok(LoadRuns { plain: next()?, log: next()?, stalled_client: next()?, flightgear: next()?, mavlink: next()?, kml: next()? })
     })();
     let _ = std::fs::remove_dir_all(&dir);
     result
@@ -1045,7 +1057,9 @@ fn human_load(v: &BenchReport) -> String {
         (&l.plain, "no logger, no link"),
         (&l.log, "--log"),
         (&l.stalled_client, "--foxglove, a client reading nothing"),
-        (&l.virtual_clients, "--flightgear, --mavlink, --kml"),
+        (&l.flightgear, "--flightgear, a peer reading nothing"),
+        (&l.mavlink, "--mavlink, a station reading nothing"),
+        (&l.kml, "--kml"),
     ] {
         let e = &x.e2e_latency_us;
         s += &format!(
@@ -1060,21 +1074,18 @@ fn human_load(v: &BenchReport) -> String {
         );
     }
     let p = |x: &LoadRun, q: fn(&Quantiles) -> f64| q(&x.e2e_latency_us) / q(&l.plain.e2e_latency_us);
-    s += &format!(
-        "  against none: --log p50 {:.2}, p99 {:.2}; stalled client p50 {:.2}, p99 {:.2}; virtual clients p50 {:.2}, p99 {:.2}\n",
-        p(&l.log, |q| q.p50),
-        p(&l.log, |q| q.p99),
-        p(&l.stalled_client, |q| q.p50),
-        p(&l.stalled_client, |q| q.p99),
-        p(&l.virtual_clients, |q| q.p50),
-        p(&l.virtual_clients, |q| q.p99)
-    );
-    if let Some(c) = &l.virtual_clients.virtual_clients {
-        s += &format!(
-            "  FlightGear: {} packets sent, {} send errors; KML: {} writes, {} track points; MAVLink: {} messages sent; the link peaked at {:.1} MiB\n",
-            c.flightgear_sent, c.flightgear_send_errors, c.kml_writes, c.kml_points, c.mavlink_sent, c.bridge_max_rss_mib
-        );
+    s += "  against none:";
+    for (x, name) in [(&l.log, "--log"), (&l.stalled_client, "stalled client"), (&l.flightgear, "FlightGear"), (&l.mavlink, "MAVLink"), (&l.kml, "KML")] {
+        s += &format!(" {name} p50 {:.2}, p99 {:.2};", p(x, |q| q.p50), p(x, |q| q.p99));
     }
+    s.pop();
+    s.push('\n');
+    let of = |x: &LoadRun| x.virtual_clients.clone().unwrap_or(VirtualClientsLoad::none());
+    let (fg, mav, kml) = (of(&l.flightgear), of(&l.mavlink), of(&l.kml));
+    s += &format!(
+        "  FlightGear: {} packets sent, {} send errors; MAVLink: {} messages sent; KML: {} writes, {} track points\n",
+        fg.flightgear_sent, fg.flightgear_send_errors, mav.mavlink_sent, kml.kml_writes, kml.kml_points
+    );
     let mb = l.log.log_mb_per_s.map_or("-".to_string(), |m| format!("{m:.2}"));
     s += &match &l.stalled_client.client {
         Some(c) => format!(

@@ -312,7 +312,7 @@ fn arm_over_mavlink(dir: &Scratch, tag: &str, extra: &str) -> (Value, Value) {
     let up = kestrel()
         .arg("up")
         .arg(&cfg)
-        .args(["--duration", "6", "--instance", &inst, "--mavlink", &format!("udpout:127.0.0.1:{}", gcs.rx.port), "--json"])
+        .args(["--duration", "5", "--instance", &inst, "--mavlink", &format!("udpout:127.0.0.1:{}", gcs.rx.port), "--json"])
         .arg(&json)
         .output()
         .unwrap();
