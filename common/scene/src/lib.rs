@@ -110,6 +110,38 @@ impl RateGate {
     }
 }
 
+/// Passes samples at `hz` on average: a sample is due once its stamp reaches the
+/// previous due time plus the period, so a 60 Hz stream of 500 Hz ticks alternates 8
+/// and 9 ticks (16 and 18 ms) rather than falling to every 9th (55.6 Hz).
+#[derive(Debug, Clone, Copy)]
+pub struct Pacer {
+    period_ns: u64,
+    next_ns: Option<u64>,
+}
+
+impl Pacer {
+    pub fn new(hz: f64) -> Self {
+        Self { period_ns: (1e9 / hz).round() as u64, next_ns: None }
+    }
+
+    pub fn pass(&mut self, stamp_ns: u64) -> bool {
+        match self.next_ns {
+            // Not yet due.
+            Some(next) if stamp_ns < next && next - stamp_ns <= self.period_ns => false,
+            // Due: the next is a period after this one's due time, not its stamp.
+            Some(next) if stamp_ns >= next && stamp_ns - next < self.period_ns => {
+                self.next_ns = Some(next + self.period_ns);
+                true
+            }
+            // The first sample, a stamp that went back (a new run) or far ahead (a gap).
+            _ => {
+                self.next_ns = Some(stamp_ns + self.period_ns);
+                true
+            }
+        }
+    }
+}
+
 /// Rotation of η = (φ, θ, ψ), ZYX (yaw, then pitch, then roll), as a unit quaternion.
 pub fn quaternion_of(eta_rad: &[f64; 3]) -> Quaternion {
     let (sr, cr) = (0.5 * eta_rad[0]).sin_cos();

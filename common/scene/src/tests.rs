@@ -129,3 +129,15 @@ fn a_long_flight_keeps_the_last_two_minutes_of_path_and_a_bounded_reference() {
     });
     assert_eq!(first.unwrap().entities[2].lines[0].points.len(), REFERENCE_POINTS);
 }
+
+#[test]
+fn the_pacer_keeps_the_average_rate_between_ticks() {
+    let mut p = Pacer::new(60.0);
+    let passed = (0..5000u64).filter(|k| p.pass(k * 2_000_000)).count();
+    assert_eq!(passed, 600, "10 s of 500 Hz ticks at 60 Hz");
+    let mut p = Pacer::new(60.0);
+    assert!(p.pass(10_000_000_000) && !p.pass(10_002_000_000));
+    assert!(p.pass(0), "a stamp that went back starts again");
+    assert!(p.pass(60_000_000_000), "and one far ahead");
+}
+

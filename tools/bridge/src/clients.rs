@@ -8,6 +8,7 @@ use crate::fgfdm::{self, FdmFrame, FG_NET_FDM_SIZE};
 use crate::geodetic::{ned_state, Geodetic};
 use crate::kml::{self, FlightTrack, KmlHeader};
 use kestrel_common::config::{Config, GeoOrigin};
+pub use kestrel_scene::Pacer;
 use kestrel_common::samples::{status, ActuatorCommand, ArmCommand, PlantTruth};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
@@ -32,36 +33,15 @@ impl GroundLinks {
     }
 }
 
-/// Passes samples at `hz` on average: a sample is due once its stamp reaches the
-/// previous due time plus the period, so a 60 Hz stream of 500 Hz ticks alternates 8
-/// and 9 ticks (16 and 18 ms) rather than falling to every 9th (55.6 Hz).
-#[derive(Debug, Clone, Copy)]
-pub struct Pacer {
-    period_ns: u64,
-    next_ns: Option<u64>,
-}
-
-impl Pacer {
-    pub fn new(hz: f64) -> Self {
-        Self { period_ns: (1e9 / hz).round() as u64, next_ns: None }
-    }
-
-    pub fn pass(&mut self, stamp_ns: u64) -> bool {
-        match self.next_ns {
-            // Not yet due.
-            Some(next) if stamp_ns < next && next - stamp_ns <= self.period_ns => false,
-            // Due: the next is a period after this one's due time, not its stamp.
-            Some(next) if stamp_ns >= next && stamp_ns - next < self.period_ns => {
-                self.next_ns = Some(next + self.period_ns);
-                true
-            }
-            // The first sample, a stamp that went back (a new run) or far ahead (a gap).
-            _ => {
-                self.next_ns = Some(stamp_ns + self.period_ns);
-                true
-            }
-        }
-    }
+/// A non-blocking UDP socket on an ephemeral port of `to`'s family.
+fn ephemeral_udp(to: SocketAddr) -> std::io::Result<UdpSocket> {
+    let any = match to {
+        SocketAddr::V4(_) => SocketAddr::from((std::net::Ipv4Addr::UNSPECIFIED, 0)),
+        SocketAddr::V6(_) => SocketAddr::from((std::net::Ipv6Addr::UNSPECIFIED, 0)),
+    };
+    let sock = UdpSocket::bind(any)?;
+    sock.set_nonblocking(true)?;
+    Ok(sock)
 }
 
 /// A rotor's lift f = k_f ω² as its speed, rev/min.
@@ -111,10 +91,8 @@ impl FlightGearLink {
     /// A non-blocking UDP socket on an ephemeral port of `to`'s family, connected to
     /// `to` (the peer's ICMP "port unreachable" then comes back as a send error).
     pub fn open(to: SocketAddr, cfg: &Config) -> std::io::Result<Self> {
-        let any: SocketAddr = if to.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }.parse().expect("a literal address");
-        let sock = UdpSocket::bind(any)?;
+        let sock = ephemeral_udp(to)?;
         sock.connect(to)?;
-        sock.set_nonblocking(true)?;
         let rate_hz = cfg.ground.flightgear_rate_hz;
         Ok(Self {
             sock,
@@ -381,9 +359,7 @@ pub struct MavlinkLink {
 impl MavlinkLink {
     /// A non-blocking UDP socket on an ephemeral port of `to`'s family.
     pub fn open(to: SocketAddr, cfg: &Config, arm: Option<ArmRequester>) -> std::io::Result<Self> {
-        let any: SocketAddr = if to.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }.parse().expect("a literal address");
-        let sock = UdpSocket::bind(any)?;
-        sock.set_nonblocking(true)?;
+        let sock = ephemeral_udp(to)?;
         Ok(Self {
             sock,
             peer: to,
@@ -534,17 +510,6 @@ impl MavlinkLink {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_pacer_keeps_the_average_rate_between_ticks() {
-        let mut p = Pacer::new(60.0);
-        let passed = (0..5000u64).filter(|k| p.pass(k * 2_000_000)).count();
-        assert_eq!(passed, 600, "10 s of 500 Hz ticks at 60 Hz");
-        let mut p = Pacer::new(60.0);
-        assert!(p.pass(10_000_000_000) && !p.pass(10_002_000_000));
-        assert!(p.pass(0), "a stamp that went back starts again");
-        assert!(p.pass(60_000_000_000), "and one far ahead");
-    }
 
     #[test]
     fn a_hovering_rotor_turns_at_the_speed_of_its_lift() {

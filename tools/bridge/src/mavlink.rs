@@ -7,6 +7,7 @@ use crate::geodetic::{geodetic_of, ned_of, ned_state, NedState};
 use kestrel_common::config::{Config, GeoOrigin};
 use kestrel_common::samples::{status, ActuatorCommand, ArmCommand, ArmState, ArmStateKind, ImuSample, PlantTruth};
 use kestrel_pwm::MotorCurve;
+use kestrel_scene::Pacer;
 use mavlink::dialects::common::*;
 
 /// Kestrel's system and component on the link (the usual autopilot's).
@@ -80,10 +81,9 @@ pub struct Telemetry {
     mass_kg: f64,
     gravity: f64,
     curve: Option<MotorCurve>,
-    period_ns: u64,
-    next_truth_ns: u64,
-    next_imu_ns: u64,
-    next_servo_ns: u64,
+    truth_gate: Pacer,
+    imu_gate: Pacer,
+    servo_gate: Pacer,
     /// The last truth's total lift, N (the IMU's specific force), and whether the
     /// vehicle rested on the ground.
     lift_n: f64,
@@ -103,10 +103,9 @@ impl Telemetry {
             mass_kg: cfg.plant.mass_kg,
             gravity: cfg.plant.gravity_m_s2,
             curve: MotorCurve::new(v.k_f, v.f_min_n, v.f_max_n, m.pulse_min_us, m.pulse_max_us).ok(),
-            period_ns: (1e9 / cfg.ground.mavlink_rate_hz).round() as u64,
-            next_truth_ns: 0,
-            next_imu_ns: 0,
-            next_servo_ns: 0,
+            truth_gate: Pacer::new(cfg.ground.mavlink_rate_hz),
+            imu_gate: Pacer::new(cfg.ground.mavlink_rate_hz),
+            servo_gate: Pacer::new(cfg.ground.mavlink_rate_hz),
             lift_n: 0.0,
             on_ground: true,
             armed: false,
@@ -116,19 +115,11 @@ impl Telemetry {
         }
     }
 
-    fn due(next: &mut u64, period: u64, stamp_ns: u64) -> bool {
-        if stamp_ns < *next && *next - stamp_ns <= period {
-            return false;
-        }
-        *next = if stamp_ns >= *next && stamp_ns - *next < period { *next + period } else { stamp_ns + period };
-        true
-    }
-
     /// ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED and GLOBAL_POSITION_INT.
     pub fn on_truth(&mut self, t: &PlantTruth, out: &mut Vec<MavMessage>) {
         self.lift_n = t.motor_force_n.iter().sum();
         self.on_ground = t.status & status::ON_GROUND != 0;
-        if !Self::due(&mut self.next_truth_ns, self.period_ns, t.header.stamp_ns) || !t.pos_m.iter().all(|x| x.is_finite()) {
+        if !self.truth_gate.pass(t.header.stamp_ns) || !t.pos_m.iter().all(|x| x.is_finite()) {
             return;
         }
         let s = ned_state(&self.origin, t);
@@ -161,7 +152,7 @@ impl Telemetry {
     /// the vehicle up where that is more (drag aside: the plant's IMU measures
     /// attitude, not acceleration).
     pub fn on_imu(&mut self, s: &ImuSample, out: &mut Vec<MavMessage>) {
-        if !Self::due(&mut self.next_imu_ns, self.period_ns, s.header.stamp_ns) {
+        if !self.imu_gate.pass(s.header.stamp_ns) {
             return;
         }
         let [xgyro, ygyro, zgyro] = body_rates_frd(&s.eta_rad, &s.eta_rate_rad_s).map(|x| x as f32);
@@ -192,7 +183,7 @@ impl Telemetry {
         }
         self.in_failsafe = c.status & status::FAILSAFE != 0;
         self.last_status = c.status;
-        if !Self::due(&mut self.next_servo_ns, self.period_ns, c.header.stamp_ns) {
+        if !self.servo_gate.pass(c.header.stamp_ns) {
             return;
         }
         let pulse = |f: f64| match &self.curve {
