@@ -29,9 +29,10 @@ pub struct Mark {
 }
 
 /// How many recent truth positions a track keeps, by tick, to place a failsafe
-/// entry where the vehicle was at its tick: live, the topics arrive in batches, one
-/// topic's after another's.
-const RECENT: usize = 256;
+/// entry where the vehicle was at its tick: live, the bridge drains each topic's
+/// buffer in turn (up to 512 samples each, its observers' depth), so a tick's truth
+/// can come that many ticks before or after its command. Twice that, and more.
+const RECENT: usize = 2048;
 
 /// The flown path at a chosen rate, and the failsafe entries, as the samples come.
 pub struct FlightTrack {
@@ -41,7 +42,7 @@ pub struct FlightTrack {
     /// The latest truth seen (every sample, not only the gated ones): the end.
     latest: Option<TrackPoint>,
     /// The last [`RECENT`] truth positions, at `seq % RECENT`.
-    recent: [Option<(u64, Geodetic)>; RECENT],
+    recent: Vec<Option<(u64, Geodetic)>>,
     /// Failsafe entries whose tick's truth has not come yet: (tick, time).
     pending: Vec<(u64, f64)>,
     failsafe_entries: Vec<Mark>,
@@ -55,7 +56,7 @@ impl FlightTrack {
             gate: RateGate::new(rate_hz),
             points: Vec::new(),
             latest: None,
-            recent: [None; RECENT],
+            recent: vec![None; RECENT],
             pending: Vec::new(),
             failsafe_entries: Vec::new(),
             in_failsafe: false,
@@ -259,6 +260,22 @@ mod tests {
         // A diverged sample is no point.
         t.push_truth(&truth(50, f64::NAN));
         assert_eq!(t.marks().last().unwrap().t_s, 49.0 * 0.002);
+    }
+
+    #[test]
+    fn a_failsafe_entry_whose_truth_came_a_whole_drain_earlier_keeps_its_position() {
+        // Live, the bridge drains up to 512 samples of one topic before the next: a
+        // tick's truth can be that many ticks older than its command.
+        let mut t = FlightTrack::new(ORIGIN, 10.0);
+        for k in 0..512 {
+            t.push_truth(&truth(k, k as f64 * 0.01));
+        }
+        for k in 0..512 {
+            t.push_actuator(&actuator(k, k >= 3));
+        }
+        let marks = t.marks();
+        assert_eq!(marks[1].name, "failsafe 1");
+        assert_eq!(marks[1].position, crate::geodetic::geodetic_of(&ORIGIN, &[0.03, 0.0, 1.0]), "tick 3's position");
     }
 
     #[test]
