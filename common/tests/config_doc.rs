@@ -33,6 +33,13 @@ motor = 1
 start_s = 2.0
 duration_s = 0.5
 force_n = 1.0
+[plant.wind]
+[plant.wind.turbulence]
+intensity = "light"
+[[plant.wind.gust]]
+start_s = 2.0
+duration_s = 1.0
+peak_m_s = [1.0, 0.0, 0.0]
 [bounds]
 [[fault]]
 at_s = 2.0

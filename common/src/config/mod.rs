@@ -25,6 +25,7 @@ mod run;
 mod sched;
 mod validate;
 mod vehicle;
+mod wind;
 
 pub use bounds::{Bounds, Case3Config};
 pub use error::ConfigError;
@@ -43,6 +44,7 @@ pub use reference::{CircleRef, Figure8Ref, LiftConfig, ReferenceConfig, Referenc
 pub use run::{Mode, RunConfig, MAX_DURATION_S, MAX_STEPS};
 pub use sched::{online_cpus, parse_cpu_list, CpuSel, SchedConfig, ServiceSched};
 pub use vehicle::VehicleConfig;
+pub use wind::{GustConfig, TurbulenceConfig, TurbulenceLevel, WindConfig};
 
 use locate::{backticked, line_of, Locator};
 use serde::{Deserialize, Serialize};

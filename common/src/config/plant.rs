@@ -3,6 +3,7 @@
 
 use super::validate::Validator;
 use super::vehicle::{d_fmax, d_g, d_kf, d_mass};
+use super::wind::WindConfig;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -133,6 +134,10 @@ pub struct PlantConfig {
     /// Case 3's motor bumps (default none).
     #[serde(default)]
     pub bump: Vec<Bump>,
+    /// Beyond the paper: wind on the translation through the drag (default: none,
+    /// the paper's plant); see [`WindConfig`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wind: Option<WindConfig>,
 }
 
 impl Default for PlantConfig {
@@ -155,6 +160,7 @@ impl Default for PlantConfig {
             realistic: RealisticConfig::default(),
             disturbance: Vec::new(),
             bump: Vec::new(),
+            wind: None,
         }
     }
 }
@@ -246,6 +252,9 @@ impl PlantConfig {
         }
         for (i, b) in self.bump.iter().enumerate() {
             b.validate(v, &format!("plant.bump[{i}]"));
+        }
+        if let Some(w) = &self.wind {
+            w.validate(v);
         }
     }
 }

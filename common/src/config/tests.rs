@@ -302,3 +302,20 @@ fn lockstep_yield_is_on_by_default_and_a_bool() {
     let e = err(&format!("{MIN}[ipc]\nlockstep_yield = 200\n"));
     assert!(e.to_string().contains("lockstep_yield"), "{e}");
 }
+
+#[test]
+fn wind_is_off_by_default_and_a_bad_wind_names_its_line_and_field() {
+    assert_eq!(Config::parse(MIN, Path::new("t.toml")).unwrap().plant.wind, None);
+    let windy = MIN.replace("[position]\n", "[plant.wind]\nmean_m_s = [3.0, 0.0, 0.0]\n[plant.wind.turbulence]\nintensity = \"moderate\"\n[position]\n");
+    let c = Config::parse(&windy, Path::new("t.toml")).unwrap();
+    assert_eq!(c.plant.wind.as_ref().unwrap().mean_m_s, [3.0, 0.0, 0.0]);
+    // Both intensities at once: which one flies is not the reader's guess.
+    let both = windy.replace("intensity = \"moderate\"\n", "intensity = \"moderate\"\nsigma_m_s = [1.0, 1.0, 0.5]\n");
+    let e = err(&both);
+    assert_eq!(e.field.as_deref(), Some("plant.wind.turbulence.intensity"), "{e}");
+    assert_eq!(e.line, Some(line_of(&both, "intensity")), "{e}");
+    let gust = windy.replace("[position]\n", "[[plant.wind.gust]]\nstart_s = 1.0\nduration_s = 0.0\npeak_m_s = [1.0, 0.0, 0.0]\n[position]\n");
+    let e = err(&gust);
+    assert_eq!(e.field.as_deref(), Some("plant.wind.gust[0].duration_s"), "{e}");
+    assert_eq!(e.line, Some(line_of(&gust, "duration_s = 0.0")), "{e}");
+}

@@ -18,6 +18,9 @@ use kestrel_common::samples::{status, ActuatorCommand, Header, NavPosition, Plan
 
 pub mod task;
 pub mod tick;
+pub mod wind;
+
+use wind::Wind;
 
 /// The truth parameters after the profile has been applied.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,6 +85,8 @@ pub struct PlantEmulator {
     dt_s: f64,
     dt_ns: u64,
     hasher: StateHasher,
+    /// Beyond the paper (`[plant.wind]`): none by default.
+    wind: Option<Wind>,
     /// HILS (`plant.mode = "hils"`): the attitude is measured, not integrated; only
     /// the translation of eq. (1) is.
     hils: bool,
@@ -99,12 +104,13 @@ impl PlantEmulator {
         x[ETA + 2] = cfg.plant.initial_yaw_deg.to_radians();
         let mut plant = Self::new(p, cfg.plant.disturbance.clone(), cfg.plant.bump.clone(), x, cfg.dt_ns());
         plant.hils = cfg.plant.mode == PlantMode::Hils;
+        plant.wind = cfg.plant.wind.as_ref().map(|w| Wind::from_config(w, cfg.run.dt_s));
         plant.motors_stopped = cfg.motors.arming() == kestrel_common::config::ArmingMode::Command;
         plant
     }
 
     pub fn new(p: PlantParams, disturbance: Vec<Sinusoid>, bumps: Vec<Bump>, x0: State, dt_ns: u64) -> Self {
-        Self { p, disturbance, bumps, x: x0, k: 0, dt_s: dt_ns as f64 * 1e-9, dt_ns, hasher: StateHasher::new(), hils: false, motors_stopped: false }
+        Self { p, disturbance, bumps, x: x0, k: 0, dt_s: dt_ns as f64 * 1e-9, dt_ns, hasher: StateHasher::new(), wind: None, hils: false, motors_stopped: false }
     }
 
     /// Whether this plant integrates only the translation (HILS).
@@ -207,12 +213,15 @@ impl PlantEmulator {
         let n = self.p.substeps.max(1);
         let h = self.dt_s / n as f64;
         let t0 = self.t_s();
+        // The tick's wind, held over it (zero without `[plant.wind]`: ξ̇ − 0 is ξ̇, bit
+        // for bit, so the paper's plant is unchanged).
+        let wind = self.wind.as_mut().map_or([0.0; 3], |w| w.next(t0));
         for i in 0..n {
             let t = t0 + i as f64 * h;
             if self.p.motor_tau_s == 0.0 {
                 self.x[MOT..MOT + 4].copy_from_slice(&f_cmd);
             }
-            self.x = rk4(&self.p, &self.disturbance, &self.bumps, t, h, &self.x, &f_cmd, hold_attitude);
+            self.x = rk4(&self.p, &self.disturbance, &self.bumps, &wind, t, h, &self.x, &f_cmd, hold_attitude);
             self.constrain();
         }
         self.k += 1;
@@ -276,8 +285,10 @@ fn bumps(list: &[Bump], t: f64) -> [f64; 4] {
 /// With `hold_attitude` (HILS) the rotation's derivatives are zero: η comes from the
 /// IMU, and only the translation of eq. (1) is integrated.
 /// `d` and `b` are d(t) and the bump forces at the stage's time (the caller evaluates
-/// them once per distinct time: RK4's two midpoint stages share theirs).
-fn deriv(p: &PlantParams, d: &[f64; 3], b: &[f64; 4], x: &State, f_cmd: &[f64; 4], hold_attitude: bool) -> State {
+/// them once per distinct time: RK4's two midpoint stages share theirs); `w` is the
+/// wind, against which the drag acts (beyond the paper: zero without `[plant.wind]`).
+#[allow(clippy::too_many_arguments)]
+fn deriv(p: &PlantParams, d: &[f64; 3], b: &[f64; 4], w: &[f64; 3], x: &State, f_cmd: &[f64; 4], hold_attitude: bool) -> State {
     let mut dx = [0.0; NX];
     let mut f = [0.0; 4];
     for i in 0..4 {
@@ -294,9 +305,9 @@ fn deriv(p: &PlantParams, d: &[f64; 3], b: &[f64; 4], x: &State, f_cmd: &[f64; 4
         dx[POS + i] = x[VEL + i];
         dx[ETA + i] = x[RATE + i];
     }
-    dx[VEL] = (-k[0] * x[VEL] + (cphi * sth * cpsi + sphi * spsi) * u_t) / m;
-    dx[VEL + 1] = (-k[1] * x[VEL + 1] + (cphi * sth * spsi - sphi * cpsi) * u_t) / m;
-    dx[VEL + 2] = (-k[2] * x[VEL + 2] - m * p.gravity_m_s2 + cphi * cth * u_t) / m;
+    dx[VEL] = (-k[0] * (x[VEL] - w[0]) + (cphi * sth * cpsi + sphi * spsi) * u_t) / m;
+    dx[VEL + 1] = (-k[1] * (x[VEL + 1] - w[1]) + (cphi * sth * spsi - sphi * cpsi) * u_t) / m;
+    dx[VEL + 2] = (-k[2] * (x[VEL + 2] - w[2]) - m * p.gravity_m_s2 + cphi * cth * u_t) / m;
     // The ground pushes back: resting on it, the vehicle cannot accelerate down.
     if x[POS + 2] <= 0.0 && x[VEL + 2] <= 0.0 && dx[VEL + 2] < 0.0 {
         dx[VEL + 2] = 0.0;
@@ -316,15 +327,15 @@ fn deriv(p: &PlantParams, d: &[f64; 3], b: &[f64; 4], x: &State, f_cmd: &[f64; 4
 }
 
 #[allow(clippy::too_many_arguments)]
-fn rk4(p: &PlantParams, d: &[Sinusoid], b: &[Bump], t: f64, h: f64, x: &State, f_cmd: &[f64; 4], hold_attitude: bool) -> State {
+fn rk4(p: &PlantParams, d: &[Sinusoid], b: &[Bump], w: &[f64; 3], t: f64, h: f64, x: &State, f_cmd: &[f64; 4], hold_attitude: bool) -> State {
     // d(t) is most of a tick's cost (a sine per term per stage): the two midpoint
     // stages evaluate it once, with the very same arguments, so the result is the same.
     let (t_mid, t_end) = (t + 0.5 * h, t + h);
     let (d_mid, b_mid) = (disturbance(d, t_mid), bumps(b, t_mid));
-    let k1 = deriv(p, &disturbance(d, t), &bumps(b, t), x, f_cmd, hold_attitude);
-    let k2 = deriv(p, &d_mid, &b_mid, &axpy(x, 0.5 * h, &k1), f_cmd, hold_attitude);
-    let k3 = deriv(p, &d_mid, &b_mid, &axpy(x, 0.5 * h, &k2), f_cmd, hold_attitude);
-    let k4 = deriv(p, &disturbance(d, t_end), &bumps(b, t_end), &axpy(x, h, &k3), f_cmd, hold_attitude);
+    let k1 = deriv(p, &disturbance(d, t), &bumps(b, t), w, x, f_cmd, hold_attitude);
+    let k2 = deriv(p, &d_mid, &b_mid, w, &axpy(x, 0.5 * h, &k1), f_cmd, hold_attitude);
+    let k3 = deriv(p, &d_mid, &b_mid, w, &axpy(x, 0.5 * h, &k2), f_cmd, hold_attitude);
+    let k4 = deriv(p, &disturbance(d, t_end), &bumps(b, t_end), w, &axpy(x, h, &k3), f_cmd, hold_attitude);
     let mut out = *x;
     for i in 0..NX {
         out[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
@@ -419,6 +430,27 @@ mod tests {
 
     fn cmd(f: [f64; 4]) -> ActuatorCommand {
         ActuatorCommand { motor_force_n: f, ..Default::default() }
+    }
+
+    #[test]
+    fn a_hovering_vehicle_in_a_steady_wind_drifts_at_the_winds_speed() {
+        // −K (ξ̇ − w): level, at hover thrust, the drag pulls ξ̇ to w with time constant
+        // m/K (2 s here), horizontally and vertically alike.
+        let mut p = ideal();
+        p.drag[..3].copy_from_slice(&[0.5; 3]);
+        let mut x0 = [0.0; NX];
+        x0[POS + 2] = 50.0;
+        let mut plant = PlantEmulator::new(p, vec![], vec![], x0, 2_000_000);
+        let wind = kestrel_common::config::WindConfig { mean_m_s: [2.0, -1.0, 0.5], turbulence: None, gust: vec![] };
+        plant.wind = Some(Wind::from_config(&wind, 0.002));
+        for _ in 0..10_000 {
+            plant.publish();
+            plant.apply(&cmd([2.45; 4]));
+        }
+        let v = &plant.state()[VEL..VEL + 3];
+        for i in 0..3 {
+            assert!((v[i] - wind.mean_m_s[i]).abs() < 1e-3, "axis {i}: {v:?} after 20 s (10 time constants)");
+        }
     }
 
     #[test]
