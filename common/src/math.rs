@@ -1,6 +1,6 @@
 //! Small numeric helpers shared by the laws and the plant.
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 
 pub type Vec3 = Vector3<f64>;
 
@@ -25,6 +25,33 @@ pub fn v3(a: [f64; 3]) -> Vec3 {
 #[inline]
 pub fn arr3(v: &Vec3) -> [f64; 3] {
     [v.x, v.y, v.z]
+}
+
+/// The attitude of ZYX Euler angles η = (φ, θ, ψ), R = R_z(ψ) R_y(θ) R_x(φ): the
+/// rotation of eq. (1), whose third column is the thrust axis there.
+#[inline]
+pub fn attitude_zyx(eta: &Vec3) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(eta.x, eta.y, eta.z)
+}
+
+/// The body rates Ω (what a gyro reads) of ZYX Euler angles η and their rates η̇:
+/// p = φ̇ − sθ ψ̇, q = cφ θ̇ + sφ cθ ψ̇, r = −sφ θ̇ + cφ cθ ψ̇.
+#[inline]
+pub fn body_rates(eta: &Vec3, eta_rate: &Vec3) -> Vec3 {
+    let (sf, cf) = eta.x.sin_cos();
+    let (st, ct) = eta.y.sin_cos();
+    Vec3::new(
+        eta_rate.x - st * eta_rate.z,
+        cf * eta_rate.y + sf * ct * eta_rate.z,
+        -sf * eta_rate.y + cf * ct * eta_rate.z,
+    )
+}
+
+/// The per-tick coefficient of a first-order low-pass at `cutoff_hz`: y += α (x − y).
+#[inline]
+pub fn low_pass_alpha(cutoff_hz: f64, dt_s: f64) -> f64 {
+    let rc = 1.0 / (2.0 * core::f64::consts::PI * cutoff_hz);
+    dt_s / (rc + dt_s)
 }
 
 /// sgn as used by RISE (eq. 35): sgn(0) = 0, the midpoint of the Filippov set (38).
@@ -122,6 +149,23 @@ fn poly_deriv(c: &[f64], u: f64, d: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn body_rates_are_the_rotations_own_rates_and_its_thrust_axis_is_eq_1s() {
+        // Ṙ = R Ω̂: difference R along η + η̇ t and read Ω back.
+        let (eta, rate) = (Vec3::new(0.3, -0.4, 1.2), Vec3::new(0.7, -0.2, 0.5));
+        let h = 1e-6;
+        let r0 = attitude_zyx(&eta).to_rotation_matrix().into_inner();
+        let r1 = attitude_zyx(&(eta + rate * h)).to_rotation_matrix().into_inner();
+        let w = r0.transpose() * (r1 - r0) / h;
+        let omega = Vec3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
+        assert!((omega - body_rates(&eta, &rate)).norm() < 1e-5, "{omega} vs {}", body_rates(&eta, &rate));
+        let (sf, cf) = eta.x.sin_cos();
+        let (st, ct) = eta.y.sin_cos();
+        let (sp, cp) = eta.z.sin_cos();
+        let b3 = Vec3::new(cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct);
+        assert!((attitude_zyx(&eta) * Vec3::z() - b3).norm() < 1e-15);
+    }
 
     #[test]
     fn wrap_pi_range() {

@@ -301,6 +301,8 @@ impl RunSummary {
         let (paper_pos, paper_att) = match cfg.controller {
             ControllerKind::RiseIi => ("within ±0.1 m", "within ±0.5°"),
             ControllerKind::Pd => ("beyond ±0.5 m", "beyond ±1.5°"),
+            // The comparison's laws: the paper does not fly them.
+            ControllerKind::Px4Cascade | ControllerKind::Geometric => ("not in the paper", "not in the paper"),
         };
         // One verdict per axis: `unit` follows the value (" m", "°"), `digits` its precision.
         let mut per_axis = |names: [String; 3], measured: &[f64; 3], lim: &[f64; 3], unit: &str, digits: usize, paper| {

@@ -6,6 +6,7 @@
 //! section holds its structs, their defaults and their checks; `docs/config.md` lists
 //! every field, and a test keeps it complete.
 
+mod baselines;
 mod bounds;
 mod error;
 mod failsafe;
@@ -27,6 +28,7 @@ mod validate;
 mod vehicle;
 mod wind;
 
+pub use baselines::{GeometricGains, Px4Gains};
 pub use bounds::{Bounds, Case3Config};
 pub use error::ConfigError;
 pub use failsafe::FailsafeConfig;
@@ -60,6 +62,11 @@ pub enum ControllerKind {
     RiseIi,
     /// Case 2's PD baseline in both loops.
     Pd,
+    /// PX4's multicopter cascade: P on position, PID on velocity, quaternion P on
+    /// attitude, PID on body rates (`[px4]`).
+    Px4Cascade,
+    /// Lee, Leok and McClamroch's geometric SE(3) tracking law (`[geometric]`).
+    Geometric,
 }
 
 impl ControllerKind {
@@ -68,6 +75,8 @@ impl ControllerKind {
         match self {
             ControllerKind::RiseIi => "rise_ii",
             ControllerKind::Pd => "pd",
+            ControllerKind::Px4Cascade => "px4_cascade",
+            ControllerKind::Geometric => "geometric",
         }
     }
 }
@@ -84,7 +93,8 @@ impl fmt::Display for ControllerKind {
 pub struct Config {
     /// A name for reports, e.g. "case1" (required, not empty).
     pub scenario: String,
-    /// Which control laws fly: `rise_ii` (the paper) or `pd` (required).
+    /// Which control laws fly: `rise_ii` (the paper), `pd` (Case 2), or for
+    /// comparison `px4_cascade` or `geometric` (required).
     pub controller: ControllerKind,
     /// The tick, the run's length, the error window, the timing mode.
     pub run: RunConfig,
@@ -111,6 +121,12 @@ pub struct Config {
     /// Case 2's PD gains (used when controller = "pd").
     #[serde(default)]
     pub pd: PdGains,
+    /// The PX4 cascade's gains (used when controller = "px4_cascade").
+    #[serde(default)]
+    pub px4: Px4Gains,
+    /// The geometric SE(3) law's gains (used when controller = "geometric").
+    #[serde(default)]
+    pub geometric: GeometricGains,
     /// Bounds the run must keep (exit 1 when broken); absent: report only.
     pub bounds: Option<Bounds>,
     /// Present for a regulation-with-bumps scenario: computes the Case 3 metrics.
@@ -253,8 +269,11 @@ impl Config {
         // The text parsed as TOML a moment ago; this second parse only lists its keys.
         let table: toml::Table = toml::from_str(src).unwrap_or_default();
         let mut required: Vec<&str> = Self::REQUIRED_TABLES.to_vec();
-        if self.controller == ControllerKind::Pd {
-            required.push("pd");
+        match self.controller {
+            ControllerKind::RiseIi => {}
+            ControllerKind::Pd => required.push("pd"),
+            ControllerKind::Px4Cascade => required.push("px4"),
+            ControllerKind::Geometric => required.push("geometric"),
         }
         match required.into_iter().find(|t| !table.contains_key(*t)) {
             None => Ok(()),
@@ -285,6 +304,8 @@ impl Config {
         self.position.validate(v);
         self.attitude.validate(v, self.run.dt_s);
         self.pd.validate(v);
+        self.px4.validate(v);
+        self.geometric.validate(v);
         if let Some(b) = &self.bounds {
             b.validate(v, self.case3.is_some());
         }

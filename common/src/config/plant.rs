@@ -2,7 +2,7 @@
 //! state, the rig, and what the `realistic` profile, d(t) and Case 3's bumps add.
 
 use super::validate::Validator;
-use super::vehicle::{d_fmax, d_g, d_kf, d_mass};
+use super::vehicle::{d_arm, d_c, d_fmax, d_g, d_inertia, d_kf, d_mass};
 use super::wind::WindConfig;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -169,9 +169,6 @@ fn d_profile() -> Profile { Profile::Realistic }
 fn d_mode() -> PlantMode { PlantMode::Emulated }
 fn d_substeps() -> u32 { 4 }
 fn d_drag() -> [f64; 6] { [0.01, 0.01, 0.01, 0.012, 0.012, 0.012] }
-fn d_inertia() -> [f64; 3] { [0.015, 0.015, 0.026] }
-fn d_arm() -> f64 { 0.225 }
-fn d_c() -> f64 { 0.016 }
 
 /// How the `realistic` profile departs from the nominal model (ignored on `ideal`).
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -319,3 +319,18 @@ fn wind_is_off_by_default_and_a_bad_wind_names_its_line_and_field() {
     assert_eq!(e.field.as_deref(), Some("plant.wind.gust[0].duration_s"), "{e}");
     assert_eq!(e.line, Some(line_of(&gust, "duration_s = 0.0")), "{e}");
 }
+
+#[test]
+fn a_comparison_law_needs_its_gains_table_written_out() {
+    for (kind, table) in [("px4_cascade", "px4"), ("geometric", "geometric")] {
+        let src = MIN.replace("controller = \"rise_ii\"", &format!("controller = \"{kind}\""));
+        let e = err(&src);
+        assert_eq!(e.field.as_deref(), Some(table), "{e}");
+        let c = Config::parse(&format!("{src}[{table}]\n"), Path::new("t.toml")).unwrap();
+        assert_eq!(c.controller.as_str(), kind);
+    }
+    let bad = MIN.replace("controller = \"rise_ii\"", "controller = \"px4_cascade\"") + "[px4]\ntilt_max_deg = 95.0\n";
+    let e = err(&bad);
+    assert_eq!(e.field.as_deref(), Some("px4.tilt_max_deg"), "{e}");
+    assert_eq!(e.line, Some(line_of(&bad, "tilt_max_deg")), "{e}");
+}

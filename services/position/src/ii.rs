@@ -17,6 +17,13 @@ pub struct OuterOutput {
     pub bias_m_s2: Vec3,
 }
 
+impl OuterOutput {
+    /// A law with no estimator: only its v.
+    pub fn of_v(v: Vec3) -> Self {
+        Self { v, s_hat: Vec3::zeros(), beta: Vec3::zeros(), bias_m_s2: Vec3::zeros() }
+    }
+}
+
 /// Beyond the paper (`position.estimate_thrust_bias`): the estimate of a constant
 /// acceleration bias b per axis, ξ̈ = v + φ s + b (eq. 10 with a second regressor, 1).
 ///

@@ -1,12 +1,18 @@
 //! The position controller: the reference generator (`kestrel_common::reference`),
-//! the I&I adaptive outer loop (or Case 2's PD) and eq. (9), composed into one pure step
-//! nav/position[k] → ctrl/attitude_setpoint[k].
+//! the I&I adaptive outer loop (or Case 2's PD, or for comparison the outer half of
+//! PX4's cascade or of the geometric SE(3) law) and eq. (9), composed into one pure
+//! step nav/position[k] → ctrl/attitude_setpoint[k].
 
 #![forbid(unsafe_code)]
 
+pub mod geometric;
 pub mod ii;
+pub mod px4;
 pub mod thrust;
 pub mod task;
+
+use geometric::GeometricPositionController;
+use px4::Px4PositionController;
 
 use ii::{IiPositionController, OuterOutput, PdPositionController};
 use kestrel_common::config::{ArmingMode, Config, ControllerKind};
@@ -18,6 +24,8 @@ use kestrel_common::reference::{FlightClock, ReferenceGenerator};
 enum OuterLaw {
     Ii(IiPositionController),
     Pd(PdPositionController),
+    Px4(Px4PositionController),
+    Geometric(GeometricPositionController),
 }
 
 /// What the position service runs each tick.
@@ -42,6 +50,11 @@ impl PositionLoop {
                 let g = cfg.pd_resolved();
                 OuterLaw::Pd(PdPositionController::new(g.k_p, g.k_d))
             }
+            ControllerKind::Px4Cascade => {
+                let v = &cfg.vehicle;
+                OuterLaw::Px4(Px4PositionController::new(&cfg.px4, v.mass_kg, v.gravity_m_s2, v.f_max_n, cfg.run.dt_s))
+            }
+            ControllerKind::Geometric => OuterLaw::Geometric(GeometricPositionController::new(&cfg.geometric, cfg.vehicle.mass_kg)),
         };
         Self {
             law_at_start: law.clone(),
@@ -73,6 +86,8 @@ impl PositionLoop {
         let out: OuterOutput = match &mut self.law {
             OuterLaw::Ii(c) => c.step(&pos, &vel, &r, self.dt_s),
             OuterLaw::Pd(c) => c.step(&pos, &vel, &r),
+            OuterLaw::Px4(c) => OuterOutput::of_v(c.step(&pos, &vel, &r, self.dt_s)),
+            OuterLaw::Geometric(c) => OuterOutput::of_v(c.step(&pos, &vel, &r)),
         };
         let (u_t, phi_d, theta_d) = thrust::thrust_and_attitude(&out.v, r.yaw_rad, self.mass_kg, self.gravity_m_s2);
         AttitudeSetpoint {

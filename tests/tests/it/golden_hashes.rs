@@ -14,13 +14,18 @@ use kestrel_tests::{config, repo_root};
 use kestrel_tools::sim::Simulation;
 
 /// Every shipped scenario and its state hash.
-const GOLDEN: [(&str, &str); 5] = [
+const GOLDEN: [(&str, &str); 8] = [
     ("case1", "40e878eb1d7892e7a69afb6c55d2f828f25fb0b849e8bd2f86ed710f66c61e73"),
+    // The comparison's laws on case 1's circle (recorded when they were added).
+    ("case1_geometric", "4353b7a182c15e78a1c299254fa6543cebe59e2fe2e617db0f26737a1e16a257"),
     // The serial-IMU scenario flown all emulated in one process is case 1 itself.
     ("case1_hils", "40e878eb1d7892e7a69afb6c55d2f828f25fb0b849e8bd2f86ed710f66c61e73"),
     ("case1_options", "c1ee6332e92e9e8a980edcbb4f8f8c45af2cb70a7f0a0de55fe47471ed9078b6"),
+    ("case1_px4", "f8f59b63a08812dd6c19b1bd0447c497b014a6d98cd4f19d25155bb57d2db779"),
     ("case2_pd", "84a33965a6a27d77e79d9dc46188d7e636dc8c4e04f37a4e7c7986e70287d00d"),
     ("case3", "b01f12063b4c988f5143b388cbf3e33ea3daf59cb4ad21467c952eeeb45185fc"),
+    // The paper's law on a figure-eight in wind (recorded when wind was added).
+    ("figure8_wind", "6443b56a245d65d2984b100b3fa4357eb2cb46bf91cdf9324c5e98ba7c2906ab"),
 ];
 
 /// What a hash that differs only on another machine means.

@@ -7,5 +7,6 @@ mod docs;
 mod foxglove_layout;
 mod function_length;
 mod golden_hashes;
+mod head_to_head;
 mod no_alloc;
 mod paper_cases;

@@ -1,4 +1,4 @@
-//! 10 000 ticks of the step functions (plant, IMU, both controllers, metrics)
+//! 10 000 ticks of the step functions (plant and its wind, IMU, every law, metrics)
 //! allocate nothing. A counting global allocator counts this thread's allocations.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -39,7 +39,7 @@ fn allocs() -> u64 {
 
 #[test]
 fn ten_thousand_ticks_allocate_nothing() {
-    for (name, ticks) in [("case1", 10_000u64), ("case2_pd", 10_000), ("case3", 10_000)] {
+    for (name, ticks) in [("case1", 10_000u64), ("case2_pd", 10_000), ("case3", 10_000), ("case1_px4", 10_000), ("case1_geometric", 10_000), ("figure8_wind", 10_000)] {
         let cfg = kestrel_tests::config(name);
         let mut sim = kestrel_tools::sim::Simulation::new(&cfg);
         // The counter works: building the simulation allocated.

@@ -1,0 +1,62 @@
+//! The comparison's laws (PX4's cascade, the geometric SE(3) law) and the wind, on the
+//! shipped scenarios: each law flies, and the wind pushes through the drag as a force
+//! the paper's regressor has no term for.
+
+use kestrel_tests::config;
+use kestrel_tools::sim::Simulation;
+use kestrel_tools::summary::RunSummary;
+
+fn fly(cfg: &kestrel_common::Config) -> RunSummary {
+    let s = Simulation::run(cfg, cfg.steps());
+    assert!(s.finite, "{}: diverged", cfg.scenario);
+    s
+}
+
+fn max3(a: [f64; 3]) -> f64 {
+    a[0].max(a[1]).max(a[2])
+}
+
+#[test]
+fn the_comparison_laws_fly_case_1s_circle_within_half_the_papers_bound() {
+    // PX4's defaults and Lee et al.'s example gains, untuned: 0.025 and 0.033 m.
+    for name in ["case1_px4", "case1_geometric"] {
+        let s = fly(&config(name));
+        println!("{name}: position error max {:?} m, attitude {:?}°", s.pos_err_max_m, s.att_err_max_deg);
+        assert!(max3(s.pos_err_max_m) < 0.05, "{name}: {:?} m", s.pos_err_max_m);
+        assert!(max3(s.att_err_max_deg) < 1.0, "{name}: {:?}°", s.att_err_max_deg);
+    }
+}
+
+#[test]
+fn the_px4_cascades_integrators_carry_a_payload_the_papers_law_cannot_lift() {
+    // 1.1 kg against a law that assumes 1.0: the paper's never leaves the ground
+    // (beyond_paper.rs); the cascade's velocity integrator takes up the weight.
+    let mut cfg = config("case1_px4");
+    cfg.plant.mass_kg = 1.1;
+    cfg.run.duration_s = 60.0;
+    let s = fly(&cfg);
+    assert!(max3(s.pos_err_max_m) < 0.1, "{:?} m", s.pos_err_max_m);
+}
+
+#[test]
+fn a_steady_wind_is_a_force_the_papers_estimator_cannot_hold_and_the_bias_estimate_can() {
+    // The figure-eight's mean wind alone (no turbulence, no gust): −K (ξ̇ − w) has a
+    // constant part K w, which ŝ (drag ∝ ξ̇) cannot express; the thrust-bias estimate,
+    // a constant per axis, can. Without the wind the same path is flown closely.
+    let mut cfg = config("figure8_wind");
+    cfg.run.duration_s = 50.0;
+    let wind = cfg.plant.wind.as_mut().expect("figure8_wind has wind");
+    wind.turbulence = None;
+    wind.gust.clear();
+    let steady = fly(&cfg);
+    let mut calm = cfg.clone();
+    calm.plant.wind = None;
+    let calm = fly(&calm);
+    let mut bias = cfg.clone();
+    bias.position.estimate_thrust_bias = true;
+    let bias = fly(&bias);
+    println!("figure-eight: calm {:?}, steady wind {:?}, with the bias estimate {:?} m", calm.pos_err_max_m, steady.pos_err_max_m, bias.pos_err_max_m);
+    assert!(max3(calm.pos_err_max_m) < 0.05, "calm: {:?}", calm.pos_err_max_m);
+    assert!(max3(steady.pos_err_max_m) > 0.3, "steady wind: {:?}", steady.pos_err_max_m);
+    assert!(max3(bias.pos_err_max_m) < 0.05, "bias estimate: {:?}", bias.pos_err_max_m);
+}
