@@ -60,3 +60,30 @@ fn a_steady_wind_is_a_force_the_papers_estimator_cannot_hold_and_the_bias_estima
     assert!(max3(steady.pos_err_max_m) > 0.3, "steady wind: {:?}", steady.pos_err_max_m);
     assert!(max3(bias.pos_err_max_m) < 0.05, "bias estimate: {:?}", bias.pos_err_max_m);
 }
+
+#[test]
+fn the_hard_sweep_draws_every_field_it_names_within_its_range_on_the_figure_eight() {
+    let root = kestrel_tests::repo_root();
+    let base = config("figure8_wind");
+    let sweep = kestrel_tools::sweep::Sweep::new(base.clone(), &root.join("config/figure8_wind.toml"), &root.join("config/sweeps/hard.toml"), 64)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let (mut heavy, mut light, mut calm) = (false, false, false);
+    let mut seeds = std::collections::BTreeSet::new();
+    for k in 0..64 {
+        let (_, c) = sweep.run_config(k).unwrap_or_else(|e| panic!("{e}"));
+        let m = c.plant.mass_kg / base.plant.mass_kg;
+        assert!((0.5..=2.0).contains(&m), "run {k}: mass ×{m}");
+        assert!((0.010..=0.050).contains(&c.plant.realistic.motor_tau_s), "run {k}: lag");
+        let j = c.plant.inertia_kg_m2[2] / base.plant.inertia_kg_m2[2];
+        assert!((0.5..=1.5).contains(&j) && (c.plant.inertia_kg_m2[0] / base.plant.inertia_kg_m2[0] - j).abs() < 1e-12, "run {k}: J ×{j}, one factor");
+        let w = c.plant.wind.as_ref().expect("the wind stays");
+        let t = w.turbulence.as_ref().expect("and its turbulence");
+        seeds.insert(t.seed);
+        (heavy, light) = (heavy || m > 1.8, light || m < 0.7);
+        calm |= w.mean_m_s[0].abs() < 0.3;
+        // The controllers still assume the nominal vehicle.
+        assert_eq!(c.vehicle.mass_kg, base.vehicle.mass_kg);
+    }
+    assert!(heavy && light && calm, "64 runs reach both ends of the mass range and a calm day");
+    assert!(seeds.len() > 60, "a fresh turbulence sequence per run");
+}
