@@ -1,4 +1,4 @@
-//! The run metrics (the run JSON's errors and `case3`), accumulated online (allocation-free) from the
+//! The run metrics (the run JSON's errors, effort and `case3`), accumulated online (allocation-free) from the
 //! samples of each tick, so the simulator, the launcher and `kestrel report` compute
 //! them the same way from the same samples.
 //!
@@ -12,7 +12,7 @@
 use crate::config::{Config, ReferencePath};
 use crate::math::wrap_pi;
 use crate::reference::{FlightClock, ReferenceGenerator};
-use crate::samples::{ActuatorCommand, AttitudeSetpoint, PlantTruth};
+use crate::samples::{status, ActuatorCommand, AttitudeSetpoint, PlantTruth};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -132,6 +132,54 @@ pub struct Metrics {
     dt_ns: u64,
     /// The newest finite η_d published.
     eta_d_rad: [f64; 3],
+    effort: EffortTracker,
+}
+
+/// What the commands cost over the window: the figures a law's accuracy is weighed
+/// against when laws are compared.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct EffortSummary {
+    /// ∫‖M‖ dt over the window, N·m·s: M = (l τ1, l τ2, c τ3), the moment of the
+    /// wrench the mixer gave (ctrl/actuator's τ, the nominal l and c of `[vehicle]`).
+    pub moment_integral_nm_s: f64,
+    /// The window's mean collective thrust over the plant's weight m g (1 is hover).
+    pub thrust_over_hover_mean: f64,
+    /// The share of the window's ticks whose command the mixer clipped, in [0, 1].
+    pub saturated_share: f64,
+}
+
+#[derive(Debug, Clone)]
+struct EffortTracker {
+    arm_m: f64,
+    yaw_moment_m: f64,
+    weight_n: f64,
+    dt_s: f64,
+    moment_integral: f64,
+    thrust_sum: f64,
+    saturated: u64,
+}
+
+impl EffortTracker {
+    fn update(&mut self, act: &ActuatorCommand) {
+        let t = &act.tau_n;
+        let m = [self.arm_m * t[0], self.arm_m * t[1], self.yaw_moment_m * t[2]];
+        let norm = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
+        // A fault's non-finite command is no effort figure (the errors say it diverged).
+        if norm.is_finite() && act.thrust_n.is_finite() {
+            self.moment_integral += norm * self.dt_s;
+            self.thrust_sum += act.thrust_n;
+        }
+        self.saturated += u64::from(act.status & status::SATURATED != 0);
+    }
+
+    fn summary(&self, n: u64) -> EffortSummary {
+        let n = n.max(1) as f64;
+        EffortSummary {
+            moment_integral_nm_s: self.moment_integral,
+            thrust_over_hover_mean: self.thrust_sum / n / self.weight_n,
+            saturated_share: self.saturated as f64 / n,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -185,6 +233,15 @@ impl Metrics {
             clock: FlightClock::new(cfg.motors.arming() == crate::config::ArmingMode::AtStart),
             dt_ns: cfg.dt_ns(),
             eta_d_rad: [0.0; 3],
+            effort: EffortTracker {
+                arm_m: cfg.vehicle.arm_m,
+                yaw_moment_m: cfg.vehicle.yaw_moment_m,
+                weight_n: cfg.plant.mass_kg * cfg.plant.gravity_m_s2,
+                dt_s: cfg.run.dt_s,
+                moment_integral: 0.0,
+                thrust_sum: 0.0,
+                saturated: 0,
+            },
         }
     }
 
@@ -205,6 +262,7 @@ impl Metrics {
             return;
         }
         self.n += 1;
+        self.effort.update(act);
         let xi_d = self.reference.at(self.clock.t_s(truth.header.stamp_ns)).pos;
         let ep: [f64; 3] = core::array::from_fn(|i| truth.pos_m[i] - xi_d[i]);
         let ea = attitude_error_from(truth, &self.eta_d_rad);
@@ -237,6 +295,11 @@ impl Metrics {
     pub fn case3(&self) -> Option<Case3Metrics> {
         self.case3.as_ref().map(Case3Tracker::result)
     }
+
+    /// What the commands cost over the window.
+    pub fn effort(&self) -> EffortSummary {
+        self.effort.summary(self.n)
+    }
 }
 
 #[cfg(test)]
@@ -251,5 +314,27 @@ mod tests {
         assert!((e[0] - 0.1).abs() < 1e-15);
         // 3 − (−3) = 6 rad is 6 − 2π ≈ −0.283 rad the short way round.
         assert!((e[2] - (6.0 - 2.0 * core::f64::consts::PI)).abs() < 1e-12, "{e:?}");
+    }
+
+    #[test]
+    fn effort_integrates_the_moment_averages_the_thrust_and_counts_saturated_ticks_in_the_window() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/case1.toml");
+        let cfg = Config::load(&p).unwrap();
+        let mut m = Metrics::new(&cfg);
+        let dt = cfg.run.dt_s;
+        let window = (cfg.run.window_start_s / dt).round() as u64;
+        // Before the window: not counted. In it, 1000 ticks of τ = (1, 0, 10) N at
+        // 1.5 m g, every other one clipped.
+        for k in 0..window + 1000 {
+            let h = crate::samples::Header::at_tick(k, cfg.dt_ns());
+            let truth = PlantTruth { header: h, ..Default::default() };
+            let sat = if k % 2 == 0 { status::SATURATED } else { 0 };
+            let act = ActuatorCommand { header: h, status: status::VALID | sat, thrust_n: 1.5 * 9.8, tau_n: [1.0, 0.0, 10.0], ..Default::default() };
+            m.update(&truth, &AttitudeSetpoint::default(), &act);
+        }
+        let e = m.effort();
+        let moment = (0.225f64.powi(2) + 0.16f64.powi(2)).sqrt();
+        assert!((e.moment_integral_nm_s - 1000.0 * dt * moment).abs() < 1e-9, "{e:?}");
+        assert!((e.thrust_over_hover_mean - 1.5).abs() < 1e-12 && (e.saturated_share - 0.5).abs() < 1e-12, "{e:?}");
     }
 }

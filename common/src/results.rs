@@ -4,7 +4,7 @@
 //! error naming it, never a silent zero; only `Option` fields may be absent (None).
 //! Non-finite floats (a diverged run) travel as JSON `null` and come back as NaN.
 
-use crate::metrics::{Case3Metrics, ErrorSummary};
+use crate::metrics::{Case3Metrics, EffortSummary, ErrorSummary};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -212,6 +212,7 @@ pub struct LoggerResult {
     /// False once a state went non-finite.
     pub finite: bool,
     pub errors: ErrorSummary,
+    pub effort: EffortSummary,
     pub case3: Option<Case3Metrics>,
     /// The MCAP file, when `--log` asked for one.
     pub log: Option<LogFileResult>,

@@ -1151,6 +1151,7 @@ fn assemble(
         wall_s,
         logger.s_hat_final,
     );
+    s.effort = Some(logger.effort);
     // What the logger saw missing, split: ticks a late producer never published,
     // and samples a full buffer dropped.
     let mut ticks_skipped = 0;

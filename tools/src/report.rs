@@ -26,6 +26,7 @@ pub fn summarize(c: &LogContents) -> RunSummary {
         _ => "lockstep",
     };
     let mut r = RunSummary::from_parts(&c.cfg, mode, c.truth.len() as u64, m.errors(), m.case3(), m.finite(), h.hex(), 0.0, s_hat);
+    r.effort = Some(m.effort());
     r.log_faults = Some(c.flagged.clone());
     r
 }

@@ -158,6 +158,8 @@ impl Simulation {
         let wall_s = t0.elapsed().as_secs_f64();
         let plant = sim.plant.finish();
         let logger = sim.logger.finish();
-        RunSummary::from_parts(cfg, "sim", plant.steps, logger.errors, logger.case3, logger.finite, plant.state_hash, wall_s, logger.s_hat_final)
+        let mut s = RunSummary::from_parts(cfg, "sim", plant.steps, logger.errors, logger.case3, logger.finite, plant.state_hash, wall_s, logger.s_hat_final);
+        s.effort = Some(logger.effort);
+        s
     }
 }

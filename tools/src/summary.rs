@@ -2,7 +2,7 @@
 
 use kestrel_common::config::{Bounds, Config, ControllerKind};
 use std::fmt::Write;
-use kestrel_common::metrics::{Case3Metrics, ErrorSummary};
+use kestrel_common::metrics::{Case3Metrics, EffortSummary, ErrorSummary};
 pub use kestrel_common::results::LatencyUs;
 use serde::Serialize;
 
@@ -22,6 +22,10 @@ pub struct RunSummary {
     pub state_hash: String,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub case3: Option<Case3Metrics>,
+    /// What the commands cost over the window (absent where only the errors were
+    /// kept, as in a sweep's record).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub effort: Option<EffortSummary>,
     /// ŝ at the end of the run (the paper's Figs. 9 and 17).
     pub s_hat_final: [f64; 3],
     /// False when the state went non-finite (the run diverged and stopped early).
@@ -265,6 +269,7 @@ impl RunSummary {
             att_err_rms_deg: e.att_err_rms_deg,
             state_hash,
             case3,
+            effort: None,
             s_hat_final,
             finite,
             wall_s,
@@ -395,6 +400,15 @@ impl RunSummary {
         if let Some(t) = &self.rig_truth {
             row(s, "attitude max, rig", &t.att_err_max_deg, "deg");
             let _ = writeln!(s, "  (HILS: the rows above are the MTi's measured attitude, its noise included; \"rig\" is the emulated rig's true attitude, which the bounds are checked on)");
+        }
+        if let Some(e) = &self.effort {
+            let _ = writeln!(
+                s,
+                "  effort                ∫‖M‖dt {:.3} N·m·s, thrust {:.3} × hover, mixer clipped {:.2} % of ticks",
+                e.moment_integral_nm_s,
+                e.thrust_over_hover_mean,
+                100.0 * e.saturated_share
+            );
         }
         if cfg.controller == ControllerKind::RiseIi {
             let k = &cfg.plant.drag;

@@ -192,6 +192,7 @@ impl Recorder {
             s_hat_final: self.s_hat_final,
             finite: self.metrics.finite(),
             errors: self.metrics.errors(),
+            effort: self.metrics.effort(),
             case3: self.metrics.case3(),
             log: self.log_path.map(|path| LogFileResult { path, messages, error: self.log_error }),
         }
