@@ -17,6 +17,7 @@ pub mod ground;
 pub mod hils;
 pub mod mti_emulator;
 pub mod sweep;
+pub mod tune;
 pub mod soak;
 pub mod stalled_client;
 

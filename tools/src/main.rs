@@ -92,6 +92,13 @@ enum Cmd {
     /// flew (the pass rates are the answer). `kestrel sweep merge DIR…` combines the
     /// --shard slices of one sweep.
     Sweep(cmd::sweep::Args),
+    /// Search a law's gains with CMA-ES on a scenario (case 1, nominal, by default the
+    /// one to tune on): every law under the same flight budget and the same objective,
+    /// J = ‖pos_rms‖/0.1 m + ‖att_rms‖/0.5° + 10 · the share of clipped ticks + the
+    /// bounds broken, over the scenario's window. Prints the start's and the tuned
+    /// score and writes a gains file a scenario takes with `gains = "FILE"`; a seed
+    /// gives its gains back exactly.
+    Tune(cmd::tune::Args),
     /// A realtime chaos run: a seeded schedule of faults, one at a time (nan, inf,
     /// range, stale and drop on every input topic, a SIGSTOP of any service for 1 ms
     /// to 2 s, a SIGKILL of the logger), with the invariants checked: each fault
@@ -131,6 +138,7 @@ fn main() -> ExitCode {
         Cmd::Latency(a) => cmd::latency::run(a),
         Cmd::MtiEmulator(a) => cmd::mti_emulator::run(a),
         Cmd::Sweep(a) => cmd::sweep::run(a),
+        Cmd::Tune(a) => cmd::tune::run(a),
         Cmd::Soak(a) => cmd::soak::run(a),
         Cmd::PingpongEcho(a) => cmd::pingpong_echo::run(a),
         Cmd::StalledClient(a) => cmd::stalled_client::run(a),

@@ -12,6 +12,7 @@ mod error;
 mod failsafe;
 mod fault;
 mod gains;
+mod gains_file;
 mod imu;
 mod ground;
 mod ipc;
@@ -34,6 +35,7 @@ pub use error::ConfigError;
 pub use failsafe::FailsafeConfig;
 pub use fault::{FaultConfig, FaultKind};
 pub use gains::{BetaForm, IiGains, PdGains, PdResolved, RiseGains};
+pub use gains_file::GAIN_TABLES;
 pub use imu::ImuConfig;
 pub use ground::{GeoOrigin, GroundConfig};
 pub use ipc::{EventsBackend, IpcConfig};
@@ -173,7 +175,9 @@ impl Config {
             field: None,
             message: format!("cannot read the config: {e}"),
         })?;
-        Self::parse_in_mode(&src, path, mode)
+        // `gains = "FILE"`: its tables appended, its errors named in it.
+        let with = gains_file::resolve(&src, path)?;
+        Self::parse_in_mode(&with.text, path, mode).map_err(|e| with.relocate(e))
     }
 
     /// Parse and validate TOML text; `file` only names it in errors.

@@ -87,3 +87,59 @@ fn the_hard_sweep_draws_every_field_it_names_within_its_range_on_the_figure_eigh
     assert!(heavy && light && calm, "64 runs reach both ends of the mass range and a calm day");
     assert!(seeds.len() > 60, "a fresh turbulence sequence per run");
 }
+
+/// A scenario beside a gains file in a private scratch directory.
+fn scratch(scenario: &str, gains: &str) -> std::path::PathBuf {
+    let d = kestrel_runtime::rt::private_dir("kestrel-gains").unwrap();
+    std::fs::write(d.join("s.toml"), scenario).unwrap();
+    std::fs::write(d.join("g.toml"), gains).unwrap();
+    d
+}
+
+#[test]
+fn a_tuned_search_gives_its_gains_back_from_its_seed_and_a_scenario_flies_them_by_name() {
+    // The search itself (a short window, the smallest budget of two generations) …
+    let mut cfg = config("case1_geometric");
+    cfg.run.duration_s = 36.0;
+    let a = kestrel_tools::tune::tune(&cfg, 21, 7).unwrap();
+    let b = kestrel_tools::tune::tune(&cfg, 21, 7).unwrap();
+    assert_eq!(a.gains_toml, b.gains_toml, "the same seed, the same gains");
+    assert_eq!(a.evaluations, b.evaluations);
+    assert!(a.evaluations <= 21 + 1, "{} flights for a budget of 21 (and the file's own score)", a.evaluations);
+    assert!(a.best.objective <= a.start.objective, "the start is among the candidates");
+    // … and the file it writes, taken by a scenario with `gains = "g.toml"`: the same
+    // score, from the file's numbers.
+    let src = std::fs::read_to_string(kestrel_tests::repo_root().join("config/case1_geometric.toml")).unwrap();
+    let i = src.find("\n[geometric]").unwrap();
+    let j = src[i..].find("\n[bounds]").unwrap() + i;
+    let scenario = format!("gains = \"g.toml\"\n{}{}", &src[..i], &src[j..]);
+    let d = scratch(&scenario, &a.gains_toml);
+    let mut flown = kestrel_common::Config::load(&d.join("s.toml")).unwrap_or_else(|e| panic!("{e}"));
+    flown.run.duration_s = 36.0;
+    assert_eq!(kestrel_tools::tune::evaluate(&flown).objective, a.best.objective);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_gains_file_error_names_the_gains_file_and_its_line_and_a_table_set_twice_is_refused() {
+    let src = std::fs::read_to_string(kestrel_tests::repo_root().join("config/case1_geometric.toml")).unwrap();
+    let scenario = format!("gains = \"g.toml\"\n{src}");
+    // [geometric] in both: refused, naming both places.
+    let d = scratch(&scenario, "[geometric]\nk_x = [1.0, 1.0, 1.0]\n");
+    let e = kestrel_common::Config::load(&d.join("s.toml")).unwrap_err();
+    assert_eq!((e.file.file_name().unwrap().to_str(), e.line, e.field.as_deref()), (Some("g.toml"), Some(1), Some("geometric")), "{e}");
+    assert!(e.message.contains("s.toml:"), "{e}");
+    std::fs::remove_dir_all(&d).unwrap();
+    // A bad gain in the file: its own line, after the scenario's have been counted.
+    let i = scenario.find("\n[geometric]").unwrap();
+    let j = scenario[i..].find("\n[bounds]").unwrap() + i;
+    let scenario = format!("{}{}", &scenario[..i], &scenario[j..]);
+    let d = scratch(&scenario, "# tuned\n[geometric]\nk_x = [1.0, 1.0, 1.0]\nk_v = [1.0, -2.0, 1.0]\n");
+    let e = kestrel_common::Config::load(&d.join("s.toml")).unwrap_err();
+    assert_eq!((e.file.file_name().unwrap().to_str(), e.line, e.field.as_deref()), (Some("g.toml"), Some(4), Some("geometric.k_v[1]")), "{e}");
+    // Another table than a gain table: refused.
+    std::fs::write(d.join("g.toml"), "[plant]\nmass_kg = 2.0\n").unwrap();
+    let e = kestrel_common::Config::load(&d.join("s.toml")).unwrap_err();
+    assert_eq!((e.line, e.field.as_deref()), (Some(1), Some("plant")), "{e}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

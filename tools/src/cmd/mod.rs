@@ -22,6 +22,7 @@ pub mod jitter;
 pub mod latency;
 pub mod mti_emulator;
 pub mod sweep;
+pub mod tune;
 pub mod soak;
 pub mod pingpong_echo;
 pub mod stalled_client;
