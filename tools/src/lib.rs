@@ -18,6 +18,7 @@ pub mod hils;
 pub mod mti_emulator;
 pub mod sweep;
 pub mod tune;
+pub mod compare;
 pub mod soak;
 pub mod stalled_client;
 

@@ -99,6 +99,12 @@ enum Cmd {
     /// score and writes a gains file a scenario takes with `gains = "FILE"`; a seed
     /// gives its gains back exactly.
     Tune(cmd::tune::Args),
+    /// Several laws over the same runs of one sweep, side by side: per law the pass
+    /// rate of every bound, p50/p95/max of the worst-axis position and attitude errors,
+    /// the effort (∫‖M‖dt, thrust over hover, clipped ticks) and one step's compute
+    /// time; writes compare.md, compare.json and compare.png (the CDFs of every law on
+    /// one axis) into --out.
+    Compare(cmd::compare::Args),
     /// A realtime chaos run: a seeded schedule of faults, one at a time (nan, inf,
     /// range, stale and drop on every input topic, a SIGSTOP of any service for 1 ms
     /// to 2 s, a SIGKILL of the logger), with the invariants checked: each fault
@@ -139,6 +145,7 @@ fn main() -> ExitCode {
         Cmd::MtiEmulator(a) => cmd::mti_emulator::run(a),
         Cmd::Sweep(a) => cmd::sweep::run(a),
         Cmd::Tune(a) => cmd::tune::run(a),
+        Cmd::Compare(a) => cmd::compare::run(a),
         Cmd::Soak(a) => cmd::soak::run(a),
         Cmd::PingpongEcho(a) => cmd::pingpong_echo::run(a),
         Cmd::StalledClient(a) => cmd::stalled_client::run(a),

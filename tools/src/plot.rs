@@ -655,6 +655,42 @@ pub fn sweep_figures(out_dir: &Path, f: &SweepFigures) -> Result<Vec<PathBuf>, P
     Ok(written)
 }
 
+/// One law's runs in a comparison: its label and, per run, its largest position (m)
+/// and attitude (°) error over the axes (+∞ for a run that diverged).
+pub struct LawRuns {
+    pub label: String,
+    pub pos_err_max_m: Vec<f64>,
+    pub att_err_max_deg: Vec<f64>,
+}
+
+/// `kestrel compare`'s figure: the CDFs of every law's largest position and attitude
+/// error per run, on one axis each, with the scenario's tightest bounds.
+pub fn compare_figure(path: &Path, title: &str, laws: &[LawRuns], pos_bound_m: Option<f64>, att_bound_deg: Option<f64>) -> Result<(), PlotError> {
+    register_font()?;
+    let colors = [PALETTE[0], PALETTE[1], PALETTE[2], PALETTE[3], RGBColor(255, 127, 14), RGBColor(140, 86, 75), RGBColor(23, 190, 207)];
+    let cdf = |v: &[f64]| {
+        let n = v.len().max(1) as f64;
+        let mut v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        let mut pts = vec![(0.0, 0.0)];
+        for (k, x) in v.iter().enumerate() {
+            pts.push((*x, k as f64 / n));
+            pts.push((*x, (k + 1) as f64 / n));
+        }
+        pts
+    };
+    let series = |get: fn(&LawRuns) -> &Vec<f64>| -> Vec<Series> {
+        laws.iter().enumerate().map(|(i, l)| Series { label: l.label.clone(), color: colors[i % colors.len()], dashed: i >= colors.len(), pts: cdf(get(l)) }).collect()
+    };
+    let (pos, att) = (series(|l| &l.pos_err_max_m), series(|l| &l.att_err_max_deg));
+    write_png(path, |root| {
+        let areas = root.split_evenly((2, 1));
+        draw_cdf(&areas[0], &format!("CDF of the max position error — {title}"), "max position error per run, worst axis [m]", &pos, pos_bound_m.map(|b| [b; 3]), "m")?;
+        draw_cdf(&areas[1], &format!("CDF of the max attitude error — {title}"), "max attitude error per run, worst axis [deg]", &att, att_bound_deg.map(|b| [b; 3]), "deg")
+    })
+    .map_err(write_err(path))
+}
+
 fn draw_cdf(root: &Figure, title: &str, x_desc: &str, series: &[Series], bound: Option<[f64; 3]>, unit: &str) -> DynResult {
     root.fill(&WHITE)?;
     let root = root.titled(title, (FONT, 18))?;

@@ -13,7 +13,7 @@
 use crate::sim::Simulation;
 use crate::summary::RunSummary;
 use kestrel_common::config::{Config, ConfigError, Dist, Perturbation};
-use kestrel_common::metrics::{Case3Metrics, ErrorSummary};
+use kestrel_common::metrics::{Case3Metrics, EffortSummary, ErrorSummary};
 use rand::RngExt;
 use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
@@ -220,6 +220,7 @@ impl Sweep {
                 att_err_max_deg: s.att_err_max_deg,
                 att_err_rms_deg: s.att_err_rms_deg,
             },
+            effort: s.effort.unwrap_or_default(),
             case3: s.case3,
             state_hash: s.state_hash,
         })
@@ -294,6 +295,8 @@ pub struct RunRecord {
     pub steps: u64,
     pub finite: bool,
     pub errors: ErrorSummary,
+    /// What its commands cost over the window.
+    pub effort: EffortSummary,
     pub case3: Option<Case3Metrics>,
     pub state_hash: String,
 }
@@ -306,6 +309,12 @@ impl RunRecord {
 }
 
 const XYZ: [&str; 3] = ["x", "y", "z"];
+/// The effort figures' columns, in [`EffortSummary`]'s order.
+const EFFORT_COLUMNS: [&str; 3] = ["moment_integral_nm_s", "thrust_over_hover_mean", "saturated_share"];
+
+fn effort_values(e: &EffortSummary) -> [f64; 3] {
+    [e.moment_integral_nm_s, e.thrust_over_hover_mean, e.saturated_share]
+}
 const ANGLES: [&str; 3] = ["roll", "pitch", "yaw"];
 
 /// The names of the error columns, in order.
@@ -317,6 +326,7 @@ fn error_columns(case3: bool) -> Vec<String> {
     for (what, unit) in [("att_err_max", "deg"), ("att_err_rms", "deg")] {
         c.extend(ANGLES.iter().map(|a| format!("{what}_{a}_{unit}")));
     }
+    c.extend(EFFORT_COLUMNS.map(String::from));
     if case3 {
         c.extend(["rise_time_s", "overshoot_pct", "hover_band_m", "recovery_s"].map(String::from));
     }
@@ -349,7 +359,7 @@ pub fn write_csv(sweep: &Sweep, records: &[RunRecord]) -> String {
         row.push(r.finite.to_string());
         row.push(r.steps.to_string());
         let e = &r.errors;
-        for a in [e.pos_err_max_m, e.pos_err_rms_m, e.att_err_max_deg, e.att_err_rms_deg] {
+        for a in [e.pos_err_max_m, e.pos_err_rms_m, e.att_err_max_deg, e.att_err_rms_deg, effort_values(&r.effort)] {
             row.extend(a.iter().map(|x| format!("{x:?}")));
         }
         if case3 {
@@ -378,7 +388,7 @@ pub fn read_csv(sweep: &Sweep, text: &str, file: &Path) -> Result<Vec<RunRecord>
     for (i, line) in lines.enumerate() {
         let at = |col: &str| SweepError::Input(format!("{}:{}: column `{col}` unreadable", file.display(), i + 2));
         let c: Vec<&str> = line.split(',').collect();
-        let expect = 1 + n + 2 + 12 + if case3 { 4 } else { 0 } + 2;
+        let expect = 1 + n + 2 + 12 + 3 + if case3 { 4 } else { 0 } + 2;
         if c.len() != expect {
             return Err(SweepError::Input(format!("{}:{}: {} columns, expected {expect}", file.display(), i + 2, c.len())));
         }
@@ -393,7 +403,12 @@ pub fn read_csv(sweep: &Sweep, text: &str, file: &Path) -> Result<Vec<RunRecord>
                 *x = f(3 + n + 3 * a + b, "an error")?;
             }
         }
-        let mut j = 3 + n + 12;
+        let effort = EffortSummary {
+            moment_integral_nm_s: f(3 + n + 12, EFFORT_COLUMNS[0])?,
+            thrust_over_hover_mean: f(3 + n + 13, EFFORT_COLUMNS[1])?,
+            saturated_share: f(3 + n + 14, EFFORT_COLUMNS[2])?,
+        };
+        let mut j = 3 + n + 15;
         let case3 = if case3 {
             let opt = |k: usize| if c[k].is_empty() { Ok(None) } else { f(k, "a case 3 figure").map(Some) };
             let m = Case3Metrics { rise_time_s: opt(j)?, overshoot_pct: f(j + 1, "overshoot_pct")?, hover_band_m: f(j + 2, "hover_band_m")?, recovery_s: opt(j + 3)? };
@@ -403,7 +418,7 @@ pub fn read_csv(sweep: &Sweep, text: &str, file: &Path) -> Result<Vec<RunRecord>
             None
         };
         let errors = ErrorSummary { pos_err_max_m: e[0], pos_err_rms_m: e[1], att_err_max_deg: e[2], att_err_rms_deg: e[3] };
-        out.push(RunRecord { run, values, steps, finite, errors, case3, state_hash: c[j + 1].to_string() });
+        out.push(RunRecord { run, values, steps, finite, errors, effort, case3, state_hash: c[j + 1].to_string() });
     }
     Ok(out)
 }
@@ -515,6 +530,30 @@ fn score(cfg: &Config, r: &RunRecord) -> f64 {
     b.iter().map(|&(i, lim)| e[i] / lim).fold(0.0, f64::max)
 }
 
+/// Each figure's values over the runs, by name: the max errors per axis, the effort,
+/// and the Case 3 figures when the scenario has them.
+fn figure_columns(cfg: &Config, records: &[RunRecord]) -> Vec<(String, Vec<f64>)> {
+    let mut columns: Vec<(String, Vec<f64>)> = error_columns(false)
+        .into_iter()
+        .filter(|c| c.contains("_max_"))
+        .enumerate()
+        .map(|(i, c)| (c, records.iter().map(|r| max_errors(r)[i]).collect()))
+        .collect();
+    for (i, name) in EFFORT_COLUMNS.iter().enumerate() {
+        // A diverged run's effort stops where it did: it counts as the most.
+        columns.push((name.to_string(), records.iter().map(|r| if r.finite { effort_values(&r.effort)[i] } else { f64::INFINITY }).collect()));
+    }
+    if cfg.case3.is_some() {
+        let never = f64::INFINITY;
+        let c3 = |f: &dyn Fn(&Case3Metrics) -> f64| records.iter().map(|r| if r.finite { r.case3.as_ref().map_or(never, f) } else { never }).collect();
+        columns.push(("rise_time_s".into(), c3(&|c| c.rise_time_s.unwrap_or(never))));
+        columns.push(("overshoot_pct".into(), c3(&|c| c.overshoot_pct)));
+        columns.push(("hover_band_m".into(), c3(&|c| c.hover_band_m)));
+        columns.push(("recovery_s".into(), c3(&|c| c.recovery_s.unwrap_or(never))));
+    }
+    columns
+}
+
 /// The summary of `records` (in run order) of `sweep`.
 pub fn summarize(sweep: &Sweep, records: &[RunRecord]) -> SweepSummary {
     let cfg = &sweep.base;
@@ -524,7 +563,7 @@ pub fn summarize(sweep: &Sweep, records: &[RunRecord]) -> SweepSummary {
     // The verdicts' names hang on the bounds alone: any finite run names them all.
     let zero = ErrorSummary { pos_err_max_m: [0.0; 3], pos_err_rms_m: [0.0; 3], att_err_max_deg: [0.0; 3], att_err_rms_deg: [0.0; 3] };
     let case3 = cfg.case3.as_ref().map(|_| Case3Metrics::default());
-    let template = RunRecord { run: 0, values: vec![], steps: 0, finite: true, errors: zero, case3, state_hash: String::new() };
+    let template = RunRecord { run: 0, values: vec![], steps: 0, finite: true, errors: zero, effort: EffortSummary::default(), case3, state_hash: String::new() };
     names.extend(template.summary(cfg).verdicts(cfg).into_iter().map(|v| (v.name, v.bound)));
     let n = records.len() as u64;
     let rate = |k: u64| if n == 0 { 0.0 } else { k as f64 / n as f64 };
@@ -536,20 +575,7 @@ pub fn summarize(sweep: &Sweep, records: &[RunRecord]) -> SweepSummary {
         })
         .collect();
     let passed = verdicts.iter().filter(|vs| vs.iter().all(|v| v.ok)).count() as u64;
-    let mut columns: Vec<(String, Vec<f64>)> = error_columns(false)
-        .into_iter()
-        .filter(|c| c.contains("_max_"))
-        .enumerate()
-        .map(|(i, c)| (c, records.iter().map(|r| max_errors(r)[i]).collect()))
-        .collect();
-    if cfg.case3.is_some() {
-        let never = f64::INFINITY;
-        let c3 = |f: &dyn Fn(&Case3Metrics) -> f64| records.iter().map(|r| if r.finite { r.case3.as_ref().map_or(never, f) } else { never }).collect();
-        columns.push(("rise_time_s".into(), c3(&|c| c.rise_time_s.unwrap_or(never))));
-        columns.push(("overshoot_pct".into(), c3(&|c| c.overshoot_pct)));
-        columns.push(("hover_band_m".into(), c3(&|c| c.hover_band_m)));
-        columns.push(("recovery_s".into(), c3(&|c| c.recovery_s.unwrap_or(never))));
-    }
+    let columns = figure_columns(cfg, records);
     let errors = columns
         .into_iter()
         .map(|(name, mut v)| {

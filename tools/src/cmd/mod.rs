@@ -23,6 +23,7 @@ pub mod latency;
 pub mod mti_emulator;
 pub mod sweep;
 pub mod tune;
+pub mod compare;
 pub mod soak;
 pub mod pingpong_echo;
 pub mod stalled_client;

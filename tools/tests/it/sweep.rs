@@ -194,3 +194,44 @@ fn a_bad_perturbation_file_exits_2_naming_file_line_and_field() {
         assert!(!out.exists(), "{what}: nothing written");
     }
 }
+
+#[test]
+fn compare_flies_every_law_on_the_same_runs_and_writes_its_table_json_and_figure() {
+    let _flights = crate::support::shared();
+    let s = Scratch::new("compare");
+    let (cfg, perturb) = inputs(&s.0);
+    let out = s.0.join("out");
+    let gains = s.0.join("stiff.toml");
+    std::fs::write(&gains, "[geometric]\nk_x = [7.0, 7.0, 7.0]\n").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .arg("compare")
+        .arg(&cfg)
+        .args(["--perturb"]).arg(&perturb)
+        .args(["--runs", "4", "--jobs", "2", "--law", "rise_ii", "--law", "px4_cascade", "--law"])
+        .arg(format!("geometric={}", gains.display()))
+        .arg("--out").arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| ") && !l.starts_with("| law")).collect();
+    assert_eq!(rows.len(), 3, "{md}");
+    assert!(rows[0].starts_with("| rise_ii |") && rows[1].starts_with("| px4_cascade |") && rows[2].starts_with("| geometric (stiff) |"), "{md}");
+    // The same runs for every law: the same draws, other flights.
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
+    let laws = json.as_array().unwrap();
+    assert_eq!(laws[0]["summary"]["params"], laws[2]["summary"]["params"]);
+    assert_eq!(laws[0]["summary"]["runs_flown"], 4);
+    assert_ne!(laws[0]["summary"]["worst"], laws[1]["summary"]["worst"]);
+    assert!(laws.iter().all(|l| l["step_ns"].as_f64().unwrap() > 0.0));
+    // One run of the sweep flown alone by that law is the comparison's run.
+    let base = Config::load(&cfg).unwrap();
+    let c = kestrel_tools::compare::contender(&base, "px4_cascade").unwrap();
+    let sw = Sweep::new(c.cfg, &cfg, &perturb, 4).unwrap();
+    let r2 = sw.fly(2).unwrap();
+    let worst = laws[1]["summary"]["worst"].as_array().unwrap();
+    let listed = worst.iter().find(|w| w["run"] == 2).expect("all four runs are listed among the worst");
+    assert_eq!(listed["pos_err_max_m"][0].as_f64().unwrap(), r2.errors.pos_err_max_m[0]);
+    let png = std::fs::read(out.join("compare.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}

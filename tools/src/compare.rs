@@ -1,0 +1,209 @@
+//! `kestrel compare`: several laws flown over the same runs of one sweep, side by side
+//! (docs/design.md §1.11). Each contender is a law and, optionally, a gains file; its
+//! runs are the sweep's, drawn from (the perturbation's seed, the run) alone, so every
+//! law meets the very same plants, winds and noise.
+
+use crate::plot::LawRuns;
+use crate::sweep::{self, RunRecord, Sweep, SweepError, SweepSummary};
+use kestrel_common::config::{Config, ControllerKind, GAIN_TABLES};
+use std::path::Path;
+
+/// A law to fly: its label in the table, and the scenario it flies.
+#[derive(Debug, Clone)]
+pub struct Contender {
+    pub label: String,
+    pub cfg: Config,
+}
+
+/// `LAW` or `LAW=GAINS.toml`: the base scenario flown by LAW, with the gains file's
+/// tables laid over the scenario's (each key it sets replaces the scenario's).
+pub fn contender(base: &Config, spec: &str) -> Result<Contender, String> {
+    let (law, gains) = match spec.split_once('=') {
+        Some((l, g)) => (l, Some(g)),
+        None => (spec, None),
+    };
+    let kind = [ControllerKind::RiseIi, ControllerKind::Pd, ControllerKind::Px4Cascade, ControllerKind::Geometric]
+        .into_iter()
+        .find(|k| k.as_str() == law)
+        .ok_or_else(|| format!("argument `--law {spec}`: `{law}` is no law: rise_ii, pd, px4_cascade or geometric"))?;
+    let mut cfg = base.clone();
+    cfg.controller = kind;
+    let mut label = kind.as_str().to_string();
+    if let Some(g) = gains {
+        let text = std::fs::read_to_string(g).map_err(|e| format!("argument `--law {spec}`: cannot read {g}: {e}"))?;
+        let table: toml::Table = toml::from_str(&text).map_err(|e| format!("{g}: {}", e.message().trim()))?;
+        let mut json = serde_json::to_value(&cfg).map_err(|e| e.to_string())?;
+        for (name, t) in &table {
+            let Some(t) = t.as_table().filter(|_| GAIN_TABLES.contains(&name.as_str())) else {
+                return Err(format!("{g}: `{name}`: a gains file holds gain tables only: {}", GAIN_TABLES.join(", ")));
+            };
+            for (key, v) in t {
+                json[name.as_str()][key.as_str()] = serde_json::to_value(v).map_err(|e| e.to_string())?;
+            }
+        }
+        // Back through the scenario's own checks, so a bad gain is refused here.
+        let toml_text = toml::to_string(&serde_json::from_value::<Config>(json).map_err(|e| format!("{g}: {e}"))?).map_err(|e| e.to_string())?;
+        cfg = Config::parse(&toml_text, Path::new(g)).map_err(|e| e.to_string())?;
+        let file = Path::new(g).file_stem().map_or(g.to_string(), |s| s.to_string_lossy().into_owned());
+        label = format!("{label} ({file})");
+    }
+    Ok(Contender { label, cfg })
+}
+
+/// The contenders flown when none is named: the paper's law with its own gains, and
+/// every law with its gains from `config/gains/<law>_case1.toml` where that file is.
+pub fn default_specs(gains_dir: &Path) -> Vec<String> {
+    let mut v = vec!["rise_ii".to_string()];
+    for law in ["rise_ii", "px4_cascade", "geometric", "pd"] {
+        let f = gains_dir.join(format!("{law}_case1.toml"));
+        if f.is_file() {
+            v.push(format!("{law}={}", f.display()));
+        } else if law != "rise_ii" {
+            v.push(law.to_string());
+        }
+    }
+    v
+}
+
+/// One contender's sweep.
+#[derive(Debug, Clone)]
+pub struct LawResult {
+    pub label: String,
+    pub summary: SweepSummary,
+    pub records: Vec<RunRecord>,
+    /// One tick of its two laws (position and attitude steps), ns.
+    pub step_ns: f64,
+}
+
+/// Fly `runs` runs of the sweep (`config_path` with `perturb_path`) for each contender.
+pub fn fly(contenders: &[Contender], config_path: &Path, perturb_path: &Path, runs: u64, jobs: usize, mut progress: impl FnMut(&str, u64, u64)) -> Result<Vec<LawResult>, SweepError> {
+    let mut out = Vec::new();
+    for c in contenders {
+        let sw = Sweep::new(c.cfg.clone(), config_path, perturb_path, runs)?;
+        let records = sw.fly_range(0..runs, jobs, |done, total| progress(&c.label, done, total))?;
+        let summary = sweep::summarize(&sw, &records);
+        out.push(LawResult { label: c.label.clone(), summary, records, step_ns: step_ns(&c.cfg) });
+    }
+    Ok(out)
+}
+
+/// The time of one tick of `cfg`'s two laws alone (the position and the attitude
+/// loop's `step`), ns: the median of 9 batches of 20 000 ticks along a hover.
+pub fn step_ns(cfg: &Config) -> f64 {
+    use kestrel_common::samples::{Header, ImuSample, NavPosition};
+    let (mut pos, mut att) = (kestrel_position::PositionLoop::from_config(cfg), kestrel_attitude::AttitudeLoop::from_config(cfg));
+    let mut batches = Vec::new();
+    let mut k = 0u64;
+    for _ in 0..9 {
+        let t0 = std::time::Instant::now();
+        for _ in 0..20_000 {
+            let h = Header::at_tick(k, cfg.dt_ns());
+            let wobble = 1e-3 * (k as f64 * 0.01).sin();
+            let nav = NavPosition { header: h, status: kestrel_common::samples::status::VALID, pos_m: [wobble, -wobble, 1.0], ..Default::default() };
+            let sp = pos.step(&nav);
+            let imu = ImuSample { header: h, status: kestrel_common::samples::status::VALID, eta_rad: [wobble, wobble, 0.0], ..Default::default() };
+            std::hint::black_box(att.step(&imu, &sp));
+            k += 1;
+        }
+        batches.push(t0.elapsed().as_nanos() as f64 / 20_000.0);
+    }
+    batches.sort_by(f64::total_cmp);
+    batches[batches.len() / 2]
+}
+
+/// Per run, the largest error over the axes: position (m) and attitude (°), +∞ for a
+/// diverged run.
+pub fn worst_axis(r: &RunRecord) -> (f64, f64) {
+    if !r.finite {
+        return (f64::INFINITY, f64::INFINITY);
+    }
+    let m = |a: [f64; 3]| a[0].max(a[1]).max(a[2]);
+    (m(r.errors.pos_err_max_m), m(r.errors.att_err_max_deg))
+}
+
+fn percentiles(mut v: Vec<f64>) -> [f64; 3] {
+    v.sort_by(f64::total_cmp);
+    let at = |p: f64| {
+        let rank = ((p / 100.0) * v.len() as f64).ceil().max(1.0) as usize;
+        v[rank.min(v.len()) - 1]
+    };
+    if v.is_empty() { [f64::NAN; 3] } else { [at(50.0), at(95.0), v[v.len() - 1]] }
+}
+
+/// The markdown table of a comparison: per law, the pass rate of every bound, p50 /
+/// p95 / max of the worst-axis errors, the effort, and the step time against the
+/// first law's.
+pub fn table(results: &[LawResult]) -> String {
+    let Some(first) = results.first() else { return String::new() };
+    let bound_names: Vec<&str> = first.summary.bounds.iter().map(|b| b.name.as_str()).collect();
+    let mut s = String::from("| law | all bounds |");
+    for b in &bound_names {
+        s += &format!(" {b} |");
+    }
+    s += " position max p50 / p95 / max, m | attitude max p50 / p95 / max, ° | ∫‖M‖dt p50, N·m·s | thrust / hover p50 | clipped ticks p50 / max | one step, ns (× first) |\n|---|---|";
+    s += &"---|".repeat(bound_names.len() + 6);
+    s.push('\n');
+    let fmt3 = |p: [f64; 3], d: usize| p.map(|x| if x.is_finite() { format!("{x:.d$}") } else { "∞".into() }).join(" / ");
+    for r in results {
+        let (pos, att): (Vec<f64>, Vec<f64>) = r.records.iter().map(worst_axis).unzip();
+        let eff = |f: fn(&RunRecord) -> f64| percentiles(r.records.iter().map(|x| if x.finite { f(x) } else { f64::INFINITY }).collect());
+        let (moment, thrust, clip) = (eff(|x| x.effort.moment_integral_nm_s), eff(|x| x.effort.thrust_over_hover_mean), eff(|x| x.effort.saturated_share));
+        s += &format!("| {} | {:.1} % |", r.label, 100.0 * r.summary.pass_rate);
+        for b in &bound_names {
+            let rate = r.summary.bounds.iter().find(|x| x.name == *b).map_or(f64::NAN, |x| x.rate);
+            s += &format!(" {:.1} % |", 100.0 * rate);
+        }
+        s += &format!(
+            " {} | {} | {:.2} | {:.3} | {:.2} % / {:.2} % | {:.0} ({:.2}) |\n",
+            fmt3(percentiles(pos), 3),
+            fmt3(percentiles(att), 2),
+            moment[0],
+            thrust[0],
+            100.0 * clip[0],
+            100.0 * clip[2],
+            r.step_ns,
+            r.step_ns / first.step_ns
+        );
+    }
+    s
+}
+
+/// The comparison's figure data.
+pub fn law_runs(results: &[LawResult]) -> Vec<LawRuns> {
+    results
+        .iter()
+        .map(|r| {
+            let (pos, att) = r.records.iter().map(worst_axis).unzip();
+            LawRuns { label: r.label.clone(), pos_err_max_m: pos, att_err_max_deg: att }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn base() -> Config {
+        Config::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/case1.toml")).unwrap()
+    }
+
+    #[test]
+    fn a_contender_is_a_law_and_its_gains_file_laid_over_the_scenario() {
+        let c = contender(&base(), "px4_cascade").unwrap();
+        assert_eq!((c.label.as_str(), c.cfg.controller), ("px4_cascade", ControllerKind::Px4Cascade));
+        let dir = kestrel_runtime::rt::private_dir("kestrel-compare").unwrap();
+        let g = dir.join("fast.toml");
+        std::fs::write(&g, "[px4]\nrate_p = [0.3, 0.3, 0.4]\n").unwrap();
+        let c = contender(&base(), &format!("px4_cascade={}", g.display())).unwrap();
+        assert_eq!(c.label, "px4_cascade (fast)");
+        assert_eq!(c.cfg.px4.rate_p, [0.3, 0.3, 0.4]);
+        assert_eq!(c.cfg.px4.att_p, base().px4.att_p, "the keys it leaves alone stay");
+        std::fs::write(&g, "[px4]\nrate_p = [0.3, -0.3, 0.4]\n").unwrap();
+        let e = contender(&base(), &format!("px4_cascade={}", g.display())).unwrap_err();
+        assert!(e.contains("px4.rate_p[1]"), "{e}");
+        std::fs::write(&g, "[plant]\nmass_kg = 3.0\n").unwrap();
+        assert!(contender(&base(), &format!("px4_cascade={}", g.display())).unwrap_err().contains("gain tables only"));
+        assert!(contender(&base(), "lqr").unwrap_err().contains("no law"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
