@@ -71,7 +71,8 @@ pub struct LawResult {
     pub label: String,
     pub summary: SweepSummary,
     pub records: Vec<RunRecord>,
-    /// One tick of its two laws (position and attitude steps), ns.
+    /// One tick of its two laws (position and attitude steps), ns, measured beside the
+    /// other contenders' ([`step_ns`]).
     pub step_ns: f64,
 }
 
@@ -82,33 +83,60 @@ pub fn fly(contenders: &[Contender], config_path: &Path, perturb_path: &Path, ru
         let sw = Sweep::new(c.cfg.clone(), config_path, perturb_path, runs)?;
         let records = sw.fly_range(0..runs, jobs, |done, total| progress(&c.label, done, total))?;
         let summary = sweep::summarize(&sw, &records);
-        out.push(LawResult { label: c.label.clone(), summary, records, step_ns: step_ns(&c.cfg) });
+        out.push(LawResult { label: c.label.clone(), summary, records, step_ns: f64::NAN });
+    }
+    for (r, ns) in out.iter_mut().zip(step_ns(contenders)) {
+        r.step_ns = ns;
     }
     Ok(out)
 }
 
-/// The time of one tick of `cfg`'s two laws alone (the position and the attitude
-/// loop's `step`), ns: the median of 9 batches of 20 000 ticks along a hover.
-pub fn step_ns(cfg: &Config) -> f64 {
-    use kestrel_common::samples::{Header, ImuSample, NavPosition};
-    let (mut pos, mut att) = (kestrel_position::PositionLoop::from_config(cfg), kestrel_attitude::AttitudeLoop::from_config(cfg));
-    let mut batches = Vec::new();
-    let mut k = 0u64;
-    for _ in 0..9 {
+/// The laws' two loops on one thread, stepped along a hover.
+struct Stepper {
+    pos: kestrel_position::PositionLoop,
+    att: kestrel_attitude::AttitudeLoop,
+    dt_ns: u64,
+    k: u64,
+}
+
+impl Stepper {
+    fn batch(&mut self, ticks: u64) -> f64 {
+        use kestrel_common::samples::{status, Header, ImuSample, NavPosition};
         let t0 = std::time::Instant::now();
-        for _ in 0..20_000 {
-            let h = Header::at_tick(k, cfg.dt_ns());
-            let wobble = 1e-3 * (k as f64 * 0.01).sin();
-            let nav = NavPosition { header: h, status: kestrel_common::samples::status::VALID, pos_m: [wobble, -wobble, 1.0], ..Default::default() };
-            let sp = pos.step(&nav);
-            let imu = ImuSample { header: h, status: kestrel_common::samples::status::VALID, eta_rad: [wobble, wobble, 0.0], ..Default::default() };
-            std::hint::black_box(att.step(&imu, &sp));
-            k += 1;
+        for _ in 0..ticks {
+            let h = Header::at_tick(self.k, self.dt_ns);
+            let wobble = 1e-3 * (self.k as f64 * 0.01).sin();
+            let nav = NavPosition { header: h, status: status::VALID, pos_m: [wobble, -wobble, 1.0], ..Default::default() };
+            let sp = self.pos.step(&nav);
+            let imu = ImuSample { header: h, status: status::VALID, eta_rad: [wobble, wobble, 0.0], ..Default::default() };
+            std::hint::black_box(self.att.step(&imu, &sp));
+            self.k += 1;
         }
-        batches.push(t0.elapsed().as_nanos() as f64 / 20_000.0);
+        t0.elapsed().as_nanos() as f64 / ticks as f64
     }
-    batches.sort_by(f64::total_cmp);
-    batches[batches.len() / 2]
+}
+
+/// The time of one tick of each contender's two laws alone (the position and the
+/// attitude loop's `step`), ns: 15 rounds of one 20 000-tick batch of each law in
+/// turn, side by side on one thread, and each law's median batch.
+pub fn step_ns(contenders: &[Contender]) -> Vec<f64> {
+    let mut steppers: Vec<Stepper> = contenders
+        .iter()
+        .map(|c| Stepper { pos: kestrel_position::PositionLoop::from_config(&c.cfg), att: kestrel_attitude::AttitudeLoop::from_config(&c.cfg), dt_ns: c.cfg.dt_ns(), k: 0 })
+        .collect();
+    let mut times = vec![Vec::new(); steppers.len()];
+    for _ in 0..15 {
+        for (s, t) in steppers.iter_mut().zip(times.iter_mut()) {
+            t.push(s.batch(20_000));
+        }
+    }
+    times
+        .into_iter()
+        .map(|mut t| {
+            t.sort_by(f64::total_cmp);
+            t[t.len() / 2]
+        })
+        .collect()
 }
 
 /// Per run, the largest error over the axes: position (m) and attitude (°), +∞ for a
@@ -155,7 +183,7 @@ pub fn table(results: &[LawResult]) -> String {
         }
         s += &format!(
             " {} | {} | {:.2} | {:.3} | {:.2} % / {:.2} % | {:.0} ({:.2}) |\n",
-            fmt3(percentiles(pos), 3),
+            fmt3(percentiles(pos), 4),
             fmt3(percentiles(att), 2),
             moment[0],
             thrust[0],
