@@ -45,6 +45,15 @@ pub struct IiGains {
     /// used only with `estimate_thrust_bias`.
     #[serde(default = "d_gamma_bias")]
     pub gamma_bias: [f64; 3],
+    /// Beyond the paper: estimate the mass eq. (9) turns v into thrust with, by the
+    /// gradient law m̂̇ = −γ_m χ2 · (v + g e3), m̂ held to [¼, 4] × `vehicle.mass_kg`
+    /// (docs/design.md §1.3, "Mass"). Off by default: the paper's law.
+    #[serde(default)]
+    pub estimate_mass: bool,
+    /// γ_m, the adaptation gain of that estimate, kg·s/m² (default 0.2); used only
+    /// with `estimate_mass`.
+    #[serde(default = "d_gamma_mass")]
+    pub gamma_mass: f64,
 }
 
 impl Default for IiGains {
@@ -58,6 +67,8 @@ impl Default for IiGains {
             beta: d_beta(),
             estimate_thrust_bias: false,
             gamma_bias: d_gamma_bias(),
+            estimate_mass: false,
+            gamma_mass: d_gamma_mass(),
         }
     }
 }
@@ -68,6 +79,7 @@ fn d_eps() -> [f64; 3] { [0.5, 0.5, 0.5] }
 fn d_gamma() -> [f64; 3] { [2.0, 2.0, 8.0] }
 fn d_beta() -> BetaForm { BetaForm::Paper }
 fn d_gamma_bias() -> [f64; 3] { [0.5, 0.5, 1.0] }
+fn d_gamma_mass() -> f64 { 0.2 }
 
 /// The RISE inner-loop gains (Section III-B, eqs. (30), (35)), per axis φ, θ, ψ, and
 /// the command filter that gives η_d and η̇_d.
@@ -158,6 +170,7 @@ impl IiGains {
         v.pos_arr("position.gamma", &self.gamma);
         v.finite_arr("position.s_hat0", &self.s_hat0);
         v.pos_arr("position.gamma_bias", &self.gamma_bias);
+        v.pos("position.gamma_mass", self.gamma_mass);
     }
 }
 

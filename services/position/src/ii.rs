@@ -15,12 +15,15 @@ pub struct OuterOutput {
     /// b̂ + β_b, the acceleration bias this tick's v cancels, m/s²
     /// (`position.estimate_thrust_bias`; zero with the paper's law).
     pub bias_m_s2: Vec3,
+    /// m̂, the mass eq. (9) turns v into thrust with (`position.estimate_mass`);
+    /// None: the nominal `vehicle.mass_kg`, the paper's.
+    pub mass_kg: Option<f64>,
 }
 
 impl OuterOutput {
     /// A law with no estimator: only its v.
     pub fn of_v(v: Vec3) -> Self {
-        Self { v, s_hat: Vec3::zeros(), beta: Vec3::zeros(), bias_m_s2: Vec3::zeros() }
+        Self { v, s_hat: Vec3::zeros(), beta: Vec3::zeros(), bias_m_s2: Vec3::zeros(), mass_kg: None }
     }
 }
 
@@ -51,6 +54,28 @@ struct BiasEstimate {
     b_hat: Vec3,
 }
 
+/// Beyond the paper (`position.estimate_mass`): the mass eq. (9) scales the thrust by,
+/// estimated (docs/design.md §1.3, "Mass"). With m̂ in place of m in eq. (9), the
+/// thrust T = m̂ a for the demanded specific force a = v + g e3 gives
+/// ξ̈ = v + φ s + ((m̂ − m)/m) a, so χ̇2 gains the term ((m̂ − m)/m) a. With
+/// V_m = (m̂ − m)² / (2 γ_m m) beside ½ χ2ᵀχ2, the gradient law
+///
+/// ```text
+/// m̂̇ = −γ_m χ2 · (v + g e3)
+/// ```
+///
+/// cancels that cross term in V̇ (a certainty-equivalence estimator, not I&I: its
+/// regressor is the control itself). m̂ is held to [¼, 4] × the nominal mass, so a
+/// vehicle that rests on the ground while m̂ rises cannot wind it up without bound.
+#[derive(Debug, Clone)]
+struct MassEstimate {
+    gamma: f64,
+    gravity_m_s2: f64,
+    m_hat: f64,
+    m_min: f64,
+    m_max: f64,
+}
+
 #[derive(Debug, Clone)]
 pub struct IiPositionController {
     alpha: Vec3,
@@ -62,6 +87,8 @@ pub struct IiPositionController {
     s_hat: Vec3,
     /// None: the paper's law, bit for bit.
     bias: Option<BiasEstimate>,
+    /// None: the paper's law, bit for bit.
+    mass: Option<MassEstimate>,
 }
 
 impl IiPositionController {
@@ -75,7 +102,27 @@ impl IiPositionController {
             beta_form: g.beta,
             s_hat: g.s_hat0.into(),
             bias: g.estimate_thrust_bias.then(|| BiasEstimate { gamma: g.gamma_bias.into(), b_hat: Vec3::zeros() }),
+            mass: g.estimate_mass.then(|| MassEstimate {
+                gamma: g.gamma_mass,
+                gravity_m_s2: 0.0,
+                m_hat: mass_kg,
+                m_min: 0.25 * mass_kg,
+                m_max: 4.0 * mass_kg,
+            }),
         }
+    }
+
+    /// The gravity the mass estimate's specific force v + g e3 takes (the nominal g).
+    pub fn with_gravity(mut self, gravity_m_s2: f64) -> Self {
+        if let Some(m) = &mut self.mass {
+            m.gravity_m_s2 = gravity_m_s2;
+        }
+        self
+    }
+
+    /// m̂ (`position.estimate_mass`).
+    pub fn m_hat(&self) -> Option<f64> {
+        self.mass.as_ref().map(|m| m.m_hat)
     }
 
     pub fn s_hat(&self) -> Vec3 {
@@ -136,10 +183,16 @@ impl IiPositionController {
                 }
             }
         }
-        let out = OuterOutput { v, s_hat: self.s_hat, beta, bias_m_s2 };
+        let out = OuterOutput { v, s_hat: self.s_hat, beta, bias_m_s2, mass_kg: self.m_hat() };
         self.s_hat += s_dot * dt_s;
         if let Some(b) = &mut self.bias {
             b.b_hat += b_dot * dt_s;
+        }
+        if let Some(m) = &mut self.mass {
+            // χ2 of this tick, as in (11); a = v + g e3, the specific force asked for.
+            let chi2 = (vel - r.vel) + (pos - r.pos).component_mul(&self.alpha);
+            let a = v + Vec3::new(0.0, 0.0, m.gravity_m_s2);
+            m.m_hat = (m.m_hat - m.gamma * chi2.dot(&a) * dt_s).clamp(m.m_min, m.m_max);
         }
         out
     }
@@ -161,7 +214,7 @@ impl PdPositionController {
         let chi1 = pos - r.pos;
         let chi1_dot = vel - r.vel;
         let v = -self.k_p.component_mul(&chi1) - self.k_d.component_mul(&chi1_dot);
-        OuterOutput { v, s_hat: Vec3::zeros(), beta: Vec3::zeros(), bias_m_s2: Vec3::zeros() }
+        OuterOutput::of_v(v)
     }
 }
 
@@ -179,6 +232,8 @@ mod tests {
             beta,
             estimate_thrust_bias: false,
             gamma_bias: [0.5, 0.5, 1.0],
+            estimate_mass: false,
+            gamma_mass: 0.05,
         }
     }
 
@@ -341,6 +396,48 @@ mod tests {
         }
         let static_err = (pos.z - 1.0).abs();
         assert!(static_err > 0.5, "the paper's law should keep a static error, got {static_err}");
+    }
+
+    #[test]
+    fn the_mass_estimate_learns_the_mass_of_a_vehicle_on_a_moving_reference_and_stays_in_its_range() {
+        // A point mass of 1.6 kg, the law told 1.0: the thrust is m̂ (v + g e3), as eq. (9)
+        // with m̂ gives it, so ξ̈ = (m̂/m)(v + g e3) − g e3 (no drag, s = 0).
+        let mut g = gains(BetaForm::Paper);
+        (g.estimate_mass, g.gamma_mass, g.gamma) = (true, 0.2, [0.0; 3]);
+        let (m_true, grav, dt) = (1.6, 9.8, 2e-3);
+        let mut c = IiPositionController::new(&g, 1.0).with_gravity(grav);
+        let (mut pos, mut vel) = (Vec3::new(0.0, 0.0, 1.0), Vec3::zeros());
+        let mut worst_late: f64 = 0.0;
+        for k in 0..60_000 {
+            let t = k as f64 * dt;
+            // A path that accelerates in every axis (the regressor v + g e3 must excite).
+            let r = RefPoint {
+                pos: Vec3::new((0.5 * t).sin(), (0.5 * t).cos() - 1.0, 1.0 + 0.3 * (0.3 * t).sin()),
+                vel: Vec3::new(0.5 * (0.5 * t).cos(), -0.5 * (0.5 * t).sin(), 0.09 * (0.3 * t).cos()),
+                acc: Vec3::new(-0.25 * (0.5 * t).sin(), -0.25 * (0.5 * t).cos(), -0.027 * (0.3 * t).sin()),
+                yaw_rad: 0.0,
+            };
+            let out = c.step(&pos, &vel, &r, dt);
+            let m_hat = out.mass_kg.expect("estimating");
+            let a = (out.v + Vec3::new(0.0, 0.0, grav)) * (m_hat / m_true) - Vec3::new(0.0, 0.0, grav);
+            vel += a * dt;
+            pos += vel * dt;
+            if t > 100.0 {
+                worst_late = worst_late.max((pos - r.pos).norm());
+            }
+        }
+        let m_hat = c.m_hat().unwrap();
+        assert!((m_hat - m_true).abs() < 0.01, "m̂ {m_hat} against {m_true}");
+        assert!(worst_late < 5e-3, "tracking error after 100 s: {worst_late} m");
+        // Held on the ground (a vehicle that cannot lift), m̂ rises to its ceiling, 4 ×.
+        let mut c = IiPositionController::new(&g, 1.0).with_gravity(grav);
+        let r = RefPoint { pos: Vec3::new(0.0, 0.0, 1.0), vel: Vec3::zeros(), acc: Vec3::zeros(), yaw_rad: 0.0 };
+        for _ in 0..200_000 {
+            c.step(&Vec3::zeros(), &Vec3::zeros(), &r, dt);
+        }
+        assert_eq!(c.m_hat(), Some(4.0));
+        // Off, the law says nothing of a mass.
+        assert_eq!(IiPositionController::new(&gains(BetaForm::Paper), 1.0).m_hat(), None);
     }
 
     #[test]

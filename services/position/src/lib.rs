@@ -45,7 +45,7 @@ pub struct PositionLoop {
 impl PositionLoop {
     pub fn from_config(cfg: &Config) -> Self {
         let law = match cfg.controller {
-            ControllerKind::RiseIi => OuterLaw::Ii(IiPositionController::new(&cfg.position, cfg.vehicle.mass_kg)),
+            ControllerKind::RiseIi => OuterLaw::Ii(IiPositionController::new(&cfg.position, cfg.vehicle.mass_kg).with_gravity(cfg.vehicle.gravity_m_s2)),
             ControllerKind::Pd => {
                 let g = cfg.pd_resolved();
                 OuterLaw::Pd(PdPositionController::new(g.k_p, g.k_d))
@@ -89,7 +89,9 @@ impl PositionLoop {
             OuterLaw::Px4(c) => OuterOutput::of_v(c.step(&pos, &vel, &r, self.dt_s)),
             OuterLaw::Geometric(c) => OuterOutput::of_v(c.step(&pos, &vel, &r)),
         };
-        let (u_t, phi_d, theta_d) = thrust::thrust_and_attitude(&out.v, r.yaw_rad, self.mass_kg, self.gravity_m_s2);
+        // Beyond the paper (`position.estimate_mass`): eq. (9) with m̂.
+        let mass_kg = out.mass_kg.unwrap_or(self.mass_kg);
+        let (u_t, phi_d, theta_d) = thrust::thrust_and_attitude(&out.v, r.yaw_rad, mass_kg, self.gravity_m_s2);
         AttitudeSetpoint {
             header: nav.header,
             status: status::VALID,

@@ -76,3 +76,23 @@ fn options_off_are_the_papers_trajectory() {
     cfg.attitude.sgn_boundary_layer = Some([0.0; 3]);
     assert_eq!(fly(&cfg).state_hash, base.state_hash);
 }
+
+#[test]
+fn the_mass_estimate_holds_case1_and_the_calm_figure_eight_from_half_to_twice_the_mass() {
+    // The controllers assume 1.0 kg throughout; the plant from 0.5 to 2.0 kg. With the
+    // options on (the mass and the thrust-bias estimates), within 0.05 m after the
+    // transient, on the paper's circle and on hard.toml's figure-eight, calm (its wind
+    // is a disturbance of its own: a 0.5 kg vehicle feels twice the gusts).
+    for name in ["case1", "figure8_wind"] {
+        for mass_kg in [0.5, 0.7, 1.4, 2.0] {
+            let mut cfg = config(name);
+            cfg.plant.wind = None;
+            cfg.plant.mass_kg = mass_kg;
+            cfg.position.estimate_thrust_bias = true;
+            cfg.position.estimate_mass = true;
+            let s = fly(&cfg);
+            println!("{name}, plant {mass_kg} kg: position error max {:?} m", s.pos_err_max_m);
+            assert!(max3(s.pos_err_max_m) <= 0.05, "{name}, plant {mass_kg} kg: {:?} m", s.pos_err_max_m);
+        }
+    }
+}
