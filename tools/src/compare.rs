@@ -22,28 +22,29 @@ pub fn contender(base: &Config, spec: &str) -> Result<Contender, String> {
         Some((l, g)) => (l, Some(g)),
         None => (spec, None),
     };
-    let kind = [ControllerKind::RiseIi, ControllerKind::Pd, ControllerKind::Px4Cascade, ControllerKind::Geometric]
-        .into_iter()
-        .find(|k| k.as_str() == law)
-        .ok_or_else(|| format!("argument `--law {spec}`: `{law}` is no law: rise_ii, pd, px4_cascade or geometric"))?;
+    let kind = ControllerKind::from_name(law).ok_or_else(|| format!("argument `--law {spec}`: `{law}` is no law: rise_ii, pd, px4_cascade or geometric"))?;
     let mut cfg = base.clone();
     cfg.controller = kind;
     let mut label = kind.as_str().to_string();
     if let Some(g) = gains {
         let text = std::fs::read_to_string(g).map_err(|e| format!("argument `--law {spec}`: cannot read {g}: {e}"))?;
         let table: toml::Table = toml::from_str(&text).map_err(|e| format!("{g}: {}", e.message().trim()))?;
-        let mut json = serde_json::to_value(&cfg).map_err(|e| e.to_string())?;
+        // The gains laid over the scenario's own tables, key by key.
+        let mut doc = toml::Table::try_from(&cfg).map_err(|e| e.to_string())?;
         for (name, t) in &table {
             let Some(t) = t.as_table().filter(|_| GAIN_TABLES.contains(&name.as_str())) else {
                 return Err(format!("{g}: `{name}`: a gains file holds gain tables only: {}", GAIN_TABLES.join(", ")));
             };
-            for (key, v) in t {
-                json[name.as_str()][key.as_str()] = serde_json::to_value(v).map_err(|e| e.to_string())?;
+            let dst = doc.entry(name.as_str()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if let Some(dst) = dst.as_table_mut() {
+                dst.extend(t.iter().map(|(k, v)| (k.clone(), v.clone())));
             }
         }
-        // Back through the scenario's own checks, so a bad gain is refused here.
-        let toml_text = toml::to_string(&serde_json::from_value::<Config>(json).map_err(|e| format!("{g}: {e}"))?).map_err(|e| e.to_string())?;
-        cfg = Config::parse(&toml_text, Path::new(g)).map_err(|e| e.to_string())?;
+        // Back through the scenario's own checks, so a bad gain is refused here (the
+        // text checked is the merged one: the field names the culprit, not a line).
+        let merged = toml::to_string(&doc).map_err(|e| e.to_string())?;
+        cfg = Config::parse(&merged, Path::new(g))
+            .map_err(|e| format!("{g}: field `{}`: {}", e.field.as_deref().unwrap_or("?"), e.message))?;
         let file = Path::new(g).file_stem().map_or(g.to_string(), |s| s.to_string_lossy().into_owned());
         label = format!("{label} ({file})");
     }
@@ -142,20 +143,14 @@ pub fn step_ns(contenders: &[Contender]) -> Vec<f64> {
 /// Per run, the largest error over the axes: position (m) and attitude (°), +∞ for a
 /// diverged run.
 pub fn worst_axis(r: &RunRecord) -> (f64, f64) {
-    if !r.finite {
-        return (f64::INFINITY, f64::INFINITY);
-    }
-    let m = |a: [f64; 3]| a[0].max(a[1]).max(a[2]);
-    (m(r.errors.pos_err_max_m), m(r.errors.att_err_max_deg))
+    let e = sweep::max_errors(r);
+    (e[0].max(e[1]).max(e[2]), e[3].max(e[4]).max(e[5]))
 }
 
+/// p50, p95 and the largest, as the sweep's summary takes them (nearest rank).
 fn percentiles(mut v: Vec<f64>) -> [f64; 3] {
     v.sort_by(f64::total_cmp);
-    let at = |p: f64| {
-        let rank = ((p / 100.0) * v.len() as f64).ceil().max(1.0) as usize;
-        v[rank.min(v.len()) - 1]
-    };
-    if v.is_empty() { [f64::NAN; 3] } else { [at(50.0), at(95.0), v[v.len() - 1]] }
+    [sweep::percentile(&v, 50.0), sweep::percentile(&v, 95.0), sweep::percentile(&v, 100.0)]
 }
 
 /// The markdown table of a comparison: per law, the pass rate of every bound, p50 /

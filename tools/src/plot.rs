@@ -632,14 +632,7 @@ pub fn sweep_figures(out_dir: &Path, f: &SweepFigures) -> Result<Vec<PathBuf>, P
         let path = out_dir.join(name);
         let series: Vec<Series> = (0..3)
             .map(|i| {
-                let mut v: Vec<f64> = f.runs.iter().filter(|r| r.finite).map(|r| get(r)[i]).filter(|x| x.is_finite()).collect();
-                v.sort_by(f64::total_cmp);
-                let n = f.runs.len().max(1) as f64;
-                let mut pts = vec![(0.0, 0.0)];
-                for (k, x) in v.iter().enumerate() {
-                    pts.push((*x, k as f64 / n));
-                    pts.push((*x, (k + 1) as f64 / n));
-                }
+                let pts = cdf_points(f.runs.iter().filter(|r| r.finite).map(|r| get(r)[i]), f.runs.len());
                 Series { label: format!("max |e_{}|", axes[i]), color: PALETTE[i], dashed: false, pts }
             })
             .collect();
@@ -655,6 +648,20 @@ pub fn sweep_figures(out_dir: &Path, f: &SweepFigures) -> Result<Vec<PathBuf>, P
     Ok(written)
 }
 
+/// The steps of an empirical CDF over `runs` runs, of the finite `values` among them
+/// (a diverged run counts in the share, never reaching it).
+fn cdf_points(values: impl Iterator<Item = f64>, runs: usize) -> Pts {
+    let mut v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    let n = runs.max(1) as f64;
+    let mut pts = vec![(0.0, 0.0)];
+    for (k, x) in v.iter().enumerate() {
+        pts.push((*x, k as f64 / n));
+        pts.push((*x, (k + 1) as f64 / n));
+    }
+    pts
+}
+
 /// One law's runs in a comparison: its label and, per run, its largest position (m)
 /// and attitude (°) error over the axes (+∞ for a run that diverged).
 pub struct LawRuns {
@@ -668,17 +675,7 @@ pub struct LawRuns {
 pub fn compare_figure(path: &Path, title: &str, laws: &[LawRuns], pos_bound_m: Option<f64>, att_bound_deg: Option<f64>) -> Result<(), PlotError> {
     register_font()?;
     let colors = [PALETTE[0], PALETTE[1], PALETTE[2], PALETTE[3], RGBColor(255, 127, 14), RGBColor(140, 86, 75), RGBColor(23, 190, 207)];
-    let cdf = |v: &[f64]| {
-        let n = v.len().max(1) as f64;
-        let mut v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-        v.sort_by(f64::total_cmp);
-        let mut pts = vec![(0.0, 0.0)];
-        for (k, x) in v.iter().enumerate() {
-            pts.push((*x, k as f64 / n));
-            pts.push((*x, (k + 1) as f64 / n));
-        }
-        pts
-    };
+    let cdf = |v: &[f64]| cdf_points(v.iter().copied(), v.len());
     let series = |get: fn(&LawRuns) -> &Vec<f64>| -> Vec<Series> {
         laws.iter().enumerate().map(|(i, l)| Series { label: l.label.clone(), color: colors[i % colors.len()], dashed: i >= colors.len(), pts: cdf(get(l)) }).collect()
     };

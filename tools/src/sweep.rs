@@ -487,7 +487,7 @@ fn sha256_hex(s: &str) -> String {
 }
 
 /// Nearest-rank percentile of sorted values.
-fn percentile(sorted: &[f64], p: f64) -> f64 {
+pub(crate) fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
     }
@@ -510,7 +510,7 @@ fn error_bounds(cfg: &Config) -> Vec<(usize, f64)> {
     v
 }
 
-fn max_errors(r: &RunRecord) -> [f64; 6] {
+pub(crate) fn max_errors(r: &RunRecord) -> [f64; 6] {
     let (p, a) = (r.errors.pos_err_max_m, r.errors.att_err_max_deg);
     // A diverged run's figures stop where it did: it counts as the worst.
     if !r.finite {

@@ -13,27 +13,58 @@ use crate::sim::Simulation;
 use kestrel_common::config::{Config, ControllerKind};
 use kestrel_common::metrics::{EffortSummary, ErrorSummary};
 
-/// One tuned gain array: its table and key in the scenario.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// One tuned gain array: its table and key in the scenario, and the field itself.
+#[derive(Clone, Copy)]
 pub struct GainArray {
     pub table: &'static str,
     pub key: &'static str,
+    /// The array in a scenario (PD's, written out by [`GainSpace::new`]).
+    field: fn(&mut Config) -> &mut [f64; 3],
 }
 
-const fn g(table: &'static str, key: &'static str) -> GainArray {
-    GainArray { table, key }
+impl std::fmt::Debug for GainArray {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}.{}", self.table, self.key)
+    }
+}
+
+const fn g(table: &'static str, key: &'static str, field: fn(&mut Config) -> &mut [f64; 3]) -> GainArray {
+    GainArray { table, key, field }
 }
 
 const RISE_II: [GainArray; 8] = [
-    g("position", "alpha"), g("position", "k_chi"), g("position", "epsilon"), g("position", "gamma"),
-    g("attitude", "lambda"), g("attitude", "big_lambda"), g("attitude", "k_r"), g("attitude", "big_gamma"),
+    g("position", "alpha", |c| &mut c.position.alpha),
+    g("position", "k_chi", |c| &mut c.position.k_chi),
+    g("position", "epsilon", |c| &mut c.position.epsilon),
+    g("position", "gamma", |c| &mut c.position.gamma),
+    g("attitude", "lambda", |c| &mut c.attitude.lambda),
+    g("attitude", "big_lambda", |c| &mut c.attitude.big_lambda),
+    g("attitude", "k_r", |c| &mut c.attitude.k_r),
+    g("attitude", "big_gamma", |c| &mut c.attitude.big_gamma),
 ];
-const PD: [GainArray; 4] = [g("pd", "k_p"), g("pd", "k_d"), g("pd", "k_p_eta"), g("pd", "k_d_eta")];
+// PD's gains are optional in a scenario; the space writes the resolved ones out first.
+const PD: [GainArray; 4] = [
+    g("pd", "k_p", |c| c.pd.k_p.get_or_insert([0.0; 3])),
+    g("pd", "k_d", |c| c.pd.k_d.get_or_insert([0.0; 3])),
+    g("pd", "k_p_eta", |c| c.pd.k_p_eta.get_or_insert([0.0; 3])),
+    g("pd", "k_d_eta", |c| c.pd.k_d_eta.get_or_insert([0.0; 3])),
+];
 const PX4: [GainArray; 8] = [
-    g("px4", "pos_p"), g("px4", "vel_p_acc"), g("px4", "vel_i_acc"), g("px4", "vel_d_acc"),
-    g("px4", "att_p"), g("px4", "rate_p"), g("px4", "rate_i"), g("px4", "rate_d"),
+    g("px4", "pos_p", |c| &mut c.px4.pos_p),
+    g("px4", "vel_p_acc", |c| &mut c.px4.vel_p_acc),
+    g("px4", "vel_i_acc", |c| &mut c.px4.vel_i_acc),
+    g("px4", "vel_d_acc", |c| &mut c.px4.vel_d_acc),
+    g("px4", "att_p", |c| &mut c.px4.att_p),
+    g("px4", "rate_p", |c| &mut c.px4.rate_p),
+    g("px4", "rate_i", |c| &mut c.px4.rate_i),
+    g("px4", "rate_d", |c| &mut c.px4.rate_d),
 ];
-const GEOMETRIC: [GainArray; 4] = [g("geometric", "k_x"), g("geometric", "k_v"), g("geometric", "k_r"), g("geometric", "k_omega")];
+const GEOMETRIC: [GainArray; 4] = [
+    g("geometric", "k_x", |c| &mut c.geometric.k_x),
+    g("geometric", "k_v", |c| &mut c.geometric.k_v),
+    g("geometric", "k_r", |c| &mut c.geometric.k_r),
+    g("geometric", "k_omega", |c| &mut c.geometric.k_omega),
+];
 
 /// The gains a law's tuning searches (each an array per axis).
 pub fn tuned_gains(kind: ControllerKind) -> &'static [GainArray] {
@@ -119,14 +150,7 @@ impl GainSpace {
             (base.pd.k_p, base.pd.k_d, base.pd.k_p_eta, base.pd.k_d_eta) = (Some(r.k_p), Some(r.k_d), Some(r.k_p_eta), Some(r.k_d_eta));
         }
         let arrays = tuned_gains(base.controller);
-        let json = serde_json::to_value(&base).expect("a Config serializes");
-        let start: Vec<[f64; 3]> = arrays
-            .iter()
-            .map(|a| {
-                let v = &json[a.table][a.key];
-                core::array::from_fn(|i| v[i].as_f64().expect("a gain array holds numbers"))
-            })
-            .collect();
+        let start: Vec<[f64; 3]> = arrays.iter().map(|a| *(a.field)(&mut base)).collect();
         let mut dims = Vec::new();
         for (array, s) in start.iter().enumerate() {
             for entries in [&[0usize, 1][..], &[2usize][..]] {
@@ -166,11 +190,11 @@ impl GainSpace {
     }
 
     fn with(&self, gains: &[[f64; 3]]) -> Config {
-        let mut json = serde_json::to_value(&self.base).expect("a Config serializes");
+        let mut cfg = self.base.clone();
         for (a, v) in self.arrays.iter().zip(gains) {
-            json[a.table][a.key] = serde_json::json!(v);
+            *(a.field)(&mut cfg) = *v;
         }
-        serde_json::from_value(json).expect("gains set on a valid Config deserialize")
+        cfg
     }
 
     /// The gains at `x` as a gains file's tables (TOML).

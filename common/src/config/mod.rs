@@ -72,6 +72,14 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
+    /// Every law, in the order the command line lists them.
+    pub const ALL: [ControllerKind; 4] = [ControllerKind::RiseIi, ControllerKind::Pd, ControllerKind::Px4Cascade, ControllerKind::Geometric];
+
+    /// The law of a TOML spelling (`rise_ii`, `pd`, `px4_cascade`, `geometric`).
+    pub fn from_name(name: &str) -> Option<ControllerKind> {
+        Self::ALL.into_iter().find(|k| k.as_str() == name)
+    }
+
     /// The TOML spelling.
     pub fn as_str(&self) -> &'static str {
         match self {

@@ -143,10 +143,12 @@ impl IiPositionController {
         let mut s_dot = Vec3::zeros();
         let mut bias_m_s2 = Vec3::zeros();
         let mut b_dot = Vec3::zeros();
+        let mut chi2_all = Vec3::zeros();
         for i in 0..3 {
             let chi1 = pos[i] - r.pos[i]; // (11)
             let chi1_dot = vel[i] - r.vel[i];
             let chi2 = chi1_dot + self.alpha[i] * chi1; // (11)
+            chi2_all[i] = chi2;
             let phi = -vel[i] / m; // φ of (12)
             let rho = self.alpha[i] * chi1_dot - r.acc[i]; // ρ of (12)
             let g = self.gamma[i];
@@ -189,10 +191,9 @@ impl IiPositionController {
             b.b_hat += b_dot * dt_s;
         }
         if let Some(m) = &mut self.mass {
-            // χ2 of this tick, as in (11); a = v + g e3, the specific force asked for.
-            let chi2 = (vel - r.vel) + (pos - r.pos).component_mul(&self.alpha);
+            // a = v + g e3, the specific force asked for.
             let a = v + Vec3::new(0.0, 0.0, m.gravity_m_s2);
-            m.m_hat = (m.m_hat - m.gamma * chi2.dot(&a) * dt_s).clamp(m.m_min, m.m_max);
+            m.m_hat = (m.m_hat - m.gamma * chi2_all.dot(&a) * dt_s).clamp(m.m_min, m.m_max);
         }
         out
     }

@@ -27,10 +27,7 @@ pub struct Args {
 }
 
 fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    [ControllerKind::RiseIi, ControllerKind::Pd, ControllerKind::Px4Cascade, ControllerKind::Geometric]
-        .into_iter()
-        .find(|k| k.as_str() == s)
-        .ok_or_else(|| format!("`{s}` is no law: rise_ii, pd, px4_cascade or geometric"))
+    ControllerKind::from_name(s).ok_or_else(|| format!("`{s}` is no law: rise_ii, pd, px4_cascade or geometric"))
 }
 
 pub fn run(a: Args) -> Result<(), CliError> {
