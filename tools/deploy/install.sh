@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs Kestrel on a flight computer: the binaries, the systemd unit, the service
 # user, the runtime directory /run/kestrel (the units' TMPDIR: iceoryx2's records, the
-# instance locks), the sysctl setting, the example scenarios.
+# instance locks), the sysctl setting, the udev rule for /dev/cpu_dma_latency, the
+# example scenarios.
 # Idempotent: a file already in place and identical is left alone ("unchanged"), a
 # scenario already in /etc/kestrel is never overwritten (it is yours).
 #
@@ -59,7 +60,7 @@ if [ ${#missing[@]} -gt 0 ]; then
   exit 1
 fi
 
-for f in systemd/kestrel@.service systemd/kestrel.sysusers.conf systemd/kestrel.tmpfiles.conf sysctl/90-kestrel.conf README.md; do
+for f in systemd/kestrel@.service systemd/kestrel.sysusers.conf systemd/kestrel.tmpfiles.conf sysctl/90-kestrel.conf udev/60-kestrel.rules README.md; do
   [ -f "$here/$f" ] || { echo "install.sh: $here/$f is missing (an incomplete checkout?)" >&2; exit 1; }
 done
 
@@ -104,6 +105,7 @@ put 0644 "$here/systemd/kestrel@.service" /etc/systemd/system/kestrel@.service
 put 0644 "$here/systemd/kestrel.sysusers.conf" /etc/sysusers.d/kestrel.conf
 put 0644 "$here/systemd/kestrel.tmpfiles.conf" /etc/tmpfiles.d/kestrel.conf
 put 0644 "$here/sysctl/90-kestrel.conf" /etc/sysctl.d/90-kestrel.conf
+put 0644 "$here/udev/60-kestrel.rules" /etc/udev/rules.d/60-kestrel.rules
 put 0644 "$here/README.md" /usr/local/share/doc/kestrel/README.md
 # `_` becomes `-`: the file name is the unit's instance name, which is also the
 # iceoryx2 instance, and that allows no `_` (kestrel@case2-pd flies case2-pd.toml).
@@ -133,6 +135,15 @@ fi
 # A kernel that refuses the setting (a container's read-only /proc/sys) is not fatal:
 # `kestrel doctor` reports RT throttling on its own.
 apply sysctl -p /etc/sysctl.d/90-kestrel.conf || echo "install.sh: warning: sysctl refused; RT throttling stays on" >&2
+# The rule names group kestrel, so it is applied once the user exists. No udev (a
+# container): the unit's user cannot hold the idle-state request, and `kestrel up`
+# says so at start.
+if command -v udevadm >/dev/null 2>&1 && [ -d /run/udev ]; then
+  apply udevadm control --reload
+  apply udevadm trigger --name-match=cpu_dma_latency
+else
+  echo "skipped (udev is not running): udevadm trigger --name-match=cpu_dma_latency"
+fi
 if [ -d /run/systemd/system ]; then
   apply systemctl daemon-reload
 else

@@ -219,6 +219,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
     for k in ServiceKind::ALL {
         binaries.push(service_binary(k)?);
     }
+    let idle_latency = hold_cpu_dma_latency(cfg)?; // held until `up` returns
     let inst = Instance::claim(&instance, cfg, &opts.config)?;
     rt::install_termination_handler();
     eprintln!(
@@ -276,6 +277,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         .filter_map(|c| c.exited.filter(|s| !s.success()).map(|s| format!("{} {}", c.kind.name(), describe(&s))))
         .collect();
     add_service_figures(&mut ready_info, &results);
+    ready_info.cpu_dma_latency_us = idle_latency.as_ref().map(rt::CpuDmaLatencyRequest::us);
     let assembled = assemble(cfg, &results, wall_s, ready_info).map(|mut s| {
         if !flown.restarts.is_empty() {
             s.logger_restarts = Some(flown.restarts);
@@ -289,6 +291,23 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
         s
     });
     verdict(assembled, &died)
+}
+
+/// `sched.cpu_dma_latency_us` for a realtime flight: the PM QoS request, held by the
+/// caller until the flight is over. A refusal stops the run (exit 1) under
+/// `sched.require_rt`, as a service's refused scheduling does, and is said otherwise.
+fn hold_cpu_dma_latency(cfg: &Config) -> Result<Option<rt::CpuDmaLatencyRequest>, UpError> {
+    let Some(us) = cfg.sched.cpu_dma_latency_us.us().filter(|_| cfg.run.mode == Mode::Realtime) else {
+        return Ok(None);
+    };
+    match rt::CpuDmaLatencyRequest::hold(us) {
+        Ok(r) => Ok(Some(r)),
+        Err(e) if cfg.sched.require_rt => Err(UpError::Failed(format!("sched.cpu_dma_latency_us = {us} refused: {e} (sched.require_rt = true)"), None)),
+        Err(e) => {
+            eprintln!("kestrel up: scheduling: sched.cpu_dma_latency_us = {us} refused: {e}; idle CPUs may halt, and waking one costs a tick time");
+            Ok(None)
+        }
+    }
 }
 
 /// The run's outcome: a service that died fails it, even with a summary assembled.

@@ -88,6 +88,10 @@ pub struct ServicesReport {
     /// The instance's shared memory in /dev/shm once every service was ready, KiB.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shm_kib: Option<u64>,
+    /// The PM QoS request the launcher held on /dev/cpu_dma_latency while the flight
+    /// ran, µs (`sched.cpu_dma_latency_us`; absent: none held).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_dma_latency_us: Option<u32>,
 }
 
 impl ServicesReport {

@@ -146,6 +146,48 @@ pub fn lock_exclusive(name: &str) -> io::Result<std::fs::File> {
     Ok(file)
 }
 
+/// Where the kernel takes PM QoS requests on the CPUs' idle exit latency.
+pub const CPU_DMA_LATENCY: &str = "/dev/cpu_dma_latency";
+
+/// A PM QoS request on [`CPU_DMA_LATENCY`]: while it is held, no CPU enters an idle
+/// state whose exit latency is above its µs (0: idle CPUs poll rather than halt). The
+/// kernel keeps the lowest of all requests and drops this one when its file closes,
+/// however the holder ends, so a killed launcher leaves nothing behind.
+#[derive(Debug)]
+pub struct CpuDmaLatencyRequest {
+    _file: std::fs::File,
+    us: u32,
+}
+
+impl CpuDmaLatencyRequest {
+    /// Opens the device and writes the request (a native-endian s32, as the kernel
+    /// reads it). Root or write access to the device is needed.
+    pub fn hold(us: u32) -> io::Result<Self> {
+        use std::io::Write;
+        use std::os::unix::fs::OpenOptionsExt;
+        let value = i32::try_from(us).map_err(|_| io::Error::new(io::ErrorKind::InvalidInput, "above the kernel's s32"))?;
+        let named = |e: io::Error| io::Error::new(e.kind(), format!("{CPU_DMA_LATENCY}: {e}"));
+        let mut file = std::fs::OpenOptions::new().write(true).custom_flags(libc::O_CLOEXEC).open(CPU_DMA_LATENCY).map_err(named)?;
+        // write_all retries EINTR.
+        file.write_all(&value.to_ne_bytes()).map_err(named)?;
+        Ok(Self { _file: file, us })
+    }
+
+    /// The µs this request holds.
+    pub fn us(&self) -> u32 {
+        self.us
+    }
+}
+
+/// The request in force now, the lowest of every holder's (the kernel's default, 2000
+/// s, when none is held).
+pub fn cpu_dma_latency_in_force_us() -> io::Result<i32> {
+    use std::io::Read;
+    let mut b = [0u8; 4];
+    std::fs::File::open(CPU_DMA_LATENCY)?.read_exact(&mut b)?;
+    Ok(i32::from_ne_bytes(b))
+}
+
 /// The name of a libc SCHED_* policy.
 pub fn policy_name(policy: i32) -> &'static str {
     match policy {
@@ -490,6 +532,23 @@ fn describe_errno(code: i32) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_held_cpu_dma_latency_request_is_in_force_until_dropped() {
+        // Needs write access to the device (root, as CI runs); without it there is no
+        // request to check, and holding one must fail naming the device.
+        match CpuDmaLatencyRequest::hold(7) {
+            Ok(r) => {
+                assert_eq!(r.us(), 7);
+                // The kernel keeps the lowest request: ours, or a lower one another
+                // flight holds at the same moment.
+                let now = cpu_dma_latency_in_force_us().unwrap();
+                assert!(now <= 7, "in force {now} µs while 7 is held");
+            }
+            Err(e) => assert!(e.to_string().contains(CPU_DMA_LATENCY), "{e}"),
+        }
+        assert!(CpuDmaLatencyRequest::hold(u32::MAX).is_err(), "above an s32");
+    }
 
     /// Runs `f` on a fresh thread so scheduling changes never touch the test
     /// harness's threads.

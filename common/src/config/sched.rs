@@ -21,6 +21,37 @@ impl Default for CpuSel {
     }
 }
 
+/// `sched.cpu_dma_latency_us`: the PM QoS request a realtime flight holds, in µs, or
+/// "off" (validation rejects any other name).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum CpuDmaLatency {
+    /// Hold /dev/cpu_dma_latency at this many µs while the flight runs.
+    Us(u32),
+    /// "off": leave the machine's idle states as they are.
+    Name(String),
+}
+
+impl Default for CpuDmaLatency {
+    fn default() -> Self {
+        CpuDmaLatency::Us(0)
+    }
+}
+
+impl CpuDmaLatency {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The request to hold, if any.
+    pub fn us(&self) -> Option<u32> {
+        match self {
+            CpuDmaLatency::Us(us) => Some(*us),
+            CpuDmaLatency::Name(_) => None,
+        }
+    }
+}
+
 /// One service's `[sched.<service>]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -53,6 +84,17 @@ pub struct SchedConfig {
     /// slower than the default's turn-taking (`ipc.lockstep_yield`).
     #[serde(default)]
     pub fifo_in_lockstep: bool,
+    /// While a realtime flight runs, `kestrel up` holds a PM QoS request on
+    /// /dev/cpu_dma_latency: no CPU enters an idle state that takes longer than this
+    /// to leave (default 0: idle CPUs poll instead of halting, as cyclictest holds it
+    /// while it measures). "off" leaves the idle states alone. A halted CPU is slow
+    /// to wake, and on a virtual machine it is given back to the host: a tick's first
+    /// wake-up after an idle gap, and every hop to a CPU that went idle, then pays
+    /// for it. Lockstep flights hold nothing (no deadline to meet).
+    // Left out of a written scenario when it is the default, so that a build from
+    // before this field (`kestrel bench --against`) still reads one.
+    #[serde(default, skip_serializing_if = "CpuDmaLatency::is_default")]
+    pub cpu_dma_latency_us: CpuDmaLatency,
     /// The plant, the time master (default priority 80).
     #[serde(default = "d_sched_plant")]
     pub plant: ServiceSched,
@@ -77,6 +119,7 @@ impl Default for SchedConfig {
             mlockall: true,
             prefault_stack_kib: d_prefault(),
             fifo_in_lockstep: false,
+            cpu_dma_latency_us: CpuDmaLatency::default(),
             plant: d_sched_plant(),
             rig: d_sched_rig(),
             position: d_sched_position(),
@@ -110,6 +153,11 @@ impl SchedConfig {
             }
         }
         v.check("sched.prefault_stack_kib", self.prefault_stack_kib <= 512, "must be ≤ 512");
+        match &self.cpu_dma_latency_us {
+            // The kernel takes an s32 and caps requests at 2000 s (PM_QOS_DEFAULT_VALUE).
+            CpuDmaLatency::Us(us) => v.check("sched.cpu_dma_latency_us", *us <= 2_000_000_000, "must be ≤ 2000000000 µs, or \"off\""),
+            CpuDmaLatency::Name(n) => v.check("sched.cpu_dma_latency_us", n == "off", "must be a number of µs or \"off\""),
+        }
     }
 }
 

@@ -152,6 +152,27 @@ fn bad_sched_priority_names_the_service() {
 }
 
 #[test]
+fn the_idle_latency_request_is_0_by_default_off_or_a_number_and_nothing_else() {
+    let c = Config::parse(MIN, Path::new("t.toml")).unwrap();
+    assert_eq!(c.sched.cpu_dma_latency_us.us(), Some(0));
+    let at = |v: &str| format!("{MIN}[sched]\ncpu_dma_latency_us = {v}\n");
+    assert_eq!(Config::parse(&at("\"off\""), Path::new("t.toml")).unwrap().sched.cpu_dma_latency_us.us(), None);
+    assert_eq!(Config::parse(&at("25"), Path::new("t.toml")).unwrap().sched.cpu_dma_latency_us.us(), Some(25));
+    for bad in ["\"none\"", "3000000000"] {
+        let src = at(bad);
+        let e = err(&src);
+        assert_eq!(e.field.as_deref(), Some("sched.cpu_dma_latency_us"), "{bad}: {e}");
+        assert_eq!(e.line, Some(line_of(&src, "cpu_dma_latency_us")), "{bad}: {e}");
+    }
+    // A scenario written back leaves the default out, so a build from before the
+    // field reads it; "off" is kept.
+    let written = toml::to_string(&c).unwrap();
+    assert!(!written.contains("cpu_dma_latency_us"), "{written}");
+    let off = Config::parse(&at("\"off\""), Path::new("t.toml")).unwrap();
+    assert!(toml::to_string(&off).unwrap().contains("cpu_dma_latency_us = \"off\""));
+}
+
+#[test]
 fn display_is_the_toml_spelling() {
     let spelled = |v: serde_json::Value| v.as_str().map(str::to_string);
     for m in [Mode::Lockstep, Mode::Realtime] {

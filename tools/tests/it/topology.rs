@@ -148,6 +148,7 @@ fn lockstep_case1_flies_in_five_processes_like_sim() {
         assert_eq!(ss.own_allocations, 0, "{s} allocates in its loop: {ss:?}");
     }
     assert_eq!(services.logger_ticks_matched, Some(70_000));
+    assert_eq!(services.cpu_dma_latency_us, None, "a lockstep flight holds no idle-state request");
 }
 
 #[test]
@@ -214,6 +215,11 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
     let c = Config::load(&cfg).unwrap();
     let _ = std::fs::remove_dir_all(tmp("rt5"));
     let root_user = crate::support::is_root();
+    // The launcher held the default idle-state request through the flight (root can
+    // open /dev/cpu_dma_latency; others are told at start and fly without it).
+    if root_user {
+        assert_eq!(v["services"]["cpu_dma_latency_us"], 0, "{}", v["services"]);
+    }
     for (index, kind) in ServiceKind::ALL.into_iter().enumerate() {
         let s = kind.name();
         let sv = &v["services"][s];

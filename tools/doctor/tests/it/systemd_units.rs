@@ -247,11 +247,12 @@ fn install(args: &[&str]) -> (bool, String, String) {
     (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
-const DESTS: [(&str, &str); 5] = [
+const DESTS: [(&str, &str); 6] = [
     ("0644", "/etc/systemd/system/kestrel@.service"),
     ("0644", "/etc/sysusers.d/kestrel.conf"),
     ("0644", "/etc/tmpfiles.d/kestrel.conf"),
     ("0644", "/etc/sysctl.d/90-kestrel.conf"),
+    ("0644", "/etc/udev/rules.d/60-kestrel.rules"),
     ("0644", "/usr/local/share/doc/kestrel/README.md"),
 ];
 
