@@ -146,6 +146,18 @@ impl FutexInbox {
         self.yield_first = on;
     }
 
+    /// The notify count (the generation) where the last wait left it.
+    #[inline]
+    pub fn notifies_seen(&self) -> u32 {
+        self.seen.get()
+    }
+
+    /// No notify since the last wait returned (or since the inbox was opened).
+    #[inline]
+    pub fn quiet_since_wait(&self) -> bool {
+        self.map.generation().load(Ordering::SeqCst) == self.seen.get()
+    }
+
     /// Blocks until notified or `timeout`; true when notified since the last call.
     pub fn wait(&self, timeout: Duration) -> bool {
         self.wait_for(1, timeout)
@@ -273,6 +285,20 @@ mod tests {
         let t = Instant::now();
         assert!(!inbox.wait(Duration::from_millis(20)), "nothing since");
         assert!(t.elapsed() >= Duration::from_millis(20));
+    }
+
+    #[test]
+    fn the_inbox_is_quiet_after_a_wait_until_the_next_notify() {
+        let f = fresh("q");
+        let inbox = FutexInbox::open(&f.0).unwrap();
+        let wake = FutexWake::open(&f.0).unwrap();
+        assert!(inbox.quiet_since_wait(), "nothing since it opened");
+        wake.notify();
+        assert!(!inbox.quiet_since_wait(), "a notify before the wait");
+        assert!(inbox.wait(Duration::from_secs(5)));
+        assert!(inbox.quiet_since_wait(), "the wait took it");
+        wake.notify();
+        assert!(!inbox.quiet_since_wait(), "a notify after the wait");
     }
 
     #[test]

@@ -664,6 +664,26 @@ impl Inbox {
         }
     }
 
+    /// No notify has come since the last wait returned: the futex inbox's generation
+    /// word is where that wait left it. iceoryx2's events cannot say (false).
+    #[inline]
+    pub fn quiet_since_wait(&self) -> bool {
+        match self {
+            Inbox::Futex(f) => f.quiet_since_wait(),
+            Inbox::Iox(_) => false,
+        }
+    }
+
+    /// The futex inbox's notify count where the last wait left it (None for
+    /// iceoryx2's events, which keep no count).
+    #[inline]
+    pub fn notifies_seen(&self) -> Option<u32> {
+        match self {
+            Inbox::Futex(f) => Some(f.notifies_seen()),
+            Inbox::Iox(_) => None,
+        }
+    }
+
     /// Block until woken or `timeout`; true when woken.
     ///
     /// The wait is a `ppoll` on the listener's socket, then a non-blocking drain of

@@ -413,6 +413,18 @@ impl ServiceRuntime {
         Ok(self.inbox.wait_for(n, slice)?)
     }
 
+    /// No publisher has notified the inbox since the last wait returned.
+    #[inline]
+    pub(crate) fn quiet_since_wait(&self) -> bool {
+        self.inbox.quiet_since_wait()
+    }
+
+    /// The inbox's notify count where the last wait left it (None: iceoryx2's events).
+    #[inline]
+    pub(crate) fn notifies_seen(&self) -> Option<u32> {
+        self.inbox.notifies_seen()
+    }
+
     /// The loop's look for a stop after a wake: a termination signal every time; the
     /// launcher's word when the wake brought no work (no input, not the task's
     /// moment: the launcher's publish wakes every service), and otherwise at most

@@ -213,6 +213,9 @@ pub struct Inputs<'a, I> {
     wiring: Wiring<'a>,
     kind: ServiceKind,
     ports: Vec<Box<dyn InputPort<I>>>,
+    /// Inputs read on a wake without waking the task themselves (a recorder's, a
+    /// read-only one): a drain cannot trust the inbox to tell it of their samples.
+    silent: usize,
 }
 
 impl<I: 'static> Inputs<'_, I> {
@@ -253,6 +256,7 @@ impl<I: 'static> Inputs<'_, I> {
             return Err(IpcError::Open { what: "recorder input", name: topic.name.to_string(), cause: "the topology table does not log it".into() });
         }
         let name = topic.name;
+        self.silent += usize::from(!topic.wakes.contains(&self.kind));
         self.ports.push(match self.wiring {
             Wiring::Bus(bus) => {
                 let sub = bus.subscriber(topic, Depth::Recorder)?;
@@ -265,6 +269,7 @@ impl<I: 'static> Inputs<'_, I> {
 
     fn push<T: Sample + Checked>(&mut self, topic: Topic<T>, depth: Depth, wrap: impl Fn(T) -> I + 'static, sampled: bool) -> Result<(), IpcError> {
         let (name, gate) = (topic.name, InputGate::default());
+        self.silent += usize::from(!sampled && !topic.wakes.contains(&self.kind));
         self.ports.push(match self.wiring {
             Wiring::Bus(bus) => {
                 let sub = bus.subscriber(topic, depth)?;
@@ -536,9 +541,18 @@ trait Accounting {
     fn now_ns(&self) -> u64;
     fn count_output(&mut self, h: Header, t_pub: u64, intended_ns: u64, wake_ns: u64, compute_ns: u64);
     fn count_cycle(&mut self, timing: Option<TimingSample>);
+    /// No publisher has notified the inbox since the last wait returned (false where
+    /// there is no such word to read).
+    fn quiet_since_wait(&self) -> bool {
+        false
+    }
 }
 
 impl Accounting for ServiceRuntime {
+    #[inline]
+    fn quiet_since_wait(&self) -> bool {
+        ServiceRuntime::quiet_since_wait(self)
+    }
     #[inline]
     fn now_ns(&self) -> u64 {
         mono_now_ns()
@@ -641,6 +655,15 @@ struct Ports<I> {
     /// The last drain stopped at its bound with input still buffered: look again
     /// before waiting.
     pending: bool,
+    /// Every input that is not sampled wakes the task: a drain may end once it has
+    /// read as many samples as notifies came, and none came since the wait.
+    every_input_wakes: bool,
+    /// Notifies not yet matched by a sample read (an upper bound: a notify without a
+    /// sample, or a sample lost to a full buffer, only makes it larger). u32::MAX
+    /// before the first wait's count.
+    unread: u32,
+    /// The inbox's notify count where the last wait left it (futex inboxes only).
+    last_seen: Option<u32>,
 }
 
 impl<I: 'static> Ports<I> {
@@ -648,10 +671,23 @@ impl<I: 'static> Ports<I> {
     fn open<T: Task<Input = I>>(task: &mut T, wiring: Wiring<'_>, kind: ServiceKind, cfg: &kestrel_common::config::Config) -> Result<Self, IpcError> {
         let mut outputs = Outputs { wiring, cfg, ports: Vec::new() };
         T::advertise(&mut outputs)?;
-        let mut inputs = Inputs { wiring, kind, ports: Vec::new() };
+        let mut inputs = Inputs { wiring, kind, ports: Vec::new(), silent: 0 };
         task.subscribe(&mut inputs)?;
         let has_sampled = inputs.ports.iter().any(|p| p.sampled());
-        Ok(Self { ins: inputs.ports, outs: outputs.ports, limits: InputLimits::from_config(cfg), has_sampled, rejected: false, intended: 0, pending: false })
+        let every_input_wakes = inputs.silent == 0;
+        Ok(Self { ins: inputs.ports, outs: outputs.ports, limits: InputLimits::from_config(cfg), has_sampled, rejected: false, intended: 0, pending: false, every_input_wakes, unread: u32::MAX, last_seen: None })
+    }
+}
+
+impl<I> Ports<I> {
+    /// A wait returned with the inbox's notify count at `seen`: the notifies since
+    /// the last wait are samples still to read.
+    fn note_wait(&mut self, seen: Option<u32>) {
+        self.unread = match (seen, self.last_seen) {
+            (Some(g), Some(l)) => self.unread.saturating_add(g.wrapping_sub(l)),
+            _ => u32::MAX,
+        };
+        self.last_seen = seen;
     }
 }
 
@@ -734,6 +770,7 @@ impl<T: Task> Executor<'_, T> {
                     }
                     fresh = true;
                     n += 1;
+                    self.p.unread = self.p.unread.saturating_sub(1);
                     self.drain_sampled(acc, wake)?;
                     if let Arrival::Accepted(_, h) = &arrival {
                         self.p.intended = self.p.intended.max(h.pub_mono_ns);
@@ -742,6 +779,16 @@ impl<T: Task> Executor<'_, T> {
                 }
             }
             if !fresh {
+                // Everything buffered was read: what comes next notifies again.
+                self.p.unread = 0;
+                return Ok(n);
+            }
+            // A round with input is followed by one that finds none, unless as many
+            // samples were read as notifies came and none came since the wait: every
+            // notified sample is then read, and one sent before its notify will wake
+            // the next wait at once. In the chain that saves a look at every input a
+            // tick; a backlog (a service resumed after a pause) still drains whole.
+            if self.p.every_input_wakes && self.p.unread == 0 && acc.quiet_since_wait() {
                 return Ok(n);
             }
         }
@@ -829,6 +876,7 @@ impl<T: Task> Executor<'_, T> {
             }
             (n, t) => {
                 rt.wait_until_for(t, n.max(1))?;
+                self.p.note_wait(rt.notifies_seen());
             }
         }
         let wake = mono_now_ns();
