@@ -181,7 +181,7 @@ pub fn pingpong_echo(instance: &str, cpu: Option<usize>, priority: Option<i32>) 
 fn pingpong(cfg: &Config, n: u64) -> Result<Histogram<u64>, BenchError> {
     // Under the idle-state request a realtime flight of `cfg` holds, as that flight
     // had it: the raw hops and the chain's are measured on the same machine state.
-    let _idle = cfg.sched.cpu_dma_latency_us.us().and_then(|us| rt::CpuDmaLatencyRequest::hold(us).ok());
+    let _idle = cfg.sched.cpu_dma_latency_us.held_us().and_then(|us| rt::CpuDmaLatencyRequest::hold(us).ok());
     let instance = format!("b{}", std::process::id());
     let _ = Bus::cleanup_dead_nodes(&instance);
     let cpu = Some(kestrel_runtime::service::auto_cpu_of(ServiceKind::Plant));

@@ -297,7 +297,7 @@ pub fn up(opts: &UpOptions, cfg: &Config) -> Result<RunSummary, UpError> {
 /// caller until the flight is over. A refusal stops the run (exit 1) under
 /// `sched.require_rt`, as a service's refused scheduling does, and is said otherwise.
 fn hold_cpu_dma_latency(cfg: &Config) -> Result<Option<rt::CpuDmaLatencyRequest>, UpError> {
-    let Some(us) = cfg.sched.cpu_dma_latency_us.us().filter(|_| cfg.run.mode == Mode::Realtime) else {
+    let Some(us) = cfg.sched.cpu_dma_latency_us.held_us().filter(|_| cfg.run.mode == Mode::Realtime) else {
         return Ok(None);
     };
     match rt::CpuDmaLatencyRequest::hold(us) {

@@ -22,19 +22,20 @@ impl Default for CpuSel {
 }
 
 /// `sched.cpu_dma_latency_us`: the PM QoS request a realtime flight holds, in µs, or
-/// "off" (validation rejects any other name).
+/// "auto" (0 on bare metal, none under a hypervisor) or "off" (validation rejects any
+/// other name).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum CpuDmaLatency {
     /// Hold /dev/cpu_dma_latency at this many µs while the flight runs.
     Us(u32),
-    /// "off": leave the machine's idle states as they are.
+    /// "auto" or "off".
     Name(String),
 }
 
 impl Default for CpuDmaLatency {
     fn default() -> Self {
-        CpuDmaLatency::Us(0)
+        CpuDmaLatency::Name("auto".into())
     }
 }
 
@@ -43,13 +44,27 @@ impl CpuDmaLatency {
         *self == Self::default()
     }
 
-    /// The request to hold, if any.
-    pub fn us(&self) -> Option<u32> {
+    /// The request to hold on this machine, if any: "auto" is 0 on bare metal and none
+    /// under a hypervisor. A virtual CPU that polls when idle never gives its time
+    /// back, and the host then takes the whole VM away now and then: on this project's
+    /// 2-CPU VM, 0–5 late ticks in 3000 held against none without, for half the p50
+    /// latency (docs/design.md §3.6).
+    pub fn held_us(&self) -> Option<u32> {
         match self {
             CpuDmaLatency::Us(us) => Some(*us),
+            CpuDmaLatency::Name(n) if n == "auto" => (!virtualized()).then_some(0),
             CpuDmaLatency::Name(_) => None,
         }
     }
+}
+
+/// Whether this Linux runs under a hypervisor: the CPU says so (x86's `hypervisor`
+/// flag in /proc/cpuinfo), or /sys/hypervisor names one (Xen).
+pub fn virtualized() -> bool {
+    let flagged = std::fs::read_to_string("/proc/cpuinfo")
+        .is_ok_and(|t| t.lines().filter(|l| l.starts_with("flags")).any(|l| l.split_whitespace().any(|f| f == "hypervisor")));
+    let named = std::fs::read_to_string("/sys/hypervisor/type").is_ok_and(|t| !t.trim().is_empty());
+    flagged || named
 }
 
 /// One service's `[sched.<service>]`.
@@ -86,11 +101,11 @@ pub struct SchedConfig {
     pub fifo_in_lockstep: bool,
     /// While a realtime flight runs, `kestrel up` holds a PM QoS request on
     /// /dev/cpu_dma_latency: no CPU enters an idle state that takes longer than this
-    /// to leave (default 0: idle CPUs poll instead of halting, as cyclictest holds it
-    /// while it measures). "off" leaves the idle states alone. A halted CPU is slow
-    /// to wake, and on a virtual machine it is given back to the host: a tick's first
-    /// wake-up after an idle gap, and every hop to a CPU that went idle, then pays
-    /// for it. Lockstep flights hold nothing (no deadline to meet).
+    /// to leave (0: idle CPUs poll instead of halting, as cyclictest holds it while it
+    /// measures). Default "auto": 0 on bare metal, none under a hypervisor ("off":
+    /// none anywhere). A halted CPU is slow to wake: a tick's first wake-up after an
+    /// idle gap, and every hop to a CPU that went idle, pays for it. Lockstep flights
+    /// hold nothing (no deadline to meet).
     // Left out of a written scenario when it is the default, so that a build from
     // before this field (`kestrel bench --against`) still reads one.
     #[serde(default, skip_serializing_if = "CpuDmaLatency::is_default")]
@@ -155,8 +170,8 @@ impl SchedConfig {
         v.check("sched.prefault_stack_kib", self.prefault_stack_kib <= 512, "must be ≤ 512");
         match &self.cpu_dma_latency_us {
             // The kernel takes an s32 and caps requests at 2000 s (PM_QOS_DEFAULT_VALUE).
-            CpuDmaLatency::Us(us) => v.check("sched.cpu_dma_latency_us", *us <= 2_000_000_000, "must be ≤ 2000000000 µs, or \"off\""),
-            CpuDmaLatency::Name(n) => v.check("sched.cpu_dma_latency_us", n == "off", "must be a number of µs or \"off\""),
+            CpuDmaLatency::Us(us) => v.check("sched.cpu_dma_latency_us", *us <= 2_000_000_000, "must be ≤ 2000000000 µs, \"auto\" or \"off\""),
+            CpuDmaLatency::Name(n) => v.check("sched.cpu_dma_latency_us", n == "auto" || n == "off", "must be a number of µs, \"auto\" or \"off\""),
         }
     }
 }

@@ -152,12 +152,13 @@ fn bad_sched_priority_names_the_service() {
 }
 
 #[test]
-fn the_idle_latency_request_is_0_by_default_off_or_a_number_and_nothing_else() {
+fn the_idle_latency_request_is_auto_by_default_off_or_a_number_and_nothing_else() {
     let c = Config::parse(MIN, Path::new("t.toml")).unwrap();
-    assert_eq!(c.sched.cpu_dma_latency_us.us(), Some(0));
+    // "auto": 0 on bare metal, none under a hypervisor.
+    assert_eq!(c.sched.cpu_dma_latency_us.held_us(), (!sched::virtualized()).then_some(0));
     let at = |v: &str| format!("{MIN}[sched]\ncpu_dma_latency_us = {v}\n");
-    assert_eq!(Config::parse(&at("\"off\""), Path::new("t.toml")).unwrap().sched.cpu_dma_latency_us.us(), None);
-    assert_eq!(Config::parse(&at("25"), Path::new("t.toml")).unwrap().sched.cpu_dma_latency_us.us(), Some(25));
+    assert_eq!(Config::parse(&at("\"off\""), Path::new("t.toml")).unwrap().sched.cpu_dma_latency_us.held_us(), None);
+    assert_eq!(Config::parse(&at("25"), Path::new("t.toml")).unwrap().sched.cpu_dma_latency_us.held_us(), Some(25));
     for bad in ["\"none\"", "3000000000"] {
         let src = at(bad);
         let e = err(&src);

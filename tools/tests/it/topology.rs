@@ -215,10 +215,12 @@ fn realtime_reports_latency_and_applies_the_configured_scheduling() {
     let c = Config::load(&cfg).unwrap();
     let _ = std::fs::remove_dir_all(tmp("rt5"));
     let root_user = crate::support::is_root();
-    // The launcher held the default idle-state request through the flight (root can
-    // open /dev/cpu_dma_latency; others are told at start and fly without it).
+    // The launcher held the default idle-state request through the flight ("auto": 0
+    // on bare metal, none under a hypervisor; root can open /dev/cpu_dma_latency,
+    // others are told at start and fly without it).
     if root_user {
-        assert_eq!(v["services"]["cpu_dma_latency_us"], 0, "{}", v["services"]);
+        let held = c.sched.cpu_dma_latency_us.held_us();
+        assert_eq!(v["services"]["cpu_dma_latency_us"].as_u64(), held.map(u64::from), "{}", v["services"]);
     }
     for (index, kind) in ServiceKind::ALL.into_iter().enumerate() {
         let s = kind.name();
