@@ -1395,10 +1395,22 @@ fn against_realtime(config: &Path, me: &Path, other: &Path, runs: u32, realtime_
     // The scenario as both builds fly it (its error window inside the short flight).
     let dir = rt::private_dir("kestrel-bench-against").map_err(BenchError::ScratchDir)?;
     let scenario = dir.join("realtime.toml");
-    let written = toml::to_string(&c).map_err(BenchError::Toml).and_then(|t| std::fs::write(&scenario, t).map_err(BenchError::Io));
+    let written = scenario_for_both(&c).and_then(|t| std::fs::write(&scenario, t).map_err(BenchError::Io));
     let r = written.and_then(|()| against_rounds(&scenario, &c, me, other, runs, realtime_s));
     let _ = std::fs::remove_dir_all(&dir);
     r
+}
+
+/// `c` as TOML that a build from before `sched.cpu_dma_latency_us` also reads: the
+/// field left out where it is the default (such a build refuses a field it lacks).
+fn scenario_for_both(c: &Config) -> Result<String, BenchError> {
+    let mut v = toml::Value::try_from(c).map_err(BenchError::Toml)?;
+    if c.sched.cpu_dma_latency_us == kestrel_common::config::CpuDmaLatency::default() {
+        if let Some(t) = v.get_mut("sched").and_then(toml::Value::as_table_mut) {
+            t.remove("cpu_dma_latency_us");
+        }
+    }
+    toml::to_string(&v).map_err(BenchError::Toml)
 }
 
 fn against_rounds(scenario: &Path, c: &Config, me: &Path, other: &Path, runs: u32, realtime_s: f64) -> Result<AgainstRealtime, BenchError> {
@@ -1556,6 +1568,18 @@ mod tests {
         assert!(back.this_over_other.is_nan() && back.other_build.median.is_nan());
         assert_eq!(back.this_build.realtime_factor, [46.0]);
         assert!(back.realtime.this_over_other_p50_ratio.is_nan());
+    }
+
+    #[test]
+    fn a_scenario_for_another_build_leaves_the_idle_request_out_only_at_its_default() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/case1.toml");
+        let mut c = Config::load(&p).unwrap();
+        let t = scenario_for_both(&c).unwrap();
+        assert!(!t.contains("cpu_dma_latency_us") && t.contains("[sched"), "{t}");
+        let back = Config::parse(&t, &p).unwrap();
+        assert_eq!((back.sched.cpu_dma_latency_us.clone(), back.run.duration_s), (c.sched.cpu_dma_latency_us.clone(), c.run.duration_s), "read back");
+        c.sched.cpu_dma_latency_us = kestrel_common::config::CpuDmaLatency::Us(0);
+        assert!(scenario_for_both(&c).unwrap().contains("cpu_dma_latency_us = 0"));
     }
 
     #[test]

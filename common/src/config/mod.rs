@@ -46,7 +46,7 @@ pub use plant::{Axis, Bump, PlantConfig, PlantMode, Profile, RealisticConfig, Si
 pub use rig::{RigBackend, RigConfig, EMULATED_PORT, MTI_BASE_RATE_HZ, SUPPORTED_BAUDS};
 pub use reference::{CircleRef, Figure8Ref, LiftConfig, ReferenceConfig, ReferenceKind, ReferencePath, StepRef};
 pub use run::{Mode, RunConfig, MAX_DURATION_S, MAX_STEPS};
-pub use sched::{online_cpus, parse_cpu_list, CpuSel, SchedConfig, ServiceSched};
+pub use sched::{online_cpus, parse_cpu_list, CpuDmaLatency, CpuSel, SchedConfig, ServiceSched};
 pub use vehicle::VehicleConfig;
 pub use wind::{GustConfig, TurbulenceConfig, TurbulenceLevel, WindConfig};
 

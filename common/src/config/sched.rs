@@ -40,10 +40,6 @@ impl Default for CpuDmaLatency {
 }
 
 impl CpuDmaLatency {
-    fn is_default(&self) -> bool {
-        *self == Self::default()
-    }
-
     /// The request to hold on this machine, if any: "auto" is 0 on bare metal and none
     /// under a hypervisor. A virtual CPU that polls when idle never gives its time
     /// back, and the host then takes the whole VM away now and then: on this project's
@@ -106,9 +102,7 @@ pub struct SchedConfig {
     /// none anywhere). A halted CPU is slow to wake: a tick's first wake-up after an
     /// idle gap, and every hop to a CPU that went idle, pays for it. Lockstep flights
     /// hold nothing (no deadline to meet).
-    // Left out of a written scenario when it is the default, so that a build from
-    // before this field (`kestrel bench --against`) still reads one.
-    #[serde(default, skip_serializing_if = "CpuDmaLatency::is_default")]
+    #[serde(default)]
     pub cpu_dma_latency_us: CpuDmaLatency,
     /// The plant, the time master (default priority 80).
     #[serde(default = "d_sched_plant")]

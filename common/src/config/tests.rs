@@ -165,12 +165,6 @@ fn the_idle_latency_request_is_auto_by_default_off_or_a_number_and_nothing_else(
         assert_eq!(e.field.as_deref(), Some("sched.cpu_dma_latency_us"), "{bad}: {e}");
         assert_eq!(e.line, Some(line_of(&src, "cpu_dma_latency_us")), "{bad}: {e}");
     }
-    // A scenario written back leaves the default out, so a build from before the
-    // field reads it; "off" is kept.
-    let written = toml::to_string(&c).unwrap();
-    assert!(!written.contains("cpu_dma_latency_us"), "{written}");
-    let off = Config::parse(&at("\"off\""), Path::new("t.toml")).unwrap();
-    assert!(toml::to_string(&off).unwrap().contains("cpu_dma_latency_us = \"off\""));
 }
 
 #[test]
