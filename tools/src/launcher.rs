@@ -304,7 +304,7 @@ fn hold_cpu_dma_latency(cfg: &Config) -> Result<Option<rt::CpuDmaLatencyRequest>
         Ok(r) => Ok(Some(r)),
         Err(e) if cfg.sched.require_rt => Err(UpError::Failed(format!("sched.cpu_dma_latency_us = {us} refused: {e} (sched.require_rt = true)"), None)),
         Err(e) => {
-            eprintln!("kestrel up: scheduling: sched.cpu_dma_latency_us = {us} refused: {e}; idle CPUs may halt, and waking one costs a tick time");
+            eprintln!("kestrel up: scheduling: sched.cpu_dma_latency_us = {us} refused: {e}; idle CPUs may halt, and every tick pays to wake them");
             Ok(None)
         }
     }

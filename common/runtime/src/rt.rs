@@ -179,15 +179,6 @@ impl CpuDmaLatencyRequest {
     }
 }
 
-/// The request in force now, the lowest of every holder's (the kernel's default, 2000
-/// s, when none is held).
-pub fn cpu_dma_latency_in_force_us() -> io::Result<i32> {
-    use std::io::Read;
-    let mut b = [0u8; 4];
-    std::fs::File::open(CPU_DMA_LATENCY)?.read_exact(&mut b)?;
-    Ok(i32::from_ne_bytes(b))
-}
-
 /// The name of a libc SCHED_* policy.
 pub fn policy_name(policy: i32) -> &'static str {
     match policy {
@@ -533,8 +524,17 @@ fn describe_errno(code: i32) -> String {
 mod tests {
     use super::*;
 
+    /// The request in force now, the lowest of every holder's (the kernel's default,
+    /// 2000 s, when none is held).
+    fn cpu_dma_latency_in_force_us() -> io::Result<i32> {
+        use std::io::Read;
+        let mut b = [0u8; 4];
+        std::fs::File::open(CPU_DMA_LATENCY)?.read_exact(&mut b)?;
+        Ok(i32::from_ne_bytes(b))
+    }
+
     #[test]
-    fn a_held_cpu_dma_latency_request_is_in_force_until_dropped() {
+    fn a_held_cpu_dma_latency_request_is_in_force_while_held() {
         // Needs write access to the device (root, as CI runs); without it there is no
         // request to check, and holding one must fail naming the device.
         match CpuDmaLatencyRequest::hold(7) {
